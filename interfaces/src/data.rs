@@ -1,0 +1,181 @@
+//! Interface data exchanged every coupling iteration.
+//!
+//! All types are `#[repr(C)]`, `Copy`, fixed-capacity and heap-free, so a
+//! transport can place them in shared memory and the peer can read them in
+//! place (no serialisation on the per-step path). Unused tail entries are zero.
+//!
+//! * vehicle → bridge: [`ContactLoads`] — where each tyre touches the deck and
+//!   how hard it pushes (N, downward positive, gravity included);
+//! * bridge → vehicle: [`DeckResponse`] — deck deflection (m, downward
+//!   positive) at each of those points and its *total* time derivative along
+//!   the path, `∂w/∂t + vₓ ∂w/∂x` (the road term `vₓ r′` is added by the vehicle,
+//!   which owns the road profile), plus the bridge's monitored responses.
+
+/// Capacity of contact points per message (every tyre patch point of every wheel).
+pub const MAX_CONTACTS: usize = 256;
+/// Capacity of monitored bridge response points.
+pub const MAX_MONITORS: usize = 16;
+
+/// One point where a tyre touches the deck.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactPoint {
+    /// Longitudinal position from the left bridge end, m (negative on the approach).
+    pub x_m: f64,
+    /// Lateral offset from the deck reference line, m (positive to the left).
+    pub y_m: f64,
+    /// Longitudinal speed of the point, m/s (used for the convective term of
+    /// the total derivative).
+    pub vx_mps: f64,
+    /// Which wheel this point belongs to (index into the vehicle's wheel list).
+    pub wheel_id: u32,
+    /// Padding; always zero.
+    pub reserved: u32,
+}
+
+/// Vehicle-side monitored quantities sent along with the loads (for output only).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VehicleMonitor {
+    /// Position of the front axle, m from the left bridge end.
+    pub front_axle_x_m: f64,
+    /// Vertical displacement of the first body from static equilibrium, m (up positive).
+    pub body_displacement_m: f64,
+    /// Vertical acceleration of the first body, m/s² (up positive).
+    pub body_acceleration_mps2: f64,
+    /// Pitch of the first body, rad (nose up positive); 0 if it has no pitch DOF.
+    pub body_pitch_rad: f64,
+}
+
+/// Vehicle → bridge: contact points and the vertical force at each.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLoads {
+    /// Simulation time these loads belong to, ticks.
+    pub tick: u64,
+    /// Number of valid entries in `points` and `force_down_n`.
+    pub count: u32,
+    /// Padding; always zero.
+    pub reserved: u32,
+    /// Contact points.
+    pub points: [ContactPoint; MAX_CONTACTS],
+    /// Vertical contact force at each point, N, downward positive, gravity included.
+    pub force_down_n: [f64; MAX_CONTACTS],
+    /// Vehicle-side outputs for observers.
+    pub monitor: VehicleMonitor,
+}
+
+impl Default for ContactLoads {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            count: 0,
+            reserved: 0,
+            points: [ContactPoint::default(); MAX_CONTACTS],
+            force_down_n: [0.0; MAX_CONTACTS],
+            monitor: VehicleMonitor::default(),
+        }
+    }
+}
+
+impl ContactLoads {
+    /// The valid contact points.
+    #[must_use]
+    pub fn points(&self) -> &[ContactPoint] {
+        &self.points[..self.count as usize]
+    }
+
+    /// The valid forces, N (downward positive).
+    #[must_use]
+    pub fn forces(&self) -> &[f64] {
+        &self.force_down_n[..self.count as usize]
+    }
+
+    /// Sum of all contact forces, N.
+    #[must_use]
+    pub fn total_force_n(&self) -> f64 {
+        self.forces().iter().sum()
+    }
+}
+
+/// Bridge → vehicle: deck motion at the contact points, and monitored responses.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeckResponse {
+    /// Simulation time this response belongs to, ticks.
+    pub tick: u64,
+    /// Number of valid contact entries (equals the `count` of the loads it answers).
+    pub count: u32,
+    /// Number of valid monitor entries.
+    pub monitor_count: u32,
+    /// Deck deflection at each contact point, m, downward positive (0 off the bridge).
+    pub deflection_m: [f64; MAX_CONTACTS],
+    /// Total time derivative of the deflection along the contact path,
+    /// `∂w/∂t + vₓ ∂w/∂x`, m/s, downward positive.
+    pub deflection_rate_mps: [f64; MAX_CONTACTS],
+    /// Deflection at each monitor point, m, downward positive.
+    pub monitor_deflection_m: [f64; MAX_MONITORS],
+    /// Bending moment at each monitor point, N·m, sagging positive.
+    pub monitor_moment_nm: [f64; MAX_MONITORS],
+}
+
+impl Default for DeckResponse {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            count: 0,
+            monitor_count: 0,
+            deflection_m: [0.0; MAX_CONTACTS],
+            deflection_rate_mps: [0.0; MAX_CONTACTS],
+            monitor_deflection_m: [0.0; MAX_MONITORS],
+            monitor_moment_nm: [0.0; MAX_MONITORS],
+        }
+    }
+}
+
+impl DeckResponse {
+    /// The valid contact deflections, m.
+    #[must_use]
+    pub fn deflections(&self) -> &[f64] {
+        &self.deflection_m[..self.count as usize]
+    }
+
+    /// The valid contact deflection rates, m/s.
+    #[must_use]
+    pub fn deflection_rates(&self) -> &[f64] {
+        &self.deflection_rate_mps[..self.count as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_is_plain_and_stable() {
+        // The shared-memory handshake compares these sizes; a change here is a
+        // protocol change and must bump the protocol version.
+        assert_eq!(std::mem::size_of::<ContactPoint>(), 32);
+        assert_eq!(std::mem::size_of::<VehicleMonitor>(), 32);
+        assert_eq!(
+            std::mem::size_of::<ContactLoads>(),
+            16 + MAX_CONTACTS * 32 + MAX_CONTACTS * 8 + 32
+        );
+        assert_eq!(
+            std::mem::size_of::<DeckResponse>(),
+            16 + 2 * MAX_CONTACTS * 8 + 2 * MAX_MONITORS * 8
+        );
+        assert!(MAX_CONTACTS >= 256);
+    }
+
+    #[test]
+    fn slices_respect_count() {
+        let mut l = ContactLoads::default();
+        l.count = 2;
+        l.force_down_n[0] = 1.0;
+        l.force_down_n[1] = 2.5;
+        l.force_down_n[2] = 100.0; // beyond count: ignored
+        assert_eq!(l.forces(), &[1.0, 2.5]);
+        assert_eq!(l.total_force_n(), 3.5);
+    }
+}

@@ -1,0 +1,403 @@
+//! Model parameters a slave is instantiated from.
+//!
+//! These types are also the scenario file's `[bridge]` and `[vehicle]` tables
+//! (`serde`, unknown keys rejected), so the keys a user writes are the keys a
+//! third-party slave receives. Every quantity is SI; the unit is stated on
+//! each field. [`BridgeParams::validate`] and [`VehicleModel::validate`] name the
+//! offending key and its allowed range.
+
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity, m/s².
+pub const GRAVITY_MPS2: f64 = 9.81;
+
+/// A parameter outside its allowed range.
+#[derive(thiserror::Error, Clone, Debug, PartialEq)]
+#[error("key `{key}` = {value}: {allowed}")]
+pub struct ParamError {
+    /// Dotted key path, e.g. `vehicle.sprung_mass`.
+    pub key: String,
+    /// The offending value as written.
+    pub value: String,
+    /// The allowed range, with units.
+    pub allowed: String,
+}
+
+/// Collects range errors with their key paths.
+#[derive(Debug)]
+pub struct Checker {
+    prefix: String,
+    errors: Vec<ParamError>,
+}
+
+impl Checker {
+    /// A checker whose keys start with `prefix` (e.g. `"vehicle"`).
+    #[must_use]
+    pub fn new(prefix: &str) -> Self {
+        Self { prefix: prefix.to_owned(), errors: Vec::new() }
+    }
+
+    fn push(&mut self, key: &str, value: String, allowed: String) {
+        self.errors.push(ParamError {
+            key: format!("{}.{}", self.prefix, key),
+            value,
+            allowed,
+        });
+    }
+
+    /// `value` must be finite and `> 0`.
+    pub fn positive(&mut self, key: &str, value: f64, unit: &str) {
+        if !(value.is_finite() && value > 0.0) {
+            self.push(key, format!("{value}"), format!("must be a finite number > 0 ({unit})"));
+        }
+    }
+
+    /// `value` must be finite and `≥ 0`.
+    pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) {
+        if !(value.is_finite() && value >= 0.0) {
+            self.push(key, format!("{value}"), format!("must be a finite number ≥ 0 ({unit})"));
+        }
+    }
+
+    /// `value` must be finite and within `[lo, hi]` (or `[lo, hi)` if `open_hi`).
+    pub fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64, open_hi: bool, unit: &str) {
+        let ok = value.is_finite() && value >= lo && if open_hi { value < hi } else { value <= hi };
+        if !ok {
+            let close = if open_hi { ")" } else { "]" };
+            self.push(key, format!("{value}"), format!("must be in [{lo}, {hi}{close} ({unit})"));
+        }
+    }
+
+    /// Integer `value` within `[lo, hi]`.
+    pub fn count(&mut self, key: &str, value: usize, lo: usize, hi: usize) {
+        if value < lo || value > hi {
+            self.push(key, format!("{value}"), format!("must be an integer in [{lo}, {hi}]"));
+        }
+    }
+
+    /// A list whose length must be `expected`.
+    pub fn length(&mut self, key: &str, len: usize, expected: usize, why: &str) {
+        if len != expected {
+            self.push(key, format!("a list of {len}"), format!("must have {expected} entries ({why})"));
+        }
+    }
+
+    /// Every entry positive.
+    pub fn all_positive(&mut self, key: &str, values: &[f64], unit: &str) {
+        for (i, &v) in values.iter().enumerate() {
+            self.positive(&format!("{key}[{i}]"), v, unit);
+        }
+    }
+
+    /// Every entry non-negative.
+    pub fn all_non_negative(&mut self, key: &str, values: &[f64], unit: &str) {
+        for (i, &v) in values.iter().enumerate() {
+            self.non_negative(&format!("{key}[{i}]"), v, unit);
+        }
+    }
+
+    /// Records a free-form error.
+    pub fn fail(&mut self, key: &str, value: String, allowed: String) {
+        self.push(key, value, allowed);
+    }
+
+    /// The collected errors.
+    #[must_use]
+    pub fn finish(self) -> Vec<ParamError> {
+        self.errors
+    }
+}
+
+/// Time integration of the bridge.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BridgeSolver {
+    /// Modal superposition with `modes` modes (modal damping = damping ratio).
+    #[default]
+    Modal,
+    /// Newmark average acceleration on the full FE system, Rayleigh damping on modes 1–2.
+    Direct,
+    /// Quasi-static: a static solve at every step (the crawl-speed reference).
+    Static,
+}
+
+fn default_elements_per_span() -> usize {
+    40
+}
+fn default_modes() -> usize {
+    20
+}
+
+/// `[bridge]`: an Euler–Bernoulli beam, one span (simply supported) or several
+/// (continuous: pinned at the first support, rollers at the others).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BridgeParams {
+    /// Span lengths, m, left to right.
+    pub spans: Vec<f64>,
+    /// Flexural rigidity EI, N·m².
+    pub flexural_rigidity: f64,
+    /// Mass per unit length, kg/m.
+    pub mass_per_length: f64,
+    /// Damping ratio (fraction of critical), e.g. 0.02.
+    #[serde(default)]
+    pub damping_ratio: f64,
+    /// Beam elements per span.
+    #[serde(default = "default_elements_per_span")]
+    pub elements_per_span: usize,
+    /// `modal` | `direct` | `static`.
+    #[serde(default)]
+    pub solver: BridgeSolver,
+    /// Number of modes for the modal solver.
+    #[serde(default = "default_modes")]
+    pub modes: usize,
+    /// Modal solver: add the quasi-static response of the truncated modes
+    /// (mode-acceleration / residual-flexibility correction). Makes bending
+    /// moments under concentrated wheel loads converge with few modes.
+    #[serde(default = "default_true")]
+    pub static_correction: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl BridgeParams {
+    /// Total length, m.
+    #[must_use]
+    pub fn length_m(&self) -> f64 {
+        self.spans.iter().sum()
+    }
+
+    /// Range checks; empty when valid.
+    #[must_use]
+    pub fn validate(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("bridge");
+        c.count("spans", self.spans.len(), 1, 50);
+        for (i, &s) in self.spans.iter().enumerate() {
+            c.range(&format!("spans[{i}]"), s, 0.5, 5000.0, false, "m");
+        }
+        c.positive("flexural_rigidity", self.flexural_rigidity, "N·m²");
+        c.positive("mass_per_length", self.mass_per_length, "kg/m");
+        c.range("damping_ratio", self.damping_ratio, 0.0, 1.0, true, "fraction of critical");
+        c.count("elements_per_span", self.elements_per_span, 1, 2000);
+        let dofs = 2 * (self.spans.len() * self.elements_per_span + 1);
+        if dofs > 8000 {
+            c.fail(
+                "elements_per_span",
+                format!("{}", self.elements_per_span),
+                format!("the model would have {dofs} DOFs; at most 8000 (dense solver)"),
+            );
+        }
+        let free = dofs.saturating_sub(self.spans.len() + 1);
+        c.count("modes", self.modes, 1, free.max(1));
+        c.finish()
+    }
+}
+
+/// What the bridge slave is built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BridgeConfig {
+    /// The beam.
+    pub params: BridgeParams,
+    /// Monitor points (deflection and moment are reported there), m from the left end.
+    pub monitors_m: Vec<f64>,
+}
+
+/// `moving-force`: constant axle loads, no dynamics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MovingForceParams {
+    /// Axle loads, N, front to rear.
+    pub axle_loads: Vec<f64>,
+    /// Distances between consecutive axles, m (length = axles − 1).
+    #[serde(default)]
+    pub axle_spacings: Vec<f64>,
+}
+
+/// `sprung-mass`: one mass on a spring–damper that touches the deck.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SprungMassParams {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Spring stiffness, N/m.
+    pub stiffness: f64,
+    /// Damping coefficient, N·s/m.
+    #[serde(default)]
+    pub damping: f64,
+}
+
+/// `quarter-car`: sprung mass on a suspension over an unsprung mass on a tyre.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuarterCarParams {
+    /// Sprung (body) mass, kg.
+    pub sprung_mass: f64,
+    /// Unsprung (axle/wheel) mass, kg.
+    pub unsprung_mass: f64,
+    /// Suspension stiffness, N/m.
+    pub suspension_stiffness: f64,
+    /// Suspension damping, N·s/m.
+    #[serde(default)]
+    pub suspension_damping: f64,
+    /// Tyre stiffness, N/m.
+    pub tyre_stiffness: f64,
+    /// Tyre damping, N·s/m.
+    #[serde(default)]
+    pub tyre_damping: f64,
+}
+
+/// `planar-truck`: one rigid body (bounce + pitch) on N axles.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlanarTruckParams {
+    /// Body mass, kg.
+    pub body_mass: f64,
+    /// Body pitch inertia about its centre of mass, kg·m².
+    pub pitch_inertia: f64,
+    /// Axle positions from the body centre of mass, m, positive forward, front axle first.
+    pub axle_positions: Vec<f64>,
+    /// Unsprung mass per axle, kg.
+    pub unsprung_masses: Vec<f64>,
+    /// Suspension stiffness per axle, N/m.
+    pub suspension_stiffnesses: Vec<f64>,
+    /// Suspension damping per axle, N·s/m.
+    pub suspension_dampings: Vec<f64>,
+    /// Tyre stiffness per axle, N/m.
+    pub tyre_stiffnesses: Vec<f64>,
+    /// Tyre damping per axle, N·s/m.
+    pub tyre_dampings: Vec<f64>,
+}
+
+/// `[vehicle]`: which built-in model, with its parameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "kebab-case")]
+pub enum VehicleModel {
+    /// Constant axle loads (no dynamics).
+    MovingForce(MovingForceParams),
+    /// 1-DOF mass on a spring–damper.
+    SprungMass(SprungMassParams),
+    /// 2-DOF quarter car.
+    QuarterCar(QuarterCarParams),
+    /// Rigid body (bounce, pitch) on N axles.
+    PlanarTruck(PlanarTruckParams),
+}
+
+impl VehicleModel {
+    /// The model's name as written in scenarios.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            VehicleModel::MovingForce(_) => "moving-force",
+            VehicleModel::SprungMass(_) => "sprung-mass",
+            VehicleModel::QuarterCar(_) => "quarter-car",
+            VehicleModel::PlanarTruck(_) => "planar-truck",
+        }
+    }
+
+    /// Range checks; empty when valid.
+    #[must_use]
+    pub fn validate(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("vehicle");
+        match self {
+            VehicleModel::MovingForce(p) => {
+                c.count("axle_loads", p.axle_loads.len(), 1, 64);
+                c.all_positive("axle_loads", &p.axle_loads, "N");
+                c.length("axle_spacings", p.axle_spacings.len(), p.axle_loads.len().saturating_sub(1), "axles − 1");
+                c.all_positive("axle_spacings", &p.axle_spacings, "m");
+            }
+            VehicleModel::SprungMass(p) => {
+                c.positive("mass", p.mass, "kg");
+                c.positive("stiffness", p.stiffness, "N/m");
+                c.non_negative("damping", p.damping, "N·s/m");
+            }
+            VehicleModel::QuarterCar(p) => {
+                c.positive("sprung_mass", p.sprung_mass, "kg");
+                c.positive("unsprung_mass", p.unsprung_mass, "kg");
+                c.positive("suspension_stiffness", p.suspension_stiffness, "N/m");
+                c.non_negative("suspension_damping", p.suspension_damping, "N·s/m");
+                c.positive("tyre_stiffness", p.tyre_stiffness, "N/m");
+                c.non_negative("tyre_damping", p.tyre_damping, "N·s/m");
+            }
+            VehicleModel::PlanarTruck(p) => {
+                c.positive("body_mass", p.body_mass, "kg");
+                c.positive("pitch_inertia", p.pitch_inertia, "kg·m²");
+                let n = p.axle_positions.len();
+                c.count("axle_positions", n, 1, 64);
+                for (i, w) in p.axle_positions.windows(2).enumerate() {
+                    if !(w[1] < w[0]) {
+                        c.fail(
+                            &format!("axle_positions[{}]", i + 1),
+                            format!("{}", w[1]),
+                            "axles must be listed front to rear (strictly decreasing, m from the body centre, + forward)".into(),
+                        );
+                    }
+                }
+                for (key, v) in [
+                    ("unsprung_masses", &p.unsprung_masses),
+                    ("suspension_stiffnesses", &p.suspension_stiffnesses),
+                    ("suspension_dampings", &p.suspension_dampings),
+                    ("tyre_stiffnesses", &p.tyre_stiffnesses),
+                    ("tyre_dampings", &p.tyre_dampings),
+                ] {
+                    c.length(key, v.len(), n, "one per axle");
+                }
+                c.all_positive("unsprung_masses", &p.unsprung_masses, "kg");
+                c.all_positive("suspension_stiffnesses", &p.suspension_stiffnesses, "N/m");
+                c.all_non_negative("suspension_dampings", &p.suspension_dampings, "N·s/m");
+                c.all_positive("tyre_stiffnesses", &p.tyre_stiffnesses, "N/m");
+                c.all_non_negative("tyre_dampings", &p.tyre_dampings, "N·s/m");
+                if n == 1 {
+                    c.fail(
+                        "axle_positions",
+                        "a list of 1".into(),
+                        "a pitching body needs at least 2 axles (use quarter-car for one)".into(),
+                    );
+                }
+            }
+        }
+        c.finish()
+    }
+}
+
+/// What the vehicle slave is built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleConfig {
+    /// The model.
+    pub model: VehicleModel,
+    /// Constant forward speed, m/s.
+    pub speed_mps: f64,
+    /// Front-axle position at tick 0, m from the left bridge end (negative on the approach).
+    pub front_axle_start_m: f64,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vehicle_model_is_tagged_and_strict() {
+        let v: VehicleModel = serde_json::from_str(
+            r#"{"model":"sprung-mass","mass":1000.0,"stiffness":1e6}"#,
+        )
+        .unwrap();
+        assert_eq!(v.name(), "sprung-mass");
+        let err = serde_json::from_str::<VehicleModel>(
+            r#"{"model":"sprung-mass","mass":1000.0,"stiffness":1e6,"stifness":2}"#,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("stifness"), "{err}");
+    }
+
+    #[test]
+    fn validation_names_key_and_range() {
+        let v = VehicleModel::SprungMass(SprungMassParams { mass: -5.0, stiffness: 1.0, damping: 0.0 });
+        let e = v.validate();
+        assert_eq!(e.len(), 1);
+        assert_eq!(e[0].key, "vehicle.mass");
+        assert!(e[0].to_string().contains("> 0 (kg)"), "{}", e[0]);
+    }
+}

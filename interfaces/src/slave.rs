@@ -1,0 +1,275 @@
+//! The co-simulation slave lifecycle (FMI 3.0 Co-Simulation–like).
+//!
+//! ```text
+//!   instantiate (constructor from parameters)
+//!        │
+//!        ▼
+//!   enter_initialization_mode(start) ── set_inputs / get_outputs allowed
+//!        │
+//!   exit_initialization_mode()
+//!        │
+//!        ▼
+//!   step mode: ┌─ save_state()            (checkpoint at the start of a window)
+//!              │  set_inputs(u)
+//!              │  do_step(t, Δt)          (advance t → t+Δt with inputs held)
+//!              │  get_outputs(y)
+//!              └─ restore_state()         (roll back to the checkpoint, iterate)
+//!        │
+//!   terminate()
+//! ```
+//!
+//! * `do_step(current, step)` must be called with `current` equal to the
+//!   slave's own time; after a `restore_state` the slave's time is the
+//!   checkpoint's.
+//! * Inputs passed to `set_inputs` before `do_step(t, Δt)` are the values at
+//!   the *end* of the step, `t + Δt` (implicit coupling: the step is solved with
+//!   the end-of-step interface values; explicit coupling passes the latest
+//!   known values).
+//! * Outputs read after `do_step` belong to `t + Δt`.
+//! * Results: `Ok(StepOutcome::Ok)`, `Ok(StepOutcome::Warning(_))` (FMI
+//!   `Warning`: go on, but report), `Err(SlaveError::Discard(_))` (FMI
+//!   `Discard`: the step was rejected, the slave is unchanged and the master may
+//!   retry, e.g. with a smaller step), `Err(SlaveError::Fatal(_))` (stop).
+
+use serde::{Deserialize, Serialize};
+
+use crate::data::{ContactLoads, DeckResponse};
+use crate::time::Ticks;
+
+/// Lifecycle state of a slave.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SlaveState {
+    /// Constructed from parameters; not yet initializing.
+    Instantiated,
+    /// Between `enter_initialization_mode` and `exit_initialization_mode`.
+    Initialization,
+    /// Stepping.
+    StepMode,
+    /// `terminate` was called; only dropping is allowed.
+    Terminated,
+}
+
+/// Non-fatal outcome of a call.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[must_use]
+pub enum StepOutcome {
+    /// Everything fine.
+    Ok,
+    /// Fine, but the master should report this.
+    Warning(String),
+}
+
+/// Failure of a slave call.
+#[derive(thiserror::Error, Clone, Debug, PartialEq, Eq)]
+pub enum SlaveError {
+    /// The step was rejected and the slave left unchanged; the master may retry
+    /// (FMI `Discard`).
+    #[error("step discarded: {0}")]
+    Discard(String),
+    /// Unrecoverable failure (FMI `Error`/`Fatal`).
+    #[error("fatal: {0}")]
+    Fatal(String),
+    /// The call is not allowed in the slave's current lifecycle state.
+    #[error("`{call}` is not allowed in state {state:?}")]
+    Lifecycle {
+        /// The offending call.
+        call: &'static str,
+        /// The state the slave was in.
+        state: SlaveState,
+    },
+    /// The step's start time is not the slave's current time.
+    #[error("do_step at tick {requested} but the slave is at tick {actual}")]
+    TimeMismatch {
+        /// `current` passed to `do_step`.
+        requested: u64,
+        /// The slave's time.
+        actual: u64,
+    },
+    /// Inputs are inconsistent with the model (e.g. too many contact points).
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+}
+
+/// A co-simulation slave. The associated types fix which interface data flows in
+/// and out; [`VehicleSlave`] and [`BridgeSlave`] are the two roles of vbi.
+pub trait CoSimSlave {
+    /// Interface values set by the master before a step.
+    type Input;
+    /// Interface values read by the master after a step.
+    type Output;
+    /// Static description available right after instantiation.
+    type Info;
+
+    /// Static description of the model.
+    fn info(&self) -> &Self::Info;
+    /// Current lifecycle state.
+    fn state(&self) -> SlaveState;
+    /// Enters initialization mode at simulation time `start`.
+    fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError>;
+    /// Leaves initialization mode; the slave is then in step mode at `start`.
+    fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError>;
+    /// Sets the inputs for the next step (values at the end of that step).
+    fn set_inputs(&mut self, input: &Self::Input) -> Result<(), SlaveError>;
+    /// Writes the outputs at the slave's current time into `output`.
+    fn get_outputs(&mut self, output: &mut Self::Output) -> Result<(), SlaveError>;
+    /// Advances from `current` to `current + step`.
+    fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError>;
+    /// Saves the complete state (time included) into the slave's checkpoint slot.
+    fn save_state(&mut self) -> Result<(), SlaveError>;
+    /// Restores the state saved by the last `save_state`.
+    fn restore_state(&mut self) -> Result<(), SlaveError>;
+    /// Ends the simulation; frees resources.
+    fn terminate(&mut self) -> Result<(), SlaveError>;
+}
+
+/// The vehicle role: deck motion in, contact loads out.
+pub trait VehicleSlave: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo> {}
+impl<T> VehicleSlave for T where
+    T: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo> + ?Sized
+{
+}
+
+/// The bridge role: contact loads in, deck motion out.
+pub trait BridgeSlave: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo> {}
+impl<T> BridgeSlave for T where
+    T: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo> + ?Sized
+{
+}
+
+/// One contact point of a vehicle, relative to its front axle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ContactLayout {
+    /// Wheel this point belongs to.
+    pub wheel_id: u32,
+    /// Axle index, 0 = front.
+    pub axle: u32,
+    /// Longitudinal offset from the front axle, m (≤ 0: behind it).
+    pub offset_x_m: f64,
+    /// Lateral offset, m (positive to the left).
+    pub y_m: f64,
+    /// Static contact force (weight share) of this point, N, downward positive.
+    pub static_load_n: f64,
+}
+
+/// Description of a vehicle slave.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleInfo {
+    /// Model name (e.g. `quarter-car`).
+    pub model: String,
+    /// Names of the degrees of freedom (units in the name).
+    pub dof_names: Vec<String>,
+    /// Total mass, kg.
+    pub total_mass_kg: f64,
+    /// Contact points in the order of [`ContactLoads`].
+    pub contacts: Vec<ContactLayout>,
+    /// Static axle loads, N, front to rear.
+    pub static_axle_loads_n: Vec<f64>,
+    /// Distance from the front to the rearmost axle, m.
+    pub wheelbase_m: f64,
+    /// Undamped natural frequencies on a rigid road, Hz, ascending.
+    pub frequencies_hz: Vec<f64>,
+}
+
+/// Description of a bridge slave.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BridgeInfo {
+    /// Model name (e.g. `euler-bernoulli-beam`).
+    pub model: String,
+    /// Total deck length, m.
+    pub length_m: f64,
+    /// Support positions, m from the left end.
+    pub supports_m: Vec<f64>,
+    /// Number of free degrees of freedom of the FE model.
+    pub dofs: usize,
+    /// Natural frequencies, Hz, ascending (the lowest few).
+    pub frequencies_hz: Vec<f64>,
+    /// Monitor point positions, m, in the order of [`DeckResponse`]'s monitors.
+    pub monitors_m: Vec<f64>,
+}
+
+/// Lifecycle bookkeeping shared by slave implementations: checks that each call
+/// is allowed in the current state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Lifecycle {
+    state: SlaveState,
+}
+
+impl Default for Lifecycle {
+    fn default() -> Self {
+        Self { state: SlaveState::Instantiated }
+    }
+}
+
+impl Lifecycle {
+    /// Current state.
+    #[must_use]
+    pub fn state(&self) -> SlaveState {
+        self.state
+    }
+
+    /// Fails unless the state is one of `allowed`.
+    pub fn require(&self, call: &'static str, allowed: &[SlaveState]) -> Result<(), SlaveError> {
+        if allowed.contains(&self.state) {
+            Ok(())
+        } else {
+            Err(SlaveError::Lifecycle { call, state: self.state })
+        }
+    }
+
+    /// `enter_initialization_mode`: Instantiated → Initialization.
+    pub fn enter_initialization(&mut self) -> Result<(), SlaveError> {
+        self.require("enter_initialization_mode", &[SlaveState::Instantiated])?;
+        self.state = SlaveState::Initialization;
+        Ok(())
+    }
+
+    /// `exit_initialization_mode`: Initialization → StepMode.
+    pub fn exit_initialization(&mut self) -> Result<(), SlaveError> {
+        self.require("exit_initialization_mode", &[SlaveState::Initialization])?;
+        self.state = SlaveState::StepMode;
+        Ok(())
+    }
+
+    /// `terminate`: any state but Terminated → Terminated.
+    pub fn terminate(&mut self) -> Result<(), SlaveError> {
+        self.require(
+            "terminate",
+            &[SlaveState::Instantiated, SlaveState::Initialization, SlaveState::StepMode],
+        )?;
+        self.state = SlaveState::Terminated;
+        Ok(())
+    }
+
+    /// Calls allowed once initializing: setting/getting values.
+    pub fn require_io(&self, call: &'static str) -> Result<(), SlaveError> {
+        self.require(call, &[SlaveState::Initialization, SlaveState::StepMode])
+    }
+
+    /// Calls allowed only in step mode: stepping and checkpoints.
+    pub fn require_step_mode(&self, call: &'static str) -> Result<(), SlaveError> {
+        self.require(call, &[SlaveState::StepMode])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lifecycle_enforces_order() {
+        let mut l = Lifecycle::default();
+        assert!(l.require_step_mode("do_step").is_err());
+        assert!(l.exit_initialization().is_err());
+        l.enter_initialization().unwrap();
+        assert!(l.require_io("set_inputs").is_ok());
+        assert!(l.require_step_mode("do_step").is_err());
+        l.exit_initialization().unwrap();
+        assert!(l.require_step_mode("do_step").is_ok());
+        l.terminate().unwrap();
+        assert_eq!(
+            l.require_io("get_outputs"),
+            Err(SlaveError::Lifecycle { call: "get_outputs", state: SlaveState::Terminated })
+        );
+        assert!(l.terminate().is_err());
+    }
+}

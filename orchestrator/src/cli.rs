@@ -1,0 +1,223 @@
+//! The `vbi` command line: raw arguments → validated configuration → library calls.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::output::{self, Summary};
+use crate::run::{self, ImpactFactor, RunPlan};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::transport::TransportKind;
+
+/// vbi — open vehicle–bridge interaction co-simulator.
+#[derive(Debug, Parser)]
+#[command(name = "vbi", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a coupled crossing and write summary.json and history.csv.
+    Run(RunArgs),
+    /// Print the bridge's natural frequencies.
+    Modes(ScenarioArgs),
+    /// Validate a scenario and print what it describes (nothing is simulated).
+    Check(ScenarioArgs),
+}
+
+/// A scenario with overrides.
+#[derive(Debug, Args)]
+pub struct ScenarioArgs {
+    /// Scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Override a scenario key, e.g. `--set run.speed=20` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Print exactly one JSON object on stdout instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `vbi run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scenario and overrides.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Output directory (default: out/<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// How the orchestrator reaches the vehicle and bridge slaves.
+    #[arg(long, value_enum, default_value_t = TransportKind::Inproc)]
+    pub transport: TransportKind,
+}
+
+/// A failed command.
+#[derive(thiserror::Error, Debug)]
+pub enum CliError {
+    /// Bad scenario.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The run failed; partial results were written to `out`.
+    #[error("{source}\n(partial results written to {})", out.display())]
+    Run {
+        /// Where partial results are.
+        out: PathBuf,
+        /// Why.
+        source: run::RunError,
+    },
+    /// The run could not start.
+    #[error(transparent)]
+    Setup(#[from] run::RunError),
+    /// Writing results failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// Executes a parsed command line; what it prints goes to stdout.
+pub fn execute(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        Command::Run(a) => cmd_run(&a),
+        Command::Modes(a) => cmd_modes(&a),
+        Command::Check(a) => cmd_check(&a),
+    }
+}
+
+fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
+    Ok(Scenario::load(&a.scenario, &a.overrides)?)
+}
+
+fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
+    let s = load(a)?;
+    let plan = RunPlan::new(&s);
+    let bridge = bridge_proc::BeamBridge::new(&plan.bridge).map_err(|e| run::RunError::Transport(e.into()))?;
+    let modes = bridge.modes();
+    let f = modes.frequencies_hz();
+    if a.json {
+        let j = serde_json::json!({
+            "frequencies_hz": f,
+            "bridge_length_m": bridge.beam().length(),
+            "supports_m": bridge.beam().supports_x,
+            "dofs": bridge.beam().n_free,
+        });
+        println!("{j}");
+    } else {
+        println!("{}: {} DOFs, {} modes", a.scenario.display(), bridge.beam().n_free, f.len());
+        for (i, fi) in f.iter().enumerate() {
+            println!("  mode {:>3}: {:>10.4} Hz", i + 1, fi);
+        }
+    }
+    Ok(())
+}
+
+fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
+    let s = load(a)?;
+    let plan = RunPlan::new(&s);
+    let slaves = crate::transport::connect(TransportKind::Inproc, &plan.vehicle, &plan.bridge).map_err(run::RunError::from)?;
+    let (v, b) = (slaves.vehicle.info(), slaves.bridge.info());
+    if a.json {
+        let j = serde_json::json!({
+            "valid": true,
+            "steps": plan.steps,
+            "duration_s": s.duration_s(),
+            "bridge": b,
+            "vehicle": v,
+        });
+        println!("{j}");
+    } else {
+        println!("{}: valid", a.scenario.display());
+        println!("  bridge : {} m, {} DOFs, f1 = {:.3} Hz", b.length_m, b.dofs, b.frequencies_hz[0]);
+        println!(
+            "  vehicle: {} ({:.1} kg), static axle loads {:?} N",
+            v.model,
+            v.total_mass_kg,
+            v.static_axle_loads_n.iter().map(|l| (l * 10.0).round() / 10.0).collect::<Vec<_>>()
+        );
+        println!("  run    : {} steps of {} s ({:.3} s simulated)", plan.steps, s.run.time_step, s.duration_s());
+    }
+    Ok(())
+}
+
+fn default_out(scenario: &Path) -> PathBuf {
+    let stem = scenario.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    PathBuf::from("out").join(stem)
+}
+
+fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
+    let s = load(&a.scenario)?;
+    let out = a.out.clone().unwrap_or_else(|| default_out(&a.scenario.scenario));
+    let outcome = run::run(&s, a.transport)?;
+    let plan = RunPlan::new(&s);
+    std::fs::create_dir_all(&out).map_err(|source| CliError::Io { path: out.clone(), source })?;
+    let records = &outcome.history.records;
+    let stat = run::static_reference(&plan, &outcome.vehicle, records)?;
+    let impact = ImpactFactor::compute(records, &stat);
+    let summary = Summary {
+        vbi_version: env!("CARGO_PKG_VERSION"),
+        scenario_file: a.scenario.scenario.display().to_string(),
+        status: outcome.failure.as_ref().map_or_else(|| "ok".into(), ToString::to_string),
+        transport: a.transport.name().into(),
+        impact,
+        output_point_m: s.output_point_m(),
+        steps: records.len().saturating_sub(1) as u64,
+        time_step_s: plan.step.as_seconds(),
+        simulated_time_s: records.last().map_or(0.0, |r| r.t),
+        wall_time_s: outcome.wall_time_s,
+        coupling: outcome.coupling.clone(),
+        bridge: outcome.bridge.clone(),
+        vehicle: outcome.vehicle.clone(),
+        scenario: s.clone(),
+    };
+    let hp = out.join("history.csv");
+    output::write_history(&hp, records, &stat).map_err(|source| CliError::Io { path: hp.clone(), source })?;
+    let sp = out.join("summary.json");
+    output::write_summary(&sp, &summary).map_err(|source| CliError::Io { path: sp.clone(), source })?;
+    if a.scenario.json {
+        println!("{}", serde_json::to_string(&summary).expect("summary serialises"));
+    } else {
+        print_summary(&summary, &out);
+    }
+    match outcome.failure {
+        None => Ok(()),
+        Some(e) => Err(CliError::Run { out, source: e.into() }),
+    }
+}
+
+fn print_summary(s: &Summary, out: &Path) {
+    let c = &s.coupling;
+    println!("vbi {} — {}", s.vbi_version, s.scenario_file);
+    println!(
+        "  bridge : {:.2} m, f1 = {:.3} Hz; vehicle: {} ({:.0} kg)",
+        s.bridge.length_m,
+        s.bridge.frequencies_hz.first().copied().unwrap_or(f64::NAN),
+        s.vehicle.model,
+        s.vehicle.total_mass_kg
+    );
+    println!(
+        "  run    : {} steps of {} s, {} coupling ({}), {:.2} iterations/step (max {}), max residual {:.2e}",
+        s.steps, s.time_step_s, c.scheme, c.acceleration, c.iterations_mean, c.iterations_max, c.max_residual
+    );
+    println!(
+        "  at x = {} m: max deflection dynamic {:.4} mm, static {:.4} mm → IM = {:.4}",
+        s.output_point_m,
+        s.impact.max_dynamic_deflection_m * 1e3,
+        s.impact.max_static_deflection_m * 1e3,
+        s.impact.impact_factor
+    );
+    println!(
+        "               max moment dynamic {:.1} kN·m, static {:.1} kN·m → IM = {:.4}",
+        s.impact.max_dynamic_moment_nm * 1e-3,
+        s.impact.max_static_moment_nm * 1e-3,
+        s.impact.impact_factor_moment
+    );
+    println!("  status : {}; wall time {:.3} s; results in {}", s.status, s.wall_time_s, out.display());
+}

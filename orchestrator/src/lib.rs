@@ -1,0 +1,22 @@
+//! # orchestrator — the master of a vbi co-simulation
+//!
+//! Reads a scenario, connects the vehicle and bridge slaves through a
+//! transport, runs the time loop with the chosen coupling scheme (enforcing
+//! convergence of every implicit step), computes the quasi-static reference and
+//! the impact factor, and writes the results. The `vbi` binary is a thin shell
+//! over [`cli::execute`].
+//!
+//! * [`scenario`] — TOML scenario → validated [`scenario::Scenario`];
+//! * [`coupling`] — convergence measures, acceleration, explicit / serial-implicit schemes;
+//! * [`transport`] — how slaves are reached (`inproc`);
+//! * [`run`] — the time loop, the static reference and the impact factor;
+//! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
+//! * [`cli`] — the command line.
+
+pub mod cli;
+pub mod coupling;
+pub mod observer;
+pub mod output;
+pub mod run;
+pub mod scenario;
+pub mod transport;

@@ -1,0 +1,81 @@
+//! Result files: `summary.json` and `history.csv`.
+
+use std::io::Write;
+use std::path::Path;
+
+use interfaces::{BridgeInfo, VehicleInfo};
+use serde::Serialize;
+
+use crate::observer::StepRecord;
+use crate::run::{CouplingStats, ImpactFactor};
+use crate::scenario::Scenario;
+
+/// Contents of `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// vbi version.
+    pub vbi_version: &'static str,
+    /// Scenario file.
+    pub scenario_file: String,
+    /// `ok` or the failure message.
+    pub status: String,
+    /// Transport used.
+    pub transport: String,
+    /// Peak responses and impact factors.
+    #[serde(flatten)]
+    pub impact: ImpactFactor,
+    /// Response point, m.
+    pub output_point_m: f64,
+    /// Accepted steps.
+    pub steps: u64,
+    /// Time step, s.
+    pub time_step_s: f64,
+    /// Simulated time, s.
+    pub simulated_time_s: f64,
+    /// Wall time of the coupled time loop, s.
+    pub wall_time_s: f64,
+    /// Coupling statistics.
+    pub coupling: CouplingStats,
+    /// Bridge description (frequencies, Hz).
+    pub bridge: BridgeInfo,
+    /// Vehicle description.
+    pub vehicle: VehicleInfo,
+    /// The scenario as run (overrides applied, defaults filled in).
+    pub scenario: Scenario,
+}
+
+/// Writes `history.csv`: one row per accepted step.
+pub fn write_history(path: &Path, records: &[StepRecord], stat: &[(f64, f64)]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(
+        w,
+        "t,vehicle_x,deflection_m,moment_Nm,contact_force_N,body_acceleration_mps2,body_displacement_m,body_pitch_rad,static_deflection_m,static_moment_Nm,iterations,residual"
+    )?;
+    for (i, r) in records.iter().enumerate() {
+        let (sd, sm) = stat.get(i).copied().unwrap_or((f64::NAN, f64::NAN));
+        // `{}` on f64 prints the shortest text that reads back to the same bits.
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.t,
+            r.vehicle_x,
+            r.deflection_m,
+            r.moment_nm,
+            r.contact_force_n,
+            r.body_acceleration_mps2,
+            r.body_displacement_m,
+            r.body_pitch_rad,
+            sd,
+            sm,
+            r.iterations,
+            r.residual
+        )?;
+    }
+    w.flush()
+}
+
+/// Writes `summary.json` (pretty-printed).
+pub fn write_summary(path: &Path, summary: &Summary) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    std::fs::write(path, text + "\n")
+}

@@ -1,0 +1,257 @@
+//! One coupled crossing: set-up from a scenario, the time loop, the static
+//! reference and the impact factor.
+
+use std::time::Instant;
+
+use interfaces::{
+    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, SlaveError, Ticks,
+    VehicleConfig, VehicleInfo, GRAVITY_MPS2,
+};
+use serde::Serialize;
+
+use crate::coupling::{Coupler, CouplingError};
+use crate::observer::{History, Observer, StepRecord};
+use crate::scenario::Scenario;
+use crate::transport::{self, Slaves, TransportError, TransportKind};
+
+/// A failed run.
+#[derive(thiserror::Error, Debug)]
+pub enum RunError {
+    /// The slaves could not be created.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The coupling failed (non-convergence or a slave error).
+    #[error(transparent)]
+    Coupling(#[from] CouplingError),
+    /// The static reference solve failed.
+    #[error("static reference: {0}")]
+    Static(SlaveError),
+}
+
+/// The slave configurations and the time grid of a scenario.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunPlan {
+    /// Vehicle slave configuration.
+    pub vehicle: VehicleConfig,
+    /// Bridge slave configuration.
+    pub bridge: BridgeConfig,
+    /// Step, ticks.
+    pub step: Ticks,
+    /// Number of steps.
+    pub steps: u64,
+}
+
+impl RunPlan {
+    /// Derives the plan from a validated scenario.
+    #[must_use]
+    pub fn new(s: &Scenario) -> Self {
+        let step = Ticks::from_seconds(s.run.time_step).expect("validated time step");
+        let steps = (s.duration_s() / step.as_seconds()).ceil().max(1.0) as u64;
+        Self {
+            vehicle: VehicleConfig {
+                model: s.vehicle.clone(),
+                speed_mps: s.run.speed_mps(),
+                front_axle_start_m: -s.run.approach_length,
+                gravity_mps2: GRAVITY_MPS2,
+            },
+            bridge: BridgeConfig { params: s.bridge.clone(), monitors_m: vec![s.output_point_m()] },
+            step,
+            steps,
+        }
+    }
+}
+
+/// Coupling statistics of a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct CouplingStats {
+    /// `implicit` | `explicit`.
+    pub scheme: String,
+    /// Acceleration used.
+    pub acceleration: String,
+    /// Convergence measure used.
+    pub measure: String,
+    /// Sum of iterations over all steps.
+    pub iterations_total: u64,
+    /// Most iterations in one step.
+    pub iterations_max: usize,
+    /// Mean iterations per step.
+    pub iterations_mean: f64,
+    /// Largest final residual of any accepted step.
+    pub max_residual: f64,
+    /// Whether every step converged.
+    pub converged: bool,
+    /// Warnings raised by the slaves (first 20).
+    pub warnings: Vec<String>,
+}
+
+/// What a dynamic run produced (also when it failed part-way).
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// Accepted steps, the initial state first.
+    pub history: History,
+    /// Coupling statistics.
+    pub coupling: CouplingStats,
+    /// The vehicle's description.
+    pub vehicle: VehicleInfo,
+    /// The bridge's description.
+    pub bridge: BridgeInfo,
+    /// Why the run stopped early, if it did.
+    pub failure: Option<CouplingError>,
+    /// Wall time of the time loop, s.
+    pub wall_time_s: f64,
+}
+
+/// Connects the slaves over `transport` and runs the crossing.
+pub fn run(s: &Scenario, transport: TransportKind) -> Result<RunOutcome, RunError> {
+    let plan = RunPlan::new(s);
+    let mut slaves = transport::connect(transport, &plan.vehicle, &plan.bridge)?;
+    Ok(simulate(s, &plan, &mut slaves, &mut []))
+}
+
+fn record(coupler: &Coupler, tick: Ticks, iterations: usize, residual: f64) -> StepRecord {
+    let loads: &ContactLoads = coupler.loads();
+    let deck: &DeckResponse = coupler.deck();
+    StepRecord {
+        t: tick.as_seconds(),
+        vehicle_x: loads.monitor.front_axle_x_m,
+        deflection_m: deck.monitor_deflection_m[0],
+        moment_nm: deck.monitor_moment_nm[0],
+        contact_force_n: loads.total_force_n(),
+        body_displacement_m: loads.monitor.body_displacement_m,
+        body_acceleration_mps2: loads.monitor.body_acceleration_mps2,
+        body_pitch_rad: loads.monitor.body_pitch_rad,
+        iterations,
+        residual,
+    }
+}
+
+/// The time loop over already connected slaves. Never panics on a coupling
+/// failure: the outcome carries what was computed up to it.
+pub fn simulate(s: &Scenario, plan: &RunPlan, slaves: &mut Slaves, observers: &mut [&mut dyn Observer]) -> RunOutcome {
+    let started = Instant::now();
+    let mut coupler = Coupler::new(&s.coupling);
+    let mut history = History::default();
+    let mut stats = CouplingStats {
+        scheme: s.coupling.scheme.name().into(),
+        acceleration: coupler.acceleration_name().into(),
+        measure: coupler.measure_description(),
+        converged: true,
+        ..CouplingStats::default()
+    };
+    let vehicle = slaves.vehicle.info().clone();
+    let bridge = slaves.bridge.info().clone();
+    let mut failure = None;
+    let mut emit = |rec: StepRecord, history: &mut History| {
+        history.observe(&rec);
+        for o in observers.iter_mut() {
+            o.observe(&rec);
+        }
+    };
+    match coupler.initialize(slaves.vehicle.as_mut(), slaves.bridge.as_mut(), Ticks::ZERO) {
+        Ok(w) => stats.warnings.extend(w),
+        Err(e) => failure = Some(e),
+    }
+    if failure.is_none() {
+        emit(record(&coupler, Ticks::ZERO, 0, 0.0), &mut history);
+        for n in 0..plan.steps {
+            let current = Ticks(n * plan.step.0);
+            match coupler.step(slaves.vehicle.as_mut(), slaves.bridge.as_mut(), n + 1, current, plan.step) {
+                Ok(rep) => {
+                    stats.iterations_total += rep.iterations as u64;
+                    stats.iterations_max = stats.iterations_max.max(rep.iterations);
+                    stats.max_residual = stats.max_residual.max(rep.residual);
+                    for w in rep.warnings {
+                        if stats.warnings.len() < 20 {
+                            stats.warnings.push(format!("step {}: {w}", n + 1));
+                        }
+                    }
+                    emit(record(&coupler, Ticks((n + 1) * plan.step.0), rep.iterations, rep.residual), &mut history);
+                }
+                Err(e) => {
+                    tracing::error!("{e}");
+                    failure = Some(e);
+                    break;
+                }
+            }
+        }
+    }
+    let _ = slaves.vehicle.terminate();
+    let _ = slaves.bridge.terminate();
+    let accepted = history.records.len().saturating_sub(1) as f64;
+    stats.iterations_mean = if accepted > 0.0 { stats.iterations_total as f64 / accepted } else { 0.0 };
+    stats.converged = failure.is_none();
+    RunOutcome { history, coupling: stats, vehicle, bridge, failure, wall_time_s: started.elapsed().as_secs_f64() }
+}
+
+/// Quasi-static reference at the response point: the vehicle's static contact
+/// loads at each recorded position, solved statically (the crawl-speed limit).
+/// Returns `(deflection_m, moment_nm)` per record.
+pub fn static_reference(plan: &RunPlan, vehicle: &VehicleInfo, records: &[StepRecord]) -> Result<Vec<(f64, f64)>, RunError> {
+    let mut cfg = plan.bridge.clone();
+    cfg.params.solver = BridgeSolver::Static;
+    let mut bridge = bridge_proc::BeamBridge::new(&cfg).map_err(TransportError::from)?;
+    let mut loads = ContactLoads { count: vehicle.contacts.len() as u32, ..ContactLoads::default() };
+    let mut deck = DeckResponse::default();
+    let place = |loads: &mut ContactLoads, front_x: f64| {
+        for (i, c) in vehicle.contacts.iter().enumerate() {
+            loads.points[i].x_m = front_x + c.offset_x_m;
+            loads.points[i].y_m = c.y_m;
+            loads.points[i].wheel_id = c.wheel_id;
+            loads.force_down_n[i] = c.static_load_n;
+        }
+    };
+    let mut out = Vec::with_capacity(records.len());
+    let e = RunError::Static;
+    let _ = bridge.enter_initialization_mode(Ticks::ZERO).map_err(e)?;
+    place(&mut loads, records.first().map_or(0.0, |r| r.vehicle_x));
+    bridge.set_inputs(&loads).map_err(e)?;
+    let _ = bridge.exit_initialization_mode().map_err(e)?;
+    let mut tick = Ticks::ZERO;
+    for r in records {
+        place(&mut loads, r.vehicle_x);
+        bridge.set_inputs(&loads).map_err(e)?;
+        let _ = bridge.do_step(tick, plan.step).map_err(e)?;
+        tick = tick.plus(plan.step);
+        bridge.get_outputs(&mut deck).map_err(e)?;
+        out.push((deck.monitor_deflection_m[0], deck.monitor_moment_nm[0]));
+    }
+    Ok(out)
+}
+
+/// Peak values and impact factors.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ImpactFactor {
+    /// IM by deflection: max dynamic / max static − 1.
+    pub impact_factor: f64,
+    /// IM by bending moment.
+    pub impact_factor_moment: f64,
+    /// Max downward deflection of the coupled run, m.
+    pub max_dynamic_deflection_m: f64,
+    /// Max downward deflection of the static reference, m.
+    pub max_static_deflection_m: f64,
+    /// Max sagging moment of the coupled run, N·m.
+    pub max_dynamic_moment_nm: f64,
+    /// Max sagging moment of the static reference, N·m.
+    pub max_static_moment_nm: f64,
+}
+
+impl ImpactFactor {
+    /// From the dynamic records and the static reference.
+    #[must_use]
+    pub fn compute(records: &[StepRecord], stat: &[(f64, f64)]) -> Self {
+        let max = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::NEG_INFINITY, f64::max);
+        let dd = max(&mut records.iter().map(|r| r.deflection_m));
+        let dm = max(&mut records.iter().map(|r| r.moment_nm));
+        let sd = max(&mut stat.iter().map(|s| s.0));
+        let sm = max(&mut stat.iter().map(|s| s.1));
+        let ratio = |d: f64, s: f64| if s > 0.0 { d / s - 1.0 } else { f64::NAN };
+        Self {
+            impact_factor: ratio(dd, sd),
+            impact_factor_moment: ratio(dm, sm),
+            max_dynamic_deflection_m: dd,
+            max_static_deflection_m: sd,
+            max_dynamic_moment_nm: dm,
+            max_static_moment_nm: sm,
+        }
+    }
+}

@@ -1,0 +1,65 @@
+//! Transports: how the orchestrator reaches its slaves.
+//!
+//! The coupling code sees only `dyn VehicleSlave` / `dyn BridgeSlave`; a
+//! transport decides what stands behind them. `inproc` calls the partition
+//! libraries directly in this process.
+
+use interfaces::{BridgeConfig, BridgeSlave, VehicleConfig, VehicleSlave};
+use serde::{Deserialize, Serialize};
+
+/// Which transport connects the orchestrator to its slaves.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum TransportKind {
+    /// Both partitions in this process, called directly through the contract.
+    #[default]
+    Inproc,
+}
+
+impl TransportKind {
+    /// Name for reports.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            TransportKind::Inproc => "inproc",
+        }
+    }
+}
+
+/// Failure to create or reach a slave.
+#[derive(thiserror::Error, Debug)]
+pub enum TransportError {
+    /// The vehicle model could not be built.
+    #[error("vehicle: {0}")]
+    Vehicle(#[from] vehicle_proc::BuildError),
+    /// The bridge model could not be built.
+    #[error("bridge: {0}")]
+    Bridge(#[from] bridge_proc::BuildError),
+}
+
+/// A connected pair of slaves.
+pub struct Slaves {
+    /// The vehicle.
+    pub vehicle: Box<dyn VehicleSlave + Send>,
+    /// The bridge.
+    pub bridge: Box<dyn BridgeSlave + Send>,
+}
+
+impl std::fmt::Debug for Slaves {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Slaves")
+            .field("vehicle", &self.vehicle.info().model)
+            .field("bridge", &self.bridge.info().model)
+            .finish()
+    }
+}
+
+/// Instantiates both slaves over `kind`.
+pub fn connect(kind: TransportKind, vehicle: &VehicleConfig, bridge: &BridgeConfig) -> Result<Slaves, TransportError> {
+    match kind {
+        TransportKind::Inproc => Ok(Slaves {
+            vehicle: Box::new(vehicle_proc::BuiltinVehicle::new(vehicle)?),
+            bridge: Box::new(bridge_proc::BeamBridge::new(bridge)?),
+        }),
+    }
+}

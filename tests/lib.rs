@@ -1,0 +1,66 @@
+//! Shared helpers for vbi's cross-crate and end-to-end tests.
+//!
+//! The tests themselves live in `tests/tests/*.rs`; each asserts a physical or
+//! contractual truth (closed forms, convergence, agreement of two paths).
+
+use std::path::{Path, PathBuf};
+
+use orchestrator::run::{self, RunOutcome};
+use orchestrator::scenario::Scenario;
+use orchestrator::transport::TransportKind;
+
+/// Repository root.
+#[must_use]
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_owned()
+}
+
+/// A shipped scenario file.
+#[must_use]
+pub fn scenario_path(name: &str) -> PathBuf {
+    repo_root().join("scenarios").join(name)
+}
+
+/// Parses scenario text with overrides; panics with the error message.
+#[must_use]
+pub fn scenario(text: &str, overrides: &[&str]) -> Scenario {
+    let o: Vec<String> = overrides.iter().map(|s| (*s).to_owned()).collect();
+    Scenario::from_toml(text, Path::new("<test>"), &o).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Loads a shipped scenario with overrides.
+#[must_use]
+pub fn shipped(name: &str, overrides: &[&str]) -> Scenario {
+    let o: Vec<String> = overrides.iter().map(|s| (*s).to_owned()).collect();
+    Scenario::load(&scenario_path(name), &o).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Runs a scenario in-process; panics if the run fails.
+#[must_use]
+pub fn run_inproc(s: &Scenario) -> RunOutcome {
+    let out = run::run(s, TransportKind::Inproc).unwrap_or_else(|e| panic!("{e}"));
+    if let Some(f) = &out.failure {
+        panic!("run failed: {f}");
+    }
+    out
+}
+
+/// Largest `|a − b|` over two equally long series.
+#[must_use]
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len(), "series lengths differ");
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+}
+
+/// Path of a workspace binary (`vbi`, `vehicle-proc`, `bridge-proc`) next to
+/// the test executable's target directory. Cargo builds them before running
+/// tests because each owning package has integration tests.
+#[must_use]
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test> → target/<profile>/<name>
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let p = dir.join(name);
+    assert!(p.exists(), "{} not built; run `cargo build --workspace --bins` (or `cargo test --workspace`)", p.display());
+    p
+}

@@ -1,0 +1,317 @@
+//! Linear multibody vehicle models assembled from parameters.
+//!
+//! Every built-in vehicle is a linear system `M z̈ + C z̋ + K z = Σ eᵢ Fᵢ` in
+//! coordinates measured **upward from static equilibrium** (so gravity and the
+//! static spring forces cancel), with one tyre spring–damper per wheel between
+//! a DOF and the road surface. The contact force on the deck is
+//! `Fᵢ = F_static,ᵢ + k_t (s − z_w) + c_t (ṡ − ż_w)` with `s = r(x) − w(x)` the
+//! surface elevation (road profile minus downward deck deflection).
+
+use interfaces::params::{MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams};
+use interfaces::VehicleModel;
+use nalgebra::{DMatrix, DVector};
+
+/// One wheel (tyre) of a vehicle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Wheel {
+    /// The DOF the tyre acts on; `None` for a moving force (no dynamics).
+    pub dof: Option<usize>,
+    /// Axle index, 0 = front.
+    pub axle: usize,
+    /// Offset from the front axle, m (≤ 0).
+    pub offset_x_m: f64,
+    /// Lateral offset, m.
+    pub y_m: f64,
+    /// Tyre stiffness, N/m.
+    pub stiffness: f64,
+    /// Tyre damping, N·s/m.
+    pub damping: f64,
+    /// Static load, N (filled in by [`LinearVehicle::new`]).
+    pub static_load_n: f64,
+}
+
+/// A linear vehicle: matrices over its DOFs (tyres excluded) and its wheels.
+#[derive(Clone, Debug)]
+pub struct LinearVehicle {
+    /// Model name.
+    pub name: &'static str,
+    /// DOF names with units.
+    pub dof_names: Vec<String>,
+    /// Mass matrix, kg (kg·m² on rotations).
+    pub m: DMatrix<f64>,
+    /// Damping (suspension only), N·s/m.
+    pub c: DMatrix<f64>,
+    /// Stiffness (suspension only), N/m.
+    pub k: DMatrix<f64>,
+    /// Rigid vertical translation influence vector (1 on vertical DOFs, 0 on rotations).
+    pub r_vertical: DVector<f64>,
+    /// Wheels, front to rear.
+    pub wheels: Vec<Wheel>,
+    /// Index of the first body's bounce DOF and, if any, its pitch DOF.
+    pub body: Option<(usize, Option<usize>)>,
+    /// Total mass, kg.
+    pub total_mass_kg: f64,
+}
+
+impl LinearVehicle {
+    /// Assembles a built-in model; parameters must have passed validation.
+    #[must_use]
+    pub fn new(model: &VehicleModel, gravity: f64) -> Self {
+        let mut v = match model {
+            VehicleModel::MovingForce(p) => moving_force(p, gravity),
+            VehicleModel::SprungMass(p) => sprung_mass(p),
+            VehicleModel::QuarterCar(p) => quarter_car(p),
+            VehicleModel::PlanarTruck(p) => planar_truck(p),
+        };
+        v.compute_static_loads(gravity);
+        v
+    }
+
+    /// Number of DOFs.
+    #[must_use]
+    pub fn dofs(&self) -> usize {
+        self.m.nrows()
+    }
+
+    /// K and C with the tyres added (rigid road below the tyres).
+    #[must_use]
+    pub fn with_tyres(&self) -> (DMatrix<f64>, DMatrix<f64>) {
+        let mut k = self.k.clone();
+        let mut c = self.c.clone();
+        for w in &self.wheels {
+            if let Some(d) = w.dof {
+                k[(d, d)] += w.stiffness;
+                c[(d, d)] += w.damping;
+            }
+        }
+        (k, c)
+    }
+
+    /// Static wheel loads from equilibrium on a rigid, flat road:
+    /// `K_tot z = −g M r`, load = `−k_t z_w` (tyre compression).
+    fn compute_static_loads(&mut self, gravity: f64) {
+        if self.dofs() == 0 {
+            return; // moving forces carry their loads already
+        }
+        let (k_tot, _) = self.with_tyres();
+        let g = -(&self.m * &self.r_vertical) * gravity;
+        let z = k_tot.lu().solve(&g).expect("vehicle stiffness with tyres is non-singular");
+        for w in &mut self.wheels {
+            let d = w.dof.expect("dynamic vehicle wheels act on a DOF");
+            w.static_load_n = -w.stiffness * z[d];
+        }
+    }
+
+    /// Static axle loads, N, front to rear.
+    #[must_use]
+    pub fn static_axle_loads(&self) -> Vec<f64> {
+        let n = self.wheels.iter().map(|w| w.axle + 1).max().unwrap_or(0);
+        let mut loads = vec![0.0; n];
+        for w in &self.wheels {
+            loads[w.axle] += w.static_load_n;
+        }
+        loads
+    }
+
+    /// Undamped natural frequencies on a rigid road, Hz, ascending.
+    #[must_use]
+    pub fn frequencies_hz(&self) -> Vec<f64> {
+        let n = self.dofs();
+        if n == 0 {
+            return Vec::new();
+        }
+        let (k_tot, _) = self.with_tyres();
+        let Some(chol) = self.m.clone().cholesky() else { return Vec::new() };
+        let l = chol.l();
+        let Some(x) = l.solve_lower_triangular(&k_tot) else { return Vec::new() };
+        let Some(a) = l.solve_lower_triangular(&x.transpose()) else { return Vec::new() };
+        let a = (&a + a.transpose()) * 0.5;
+        let mut f: Vec<f64> = a
+            .symmetric_eigenvalues()
+            .iter()
+            .map(|&l| l.max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
+            .collect();
+        f.sort_by(f64::total_cmp);
+        f
+    }
+}
+
+fn moving_force(p: &MovingForceParams, gravity: f64) -> LinearVehicle {
+    let mut offset = 0.0;
+    let wheels = p
+        .axle_loads
+        .iter()
+        .enumerate()
+        .map(|(i, &load)| {
+            if i > 0 {
+                offset -= p.axle_spacings[i - 1];
+            }
+            Wheel { dof: None, axle: i, offset_x_m: offset, y_m: 0.0, stiffness: 0.0, damping: 0.0, static_load_n: load }
+        })
+        .collect();
+    LinearVehicle {
+        name: "moving-force",
+        dof_names: Vec::new(),
+        m: DMatrix::zeros(0, 0),
+        c: DMatrix::zeros(0, 0),
+        k: DMatrix::zeros(0, 0),
+        r_vertical: DVector::zeros(0),
+        wheels,
+        body: None,
+        total_mass_kg: p.axle_loads.iter().sum::<f64>() / gravity,
+    }
+}
+
+fn sprung_mass(p: &SprungMassParams) -> LinearVehicle {
+    LinearVehicle {
+        name: "sprung-mass",
+        dof_names: vec!["mass_bounce_m".into()],
+        m: DMatrix::from_element(1, 1, p.mass),
+        c: DMatrix::zeros(1, 1),
+        k: DMatrix::zeros(1, 1),
+        r_vertical: DVector::from_element(1, 1.0),
+        wheels: vec![Wheel {
+            dof: Some(0),
+            axle: 0,
+            offset_x_m: 0.0,
+            y_m: 0.0,
+            stiffness: p.stiffness,
+            damping: p.damping,
+            static_load_n: 0.0,
+        }],
+        body: Some((0, None)),
+        total_mass_kg: p.mass,
+    }
+}
+
+/// Adds a spring–damper between `Σ tᵢ zᵢ` and ground-free DOFs: `K += k t tᵀ`.
+fn add_link(k: &mut DMatrix<f64>, c: &mut DMatrix<f64>, t: &[(usize, f64)], stiffness: f64, damping: f64) {
+    for &(i, ti) in t {
+        for &(j, tj) in t {
+            k[(i, j)] += stiffness * ti * tj;
+            c[(i, j)] += damping * ti * tj;
+        }
+    }
+}
+
+fn quarter_car(p: &QuarterCarParams) -> LinearVehicle {
+    let mut k = DMatrix::zeros(2, 2);
+    let mut c = DMatrix::zeros(2, 2);
+    add_link(&mut k, &mut c, &[(0, 1.0), (1, -1.0)], p.suspension_stiffness, p.suspension_damping);
+    LinearVehicle {
+        name: "quarter-car",
+        dof_names: vec!["sprung_bounce_m".into(), "unsprung_bounce_m".into()],
+        m: DMatrix::from_diagonal(&DVector::from_vec(vec![p.sprung_mass, p.unsprung_mass])),
+        c,
+        k,
+        r_vertical: DVector::from_element(2, 1.0),
+        wheels: vec![Wheel {
+            dof: Some(1),
+            axle: 0,
+            offset_x_m: 0.0,
+            y_m: 0.0,
+            stiffness: p.tyre_stiffness,
+            damping: p.tyre_damping,
+            static_load_n: 0.0,
+        }],
+        body: Some((0, None)),
+        total_mass_kg: p.sprung_mass + p.unsprung_mass,
+    }
+}
+
+fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
+    let na = p.axle_positions.len();
+    let n = 2 + na;
+    let mut mdiag = vec![p.body_mass, p.pitch_inertia];
+    mdiag.extend_from_slice(&p.unsprung_masses);
+    let mut k = DMatrix::zeros(n, n);
+    let mut c = DMatrix::zeros(n, n);
+    let mut dof_names = vec!["body_bounce_m".to_string(), "body_pitch_rad".to_string()];
+    let mut r = vec![1.0, 0.0];
+    let front = p.axle_positions[0];
+    let mut wheels = Vec::with_capacity(na);
+    for i in 0..na {
+        let a = p.axle_positions[i];
+        // Suspension stretch: z_axle − (z_body + a θ).
+        add_link(&mut k, &mut c, &[(2 + i, 1.0), (0, -1.0), (1, -a)], p.suspension_stiffnesses[i], p.suspension_dampings[i]);
+        dof_names.push(format!("axle{}_bounce_m", i + 1));
+        r.push(1.0);
+        wheels.push(Wheel {
+            dof: Some(2 + i),
+            axle: i,
+            offset_x_m: a - front,
+            y_m: 0.0,
+            stiffness: p.tyre_stiffnesses[i],
+            damping: p.tyre_dampings[i],
+            static_load_n: 0.0,
+        });
+    }
+    LinearVehicle {
+        name: "planar-truck",
+        dof_names,
+        m: DMatrix::from_diagonal(&DVector::from_vec(mdiag)),
+        c,
+        k,
+        r_vertical: DVector::from_vec(r),
+        wheels,
+        body: Some((0, Some(1))),
+        total_mass_kg: p.body_mass + p.unsprung_masses.iter().sum::<f64>(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::GRAVITY_MPS2 as G;
+
+    fn qc() -> QuarterCarParams {
+        QuarterCarParams {
+            sprung_mass: 4000.0,
+            unsprung_mass: 400.0,
+            suspension_stiffness: 2.0e5,
+            suspension_damping: 0.0,
+            tyre_stiffness: 1.6e6,
+            tyre_damping: 0.0,
+        }
+    }
+
+    #[test]
+    fn quarter_car_frequencies_match_two_dof_closed_form() {
+        let p = qc();
+        let v = LinearVehicle::new(&VehicleModel::QuarterCar(p.clone()), G);
+        // det(K − ω² M) = 0 for [[ks, −ks], [−ks, ks + kt]], diag(ms, mu).
+        let (ms, mu, ks, kt) = (p.sprung_mass, p.unsprung_mass, p.suspension_stiffness, p.tyre_stiffness);
+        let b = ks / ms + (ks + kt) / mu;
+        let cc = ks * kt / (ms * mu);
+        let disc = (b * b - 4.0 * cc).sqrt();
+        let w1 = ((b - disc) / 2.0).sqrt();
+        let w2 = ((b + disc) / 2.0).sqrt();
+        let f = v.frequencies_hz();
+        let tp = 2.0 * std::f64::consts::PI;
+        assert!((f[0] - w1 / tp).abs() / (w1 / tp) < 1e-12, "{f:?}");
+        assert!((f[1] - w2 / tp).abs() / (w2 / tp) < 1e-12, "{f:?}");
+    }
+
+    #[test]
+    fn static_loads_balance_weight_and_follow_lever_rule() {
+        let p = PlanarTruckParams {
+            body_mass: 20000.0,
+            pitch_inertia: 1.0e5,
+            axle_positions: vec![3.0, -2.0],
+            unsprung_masses: vec![600.0, 1000.0],
+            suspension_stiffnesses: vec![5e5, 1e6],
+            suspension_dampings: vec![1e4, 2e4],
+            tyre_stiffnesses: vec![1.5e6, 3e6],
+            tyre_dampings: vec![0.0, 0.0],
+        };
+        let v = LinearVehicle::new(&VehicleModel::PlanarTruck(p), G);
+        let loads = v.static_axle_loads();
+        // Two axles: statically determinate lever rule for the body, plus unsprung weights.
+        let front = 20000.0 * G * 2.0 / 5.0 + 600.0 * G;
+        let rear = 20000.0 * G * 3.0 / 5.0 + 1000.0 * G;
+        assert!((loads[0] - front).abs() < 1e-6 * front, "{loads:?}");
+        assert!((loads[1] - rear).abs() < 1e-6 * rear, "{loads:?}");
+        assert!((loads.iter().sum::<f64>() - v.total_mass_kg * G).abs() < 1e-6);
+        assert_eq!(v.wheels[1].offset_x_m, -5.0);
+    }
+}

@@ -1,0 +1,292 @@
+//! The vehicle as a co-simulation slave ([`interfaces::VehicleSlave`]).
+
+use interfaces::newmark::Newmark;
+use interfaces::{
+    CoSimSlave, ContactLayout, ContactLoads, DeckResponse, Lifecycle, SlaveError, SlaveState,
+    StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
+};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+use crate::model::LinearVehicle;
+use crate::road::{Road, Smooth};
+
+/// Failure to build a vehicle from its parameters.
+#[derive(thiserror::Error, Debug)]
+pub enum BuildError {
+    /// A parameter is out of range.
+    #[error("invalid vehicle parameters: {}", .0.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))]
+    Invalid(Vec<interfaces::ParamError>),
+    /// Too many contact points for the interface.
+    #[error("the vehicle has {0} contact points; the interface carries at most {MAX_CONTACTS}")]
+    TooManyContacts(usize),
+    /// The mass matrix is singular.
+    #[error("vehicle mass matrix is not positive definite")]
+    SingularMass,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct State {
+    tick: Ticks,
+    z: DVector<f64>,
+    zd: DVector<f64>,
+    zdd: DVector<f64>,
+}
+
+/// A built-in linear vehicle driving at constant speed.
+#[derive(Debug)]
+pub struct BuiltinVehicle {
+    info: VehicleInfo,
+    lifecycle: Lifecycle,
+    vehicle: LinearVehicle,
+    config: VehicleConfig,
+    road: Box<dyn Road>,
+    k_tot: DMatrix<f64>,
+    c_tot: DMatrix<f64>,
+    m_chol: Option<Cholesky<f64, Dyn>>,
+    factor: Option<(Ticks, Cholesky<f64, Dyn>)>,
+    deck: DeckResponse,
+    state: State,
+    checkpoint: Option<State>,
+    start: Ticks,
+}
+
+impl BuiltinVehicle {
+    /// Instantiates the vehicle (FMI `instantiate`) on a smooth road.
+    pub fn new(config: &VehicleConfig) -> Result<Self, BuildError> {
+        Self::with_road(config, Box::new(Smooth))
+    }
+
+    /// Instantiates the vehicle on a given road profile.
+    pub fn with_road(config: &VehicleConfig, road: Box<dyn Road>) -> Result<Self, BuildError> {
+        let errors = config.model.validate();
+        if !errors.is_empty() {
+            return Err(BuildError::Invalid(errors));
+        }
+        let vehicle = LinearVehicle::new(&config.model, config.gravity_mps2);
+        if vehicle.wheels.len() > MAX_CONTACTS {
+            return Err(BuildError::TooManyContacts(vehicle.wheels.len()));
+        }
+        let (k_tot, c_tot) = vehicle.with_tyres();
+        let m_chol = if vehicle.dofs() > 0 {
+            Some(vehicle.m.clone().cholesky().ok_or(BuildError::SingularMass)?)
+        } else {
+            None
+        };
+        let contacts = vehicle
+            .wheels
+            .iter()
+            .enumerate()
+            .map(|(i, w)| ContactLayout {
+                wheel_id: i as u32,
+                axle: w.axle as u32,
+                offset_x_m: w.offset_x_m,
+                y_m: w.y_m,
+                static_load_n: w.static_load_n,
+            })
+            .collect::<Vec<_>>();
+        let info = VehicleInfo {
+            model: vehicle.name.to_string(),
+            dof_names: vehicle.dof_names.clone(),
+            total_mass_kg: vehicle.total_mass_kg,
+            static_axle_loads_n: vehicle.static_axle_loads(),
+            wheelbase_m: -contacts.iter().map(|c| c.offset_x_m).fold(0.0, f64::min),
+            contacts,
+            frequencies_hz: vehicle.frequencies_hz(),
+        };
+        let n = vehicle.dofs();
+        let zero = DVector::zeros(n);
+        let mut deck = DeckResponse::default();
+        deck.count = vehicle.wheels.len() as u32;
+        Ok(Self {
+            info,
+            lifecycle: Lifecycle::default(),
+            config: config.clone(),
+            road,
+            k_tot,
+            c_tot,
+            m_chol,
+            factor: None,
+            deck,
+            state: State { tick: Ticks::ZERO, z: zero.clone(), zd: zero.clone(), zdd: zero },
+            checkpoint: None,
+            start: Ticks::ZERO,
+            vehicle,
+        })
+    }
+
+    /// The assembled model.
+    #[must_use]
+    pub fn model(&self) -> &LinearVehicle {
+        &self.vehicle
+    }
+
+    /// Front-axle position at `tick`, m. Computed from the tick, never accumulated.
+    #[must_use]
+    pub fn front_axle_x(&self, tick: Ticks) -> f64 {
+        self.config.front_axle_start_m + self.config.speed_mps * tick.as_seconds()
+    }
+
+    /// Surface elevation `s = r − w` (up positive) and its rate at wheel `i`
+    /// under the current deck inputs, at time `tick`.
+    fn surface(&self, i: usize, tick: Ticks) -> (f64, f64) {
+        let w = &self.vehicle.wheels[i];
+        let x = self.front_axle_x(tick) + w.offset_x_m;
+        let (r, dr) = self.road.elevation_and_slope(x, w.y_m);
+        let v = self.config.speed_mps;
+        // Total derivative along the path: d/dt[r(x_c)] = v r′; the deck rate
+        // already includes ∂w/∂t + v ∂w/∂x.
+        (r - self.deck.deflection_m[i], v * dr - self.deck.deflection_rate_mps[i])
+    }
+
+    /// Road/deck excitation vector `Σ eᵢ (k_t s + c_t ṡ)` at `tick`.
+    fn excitation(&self, tick: Ticks) -> DVector<f64> {
+        let mut f = DVector::zeros(self.vehicle.dofs());
+        for (i, w) in self.vehicle.wheels.iter().enumerate() {
+            if let Some(d) = w.dof {
+                let (s, sd) = self.surface(i, tick);
+                f[d] += w.stiffness * s + w.damping * sd;
+            }
+        }
+        f
+    }
+}
+
+impl CoSimSlave for BuiltinVehicle {
+    type Input = DeckResponse;
+    type Output = ContactLoads;
+    type Info = VehicleInfo;
+
+    fn info(&self) -> &VehicleInfo {
+        &self.info
+    }
+
+    fn state(&self) -> SlaveState {
+        self.lifecycle.state()
+    }
+
+    fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.enter_initialization()?;
+        // Static equilibrium: z = 0 is the loaded equilibrium on a flat road.
+        self.start = start;
+        self.state.tick = start;
+        self.state.z.fill(0.0);
+        self.state.zd.fill(0.0);
+        self.state.zdd.fill(0.0);
+        Ok(StepOutcome::Ok)
+    }
+
+    fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.exit_initialization()?;
+        // Consistent initial acceleration for whatever surface the wheels start on.
+        if let Some(chol) = &self.m_chol {
+            let f = self.excitation(self.state.tick);
+            self.state.zdd = chol.solve(&f);
+        }
+        Ok(StepOutcome::Ok)
+    }
+
+    fn set_inputs(&mut self, input: &DeckResponse) -> Result<(), SlaveError> {
+        self.lifecycle.require_io("set_inputs")?;
+        if input.count as usize != self.vehicle.wheels.len() {
+            return Err(SlaveError::InvalidInput(format!(
+                "deck response has {} contact entries, the vehicle has {} contact points",
+                input.count,
+                self.vehicle.wheels.len()
+            )));
+        }
+        self.deck = *input;
+        Ok(())
+    }
+
+    fn get_outputs(&mut self, out: &mut ContactLoads) -> Result<(), SlaveError> {
+        self.lifecycle.require_io("get_outputs")?;
+        let tick = self.state.tick;
+        let x_front = self.front_axle_x(tick);
+        out.tick = tick.0;
+        out.count = self.vehicle.wheels.len() as u32;
+        for (i, w) in self.vehicle.wheels.iter().enumerate() {
+            let p = &mut out.points[i];
+            p.x_m = x_front + w.offset_x_m;
+            p.y_m = w.y_m;
+            p.vx_mps = self.config.speed_mps;
+            p.wheel_id = i as u32;
+            out.force_down_n[i] = match w.dof {
+                None => w.static_load_n,
+                Some(d) => {
+                    let (s, sd) = self.surface(i, tick);
+                    w.static_load_n
+                        + w.stiffness * (s - self.state.z[d])
+                        + w.damping * (sd - self.state.zd[d])
+                }
+            };
+        }
+        out.monitor.front_axle_x_m = x_front;
+        if let Some((b, pitch)) = self.vehicle.body {
+            out.monitor.body_displacement_m = self.state.z[b];
+            out.monitor.body_acceleration_mps2 = self.state.zdd[b];
+            out.monitor.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
+        }
+        Ok(())
+    }
+
+    fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.require_step_mode("do_step")?;
+        if current != self.state.tick {
+            return Err(SlaveError::TimeMismatch { requested: current.0, actual: self.state.tick.0 });
+        }
+        if step.0 == 0 {
+            return Err(SlaveError::InvalidInput("step of zero ticks".into()));
+        }
+        let next = current.plus(step);
+        let n = self.vehicle.dofs();
+        if n > 0 {
+            let nm = Newmark::average_acceleration(step.as_seconds());
+            if self.factor.as_ref().map(|(t, _)| *t) != Some(step) {
+                let k_eff = &self.k_tot + &self.vehicle.m * nm.a0 + &self.c_tot * nm.a1;
+                let chol = k_eff
+                    .cholesky()
+                    .ok_or_else(|| SlaveError::Fatal("vehicle effective stiffness not positive definite".into()))?;
+                self.factor = Some((step, chol));
+            }
+            let mut rhs = self.excitation(next);
+            let s = &self.state;
+            let mut hm = DVector::zeros(n);
+            let mut hc = DVector::zeros(n);
+            for i in 0..n {
+                (hm[i], hc[i]) = nm.history(s.z[i], s.zd[i], s.zdd[i]);
+            }
+            rhs.gemv(1.0, &self.vehicle.m, &hm, 1.0);
+            rhs.gemv(1.0, &self.c_tot, &hc, 1.0);
+            let z_new = self.factor.as_ref().expect("factor built above").1.solve(&rhs);
+            let s = &mut self.state;
+            for i in 0..n {
+                let (vn, an) = nm.update(s.z[i], s.zd[i], s.zdd[i], z_new[i]);
+                s.zd[i] = vn;
+                s.zdd[i] = an;
+            }
+            s.z = z_new;
+        }
+        self.state.tick = next;
+        Ok(StepOutcome::Ok)
+    }
+
+    fn save_state(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.require_step_mode("save_state")?;
+        match &mut self.checkpoint {
+            Some(c) => c.clone_from(&self.state),
+            None => self.checkpoint = Some(self.state.clone()),
+        }
+        Ok(())
+    }
+
+    fn restore_state(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.require_step_mode("restore_state")?;
+        let c = self.checkpoint.as_ref().ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
+        self.state.clone_from(c);
+        Ok(())
+    }
+
+    fn terminate(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.terminate()
+    }
+}
