@@ -12,7 +12,10 @@ use orchestrator::transport::TransportKind;
 /// Repository root.
 #[must_use]
 pub fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_owned()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_owned()
 }
 
 /// A shipped scenario file.
@@ -49,7 +52,10 @@ pub fn run_inproc(s: &Scenario) -> RunOutcome {
 #[must_use]
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len(), "series lengths differ");
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Path of a workspace binary (`vbi`, `vehicle-proc`, `bridge-proc`) next to
@@ -59,8 +65,15 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test> → target/<profile>/<name>
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
     let p = dir.join(name);
-    assert!(p.exists(), "{} not built; run `cargo build --workspace --bins` (or `cargo test --workspace`)", p.display());
+    assert!(
+        p.exists(),
+        "{} not built; run `cargo build --workspace --bins` (or `cargo test --workspace`)",
+        p.display()
+    );
     p
 }

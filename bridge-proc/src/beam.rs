@@ -88,7 +88,11 @@ impl BeamModel {
             for e in 1..=ne {
                 // Node positions from the span start, not accumulated increments,
                 // so supports sit exactly at the span ends.
-                nodes_x.push(if e == ne { x0 + span } else { x0 + span * e as f64 / ne as f64 });
+                nodes_x.push(if e == ne {
+                    x0 + span
+                } else {
+                    x0 + span * e as f64 / ne as f64
+                });
             }
             x0 += span;
             supports_x.push(x0);
@@ -130,7 +134,16 @@ impl BeamModel {
                 }
             }
         }
-        Self { nodes_x, supports_x, free_index, n_free, ei, mass_per_length: mu, k, m }
+        Self {
+            nodes_x,
+            supports_x,
+            free_index,
+            n_free,
+            ei,
+            mass_per_length: mu,
+            k,
+            m,
+        }
     }
 
     /// Total length, m.
@@ -163,7 +176,9 @@ impl BeamModel {
     /// under a point load has a kink; the average is the usual nodal recovery).
     #[must_use]
     pub fn curvature_at(&self, u: &[f64], x: f64) -> f64 {
-        let Some(loc) = self.locate(x) else { return 0.0 };
+        let Some(loc) = self.locate(x) else {
+            return 0.0;
+        };
         let here = loc.field(u).curvature;
         // Is x (within round-off) an interior node? Then average with the left element.
         let i = self.nodes_x.partition_point(|&nx| nx < x - 1e-9);
@@ -172,11 +187,16 @@ impl BeamModel {
             let l = self.nodes_x[e + 1] - self.nodes_x[e];
             let (_, _, ddn) = hermite(1.0, l);
             let dofs = [2 * e, 2 * e + 1, 2 * e + 2, 2 * e + 3].map(|g| self.free_index[g]);
-            let left: f64 = (0..4).filter(|&k| dofs[k] != FIXED).map(|k| ddn[k] * u[dofs[k]]).sum();
+            let left: f64 = (0..4)
+                .filter(|&k| dofs[k] != FIXED)
+                .map(|k| ddn[k] * u[dofs[k]])
+                .sum();
             let (_, _, ddn_r) = hermite(0.0, self.nodes_x[i + 1] - self.nodes_x[i]);
             let dofs_r = [2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3].map(|g| self.free_index[g]);
-            let right: f64 =
-                (0..4).filter(|&k| dofs_r[k] != FIXED).map(|k| ddn_r[k] * u[dofs_r[k]]).sum();
+            let right: f64 = (0..4)
+                .filter(|&k| dofs_r[k] != FIXED)
+                .map(|k| ddn_r[k] * u[dofs_r[k]])
+                .sum();
             return 0.5 * (left + right);
         }
         here
@@ -207,7 +227,12 @@ impl BeamModel {
 pub fn hermite(xi: f64, l: f64) -> ([f64; 4], [f64; 4], [f64; 4]) {
     let x2 = xi * xi;
     let x3 = x2 * xi;
-    let n = [1.0 - 3.0 * x2 + 2.0 * x3, l * (xi - 2.0 * x2 + x3), 3.0 * x2 - 2.0 * x3, l * (x3 - x2)];
+    let n = [
+        1.0 - 3.0 * x2 + 2.0 * x3,
+        l * (xi - 2.0 * x2 + x3),
+        3.0 * x2 - 2.0 * x3,
+        l * (x3 - x2),
+    ];
     let dn = [
         (-6.0 * xi + 6.0 * x2) / l,
         1.0 - 4.0 * xi + 3.0 * x2,
@@ -274,7 +299,10 @@ mod tests {
         let (mu, l) = (1000.0, 2.5);
         let me = element_mass(mu, l);
         let r = [1.0, 0.0, 1.0, 0.0];
-        let total: f64 = (0..4).flat_map(|a| (0..4).map(move |b| (a, b))).map(|(a, b)| r[a] * me[a][b] * r[b]).sum();
+        let total: f64 = (0..4)
+            .flat_map(|a| (0..4).map(move |b| (a, b)))
+            .map(|(a, b)| r[a] * me[a][b] * r[b])
+            .sum();
         assert!((total - mu * l).abs() < 1e-9);
     }
 

@@ -31,13 +31,22 @@ impl Modes {
     /// The lowest `count` modes of `(K, M)`.
     pub fn solve(k: &DMatrix<f64>, m: &DMatrix<f64>, count: usize) -> Result<Self, ModalError> {
         let n = k.nrows();
-        let chol = m.clone().cholesky().ok_or(ModalError::MassNotPositiveDefinite)?;
+        let chol = m
+            .clone()
+            .cholesky()
+            .ok_or(ModalError::MassNotPositiveDefinite)?;
         let l = chol.l();
         // X = L⁻¹ K, then A = L⁻¹ Xᵀ (= L⁻¹ K L⁻ᵀ, K symmetric).
-        let x = l.solve_lower_triangular(k).ok_or(ModalError::MassNotPositiveDefinite)?;
-        let a = l.solve_lower_triangular(&x.transpose()).ok_or(ModalError::MassNotPositiveDefinite)?;
+        let x = l
+            .solve_lower_triangular(k)
+            .ok_or(ModalError::MassNotPositiveDefinite)?;
+        let a = l
+            .solve_lower_triangular(&x.transpose())
+            .ok_or(ModalError::MassNotPositiveDefinite)?;
         let a_faer = Mat::<f64>::from_fn(n, n, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
-        let evd = a_faer.self_adjoint_eigen(Side::Lower).map_err(|_| ModalError::NoConvergence)?;
+        let evd = a_faer
+            .self_adjoint_eigen(Side::Lower)
+            .map_err(|_| ModalError::NoConvergence)?;
         let s = evd.S().column_vector();
         let u = evd.U();
         let count = count.min(n);
@@ -47,7 +56,9 @@ impl Modes {
         for j in 0..count {
             omega.push(s[j].max(0.0).sqrt());
             let y = DVector::from_fn(n, |i, _| u[(i, j)]);
-            let mut phi = lt.solve_upper_triangular(&y).ok_or(ModalError::MassNotPositiveDefinite)?;
+            let mut phi = lt
+                .solve_upper_triangular(&y)
+                .ok_or(ModalError::MassNotPositiveDefinite)?;
             // Sign convention: the largest component positive (deterministic output).
             let imax = phi.iamax();
             if phi[imax] < 0.0 {
@@ -61,7 +72,10 @@ impl Modes {
     /// Frequencies, Hz.
     #[must_use]
     pub fn frequencies_hz(&self) -> Vec<f64> {
-        self.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect()
+        self.omega
+            .iter()
+            .map(|w| w / (2.0 * std::f64::consts::PI))
+            .collect()
     }
 }
 
@@ -76,7 +90,10 @@ mod tests {
         let k = DMatrix::from_row_slice(2, 2, &[2.0 * k0, -k0, -k0, k0]);
         let m = DMatrix::identity(2, 2);
         let modes = Modes::solve(&k, &m, 2).unwrap();
-        let expect = [(k0 * (3.0 - 5f64.sqrt()) / 2.0).sqrt(), (k0 * (3.0 + 5f64.sqrt()) / 2.0).sqrt()];
+        let expect = [
+            (k0 * (3.0 - 5f64.sqrt()) / 2.0).sqrt(),
+            (k0 * (3.0 + 5f64.sqrt()) / 2.0).sqrt(),
+        ];
         for j in 0..2 {
             assert!((modes.omega[j] - expect[j]).abs() < 1e-12);
             let phi = modes.shapes.column(j);

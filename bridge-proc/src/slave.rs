@@ -48,8 +48,14 @@ enum Solver {
         /// Residual flexibility `K⁻¹ − Φ Ω⁻² Φᵀ` of the truncated modes, if corrected.
         residual_flexibility: Option<DMatrix<f64>>,
     },
-    Direct { c: DMatrix<f64>, m_chol: Cholesky<f64, Dyn>, factor: Option<(Ticks, Cholesky<f64, Dyn>)> },
-    Static { k_chol: Cholesky<f64, Dyn> },
+    Direct {
+        c: DMatrix<f64>,
+        m_chol: Cholesky<f64, Dyn>,
+        factor: Option<(Ticks, Cholesky<f64, Dyn>)>,
+    },
+    Static {
+        k_chol: Cholesky<f64, Dyn>,
+    },
 }
 
 /// A Euler–Bernoulli beam bridge, integrated by modal superposition, direct
@@ -92,7 +98,12 @@ impl BeamBridge {
         let solver = match p.solver {
             BridgeSolver::Modal => {
                 let residual_flexibility = if p.static_correction && n_modes < n {
-                    let k_inv = beam.k.clone().cholesky().ok_or(BuildError::Singular)?.inverse();
+                    let k_inv = beam
+                        .k
+                        .clone()
+                        .cholesky()
+                        .ok_or(BuildError::Singular)?
+                        .inverse();
                     let mut r = k_inv;
                     for (j, w) in modes.omega.iter().enumerate() {
                         let phi = modes.shapes.column(j);
@@ -102,7 +113,11 @@ impl BeamBridge {
                 } else {
                     None
                 };
-                Solver::Modal { zeta: p.damping_ratio, count: n_modes, residual_flexibility }
+                Solver::Modal {
+                    zeta: p.damping_ratio,
+                    count: n_modes,
+                    residual_flexibility,
+                }
             }
             BridgeSolver::Direct => {
                 // Rayleigh damping C = α M + β K with ζ on modes 1 and 2.
@@ -114,12 +129,20 @@ impl BeamBridge {
                     (2.0 * zeta * w1 * w2 / (w1 + w2), 2.0 * zeta / (w1 + w2))
                 };
                 let c = &beam.m * alpha + &beam.k * beta;
-                let m_chol = beam.m.clone().cholesky().ok_or(BuildError::Modal(ModalError::MassNotPositiveDefinite))?;
-                Solver::Direct { c, m_chol, factor: None }
+                let m_chol = beam
+                    .m
+                    .clone()
+                    .cholesky()
+                    .ok_or(BuildError::Modal(ModalError::MassNotPositiveDefinite))?;
+                Solver::Direct {
+                    c,
+                    m_chol,
+                    factor: None,
+                }
             }
-            BridgeSolver::Static => {
-                Solver::Static { k_chol: beam.k.clone().cholesky().ok_or(BuildError::Singular)? }
-            }
+            BridgeSolver::Static => Solver::Static {
+                k_chol: beam.k.clone().cholesky().ok_or(BuildError::Singular)?,
+            },
         };
         let dim = match solver {
             Solver::Modal { count, .. } => count,
@@ -135,7 +158,10 @@ impl BeamBridge {
         };
         let zero = DVector::zeros(dim);
         let n_corr = match &solver {
-            Solver::Modal { residual_flexibility: Some(_), .. } => n,
+            Solver::Modal {
+                residual_flexibility: Some(_),
+                ..
+            } => n,
             _ => 0,
         };
         Ok(Self {
@@ -231,7 +257,10 @@ impl CoSimSlave for BeamBridge {
         // Consistent initial acceleration M ẍ₀ = F₀ (at rest: no K, C terms).
         self.assemble_loads();
         match &self.solver {
-            Solver::Modal { residual_flexibility, .. } => {
+            Solver::Modal {
+                residual_flexibility,
+                ..
+            } => {
                 self.state.xdd = self.modes.shapes.tr_mul(&self.rhs);
                 // The truncated modes respond quasi-statically from the start.
                 if let Some(r) = residual_flexibility {
@@ -280,7 +309,10 @@ impl CoSimSlave for BeamBridge {
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.require_step_mode("do_step")?;
         if current != self.state.tick {
-            return Err(SlaveError::TimeMismatch { requested: current.0, actual: self.state.tick.0 });
+            return Err(SlaveError::TimeMismatch {
+                requested: current.0,
+                actual: self.state.tick.0,
+            });
         }
         if step.0 == 0 {
             return Err(SlaveError::InvalidInput("step of zero ticks".into()));
@@ -288,7 +320,11 @@ impl CoSimSlave for BeamBridge {
         let nm = Newmark::average_acceleration(step.as_seconds());
         self.assemble_loads();
         match &mut self.solver {
-            Solver::Modal { zeta, count, residual_flexibility } => {
+            Solver::Modal {
+                zeta,
+                count,
+                residual_flexibility,
+            } => {
                 let f = self.modes.shapes.tr_mul(&self.rhs);
                 let s = &mut self.state;
                 if let Some(r) = residual_flexibility {
@@ -298,7 +334,8 @@ impl CoSimSlave for BeamBridge {
                 }
                 for j in 0..*count {
                     let w = self.modes.omega[j];
-                    let (q, qd, qdd) = nm.step_scalar(2.0 * *zeta * w, w * w, s.x[j], s.xd[j], s.xdd[j], f[j]);
+                    let (q, qd, qdd) =
+                        nm.step_scalar(2.0 * *zeta * w, w * w, s.x[j], s.xd[j], s.xdd[j], f[j]);
                     s.x[j] = q;
                     s.xd[j] = qd;
                     s.xdd[j] = qdd;
@@ -307,9 +344,9 @@ impl CoSimSlave for BeamBridge {
             Solver::Direct { c, factor, .. } => {
                 if factor.as_ref().map(|(t, _)| *t) != Some(step) {
                     let k_eff = &self.beam.k + &self.beam.m * nm.a0 + &*c * nm.a1;
-                    let chol = k_eff
-                        .cholesky()
-                        .ok_or_else(|| SlaveError::Fatal("effective stiffness not positive definite".into()))?;
+                    let chol = k_eff.cholesky().ok_or_else(|| {
+                        SlaveError::Fatal("effective stiffness not positive definite".into())
+                    })?;
                     *factor = Some((step, chol));
                 }
                 let s = &mut self.state;
@@ -351,7 +388,10 @@ impl CoSimSlave for BeamBridge {
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        let c = self.checkpoint.as_ref().ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
+        let c = self
+            .checkpoint
+            .as_ref()
+            .ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
         self.state.clone_from(c);
         self.update_physical();
         Ok(())

@@ -27,7 +27,9 @@ pub mod params;
 pub mod slave;
 pub mod time;
 
-pub use data::{ContactLoads, ContactPoint, DeckResponse, VehicleMonitor, MAX_CONTACTS, MAX_MONITORS};
+pub use data::{
+    ContactLoads, ContactPoint, DeckResponse, VehicleMonitor, MAX_CONTACTS, MAX_MONITORS,
+};
 pub use params::{
     BridgeConfig, BridgeParams, BridgeSolver, ParamError, VehicleConfig, VehicleModel, GRAVITY_MPS2,
 };

@@ -83,7 +83,15 @@ impl Newmark {
     /// for decoupled modal equations. Returns `(q, q̇, q̈)` at `tₙ₊₁`.
     #[inline]
     #[must_use]
-    pub fn step_scalar(&self, c: f64, k: f64, q: f64, qd: f64, qdd: f64, f_new: f64) -> (f64, f64, f64) {
+    pub fn step_scalar(
+        &self,
+        c: f64,
+        k: f64,
+        q: f64,
+        qd: f64,
+        qdd: f64,
+        f_new: f64,
+    ) -> (f64, f64, f64) {
         let (hm, hc) = self.history(q, qd, qdd);
         let q_new = (f_new + hm + c * hc) / (k + self.a0 + self.a1 * c);
         let (qd_new, qdd_new) = self.update(q, qd, qdd, q_new);
@@ -115,6 +123,9 @@ mod tests {
         }
         let period = (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
         let expected = 1.0 * (1.0 + (w * dt).powi(2) / 12.0);
-        assert!((period - expected).abs() / expected < 2e-5, "period {period} vs {expected}");
+        assert!(
+            (period - expected).abs() / expected < 2e-5,
+            "period {period} vs {expected}"
+        );
     }
 }

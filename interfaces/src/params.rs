@@ -34,7 +34,10 @@ impl Checker {
     /// A checker whose keys start with `prefix` (e.g. `"vehicle"`).
     #[must_use]
     pub fn new(prefix: &str) -> Self {
-        Self { prefix: prefix.to_owned(), errors: Vec::new() }
+        Self {
+            prefix: prefix.to_owned(),
+            errors: Vec::new(),
+        }
     }
 
     fn push(&mut self, key: &str, value: String, allowed: String) {
@@ -48,14 +51,22 @@ impl Checker {
     /// `value` must be finite and `> 0`.
     pub fn positive(&mut self, key: &str, value: f64, unit: &str) {
         if !(value.is_finite() && value > 0.0) {
-            self.push(key, format!("{value}"), format!("must be a finite number > 0 ({unit})"));
+            self.push(
+                key,
+                format!("{value}"),
+                format!("must be a finite number > 0 ({unit})"),
+            );
         }
     }
 
     /// `value` must be finite and `≥ 0`.
     pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) {
         if !(value.is_finite() && value >= 0.0) {
-            self.push(key, format!("{value}"), format!("must be a finite number ≥ 0 ({unit})"));
+            self.push(
+                key,
+                format!("{value}"),
+                format!("must be a finite number ≥ 0 ({unit})"),
+            );
         }
     }
 
@@ -64,21 +75,33 @@ impl Checker {
         let ok = value.is_finite() && value >= lo && if open_hi { value < hi } else { value <= hi };
         if !ok {
             let close = if open_hi { ")" } else { "]" };
-            self.push(key, format!("{value}"), format!("must be in [{lo}, {hi}{close} ({unit})"));
+            self.push(
+                key,
+                format!("{value}"),
+                format!("must be in [{lo}, {hi}{close} ({unit})"),
+            );
         }
     }
 
     /// Integer `value` within `[lo, hi]`.
     pub fn count(&mut self, key: &str, value: usize, lo: usize, hi: usize) {
         if value < lo || value > hi {
-            self.push(key, format!("{value}"), format!("must be an integer in [{lo}, {hi}]"));
+            self.push(
+                key,
+                format!("{value}"),
+                format!("must be an integer in [{lo}, {hi}]"),
+            );
         }
     }
 
     /// A list whose length must be `expected`.
     pub fn length(&mut self, key: &str, len: usize, expected: usize, why: &str) {
         if len != expected {
-            self.push(key, format!("a list of {len}"), format!("must have {expected} entries ({why})"));
+            self.push(
+                key,
+                format!("a list of {len}"),
+                format!("must have {expected} entries ({why})"),
+            );
         }
     }
 
@@ -179,7 +202,14 @@ impl BridgeParams {
         }
         c.positive("flexural_rigidity", self.flexural_rigidity, "N·m²");
         c.positive("mass_per_length", self.mass_per_length, "kg/m");
-        c.range("damping_ratio", self.damping_ratio, 0.0, 1.0, true, "fraction of critical");
+        c.range(
+            "damping_ratio",
+            self.damping_ratio,
+            0.0,
+            1.0,
+            true,
+            "fraction of critical",
+        );
         c.count("elements_per_span", self.elements_per_span, 1, 2000);
         let dofs = 2 * (self.spans.len() * self.elements_per_span + 1);
         if dofs > 8000 {
@@ -304,7 +334,12 @@ impl VehicleModel {
             VehicleModel::MovingForce(p) => {
                 c.count("axle_loads", p.axle_loads.len(), 1, 64);
                 c.all_positive("axle_loads", &p.axle_loads, "N");
-                c.length("axle_spacings", p.axle_spacings.len(), p.axle_loads.len().saturating_sub(1), "axles − 1");
+                c.length(
+                    "axle_spacings",
+                    p.axle_spacings.len(),
+                    p.axle_loads.len().saturating_sub(1),
+                    "axles − 1",
+                );
                 c.all_positive("axle_spacings", &p.axle_spacings, "m");
             }
             VehicleModel::SprungMass(p) => {
@@ -326,7 +361,7 @@ impl VehicleModel {
                 let n = p.axle_positions.len();
                 c.count("axle_positions", n, 1, 64);
                 for (i, w) in p.axle_positions.windows(2).enumerate() {
-                    if !(w[1] < w[0]) {
+                    if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Less) {
                         c.fail(
                             &format!("axle_positions[{}]", i + 1),
                             format!("{}", w[1]),
@@ -380,10 +415,9 @@ mod tests {
 
     #[test]
     fn vehicle_model_is_tagged_and_strict() {
-        let v: VehicleModel = serde_json::from_str(
-            r#"{"model":"sprung-mass","mass":1000.0,"stiffness":1e6}"#,
-        )
-        .unwrap();
+        let v: VehicleModel =
+            serde_json::from_str(r#"{"model":"sprung-mass","mass":1000.0,"stiffness":1e6}"#)
+                .unwrap();
         assert_eq!(v.name(), "sprung-mass");
         let err = serde_json::from_str::<VehicleModel>(
             r#"{"model":"sprung-mass","mass":1000.0,"stiffness":1e6,"stifness":2}"#,
@@ -394,7 +428,11 @@ mod tests {
 
     #[test]
     fn validation_names_key_and_range() {
-        let v = VehicleModel::SprungMass(SprungMassParams { mass: -5.0, stiffness: 1.0, damping: 0.0 });
+        let v = VehicleModel::SprungMass(SprungMassParams {
+            mass: -5.0,
+            stiffness: 1.0,
+            damping: 0.0,
+        });
         let e = v.validate();
         assert_eq!(e.len(), 1);
         assert_eq!(e[0].key, "vehicle.mass");

@@ -123,14 +123,20 @@ pub trait CoSimSlave {
 }
 
 /// The vehicle role: deck motion in, contact loads out.
-pub trait VehicleSlave: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo> {}
+pub trait VehicleSlave:
+    CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo>
+{
+}
 impl<T> VehicleSlave for T where
     T: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo> + ?Sized
 {
 }
 
 /// The bridge role: contact loads in, deck motion out.
-pub trait BridgeSlave: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo> {}
+pub trait BridgeSlave:
+    CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo>
+{
+}
 impl<T> BridgeSlave for T where
     T: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo> + ?Sized
 {
@@ -196,7 +202,9 @@ pub struct Lifecycle {
 
 impl Default for Lifecycle {
     fn default() -> Self {
-        Self { state: SlaveState::Instantiated }
+        Self {
+            state: SlaveState::Instantiated,
+        }
     }
 }
 
@@ -212,7 +220,10 @@ impl Lifecycle {
         if allowed.contains(&self.state) {
             Ok(())
         } else {
-            Err(SlaveError::Lifecycle { call, state: self.state })
+            Err(SlaveError::Lifecycle {
+                call,
+                state: self.state,
+            })
         }
     }
 
@@ -234,7 +245,11 @@ impl Lifecycle {
     pub fn terminate(&mut self) -> Result<(), SlaveError> {
         self.require(
             "terminate",
-            &[SlaveState::Instantiated, SlaveState::Initialization, SlaveState::StepMode],
+            &[
+                SlaveState::Instantiated,
+                SlaveState::Initialization,
+                SlaveState::StepMode,
+            ],
         )?;
         self.state = SlaveState::Terminated;
         Ok(())
@@ -268,7 +283,10 @@ mod tests {
         l.terminate().unwrap();
         assert_eq!(
             l.require_io("get_outputs"),
-            Err(SlaveError::Lifecycle { call: "get_outputs", state: SlaveState::Terminated })
+            Err(SlaveError::Lifecycle {
+                call: "get_outputs",
+                state: SlaveState::Terminated
+            })
         );
         assert!(l.terminate().is_err());
     }

@@ -99,7 +99,8 @@ fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
 fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
     let s = load(a)?;
     let plan = RunPlan::new(&s);
-    let bridge = bridge_proc::BeamBridge::new(&plan.bridge).map_err(|e| run::RunError::Transport(e.into()))?;
+    let bridge = bridge_proc::BeamBridge::new(&plan.bridge)
+        .map_err(|e| run::RunError::Transport(e.into()))?;
     let modes = bridge.modes();
     let f = modes.frequencies_hz();
     if a.json {
@@ -111,7 +112,12 @@ fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
         });
         println!("{j}");
     } else {
-        println!("{}: {} DOFs, {} modes", a.scenario.display(), bridge.beam().n_free, f.len());
+        println!(
+            "{}: {} DOFs, {} modes",
+            a.scenario.display(),
+            bridge.beam().n_free,
+            f.len()
+        );
         for (i, fi) in f.iter().enumerate() {
             println!("  mode {:>3}: {:>10.4} Hz", i + 1, fi);
         }
@@ -122,7 +128,8 @@ fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
 fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
     let s = load(a)?;
     let plan = RunPlan::new(&s);
-    let slaves = crate::transport::connect(TransportKind::Inproc, &plan.vehicle, &plan.bridge).map_err(run::RunError::from)?;
+    let slaves = crate::transport::connect(TransportKind::Inproc, &plan.vehicle, &plan.bridge)
+        .map_err(run::RunError::from)?;
     let (v, b) = (slaves.vehicle.info(), slaves.bridge.info());
     if a.json {
         let j = serde_json::json!({
@@ -135,36 +142,58 @@ fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
         println!("{j}");
     } else {
         println!("{}: valid", a.scenario.display());
-        println!("  bridge : {} m, {} DOFs, f1 = {:.3} Hz", b.length_m, b.dofs, b.frequencies_hz[0]);
+        println!(
+            "  bridge : {} m, {} DOFs, f1 = {:.3} Hz",
+            b.length_m, b.dofs, b.frequencies_hz[0]
+        );
         println!(
             "  vehicle: {} ({:.1} kg), static axle loads {:?} N",
             v.model,
             v.total_mass_kg,
-            v.static_axle_loads_n.iter().map(|l| (l * 10.0).round() / 10.0).collect::<Vec<_>>()
+            v.static_axle_loads_n
+                .iter()
+                .map(|l| (l * 10.0).round() / 10.0)
+                .collect::<Vec<_>>()
         );
-        println!("  run    : {} steps of {} s ({:.3} s simulated)", plan.steps, s.run.time_step, s.duration_s());
+        println!(
+            "  run    : {} steps of {} s ({:.3} s simulated)",
+            plan.steps,
+            s.run.time_step,
+            s.duration_s()
+        );
     }
     Ok(())
 }
 
 fn default_out(scenario: &Path) -> PathBuf {
-    let stem = scenario.file_stem().map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    let stem = scenario
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
     PathBuf::from("out").join(stem)
 }
 
 fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     let s = load(&a.scenario)?;
-    let out = a.out.clone().unwrap_or_else(|| default_out(&a.scenario.scenario));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out(&a.scenario.scenario));
     let outcome = run::run(&s, a.transport)?;
     let plan = RunPlan::new(&s);
-    std::fs::create_dir_all(&out).map_err(|source| CliError::Io { path: out.clone(), source })?;
+    std::fs::create_dir_all(&out).map_err(|source| CliError::Io {
+        path: out.clone(),
+        source,
+    })?;
     let records = &outcome.history.records;
     let stat = run::static_reference(&plan, &outcome.vehicle, records)?;
     let impact = ImpactFactor::compute(records, &stat);
     let summary = Summary {
         vbi_version: env!("CARGO_PKG_VERSION"),
         scenario_file: a.scenario.scenario.display().to_string(),
-        status: outcome.failure.as_ref().map_or_else(|| "ok".into(), ToString::to_string),
+        status: outcome
+            .failure
+            .as_ref()
+            .map_or_else(|| "ok".into(), ToString::to_string),
         transport: a.transport.name().into(),
         impact,
         output_point_m: s.output_point_m(),
@@ -178,17 +207,29 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         scenario: s.clone(),
     };
     let hp = out.join("history.csv");
-    output::write_history(&hp, records, &stat).map_err(|source| CliError::Io { path: hp.clone(), source })?;
+    output::write_history(&hp, records, &stat).map_err(|source| CliError::Io {
+        path: hp.clone(),
+        source,
+    })?;
     let sp = out.join("summary.json");
-    output::write_summary(&sp, &summary).map_err(|source| CliError::Io { path: sp.clone(), source })?;
+    output::write_summary(&sp, &summary).map_err(|source| CliError::Io {
+        path: sp.clone(),
+        source,
+    })?;
     if a.scenario.json {
-        println!("{}", serde_json::to_string(&summary).expect("summary serialises"));
+        println!(
+            "{}",
+            serde_json::to_string(&summary).expect("summary serialises")
+        );
     } else {
         print_summary(&summary, &out);
     }
     match outcome.failure {
         None => Ok(()),
-        Some(e) => Err(CliError::Run { out, source: e.into() }),
+        Some(e) => Err(CliError::Run {
+            out,
+            source: e.into(),
+        }),
     }
 }
 
@@ -219,5 +260,10 @@ fn print_summary(s: &Summary, out: &Path) {
         s.impact.max_static_moment_nm * 1e-3,
         s.impact.impact_factor_moment
     );
-    println!("  status : {}; wall time {:.3} s; results in {}", s.status, s.wall_time_s, out.display());
+    println!(
+        "  status : {}; wall time {:.3} s; results in {}",
+        s.status,
+        s.wall_time_s,
+        out.display()
+    );
 }

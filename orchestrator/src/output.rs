@@ -45,7 +45,11 @@ pub struct Summary {
 }
 
 /// Writes `history.csv`: one row per accepted step.
-pub fn write_history(path: &Path, records: &[StepRecord], stat: &[(f64, f64)]) -> std::io::Result<()> {
+pub fn write_history(
+    path: &Path,
+    records: &[StepRecord],
+    stat: &[(f64, f64)],
+) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     writeln!(
         w,

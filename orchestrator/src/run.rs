@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, SlaveError, Ticks,
-    VehicleConfig, VehicleInfo, GRAVITY_MPS2,
+    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, SlaveError,
+    Ticks, VehicleConfig, VehicleInfo, GRAVITY_MPS2,
 };
 use serde::Serialize;
 
@@ -54,7 +54,10 @@ impl RunPlan {
                 front_axle_start_m: -s.run.approach_length,
                 gravity_mps2: GRAVITY_MPS2,
             },
-            bridge: BridgeConfig { params: s.bridge.clone(), monitors_m: vec![s.output_point_m()] },
+            bridge: BridgeConfig {
+                params: s.bridge.clone(),
+                monitors_m: vec![s.output_point_m()],
+            },
             step,
             steps,
         }
@@ -127,7 +130,12 @@ fn record(coupler: &Coupler, tick: Ticks, iterations: usize, residual: f64) -> S
 
 /// The time loop over already connected slaves. Never panics on a coupling
 /// failure: the outcome carries what was computed up to it.
-pub fn simulate(s: &Scenario, plan: &RunPlan, slaves: &mut Slaves, observers: &mut [&mut dyn Observer]) -> RunOutcome {
+pub fn simulate(
+    s: &Scenario,
+    plan: &RunPlan,
+    slaves: &mut Slaves,
+    observers: &mut [&mut dyn Observer],
+) -> RunOutcome {
     let started = Instant::now();
     let mut coupler = Coupler::new(&s.coupling);
     let mut history = History::default();
@@ -155,7 +163,13 @@ pub fn simulate(s: &Scenario, plan: &RunPlan, slaves: &mut Slaves, observers: &m
         emit(record(&coupler, Ticks::ZERO, 0, 0.0), &mut history);
         for n in 0..plan.steps {
             let current = Ticks(n * plan.step.0);
-            match coupler.step(slaves.vehicle.as_mut(), slaves.bridge.as_mut(), n + 1, current, plan.step) {
+            match coupler.step(
+                slaves.vehicle.as_mut(),
+                slaves.bridge.as_mut(),
+                n + 1,
+                current,
+                plan.step,
+            ) {
                 Ok(rep) => {
                     stats.iterations_total += rep.iterations as u64;
                     stats.iterations_max = stats.iterations_max.max(rep.iterations);
@@ -165,7 +179,15 @@ pub fn simulate(s: &Scenario, plan: &RunPlan, slaves: &mut Slaves, observers: &m
                             stats.warnings.push(format!("step {}: {w}", n + 1));
                         }
                     }
-                    emit(record(&coupler, Ticks((n + 1) * plan.step.0), rep.iterations, rep.residual), &mut history);
+                    emit(
+                        record(
+                            &coupler,
+                            Ticks((n + 1) * plan.step.0),
+                            rep.iterations,
+                            rep.residual,
+                        ),
+                        &mut history,
+                    );
                 }
                 Err(e) => {
                     tracing::error!("{e}");
@@ -178,19 +200,37 @@ pub fn simulate(s: &Scenario, plan: &RunPlan, slaves: &mut Slaves, observers: &m
     let _ = slaves.vehicle.terminate();
     let _ = slaves.bridge.terminate();
     let accepted = history.records.len().saturating_sub(1) as f64;
-    stats.iterations_mean = if accepted > 0.0 { stats.iterations_total as f64 / accepted } else { 0.0 };
+    stats.iterations_mean = if accepted > 0.0 {
+        stats.iterations_total as f64 / accepted
+    } else {
+        0.0
+    };
     stats.converged = failure.is_none();
-    RunOutcome { history, coupling: stats, vehicle, bridge, failure, wall_time_s: started.elapsed().as_secs_f64() }
+    RunOutcome {
+        history,
+        coupling: stats,
+        vehicle,
+        bridge,
+        failure,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    }
 }
 
 /// Quasi-static reference at the response point: the vehicle's static contact
 /// loads at each recorded position, solved statically (the crawl-speed limit).
 /// Returns `(deflection_m, moment_nm)` per record.
-pub fn static_reference(plan: &RunPlan, vehicle: &VehicleInfo, records: &[StepRecord]) -> Result<Vec<(f64, f64)>, RunError> {
+pub fn static_reference(
+    plan: &RunPlan,
+    vehicle: &VehicleInfo,
+    records: &[StepRecord],
+) -> Result<Vec<(f64, f64)>, RunError> {
     let mut cfg = plan.bridge.clone();
     cfg.params.solver = BridgeSolver::Static;
     let mut bridge = bridge_proc::BeamBridge::new(&cfg).map_err(TransportError::from)?;
-    let mut loads = ContactLoads { count: vehicle.contacts.len() as u32, ..ContactLoads::default() };
+    let mut loads = ContactLoads {
+        count: vehicle.contacts.len() as u32,
+        ..ContactLoads::default()
+    };
     let mut deck = DeckResponse::default();
     let place = |loads: &mut ContactLoads, front_x: f64| {
         for (i, c) in vehicle.contacts.iter().enumerate() {

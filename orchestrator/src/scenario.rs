@@ -6,8 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use interfaces::{BridgeParams, ParamError, VehicleModel};
 use interfaces::params::Checker;
+use interfaces::{BridgeParams, ParamError, VehicleModel};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::CouplingParams;
@@ -68,7 +68,8 @@ impl RunParams {
     /// The speed in m/s (validated: exactly one of `speed`, `speed_kmh`).
     #[must_use]
     pub fn speed_mps(&self) -> f64 {
-        self.speed.unwrap_or_else(|| self.speed_kmh.unwrap_or(0.0) / 3.6)
+        self.speed
+            .unwrap_or_else(|| self.speed_kmh.unwrap_or(0.0) / 3.6)
     }
 }
 
@@ -105,31 +106,43 @@ pub struct Scenario {
 impl Scenario {
     /// Reads, overrides and validates a scenario file.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ScenarioError::Read { path: path.to_owned(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
         Self::from_toml(&text, path, overrides)
     }
 
     /// Parses scenario text; `path` is used in messages only.
     pub fn from_toml(text: &str, path: &Path, overrides: &[String]) -> Result<Self, ScenarioError> {
-        let parse_err = |message: String| ScenarioError::Parse { path: path.to_owned(), message };
+        let parse_err = |message: String| ScenarioError::Parse {
+            path: path.to_owned(),
+            message,
+        };
         let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let scenario: Scenario = table.try_into().map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
+        let scenario: Scenario = table
+            .try_into()
+            .map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
         let errors = scenario.validate();
         if errors.is_empty() {
             Ok(scenario)
         } else {
-            Err(ScenarioError::Invalid { path: path.to_owned(), errors })
+            Err(ScenarioError::Invalid {
+                path: path.to_owned(),
+                errors,
+            })
         }
     }
 
     /// The response point, m.
     #[must_use]
     pub fn output_point_m(&self) -> f64 {
-        self.output.point.unwrap_or_else(|| self.bridge.spans.first().copied().unwrap_or(0.0) / 2.0)
+        self.output
+            .point
+            .unwrap_or_else(|| self.bridge.spans.first().copied().unwrap_or(0.0) / 2.0)
     }
 
     /// Every range error of the scenario.
@@ -141,17 +154,46 @@ impl Scenario {
         match (self.run.speed, self.run.speed_kmh) {
             (Some(v), None) => c.range("speed", v, 0.01, 150.0, false, "m/s"),
             (None, Some(v)) => c.range("speed_kmh", v, 0.036, 540.0, false, "km/h"),
-            (Some(_), Some(_)) => c.fail("speed", "both `speed` and `speed_kmh`".into(), "give exactly one of `speed` (m/s) or `speed_kmh` (km/h)".into()),
-            (None, None) => c.fail("speed", "missing".into(), "give `speed` (m/s) or `speed_kmh` (km/h)".into()),
+            (Some(_), Some(_)) => c.fail(
+                "speed",
+                "both `speed` and `speed_kmh`".into(),
+                "give exactly one of `speed` (m/s) or `speed_kmh` (km/h)".into(),
+            ),
+            (None, None) => c.fail(
+                "speed",
+                "missing".into(),
+                "give `speed` (m/s) or `speed_kmh` (km/h)".into(),
+            ),
         }
         c.range("time_step", self.run.time_step, 1e-6, 0.1, false, "s");
-        c.range("approach_length", self.run.approach_length, 0.0, 10_000.0, false, "m");
-        c.range("free_vibration", self.run.free_vibration, 0.0, 600.0, false, "s");
+        c.range(
+            "approach_length",
+            self.run.approach_length,
+            0.0,
+            10_000.0,
+            false,
+            "m",
+        );
+        c.range(
+            "free_vibration",
+            self.run.free_vibration,
+            0.0,
+            600.0,
+            false,
+            "s",
+        );
         errors.extend(c.finish());
         errors.extend(self.coupling.validate());
         let mut c = Checker::new("output");
         if let Some(p) = self.output.point {
-            c.range("point", p, 0.0, self.bridge.length_m(), false, "m from the left end, on the bridge");
+            c.range(
+                "point",
+                p,
+                0.0,
+                self.bridge.length_m(),
+                false,
+                "m from the left end, on the bridge",
+            );
         }
         errors.extend(c.finish());
         // Step count bound (keeps a typo from asking for 10⁹ steps).
@@ -159,7 +201,11 @@ impl Scenario {
             let steps = self.duration_s() / self.run.time_step;
             if steps > 5.0e7 {
                 let mut c = Checker::new("run");
-                c.fail("time_step", format!("{}", self.run.time_step), format!("the run would take {steps:.3e} steps; at most 5e7"));
+                c.fail(
+                    "time_step",
+                    format!("{}", self.run.time_step),
+                    format!("the run would take {steps:.3e} steps; at most 5e7"),
+                );
                 errors.extend(c.finish());
             }
         }
@@ -170,7 +216,8 @@ impl Scenario {
     #[must_use]
     pub fn duration_s(&self) -> f64 {
         let wheelbase = vehicle_length_m(&self.vehicle);
-        (self.run.approach_length + self.bridge.length_m() + wheelbase) / self.run.speed_mps() + self.run.free_vibration
+        (self.run.approach_length + self.bridge.length_m() + wheelbase) / self.run.speed_mps()
+            + self.run.free_vibration
     }
 }
 
@@ -180,7 +227,8 @@ pub fn vehicle_length_m(v: &VehicleModel) -> f64 {
     match v {
         VehicleModel::MovingForce(p) => p.axle_spacings.iter().sum(),
         VehicleModel::PlanarTruck(p) => {
-            p.axle_positions.first().copied().unwrap_or(0.0) - p.axle_positions.last().copied().unwrap_or(0.0)
+            p.axle_positions.first().copied().unwrap_or(0.0)
+                - p.axle_positions.last().copied().unwrap_or(0.0)
         }
         VehicleModel::SprungMass(_) | VehicleModel::QuarterCar(_) => 0.0,
     }
@@ -189,7 +237,9 @@ pub fn vehicle_length_m(v: &VehicleModel) -> f64 {
 /// Applies `a.b.c=value` to the TOML tree. The value is parsed as TOML
 /// (numbers, booleans, arrays, quoted strings); anything else is a bare string.
 fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ScenarioError> {
-    let (key, raw) = spec.split_once('=').ok_or_else(|| ScenarioError::BadOverride(spec.into()))?;
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| ScenarioError::BadOverride(spec.into()))?;
     let parts: Vec<&str> = key.trim().split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
         return Err(ScenarioError::BadOverride(spec.into()));
@@ -240,14 +290,19 @@ time_step = 0.001
     fn overrides_apply_and_are_validated() {
         let s = Scenario::from_toml(BASE, Path::new("x.toml"), &["run.speed=25".into()]).unwrap();
         assert_eq!(s.run.speed, Some(25.0));
-        let e = Scenario::from_toml(BASE, Path::new("x.toml"), &["vehicle.mass=-3".into()]).unwrap_err();
+        let e = Scenario::from_toml(BASE, Path::new("x.toml"), &["vehicle.mass=-3".into()])
+            .unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("x.toml") && msg.contains("vehicle.mass") && msg.contains("> 0"), "{msg}");
+        assert!(
+            msg.contains("x.toml") && msg.contains("vehicle.mass") && msg.contains("> 0"),
+            "{msg}"
+        );
     }
 
     #[test]
     fn unknown_key_is_named() {
-        let e = Scenario::from_toml(&format!("{BASE}\nspeeed = 3\n"), Path::new("y.toml"), &[]).unwrap_err();
+        let e = Scenario::from_toml(&format!("{BASE}\nspeeed = 3\n"), Path::new("y.toml"), &[])
+            .unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains("y.toml") && msg.contains("speeed"), "{msg}");
     }

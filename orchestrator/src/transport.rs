@@ -55,7 +55,11 @@ impl std::fmt::Debug for Slaves {
 }
 
 /// Instantiates both slaves over `kind`.
-pub fn connect(kind: TransportKind, vehicle: &VehicleConfig, bridge: &BridgeConfig) -> Result<Slaves, TransportError> {
+pub fn connect(
+    kind: TransportKind,
+    vehicle: &VehicleConfig,
+    bridge: &BridgeConfig,
+) -> Result<Slaves, TransportError> {
     match kind {
         TransportKind::Inproc => Ok(Slaves {
             vehicle: Box::new(vehicle_proc::BuiltinVehicle::new(vehicle)?),

@@ -28,8 +28,15 @@ fn beam(spans: Vec<f64>, solver: BridgeSolver) -> BridgeParams {
 
 /// Static response at `monitors` under point loads, through the slave contract.
 fn static_response(params: BridgeParams, loads: &[(f64, f64)], monitors: Vec<f64>) -> DeckResponse {
-    let mut b = BeamBridge::new(&BridgeConfig { params, monitors_m: monitors }).unwrap();
-    let mut l = ContactLoads { count: loads.len() as u32, ..ContactLoads::default() };
+    let mut b = BeamBridge::new(&BridgeConfig {
+        params,
+        monitors_m: monitors,
+    })
+    .unwrap();
+    let mut l = ContactLoads {
+        count: loads.len() as u32,
+        ..ContactLoads::default()
+    };
     for (i, &(x, f)) in loads.iter().enumerate() {
         l.points[i].x_m = x;
         l.force_down_n[i] = f;
@@ -49,12 +56,19 @@ fn rel(a: f64, b: f64) -> f64 {
 #[test]
 fn static_midspan_deflection_matches_pl3_over_48ei() {
     let p = 1.0e5;
-    let out = static_response(beam(vec![L], BridgeSolver::Static), &[(L / 2.0, p)], vec![L / 2.0]);
+    let out = static_response(
+        beam(vec![L], BridgeSolver::Static),
+        &[(L / 2.0, p)],
+        vec![L / 2.0],
+    );
     let exact = p * L.powi(3) / (48.0 * EI);
     let moment_exact = p * L / 4.0;
     let e = rel(out.monitor_deflection_m[0], exact);
     let em = rel(out.monitor_moment_nm[0], moment_exact);
-    println!("PL³/48EI: FE {:.9e} m, exact {exact:.9e} m, rel. error {e:.2e}; PL/4 rel. error {em:.2e}", out.monitor_deflection_m[0]);
+    println!(
+        "PL³/48EI: FE {:.9e} m, exact {exact:.9e} m, rel. error {e:.2e}; PL/4 rel. error {em:.2e}",
+        out.monitor_deflection_m[0]
+    );
     assert!(e <= 1e-3, "deflection error {e}");
     assert!(em <= 1e-3, "moment error {em}");
     // Off-node load: deflection at a quarter point under a load at 0.37 L
@@ -75,7 +89,11 @@ fn two_span_continuous_beam_matches_closed_form() {
     // deflection under the load 23 P L³ / (1536 EI); moment over the central
     // support −3 P L / 32 (hogging).
     let p = 1.0e5;
-    let out = static_response(beam(vec![L, L], BridgeSolver::Static), &[(L / 2.0, p)], vec![L / 2.0, L]);
+    let out = static_response(
+        beam(vec![L, L], BridgeSolver::Static),
+        &[(L / 2.0, p)],
+        vec![L / 2.0, L],
+    );
     let w_exact = 23.0 * p * L.powi(3) / (1536.0 * EI);
     let m_exact = -3.0 * p * L / 32.0;
     let ew = rel(out.monitor_deflection_m[0], w_exact);
@@ -87,12 +105,19 @@ fn two_span_continuous_beam_matches_closed_form() {
 
 #[test]
 fn simply_supported_frequencies_match_closed_form() {
-    let b = BeamBridge::new(&BridgeConfig { params: beam(vec![L], BridgeSolver::Modal), monitors_m: vec![] }).unwrap();
+    let b = BeamBridge::new(&BridgeConfig {
+        params: beam(vec![L], BridgeSolver::Modal),
+        monitors_m: vec![],
+    })
+    .unwrap();
     let f = b.modes().frequencies_hz();
     for n in 1..=3 {
         let exact = (n as f64 * PI / L).powi(2) * (EI / MU).sqrt() / (2.0 * PI);
         let e = rel(f[n - 1], exact);
-        println!("mode {n}: FE {:.6} Hz, exact {exact:.6} Hz, rel. error {e:.2e}", f[n - 1]);
+        println!(
+            "mode {n}: FE {:.6} Hz, exact {exact:.6} Hz, rel. error {e:.2e}",
+            f[n - 1]
+        );
         assert!(e <= 1e-3, "mode {n} error {e}");
     }
 }
@@ -145,9 +170,16 @@ free_vibration = {free}
 "#
     );
     let out = run_inproc(&scenario(&text, &[]));
-    let fe_peak = out.history.records.iter().map(|r| r.deflection_m).fold(f64::MIN, f64::max);
+    let fe_peak = out
+        .history
+        .records
+        .iter()
+        .map(|r| r.deflection_m)
+        .fold(f64::MIN, f64::max);
     let t_end = L / v + free;
-    let exact_peak = (0..=20_000).map(|i| fryba_midspan(p, v, t_end * i as f64 / 20_000.0)).fold(f64::MIN, f64::max);
+    let exact_peak = (0..=20_000)
+        .map(|i| fryba_midspan(p, v, t_end * i as f64 / 20_000.0))
+        .fold(f64::MIN, f64::max);
     let e = rel(fe_peak, exact_peak);
     println!(
         "moving force α = {alpha}, {solver}: peak FE {fe_peak:.6e} m, Frýba {exact_peak:.6e} m (DAF {:.4}), rel. error {e:.2e}",

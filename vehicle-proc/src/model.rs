@@ -7,7 +7,9 @@
 //! `Fᵢ = F_static,ᵢ + k_t (s − z_w) + c_t (ṡ − ż_w)` with `s = r(x) − w(x)` the
 //! surface elevation (road profile minus downward deck deflection).
 
-use interfaces::params::{MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams};
+use interfaces::params::{
+    MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
+};
 use interfaces::VehicleModel;
 use nalgebra::{DMatrix, DVector};
 
@@ -95,7 +97,10 @@ impl LinearVehicle {
         }
         let (k_tot, _) = self.with_tyres();
         let g = -(&self.m * &self.r_vertical) * gravity;
-        let z = k_tot.lu().solve(&g).expect("vehicle stiffness with tyres is non-singular");
+        let z = k_tot
+            .lu()
+            .solve(&g)
+            .expect("vehicle stiffness with tyres is non-singular");
         for w in &mut self.wheels {
             let d = w.dof.expect("dynamic vehicle wheels act on a DOF");
             w.static_load_n = -w.stiffness * z[d];
@@ -121,10 +126,16 @@ impl LinearVehicle {
             return Vec::new();
         }
         let (k_tot, _) = self.with_tyres();
-        let Some(chol) = self.m.clone().cholesky() else { return Vec::new() };
+        let Some(chol) = self.m.clone().cholesky() else {
+            return Vec::new();
+        };
         let l = chol.l();
-        let Some(x) = l.solve_lower_triangular(&k_tot) else { return Vec::new() };
-        let Some(a) = l.solve_lower_triangular(&x.transpose()) else { return Vec::new() };
+        let Some(x) = l.solve_lower_triangular(&k_tot) else {
+            return Vec::new();
+        };
+        let Some(a) = l.solve_lower_triangular(&x.transpose()) else {
+            return Vec::new();
+        };
         let a = (&a + a.transpose()) * 0.5;
         let mut f: Vec<f64> = a
             .symmetric_eigenvalues()
@@ -146,7 +157,15 @@ fn moving_force(p: &MovingForceParams, gravity: f64) -> LinearVehicle {
             if i > 0 {
                 offset -= p.axle_spacings[i - 1];
             }
-            Wheel { dof: None, axle: i, offset_x_m: offset, y_m: 0.0, stiffness: 0.0, damping: 0.0, static_load_n: load }
+            Wheel {
+                dof: None,
+                axle: i,
+                offset_x_m: offset,
+                y_m: 0.0,
+                stiffness: 0.0,
+                damping: 0.0,
+                static_load_n: load,
+            }
         })
         .collect();
     LinearVehicle {
@@ -185,7 +204,13 @@ fn sprung_mass(p: &SprungMassParams) -> LinearVehicle {
 }
 
 /// Adds a spring–damper between `Σ tᵢ zᵢ` and ground-free DOFs: `K += k t tᵀ`.
-fn add_link(k: &mut DMatrix<f64>, c: &mut DMatrix<f64>, t: &[(usize, f64)], stiffness: f64, damping: f64) {
+fn add_link(
+    k: &mut DMatrix<f64>,
+    c: &mut DMatrix<f64>,
+    t: &[(usize, f64)],
+    stiffness: f64,
+    damping: f64,
+) {
     for &(i, ti) in t {
         for &(j, tj) in t {
             k[(i, j)] += stiffness * ti * tj;
@@ -197,7 +222,13 @@ fn add_link(k: &mut DMatrix<f64>, c: &mut DMatrix<f64>, t: &[(usize, f64)], stif
 fn quarter_car(p: &QuarterCarParams) -> LinearVehicle {
     let mut k = DMatrix::zeros(2, 2);
     let mut c = DMatrix::zeros(2, 2);
-    add_link(&mut k, &mut c, &[(0, 1.0), (1, -1.0)], p.suspension_stiffness, p.suspension_damping);
+    add_link(
+        &mut k,
+        &mut c,
+        &[(0, 1.0), (1, -1.0)],
+        p.suspension_stiffness,
+        p.suspension_damping,
+    );
     LinearVehicle {
         name: "quarter-car",
         dof_names: vec!["sprung_bounce_m".into(), "unsprung_bounce_m".into()],
@@ -233,7 +264,13 @@ fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
     for i in 0..na {
         let a = p.axle_positions[i];
         // Suspension stretch: z_axle − (z_body + a θ).
-        add_link(&mut k, &mut c, &[(2 + i, 1.0), (0, -1.0), (1, -a)], p.suspension_stiffnesses[i], p.suspension_dampings[i]);
+        add_link(
+            &mut k,
+            &mut c,
+            &[(2 + i, 1.0), (0, -1.0), (1, -a)],
+            p.suspension_stiffnesses[i],
+            p.suspension_dampings[i],
+        );
         dof_names.push(format!("axle{}_bounce_m", i + 1));
         r.push(1.0);
         wheels.push(Wheel {
@@ -280,7 +317,12 @@ mod tests {
         let p = qc();
         let v = LinearVehicle::new(&VehicleModel::QuarterCar(p.clone()), G);
         // det(K − ω² M) = 0 for [[ks, −ks], [−ks, ks + kt]], diag(ms, mu).
-        let (ms, mu, ks, kt) = (p.sprung_mass, p.unsprung_mass, p.suspension_stiffness, p.tyre_stiffness);
+        let (ms, mu, ks, kt) = (
+            p.sprung_mass,
+            p.unsprung_mass,
+            p.suspension_stiffness,
+            p.tyre_stiffness,
+        );
         let b = ks / ms + (ks + kt) / mu;
         let cc = ks * kt / (ms * mu);
         let disc = (b * b - 4.0 * cc).sqrt();

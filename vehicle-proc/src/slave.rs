@@ -68,7 +68,13 @@ impl BuiltinVehicle {
         }
         let (k_tot, c_tot) = vehicle.with_tyres();
         let m_chol = if vehicle.dofs() > 0 {
-            Some(vehicle.m.clone().cholesky().ok_or(BuildError::SingularMass)?)
+            Some(
+                vehicle
+                    .m
+                    .clone()
+                    .cholesky()
+                    .ok_or(BuildError::SingularMass)?,
+            )
         } else {
             None
         };
@@ -95,8 +101,7 @@ impl BuiltinVehicle {
         };
         let n = vehicle.dofs();
         let zero = DVector::zeros(n);
-        let mut deck = DeckResponse::default();
-        deck.count = vehicle.wheels.len() as u32;
+        let deck = DeckResponse { count: vehicle.wheels.len() as u32, ..DeckResponse::default() };
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
@@ -107,7 +112,12 @@ impl BuiltinVehicle {
             m_chol,
             factor: None,
             deck,
-            state: State { tick: Ticks::ZERO, z: zero.clone(), zd: zero.clone(), zdd: zero },
+            state: State {
+                tick: Ticks::ZERO,
+                z: zero.clone(),
+                zd: zero.clone(),
+                zdd: zero,
+            },
             checkpoint: None,
             start: Ticks::ZERO,
             vehicle,
@@ -135,7 +145,10 @@ impl BuiltinVehicle {
         let v = self.config.speed_mps;
         // Total derivative along the path: d/dt[r(x_c)] = v r′; the deck rate
         // already includes ∂w/∂t + v ∂w/∂x.
-        (r - self.deck.deflection_m[i], v * dr - self.deck.deflection_rate_mps[i])
+        (
+            r - self.deck.deflection_m[i],
+            v * dr - self.deck.deflection_rate_mps[i],
+        )
     }
 
     /// Road/deck excitation vector `Σ eᵢ (k_t s + c_t ṡ)` at `tick`.
@@ -232,7 +245,10 @@ impl CoSimSlave for BuiltinVehicle {
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.require_step_mode("do_step")?;
         if current != self.state.tick {
-            return Err(SlaveError::TimeMismatch { requested: current.0, actual: self.state.tick.0 });
+            return Err(SlaveError::TimeMismatch {
+                requested: current.0,
+                actual: self.state.tick.0,
+            });
         }
         if step.0 == 0 {
             return Err(SlaveError::InvalidInput("step of zero ticks".into()));
@@ -243,9 +259,9 @@ impl CoSimSlave for BuiltinVehicle {
             let nm = Newmark::average_acceleration(step.as_seconds());
             if self.factor.as_ref().map(|(t, _)| *t) != Some(step) {
                 let k_eff = &self.k_tot + &self.vehicle.m * nm.a0 + &self.c_tot * nm.a1;
-                let chol = k_eff
-                    .cholesky()
-                    .ok_or_else(|| SlaveError::Fatal("vehicle effective stiffness not positive definite".into()))?;
+                let chol = k_eff.cholesky().ok_or_else(|| {
+                    SlaveError::Fatal("vehicle effective stiffness not positive definite".into())
+                })?;
                 self.factor = Some((step, chol));
             }
             let mut rhs = self.excitation(next);
@@ -257,7 +273,12 @@ impl CoSimSlave for BuiltinVehicle {
             }
             rhs.gemv(1.0, &self.vehicle.m, &hm, 1.0);
             rhs.gemv(1.0, &self.c_tot, &hc, 1.0);
-            let z_new = self.factor.as_ref().expect("factor built above").1.solve(&rhs);
+            let z_new = self
+                .factor
+                .as_ref()
+                .expect("factor built above")
+                .1
+                .solve(&rhs);
             let s = &mut self.state;
             for i in 0..n {
                 let (vn, an) = nm.update(s.z[i], s.zd[i], s.zdd[i], z_new[i]);
@@ -281,7 +302,10 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        let c = self.checkpoint.as_ref().ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
+        let c = self
+            .checkpoint
+            .as_ref()
+            .ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
         self.state.clone_from(c);
         Ok(())
     }

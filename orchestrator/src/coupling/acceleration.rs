@@ -43,10 +43,24 @@ impl AccelerationParams {
         match self {
             AccelerationParams::None => {}
             AccelerationParams::Constant { relaxation } => {
-                c.range("acceleration.relaxation", *relaxation, 1e-6, 1.0, false, "relaxation factor");
+                c.range(
+                    "acceleration.relaxation",
+                    *relaxation,
+                    1e-6,
+                    1.0,
+                    false,
+                    "relaxation factor",
+                );
             }
             AccelerationParams::Aitken { initial_relaxation } => {
-                c.range("acceleration.initial_relaxation", *initial_relaxation, 1e-6, 1.0, false, "relaxation factor");
+                c.range(
+                    "acceleration.initial_relaxation",
+                    *initial_relaxation,
+                    1e-6,
+                    1.0,
+                    false,
+                    "relaxation factor",
+                );
             }
         }
     }
@@ -55,8 +69,14 @@ impl AccelerationParams {
     #[must_use]
     pub fn build(&self) -> Box<dyn Acceleration> {
         match *self {
-            AccelerationParams::None => Box::new(Constant { omega: 1.0, name: "none" }),
-            AccelerationParams::Constant { relaxation } => Box::new(Constant { omega: relaxation, name: "constant" }),
+            AccelerationParams::None => Box::new(Constant {
+                omega: 1.0,
+                name: "none",
+            }),
+            AccelerationParams::Constant { relaxation } => Box::new(Constant {
+                omega: relaxation,
+                name: "constant",
+            }),
             AccelerationParams::Aitken { initial_relaxation } => Box::new(Aitken {
                 initial: initial_relaxation,
                 omega: initial_relaxation,
@@ -105,7 +125,8 @@ impl Acceleration for Aitken {
     }
     fn next(&mut self, input: &mut [f64], output: &[f64]) {
         self.residual.clear();
-        self.residual.extend(input.iter().zip(output).map(|(x, h)| h - x));
+        self.residual
+            .extend(input.iter().zip(output).map(|(x, h)| h - x));
         if self.prev_residual.len() == self.residual.len() {
             let (mut num, mut den) = (0.0, 0.0);
             for (r, p) in self.residual.iter().zip(&self.prev_residual) {
@@ -136,7 +157,10 @@ mod tests {
     fn aitken_solves_a_divergent_linear_map() {
         let (a, b) = (-3.0, 2.0);
         let h = |x: f64| a * x + b;
-        let mut acc = AccelerationParams::Aitken { initial_relaxation: 0.1 }.build();
+        let mut acc = AccelerationParams::Aitken {
+            initial_relaxation: 0.1,
+        }
+        .build();
         acc.reset();
         let mut x = [0.0];
         for _ in 0..20 {

@@ -32,7 +32,10 @@ pub struct RelativeMeasure {
 
 impl ConvergenceMeasure for RelativeMeasure {
     fn describe(&self) -> String {
-        format!("relative(displacement) ≤ {:e} (floor {:e} m)", self.limit, self.floor)
+        format!(
+            "relative(displacement) ≤ {:e} (floor {:e} m)",
+            self.limit, self.floor
+        )
     }
 
     fn measure(&mut self, _iteration: usize, input: &[f64], output: &[f64]) -> Measurement {
@@ -42,8 +45,17 @@ impl ConvergenceMeasure for RelativeMeasure {
             o2 += o * o;
         }
         let (d, o) = (d2.sqrt(), o2.sqrt());
-        let value = if o > 0.0 { d / o } else if d > 0.0 { f64::INFINITY } else { 0.0 };
-        Measurement { value, converged: d <= self.limit * o || d <= self.floor }
+        let value = if o > 0.0 {
+            d / o
+        } else if d > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+        Measurement {
+            value,
+            converged: d <= self.limit * o || d <= self.floor,
+        }
     }
 }
 
@@ -53,7 +65,10 @@ mod tests {
 
     #[test]
     fn relative_with_floor() {
-        let mut m = RelativeMeasure { limit: 1e-3, floor: 1e-12 };
+        let mut m = RelativeMeasure {
+            limit: 1e-3,
+            floor: 1e-12,
+        };
         assert!(m.measure(1, &[1.0, 1.0], &[1.0005, 1.0]).converged);
         assert!(!m.measure(1, &[1.0, 1.0], &[1.01, 1.0]).converged);
         let z = m.measure(1, &[0.0], &[0.0]);

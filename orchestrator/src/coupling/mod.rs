@@ -94,7 +94,14 @@ impl CouplingParams {
     pub fn validate(&self) -> Vec<ParamError> {
         let mut c = Checker::new("coupling");
         c.range("tolerance", self.tolerance, 1e-15, 0.1, false, "relative");
-        c.range("absolute_tolerance", self.absolute_tolerance, 0.0, 1e-3, false, "m");
+        c.range(
+            "absolute_tolerance",
+            self.absolute_tolerance,
+            0.0,
+            1e-3,
+            false,
+            "m",
+        );
         c.count("max_iterations", self.max_iterations, 1, 10_000);
         self.acceleration.check(&mut c);
         c.finish()

@@ -113,8 +113,19 @@ struct Ctx {
 }
 
 impl Ctx {
-    fn wrap<T>(&self, partition: Partition, call: &'static str, r: Result<T, SlaveError>) -> Result<T, CouplingError> {
-        r.map_err(|error| CouplingError::Slave { partition, call, step: self.step, time_s: self.time_s, error })
+    fn wrap<T>(
+        &self,
+        partition: Partition,
+        call: &'static str,
+        r: Result<T, SlaveError>,
+    ) -> Result<T, CouplingError> {
+        r.map_err(|error| CouplingError::Slave {
+            partition,
+            call,
+            step: self.step,
+            time_s: self.time_s,
+            error,
+        })
     }
 }
 
@@ -131,7 +142,10 @@ impl Coupler {
         Self {
             scheme: params.scheme,
             max_iterations: params.max_iterations,
-            measure: Box::new(RelativeMeasure { limit: params.tolerance, floor: params.absolute_tolerance }),
+            measure: Box::new(RelativeMeasure {
+                limit: params.tolerance,
+                floor: params.absolute_tolerance,
+            }),
             acceleration: params.acceleration.build(),
             deck: DeckResponse::default(),
             deck_in: DeckResponse::default(),
@@ -177,17 +191,52 @@ impl Coupler {
         bridge: &mut dyn BridgeSlave,
         start: Ticks,
     ) -> Result<Vec<String>, CouplingError> {
-        let ctx = Ctx { step: 0, time_s: start.as_seconds() };
+        let ctx = Ctx {
+            step: 0,
+            time_s: start.as_seconds(),
+        };
         let mut warnings = Vec::new();
         use Partition::{Bridge as B, Vehicle as V};
-        note(ctx.wrap(V, "enter_initialization_mode", vehicle.enter_initialization_mode(start))?, V, &mut warnings);
-        note(ctx.wrap(B, "enter_initialization_mode", bridge.enter_initialization_mode(start))?, B, &mut warnings);
+        note(
+            ctx.wrap(
+                V,
+                "enter_initialization_mode",
+                vehicle.enter_initialization_mode(start),
+            )?,
+            V,
+            &mut warnings,
+        );
+        note(
+            ctx.wrap(
+                B,
+                "enter_initialization_mode",
+                bridge.enter_initialization_mode(start),
+            )?,
+            B,
+            &mut warnings,
+        );
         ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
         ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
         ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck))?;
         ctx.wrap(V, "set_inputs", vehicle.set_inputs(&self.deck))?;
-        note(ctx.wrap(V, "exit_initialization_mode", vehicle.exit_initialization_mode())?, V, &mut warnings);
-        note(ctx.wrap(B, "exit_initialization_mode", bridge.exit_initialization_mode())?, B, &mut warnings);
+        note(
+            ctx.wrap(
+                V,
+                "exit_initialization_mode",
+                vehicle.exit_initialization_mode(),
+            )?,
+            V,
+            &mut warnings,
+        );
+        note(
+            ctx.wrap(
+                B,
+                "exit_initialization_mode",
+                bridge.exit_initialization_mode(),
+            )?,
+            B,
+            &mut warnings,
+        );
         // Outputs after initialization (initial accelerations are now consistent).
         ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
         ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck))?;
@@ -203,7 +252,10 @@ impl Coupler {
         current: Ticks,
         step: Ticks,
     ) -> Result<StepReport, CouplingError> {
-        let ctx = Ctx { step: index, time_s: current.plus(step).as_seconds() };
+        let ctx = Ctx {
+            step: index,
+            time_s: current.plus(step).as_seconds(),
+        };
         use Partition::{Bridge as B, Vehicle as V};
         let mut report = StepReport::default();
         let implicit = self.scheme == SchemeKind::Implicit;
@@ -217,10 +269,18 @@ impl Coupler {
         self.residuals.clear();
         for k in 1..=self.max_iterations {
             ctx.wrap(V, "set_inputs", vehicle.set_inputs(&self.deck_in))?;
-            note(ctx.wrap(V, "do_step", vehicle.do_step(current, step))?, V, &mut report.warnings);
+            note(
+                ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
+                V,
+                &mut report.warnings,
+            );
             ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
             ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
-            note(ctx.wrap(B, "do_step", bridge.do_step(current, step))?, B, &mut report.warnings);
+            note(
+                ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
+                B,
+                &mut report.warnings,
+            );
             ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck_out))?;
 
             pack(&self.deck_in, &mut self.x_in);

@@ -1,0 +1,163 @@
+//! End-to-end tests of the real `vbi` binary: outputs, JSON mode, bad input.
+
+use std::process::{Command, Output};
+
+use vbi_tests::{bin, repo_root, scenario_path};
+
+fn vbi(args: &[&str]) -> Output {
+    Command::new(bin("vbi"))
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi runs")
+}
+
+fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("vbi-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn run_writes_summary_and_history() {
+    let out_dir = tmpdir("run");
+    let q = scenario_path("quickstart.toml");
+    let o = vbi(&[
+        "run",
+        q.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_str(stdout.trim()).expect("exactly one JSON object on stdout");
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["impact_factor"], file["impact_factor"]);
+    for key in [
+        "impact_factor",
+        "max_dynamic_deflection_m",
+        "max_static_deflection_m",
+        "steps",
+        "wall_time_s",
+    ] {
+        assert!(file[key].is_number(), "summary lacks {key}");
+    }
+    for key in [
+        "scheme",
+        "iterations_total",
+        "iterations_max",
+        "iterations_mean",
+        "max_residual",
+        "converged",
+    ] {
+        assert!(
+            !file["coupling"][key].is_null(),
+            "summary.coupling lacks {key}"
+        );
+    }
+    assert_eq!(file["coupling"]["converged"], true);
+    assert!(file["bridge"]["frequencies_hz"][0].as_f64().unwrap() > 3.0);
+    assert_eq!(file["scenario"]["run"]["speed"], 25.0);
+    // IM is consistent with the reported maxima.
+    let im = file["impact_factor"].as_f64().unwrap();
+    let dd = file["max_dynamic_deflection_m"].as_f64().unwrap();
+    let sd = file["max_static_deflection_m"].as_f64().unwrap();
+    assert!((im - (dd / sd - 1.0)).abs() < 1e-15);
+    // Static reference of a 20 t quarter car at midspan: PL³/48EI.
+    let exact = 20_000.0 * 9.81 * 30f64.powi(3) / (48.0 * 5.0e10);
+    assert!((sd - exact).abs() / exact < 1e-6, "static {sd} vs {exact}");
+
+    let hist = std::fs::read_to_string(out_dir.join("history.csv")).unwrap();
+    let header: Vec<&str> = hist.lines().next().unwrap().split(',').collect();
+    for col in [
+        "t",
+        "vehicle_x",
+        "deflection_m",
+        "moment_Nm",
+        "contact_force_N",
+        "body_acceleration_mps2",
+    ] {
+        assert!(
+            header.contains(&col),
+            "history lacks column {col}: {header:?}"
+        );
+    }
+    let rows = hist.lines().count() - 1;
+    assert_eq!(rows as u64, file["steps"].as_u64().unwrap() + 1);
+}
+
+#[test]
+fn modes_and_check_print_one_json_object() {
+    let q = scenario_path("cao-guanying-south.toml");
+    let o = vbi(&["modes", q.to_str().unwrap(), "--json"]);
+    assert!(o.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f1 = j["frequencies_hz"][0].as_f64().unwrap();
+    assert!((f1 - 5.33).abs() < 0.01, "Cao Guanying f1 = {f1}");
+    let o = vbi(&["check", q.to_str().unwrap(), "--json"]);
+    assert!(o.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let mass = j["vehicle"]["total_mass_kg"].as_f64().unwrap();
+    assert!((mass - 34_000.0).abs() < 1e-6);
+}
+
+fn assert_fails_naming(o: &Output, needles: &[&str]) {
+    assert!(!o.status.success(), "expected failure");
+    let err = String::from_utf8_lossy(&o.stderr);
+    for n in needles {
+        assert!(err.contains(n), "stderr does not name `{n}`:\n{err}");
+    }
+}
+
+#[test]
+fn bad_input_fails_with_a_message_naming_key_and_file() {
+    let q = scenario_path("quickstart.toml");
+    let qs = q.to_str().unwrap();
+    let o = vbi(&["check", qs, "--set", "vehicle.sprung_mass=-18000"]);
+    assert_fails_naming(&o, &["quickstart.toml", "vehicle.sprung_mass", "> 0"]);
+    let o = vbi(&[
+        "run",
+        qs,
+        "--set",
+        "run.time_step=0",
+        "--out",
+        tmpdir("bad").to_str().unwrap(),
+    ]);
+    assert_fails_naming(&o, &["quickstart.toml", "run.time_step", "0.1] (s)"]);
+
+    let dir = tmpdir("unknown");
+    let bad = dir.join("typo.toml");
+    let text = std::fs::read_to_string(&q)
+        .unwrap()
+        .replace("tyre_damping", "tire_damping");
+    std::fs::write(&bad, text).unwrap();
+    let o = vbi(&["check", bad.to_str().unwrap()]);
+    assert_fails_naming(&o, &["typo.toml", "tire_damping"]);
+
+    let o = vbi(&["run", "scenarios/does-not-exist.toml"]);
+    assert_fails_naming(&o, &["does-not-exist.toml"]);
+}
+
+#[test]
+fn every_shipped_scenario_is_valid() {
+    let mut n = 0;
+    for e in std::fs::read_dir(repo_root().join("scenarios")).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") && !p.to_string_lossy().contains("sweep") {
+            let o = vbi(&["check", p.to_str().unwrap()]);
+            assert!(
+                o.status.success(),
+                "{}: {}",
+                p.display(),
+                String::from_utf8_lossy(&o.stderr)
+            );
+            n += 1;
+        }
+    }
+    assert!(n >= 2);
+}
