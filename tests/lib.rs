@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use orchestrator::run::{self, RunOutcome};
 use orchestrator::scenario::Scenario;
-use orchestrator::transport::TransportKind;
+use orchestrator::transport::{ShmOptions, TransportKind};
 
 /// Repository root.
 #[must_use]
@@ -41,7 +41,8 @@ pub fn shipped(name: &str, overrides: &[&str]) -> Scenario {
 /// Runs a scenario in-process; panics if the run fails.
 #[must_use]
 pub fn run_inproc(s: &Scenario) -> RunOutcome {
-    let out = run::run(s, TransportKind::Inproc).unwrap_or_else(|e| panic!("{e}"));
+    let out = run::run(s, TransportKind::Inproc, &ShmOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
     if let Some(f) = &out.failure {
         panic!("run failed: {f}");
     }

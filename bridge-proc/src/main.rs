@@ -1,1 +1,14 @@
-fn main() {}
+//! `bridge-proc` — the bridge partition as a separate process.
+//!
+//! Started by `vbi run --transport shm`; reads its [`interfaces::BridgeConfig`]
+//! as one JSON line on stdin and serves the slave over iceoryx2 shared memory
+//! (protocol: [`interfaces::shm`]).
+
+use std::process::ExitCode;
+
+use bridge_proc::BeamBridge;
+use interfaces::BridgeConfig;
+
+fn main() -> ExitCode {
+    interfaces::shm::slave_main::<BridgeConfig, _, _>("bridge", BeamBridge::new)
+}

@@ -13,7 +13,10 @@
 
 /// Capacity of contact points per message (every tyre patch point of every wheel).
 pub const MAX_CONTACTS: usize = 256;
-const _: () = assert!(MAX_CONTACTS >= 256, "the contract promises at least 256 contact points");
+const _: () = assert!(
+    MAX_CONTACTS >= 256,
+    "the contract promises at least 256 contact points"
+);
 /// Capacity of monitored bridge response points.
 pub const MAX_MONITORS: usize = 16;
 
@@ -170,7 +173,10 @@ mod tests {
 
     #[test]
     fn slices_respect_count() {
-        let mut l = ContactLoads { count: 2, ..ContactLoads::default() };
+        let mut l = ContactLoads {
+            count: 2,
+            ..ContactLoads::default()
+        };
         l.force_down_n[0] = 1.0;
         l.force_down_n[1] = 2.5;
         l.force_down_n[2] = 100.0; // beyond count: ignored

@@ -14,6 +14,8 @@
 //!   also the scenario file's `[bridge]` and `[vehicle]` keys) with validation
 //!   that names the offending key and the allowed range;
 //! * [`newmark`] — the Newmark-β integrator family every partition uses;
+//! * [`shm`] — the shared-memory wire protocol (iceoryx2) between the
+//!   orchestrator and slave processes, and the slave-side server loop;
 //! * [`time`] — simulation time as integer nanosecond [`Ticks`], never an
 //!   accumulated `f64`.
 //!
@@ -24,6 +26,7 @@
 pub mod data;
 pub mod newmark;
 pub mod params;
+pub mod shm;
 pub mod slave;
 pub mod time;
 

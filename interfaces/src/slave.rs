@@ -114,7 +114,8 @@ pub trait CoSimSlave {
     fn get_outputs(&mut self, output: &mut Self::Output) -> Result<(), SlaveError>;
     /// Advances from `current` to `current + step`.
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError>;
-    /// Saves the complete state (time included) into the slave's checkpoint slot.
+    /// Saves the dynamic state (time included; the inputs are not part of it)
+    /// into the slave's checkpoint slot.
     fn save_state(&mut self) -> Result<(), SlaveError>;
     /// Restores the state saved by the last `save_state`.
     fn restore_state(&mut self) -> Result<(), SlaveError>;

@@ -7,7 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::output::{self, Summary};
 use crate::run::{self, ImpactFactor, RunPlan};
 use crate::scenario::{Scenario, ScenarioError};
-use crate::transport::TransportKind;
+use crate::transport::{ShmOptions, TransportKind};
 
 /// vbi — open vehicle–bridge interaction co-simulator.
 #[derive(Debug, Parser)]
@@ -51,9 +51,34 @@ pub struct RunArgs {
     /// Output directory (default: out/<scenario name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// How the orchestrator reaches the vehicle and bridge slaves.
-    #[arg(long, value_enum, default_value_t = TransportKind::Inproc)]
+    /// How the orchestrator reaches the vehicle and bridge slaves: `shm`
+    /// (separate processes over iceoryx2 shared memory) or `inproc`.
+    #[arg(long, value_enum, default_value_t = TransportKind::Shm)]
     pub transport: TransportKind,
+    /// shm: the vehicle process [env: VBI_VEHICLE_PROC; default: next to vbi].
+    #[arg(long, value_name = "PATH")]
+    pub vehicle_proc: Option<PathBuf>,
+    /// shm: the bridge process [env: VBI_BRIDGE_PROC; default: next to vbi].
+    #[arg(long, value_name = "PATH")]
+    pub bridge_proc: Option<PathBuf>,
+    /// shm: longest wait for one reply of a slave process, s.
+    #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
+    pub reply_timeout: f64,
+}
+
+impl RunArgs {
+    /// The transport options.
+    #[must_use]
+    pub fn shm_options(&self) -> ShmOptions {
+        ShmOptions {
+            vehicle_proc: self.vehicle_proc.clone(),
+            bridge_proc: self.bridge_proc.clone(),
+            reply_timeout: std::time::Duration::from_secs_f64(
+                self.reply_timeout.clamp(0.001, 3600.0),
+            ),
+            ..ShmOptions::default()
+        }
+    }
 }
 
 /// A failed command.
@@ -128,8 +153,13 @@ fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
 fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
     let s = load(a)?;
     let plan = RunPlan::new(&s);
-    let slaves = crate::transport::connect(TransportKind::Inproc, &plan.vehicle, &plan.bridge)
-        .map_err(run::RunError::from)?;
+    let slaves = crate::transport::connect(
+        TransportKind::Inproc,
+        &plan.vehicle,
+        &plan.bridge,
+        &ShmOptions::default(),
+    )
+    .map_err(run::RunError::from)?;
     let (v, b) = (slaves.vehicle.info(), slaves.bridge.info());
     if a.json {
         let j = serde_json::json!({
@@ -178,7 +208,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| default_out(&a.scenario.scenario));
-    let outcome = run::run(&s, a.transport)?;
+    let outcome = run::run(&s, a.transport, &a.shm_options())?;
     let plan = RunPlan::new(&s);
     std::fs::create_dir_all(&out).map_err(|source| CliError::Io {
         path: out.clone(),

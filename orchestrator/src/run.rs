@@ -12,7 +12,7 @@ use serde::Serialize;
 use crate::coupling::{Coupler, CouplingError};
 use crate::observer::{History, Observer, StepRecord};
 use crate::scenario::Scenario;
-use crate::transport::{self, Slaves, TransportError, TransportKind};
+use crate::transport::{self, ShmOptions, Slaves, TransportError, TransportKind};
 
 /// A failed run.
 #[derive(thiserror::Error, Debug)]
@@ -105,9 +105,13 @@ pub struct RunOutcome {
 }
 
 /// Connects the slaves over `transport` and runs the crossing.
-pub fn run(s: &Scenario, transport: TransportKind) -> Result<RunOutcome, RunError> {
+pub fn run(
+    s: &Scenario,
+    transport: TransportKind,
+    opts: &ShmOptions,
+) -> Result<RunOutcome, RunError> {
     let plan = RunPlan::new(s);
-    let mut slaves = transport::connect(transport, &plan.vehicle, &plan.bridge)?;
+    let mut slaves = transport::connect(transport, &plan.vehicle, &plan.bridge, opts)?;
     Ok(simulate(s, &plan, &mut slaves, &mut []))
 }
 

@@ -101,7 +101,10 @@ impl BuiltinVehicle {
         };
         let n = vehicle.dofs();
         let zero = DVector::zeros(n);
-        let deck = DeckResponse { count: vehicle.wheels.len() as u32, ..DeckResponse::default() };
+        let deck = DeckResponse {
+            count: vehicle.wheels.len() as u32,
+            ..DeckResponse::default()
+        };
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),

@@ -2,7 +2,13 @@
 //!
 //! The coupling code sees only `dyn VehicleSlave` / `dyn BridgeSlave`; a
 //! transport decides what stands behind them. `inproc` calls the partition
-//! libraries directly in this process.
+//! libraries directly in this process; `shm` starts `vehicle-proc` and
+//! `bridge-proc` as child processes and talks to them through iceoryx2 shared
+//! memory ([`shm`]). Both run the same slave code, so results are bit-identical.
+
+pub mod shm;
+
+pub use self::shm::ShmOptions;
 
 use interfaces::{BridgeConfig, BridgeSlave, VehicleConfig, VehicleSlave};
 use serde::{Deserialize, Serialize};
@@ -12,8 +18,10 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "kebab-case")]
 pub enum TransportKind {
     /// Both partitions in this process, called directly through the contract.
-    #[default]
     Inproc,
+    /// Each partition in its own process, over iceoryx2 zero-copy shared memory.
+    #[default]
+    Shm,
 }
 
 impl TransportKind {
@@ -22,6 +30,7 @@ impl TransportKind {
     pub fn name(self) -> &'static str {
         match self {
             TransportKind::Inproc => "inproc",
+            TransportKind::Shm => "shm",
         }
     }
 }
@@ -35,14 +44,19 @@ pub enum TransportError {
     /// The bridge model could not be built.
     #[error("bridge: {0}")]
     Bridge(#[from] bridge_proc::BuildError),
+    /// A slave process could not be started or reached.
+    #[error(transparent)]
+    Spawn(#[from] shm::SpawnError),
 }
 
 /// A connected pair of slaves.
 pub struct Slaves {
     /// The vehicle.
-    pub vehicle: Box<dyn VehicleSlave + Send>,
+    pub vehicle: Box<dyn VehicleSlave>,
     /// The bridge.
-    pub bridge: Box<dyn BridgeSlave + Send>,
+    pub bridge: Box<dyn BridgeSlave>,
+    /// The shm run id (`None` in-process).
+    pub run_id: Option<String>,
 }
 
 impl std::fmt::Debug for Slaves {
@@ -59,11 +73,21 @@ pub fn connect(
     kind: TransportKind,
     vehicle: &VehicleConfig,
     bridge: &BridgeConfig,
+    opts: &ShmOptions,
 ) -> Result<Slaves, TransportError> {
     match kind {
         TransportKind::Inproc => Ok(Slaves {
             vehicle: Box::new(vehicle_proc::BuiltinVehicle::new(vehicle)?),
             bridge: Box::new(bridge_proc::BeamBridge::new(bridge)?),
+            run_id: None,
         }),
+        TransportKind::Shm => {
+            let (v, b, run_id) = shm::connect(vehicle, bridge, opts)?;
+            Ok(Slaves {
+                vehicle: Box::new(v),
+                bridge: Box::new(b),
+                run_id: Some(run_id),
+            })
+        }
     }
 }
