@@ -78,3 +78,58 @@ pub fn bin(name: &str) -> PathBuf {
     );
     p
 }
+
+/// Child processes of `pid`: `(pid, command name)`, from `/proc/*/stat`.
+#[must_use]
+pub fn children_of(pid: u32) -> Vec<(u32, String)> {
+    let mut out = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in dir.flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else {
+            continue;
+        };
+        let comm = stat[open + 1..close].to_owned();
+        let rest: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+        if rest.get(1).and_then(|s| s.parse::<u32>().ok()) == Some(pid)
+            && rest.first() != Some(&"Z")
+        {
+            out.push((p, comm));
+        }
+    }
+    out
+}
+
+/// Whether a process exists and is not a zombie.
+#[must_use]
+pub fn process_alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| {
+            s.rfind(')')
+                .and_then(|c| s[c + 1..].split_whitespace().next().map(|st| st != "Z"))
+                .unwrap_or(false)
+        })
+        .unwrap_or(false)
+}
+
+/// `/dev/shm` entries of runs started by orchestrator process `pid`.
+#[must_use]
+pub fn shm_entries_of_orchestrator(pid: u32) -> Vec<String> {
+    let prefix = format!("vbi{pid}x");
+    std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default()
+}

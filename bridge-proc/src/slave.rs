@@ -2,8 +2,8 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, Lifecycle,
-    SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
+    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, InterfaceData,
+    Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
@@ -276,7 +276,7 @@ impl CoSimSlave for BeamBridge {
 
     fn set_inputs(&mut self, input: &ContactLoads) -> Result<(), SlaveError> {
         self.lifecycle.require_io("set_inputs")?;
-        self.loads = *input;
+        self.loads.copy_valid_from(input);
         Ok(())
     }
 

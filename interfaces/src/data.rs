@@ -2,7 +2,10 @@
 //!
 //! All types are `#[repr(C)]`, `Copy`, fixed-capacity and heap-free, so a
 //! transport can place them in shared memory and the peer can read them in
-//! place (no serialisation on the per-step path). Unused tail entries are zero.
+//! place (no serialisation on the per-step path). Only the first `count`
+//! entries of each array are meaningful; entries beyond it are unspecified, and
+//! [`InterfaceData::copy_valid_from`] copies just the meaningful part (a few
+//! hundred bytes for a truck instead of the full capacity).
 //!
 //! * vehicle → bridge: [`ContactLoads`] — where each tyre touches the deck and
 //!   how hard it pushes (N, downward positive, gravity included);
@@ -19,6 +22,12 @@ const _: () = assert!(
 );
 /// Capacity of monitored bridge response points.
 pub const MAX_MONITORS: usize = 16;
+
+/// Interface data with a fixed capacity and a valid prefix.
+pub trait InterfaceData: Copy {
+    /// Copies the header and the valid entries of `src` into `self`.
+    fn copy_valid_from(&mut self, src: &Self);
+}
 
 /// One point where a tyre touches the deck.
 #[repr(C)]
@@ -82,6 +91,18 @@ impl Default for ContactLoads {
     }
 }
 
+impl InterfaceData for ContactLoads {
+    fn copy_valid_from(&mut self, src: &Self) {
+        let n = (src.count as usize).min(MAX_CONTACTS);
+        self.tick = src.tick;
+        self.count = src.count;
+        self.reserved = 0;
+        self.points[..n].copy_from_slice(&src.points[..n]);
+        self.force_down_n[..n].copy_from_slice(&src.force_down_n[..n]);
+        self.monitor = src.monitor;
+    }
+}
+
 impl ContactLoads {
     /// The valid contact points.
     #[must_use]
@@ -137,6 +158,20 @@ impl Default for DeckResponse {
     }
 }
 
+impl InterfaceData for DeckResponse {
+    fn copy_valid_from(&mut self, src: &Self) {
+        let n = (src.count as usize).min(MAX_CONTACTS);
+        let m = (src.monitor_count as usize).min(MAX_MONITORS);
+        self.tick = src.tick;
+        self.count = src.count;
+        self.monitor_count = src.monitor_count;
+        self.deflection_m[..n].copy_from_slice(&src.deflection_m[..n]);
+        self.deflection_rate_mps[..n].copy_from_slice(&src.deflection_rate_mps[..n]);
+        self.monitor_deflection_m[..m].copy_from_slice(&src.monitor_deflection_m[..m]);
+        self.monitor_moment_nm[..m].copy_from_slice(&src.monitor_moment_nm[..m]);
+    }
+}
+
 impl DeckResponse {
     /// The valid contact deflections, m.
     #[must_use]
@@ -169,6 +204,34 @@ mod tests {
             std::mem::size_of::<DeckResponse>(),
             16 + 2 * MAX_CONTACTS * 8 + 2 * MAX_MONITORS * 8
         );
+    }
+
+    #[test]
+    fn copy_valid_copies_the_meaningful_prefix() {
+        let mut src = ContactLoads {
+            count: 2,
+            tick: 7,
+            ..ContactLoads::default()
+        };
+        src.force_down_n[1] = 3.0;
+        src.points[1].x_m = 4.0;
+        src.force_down_n[5] = 99.0;
+        let mut dst = ContactLoads::default();
+        dst.copy_valid_from(&src);
+        assert_eq!(dst.forces(), src.forces());
+        assert_eq!(dst.points(), src.points());
+        assert_eq!((dst.tick, dst.count), (7, 2));
+        assert_eq!(dst.force_down_n[5], 0.0, "beyond count is not copied");
+        let mut d = DeckResponse {
+            count: 1,
+            monitor_count: 1,
+            ..DeckResponse::default()
+        };
+        d.deflection_m[0] = 1.5;
+        d.monitor_moment_nm[0] = 2.5;
+        let mut e = DeckResponse::default();
+        e.copy_valid_from(&d);
+        assert_eq!(e, d);
     }
 
     #[test]

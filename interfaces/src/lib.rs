@@ -31,7 +31,8 @@ pub mod slave;
 pub mod time;
 
 pub use data::{
-    ContactLoads, ContactPoint, DeckResponse, VehicleMonitor, MAX_CONTACTS, MAX_MONITORS,
+    ContactLoads, ContactPoint, DeckResponse, InterfaceData, VehicleMonitor, MAX_CONTACTS,
+    MAX_MONITORS,
 };
 pub use params::{
     BridgeConfig, BridgeParams, BridgeSolver, ParamError, VehicleConfig, VehicleModel, GRAVITY_MPS2,

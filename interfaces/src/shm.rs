@@ -53,7 +53,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use crate::data::{ContactLoads, DeckResponse, MAX_CONTACTS, MAX_MONITORS};
+use crate::data::{ContactLoads, DeckResponse, InterfaceData, MAX_CONTACTS, MAX_MONITORS};
 use crate::slave::{CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
@@ -390,17 +390,15 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         })
     }
 
-    /// Loans a sample, lets `fill` write it in place (the memory is zeroed
-    /// first, a valid bit pattern for every payload of this protocol), sends
-    /// it and notifies the peer.
+    /// Loans a sample, lets `fill` write it in place (only what it writes is
+    /// meaningful; see [`crate::InterfaceData`]), sends it and notifies the peer.
     pub fn send_with(&self, fill: impl FnOnce(&mut S)) -> Result<(), ShmError> {
-        let mut sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
-        // SAFETY: all payloads of this protocol are plain old data made of
-        // integers and floats, for which all-zero bytes are a valid value.
-        let mut sample = unsafe {
-            std::ptr::write_bytes(sample.payload_mut().as_mut_ptr(), 0, 1);
-            sample.assume_init()
-        };
+        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
+        // SAFETY: the chunk is mmap'd shared memory, whose bytes are always
+        // initialised (zero pages from the kernel or an earlier payload), and
+        // every payload of this protocol is plain old data of integers and
+        // floats, for which every bit pattern is a valid value.
+        let mut sample = unsafe { sample.assume_init() };
         fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
         self.notifier.notify().map_err(iox("notify"))?;
@@ -477,7 +475,7 @@ pub fn serve<S>(
 where
     S: CoSimSlave,
     S::Input: ZeroCopySend + std::fmt::Debug + Copy + 'static,
-    S::Output: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
 {
     let layout = layout_override.unwrap_or_else(Layout::of::<S::Input, S::Output>);
     let alive = || {
@@ -658,7 +656,7 @@ where
     S: CoSimSlave,
     S::Info: serde::Serialize,
     S::Input: ZeroCopySend + std::fmt::Debug + Copy + 'static,
-    S::Output: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
     E: std::fmt::Display,
 {
     use std::io::Write;

@@ -27,6 +27,25 @@ pub enum Command {
     Modes(ScenarioArgs),
     /// Validate a scenario and print what it describes (nothing is simulated).
     Check(ScenarioArgs),
+    /// Measure the shm transport: exchange latency and a crossing's wall time vs inproc.
+    Bench(BenchArgs),
+}
+
+/// `vbi bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Scenario and overrides.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Simulated time of the timed crossing, s (reached by setting run.free_vibration).
+    #[arg(long, default_value_t = 10.0)]
+    pub simulated_time: f64,
+    /// Round trips timed for the latency figures.
+    #[arg(long, default_value_t = 20_000)]
+    pub exchanges: usize,
+    /// Timed crossings per transport (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
 }
 
 /// A scenario with overrides.
@@ -114,6 +133,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Run(a) => cmd_run(&a),
         Command::Modes(a) => cmd_modes(&a),
         Command::Check(a) => cmd_check(&a),
+        Command::Bench(a) => cmd_bench(&a),
     }
 }
 
@@ -296,4 +316,36 @@ fn print_summary(s: &Summary, out: &Path) {
         s.wall_time_s,
         out.display()
     );
+}
+
+fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
+    let mut s = load(&a.scenario)?;
+    let base = s.duration_s() - s.run.free_vibration;
+    s.run.free_vibration = (a.simulated_time - base).max(0.0);
+    let r = crate::bench::bench(&s, &ShmOptions::default(), a.exchanges, a.repeats)?;
+    if a.scenario.json {
+        println!("{}", serde_json::to_string(&r).expect("report serialises"));
+    } else {
+        println!(
+            "vbi bench — {} ({} steps, {:.1} s simulated, {:.2} iterations/step)",
+            a.scenario.scenario.display(),
+            r.steps,
+            r.simulated_time_s,
+            r.iterations_mean
+        );
+        println!(
+            "  one interface exchange (deck response out, contact loads back), {} samples:",
+            r.exchanges
+        );
+        println!(
+            "    shm    median {:>8.2} µs   p99 {:>8.2} µs",
+            r.exchange_median_us, r.exchange_p99_us
+        );
+        println!("    inproc median {:>8.2} µs", r.exchange_inproc_median_us);
+        println!("  coupled crossing wall time (median of {}):", r.repeats);
+        println!("    shm    {:>8.4} s", r.shm_wall_time_s);
+        println!("    inproc {:>8.4} s", r.inproc_wall_time_s);
+        println!("    ratio shm/inproc {:.2}", r.ratio);
+    }
+    Ok(())
 }

@@ -11,8 +11,10 @@
 //! * [`transport`] — how slaves are reached (`inproc`);
 //! * [`run`] — the time loop, the static reference and the impact factor;
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
+//! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`cli`] — the command line.
 
+pub mod bench;
 pub mod cli;
 pub mod coupling;
 pub mod observer;

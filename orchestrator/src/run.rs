@@ -26,6 +26,9 @@ pub enum RunError {
     /// The static reference solve failed.
     #[error("static reference: {0}")]
     Static(SlaveError),
+    /// A direct slave call (outside the coupled time loop) failed.
+    #[error("slave call failed: {0}")]
+    Slave(SlaveError),
 }
 
 /// The slave configurations and the time grid of a scenario.

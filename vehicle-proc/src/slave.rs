@@ -2,8 +2,8 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    CoSimSlave, ContactLayout, ContactLoads, DeckResponse, Lifecycle, SlaveError, SlaveState,
-    StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
+    CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData, Lifecycle, SlaveError,
+    SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
@@ -210,7 +210,7 @@ impl CoSimSlave for BuiltinVehicle {
                 self.vehicle.wheels.len()
             )));
         }
-        self.deck = *input;
+        self.deck.copy_valid_from(input);
         Ok(())
     }
 

@@ -13,7 +13,8 @@
 //! ```
 
 use interfaces::{
-    BridgeSlave, ContactLoads, DeckResponse, SlaveError, StepOutcome, Ticks, VehicleSlave,
+    BridgeSlave, ContactLoads, DeckResponse, InterfaceData, SlaveError, StepOutcome, Ticks,
+    VehicleSlave,
 };
 
 use super::acceleration::Acceleration;
@@ -263,7 +264,7 @@ impl Coupler {
             ctx.wrap(V, "save_state", vehicle.save_state())?;
             ctx.wrap(B, "save_state", bridge.save_state())?;
         }
-        self.deck_in = self.deck;
+        self.deck_in.copy_valid_from(&self.deck);
         self.measure.reset();
         self.acceleration.reset();
         self.residuals.clear();
@@ -291,7 +292,7 @@ impl Coupler {
             report.iterations = k;
             report.residual = m.value;
             if !implicit || m.converged {
-                self.deck = self.deck_out;
+                self.deck.copy_valid_from(&self.deck_out);
                 return Ok(report);
             }
             if k == self.max_iterations {
@@ -303,7 +304,7 @@ impl Coupler {
             unpack(&self.x_in, &mut self.deck_in);
         }
         // Keep the last iterate as the state the run reports up to.
-        self.deck = self.deck_out;
+        self.deck.copy_valid_from(&self.deck_out);
         Err(CouplingError::NotConverged {
             step: index,
             time_s: ctx.time_s,

@@ -24,8 +24,8 @@ use interfaces::shm::{
     FLAG_RESTORE, FLAG_SAVE,
 };
 use interfaces::{
-    BridgeConfig, BridgeInfo, CoSimSlave, ContactLoads, DeckResponse, SlaveError, SlaveState,
-    StepOutcome, Ticks, VehicleConfig, VehicleInfo,
+    BridgeConfig, BridgeInfo, CoSimSlave, ContactLoads, DeckResponse, InterfaceData, SlaveError,
+    SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo,
 };
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -257,8 +257,8 @@ where
 
 impl<I, O, N> ShmSlave<I, O, N>
 where
-    I: ZeroCopySend + std::fmt::Debug + Copy + Default + 'static,
-    O: ZeroCopySend + std::fmt::Debug + Copy + Default + 'static,
+    I: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
+    O: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     N: DeserializeOwned,
 {
     fn spawn<C: Serialize>(
@@ -414,7 +414,7 @@ where
             r.layout = Layout::of::<I, O>();
             if let Some(input) = &pending {
                 r.flags |= FLAG_INPUT;
-                r.input = *input;
+                r.input.copy_valid_from(input);
             }
         })?;
         let child = &mut self.child;
@@ -433,7 +433,7 @@ where
                     )));
                 }
                 if matches!(op, Op::Step | Op::GetOutputs) {
-                    *output = rep.output;
+                    output.copy_valid_from(&rep.output);
                 }
                 Ok(rep.outcome())
             },
@@ -472,8 +472,8 @@ where
 
 impl<I, O, N> CoSimSlave for ShmSlave<I, O, N>
 where
-    I: ZeroCopySend + std::fmt::Debug + Copy + Default + 'static,
-    O: ZeroCopySend + std::fmt::Debug + Copy + Default + 'static,
+    I: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
+    O: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     N: DeserializeOwned,
 {
     type Input = I;
@@ -511,7 +511,7 @@ where
         if !self.output_valid {
             let _ = self.call_contract(Op::GetOutputs, 0, 0)?;
         }
-        *output = self.output;
+        output.copy_valid_from(&self.output);
         Ok(())
     }
 

@@ -1,0 +1,324 @@
+//! End-to-end tests of the `shm` transport with the real three binaries:
+//! bit-identical results to `inproc`, crash detection and cleanup, parallel
+//! runs, handshake refusal, orphan exit.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use vbi_tests::{
+    bin, children_of, process_alive, repo_root, scenario_path, shm_entries_of_orchestrator,
+};
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vbi-shm-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn vbi_run(scenario: &Path, out: &Path, transport: &str, extra: &[&str]) -> Output {
+    Command::new(bin("vbi"))
+        .args([
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--transport",
+            transport,
+        ])
+        .args(extra)
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi runs")
+}
+
+/// summary.json without the fields that legitimately differ between runs.
+fn numbers(dir: &Path) -> serde_json::Value {
+    let mut j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let o = j.as_object_mut().unwrap();
+    o.remove("wall_time_s");
+    o.remove("transport");
+    j
+}
+
+fn assert_identical(name: &str, extra: &[&str]) {
+    let s = scenario_path(name);
+    let a = tmpdir(&format!("{name}-shm"));
+    let b = tmpdir(&format!("{name}-inproc"));
+    let oa = vbi_run(&s, &a, "shm", extra);
+    assert!(
+        oa.status.success(),
+        "shm: {}",
+        String::from_utf8_lossy(&oa.stderr)
+    );
+    let ob = vbi_run(&s, &b, "inproc", extra);
+    assert!(
+        ob.status.success(),
+        "inproc: {}",
+        String::from_utf8_lossy(&ob.stderr)
+    );
+    let ha = std::fs::read(a.join("history.csv")).unwrap();
+    let hb = std::fs::read(b.join("history.csv")).unwrap();
+    assert!(
+        ha == hb,
+        "{name}: history.csv differs between shm and inproc"
+    );
+    assert_eq!(numbers(&a), numbers(&b), "{name}: summary numbers differ");
+}
+
+#[test]
+fn shm_is_bit_identical_to_inproc_quickstart() {
+    assert_identical("quickstart.toml", &[]);
+}
+
+#[test]
+fn shm_is_bit_identical_to_inproc_with_many_iterations() {
+    // Planar truck with a tight tolerance and under-relaxation: several
+    // iterations (checkpoint restores) every step.
+    let extra = [
+        "--set",
+        "coupling.tolerance=1e-13",
+        "--set",
+        "coupling.acceleration={ kind = \"constant\", relaxation = 0.7 }",
+    ];
+    let s = scenario_path("cao-guanying-south.toml");
+    let d = tmpdir("iters");
+    let o = vbi_run(&s, &d, "inproc", &extra);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mean = numbers(&d)["coupling"]["iterations_mean"].as_f64().unwrap();
+    assert!(
+        mean >= 4.0,
+        "case should need several iterations per step, got {mean}"
+    );
+    assert_identical("cao-guanying-south.toml", &extra);
+}
+
+/// Starts a long shm run and returns it with the pids of its two children.
+/// The caller waits for the returned child.
+#[allow(clippy::zombie_processes)]
+fn start_long_run(out: &Path) -> (Child, u32, u32) {
+    let mut child = Command::new(bin("vbi"))
+        .args([
+            "run",
+            scenario_path("quickstart.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--set", "run.free_vibration=300", "--transport", "shm"])
+        .current_dir(repo_root())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let kids = children_of(pid);
+        let v = kids
+            .iter()
+            .find(|(_, c)| c.starts_with("vehicle-proc"))
+            .map(|k| k.0);
+        let b = kids
+            .iter()
+            .find(|(_, c)| c.starts_with("bridge-proc"))
+            .map(|k| k.0);
+        if let (Some(v), Some(b)) = (v, b) {
+            // Let it get into the time loop.
+            std::thread::sleep(Duration::from_millis(300));
+            return (child, v, b);
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("children did not start");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn kill9(pid: u32) {
+    let s = Command::new("kill")
+        .args(["-9", &pid.to_string()])
+        .status()
+        .unwrap();
+    assert!(s.success());
+}
+
+fn wait_with_deadline(mut child: Child, limit: Duration) -> (Output, Duration) {
+    let t0 = Instant::now();
+    loop {
+        if child.try_wait().unwrap().is_some() {
+            return (child.wait_with_output().unwrap(), t0.elapsed());
+        }
+        if t0.elapsed() > limit + Duration::from_secs(10) {
+            let _ = child.kill();
+            panic!("vbi did not exit within {:?}", t0.elapsed());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn killed_child_is_detected(victim: &str) {
+    let out = tmpdir(&format!("kill-{victim}"));
+    let (run, vehicle, bridge) = start_long_run(&out);
+    let vbi_pid = run.id();
+    let (target, other) = if victim == "vehicle-proc" {
+        (vehicle, bridge)
+    } else {
+        (bridge, vehicle)
+    };
+    kill9(target);
+    let (o, took) = wait_with_deadline(run, Duration::from_secs(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!(
+        "{victim} killed: vbi exited after {took:?}: {}",
+        err.lines().next().unwrap_or("")
+    );
+    assert!(!o.status.success(), "vbi must fail");
+    assert!(took < Duration::from_secs(2), "detection took {took:?}");
+    assert!(
+        err.contains(victim) && err.contains("killed"),
+        "message must name the process:\n{err}"
+    );
+    assert!(err.contains("step"), "message must name the step:\n{err}");
+    assert!(
+        !process_alive(other),
+        "the other child (pid {other}) is still running"
+    );
+    assert!(children_of(vbi_pid).is_empty());
+    let left = shm_entries_of_orchestrator(vbi_pid);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // What was computed up to the failure is written.
+    let hist = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(hist.lines().count() > 10);
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains(victim));
+}
+
+#[test]
+fn killed_vehicle_process_is_detected_and_cleaned_up() {
+    killed_child_is_detected("vehicle-proc");
+}
+
+#[test]
+fn killed_bridge_process_is_detected_and_cleaned_up() {
+    killed_child_is_detected("bridge-proc");
+}
+
+#[test]
+fn killed_orchestrator_leaves_no_orphans_and_next_run_is_clean() {
+    let out = tmpdir("orphans");
+    let (mut run, vehicle, bridge) = start_long_run(&out);
+    let vbi_pid = run.id();
+    kill9(vbi_pid);
+    let _ = run.wait();
+    let t0 = Instant::now();
+    while (process_alive(vehicle) || process_alive(bridge)) && t0.elapsed() < Duration::from_secs(5)
+    {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    println!(
+        "children exited {:?} after the orchestrator was killed",
+        t0.elapsed()
+    );
+    assert!(
+        !process_alive(vehicle) && !process_alive(bridge),
+        "children outlived the orchestrator"
+    );
+    // A later run succeeds and removes what the dead run left behind.
+    let out2 = tmpdir("orphans-next");
+    let o = vbi_run(&scenario_path("quickstart.toml"), &out2, "shm", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let left = shm_entries_of_orchestrator(vbi_pid);
+    assert!(
+        left.is_empty(),
+        "stale shared memory of the dead run: {left:?}"
+    );
+}
+
+#[test]
+fn two_runs_side_by_side_both_succeed() {
+    let s = scenario_path("quickstart.toml");
+    let dirs: Vec<PathBuf> = (0..2).map(|i| tmpdir(&format!("side-{i}"))).collect();
+    let kids: Vec<Child> = dirs
+        .iter()
+        .map(|d| {
+            Command::new(bin("vbi"))
+                .args([
+                    "run",
+                    s.to_str().unwrap(),
+                    "--out",
+                    d.to_str().unwrap(),
+                    "--transport",
+                    "shm",
+                ])
+                .args(["--set", "run.free_vibration=3"])
+                .current_dir(repo_root())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for k in kids {
+        let o = k.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let reference = tmpdir("side-ref");
+    let o = vbi_run(&s, &reference, "inproc", &["--set", "run.free_vibration=3"]);
+    assert!(o.status.success());
+    let want = std::fs::read(reference.join("history.csv")).unwrap();
+    for d in &dirs {
+        assert!(
+            std::fs::read(d.join("history.csv")).unwrap() == want,
+            "{} differs",
+            d.display()
+        );
+    }
+}
+
+#[test]
+fn protocol_mismatch_is_a_clear_error() {
+    let out = tmpdir("mismatch");
+    let t0 = Instant::now();
+    let o = Command::new(bin("vbi"))
+        .args([
+            "run",
+            scenario_path("quickstart.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--transport",
+            "shm",
+        ])
+        .env("VBI_TEST_SLAVE_ARGS", "--protocol-version 999")
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "took {:?}",
+        t0.elapsed()
+    );
+    assert!(
+        err.contains("handshake") && err.contains("protocol_version: 999"),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_slave_binary_is_named() {
+    let out = tmpdir("missing-bin");
+    let o = vbi_run(
+        &scenario_path("quickstart.toml"),
+        &out,
+        "shm",
+        &["--vehicle-proc", "/nonexistent/vehicle-proc"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("/nonexistent/vehicle-proc"), "{err}");
+}
