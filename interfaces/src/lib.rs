@@ -35,7 +35,8 @@ pub use data::{
     MAX_MONITORS,
 };
 pub use params::{
-    BridgeConfig, BridgeParams, BridgeSolver, ParamError, VehicleConfig, VehicleModel, GRAVITY_MPS2,
+    BridgeConfig, BridgeParams, BridgeSolver, ParamError, ProfileKind, RoadParams,
+    TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
 };
 pub use slave::{
     BridgeInfo, BridgeSlave, CoSimSlave, ContactLayout, Lifecycle, SlaveError, SlaveState,

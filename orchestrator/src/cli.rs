@@ -29,6 +29,78 @@ pub enum Command {
     Check(ScenarioArgs),
     /// Measure the shm transport: exchange latency and a crossing's wall time vs inproc.
     Bench(BenchArgs),
+    /// Road profiles: generate (ISO 8608) and classify (Welch PSD fit).
+    #[command(subcommand)]
+    Road(RoadCommand),
+}
+
+/// `vbi road …`.
+#[derive(Debug, Subcommand)]
+pub enum RoadCommand {
+    /// Generate a random profile (harmonic superposition) and write it as CSV.
+    Generate(RoadGenerateArgs),
+    /// Estimate Gd(n₀), the ISO 8608 class and the RMS of a profile CSV.
+    Classify(RoadClassifyArgs),
+}
+
+/// `vbi road generate`.
+#[derive(Debug, Args)]
+pub struct RoadGenerateArgs {
+    /// ISO 8608 class A…H, or very-good | good | average | poor (n₀ = 1/2π).
+    #[arg(long)]
+    pub class: Option<String>,
+    /// Explicit Gd(n₀), m³.
+    #[arg(long)]
+    pub gd_n0: Option<f64>,
+    /// Profile length, m.
+    #[arg(long, default_value_t = 200.0)]
+    pub length: f64,
+    /// Sample spacing, m.
+    #[arg(long, default_value_t = 0.05)]
+    pub dx: f64,
+    /// Seed of the random phases.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Number of harmonics.
+    #[arg(long, default_value_t = 2000)]
+    pub harmonics: usize,
+    /// Wheel tracks to write (1 or 2).
+    #[arg(long, default_value_t = 1)]
+    pub tracks: usize,
+    /// Relation of the two tracks: identical | independent | exponential.
+    #[arg(long, default_value = "exponential")]
+    pub coherence: String,
+    /// Distance between the tracks, m (exponential coherence).
+    #[arg(long, default_value_t = 1.8)]
+    pub track_distance: f64,
+    /// Output CSV.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `vbi road classify`.
+#[derive(Debug, Args)]
+pub struct RoadClassifyArgs {
+    /// Profile CSV `x_m,left_m[,right_m]`.
+    pub file: PathBuf,
+    /// Track to classify: left | right.
+    #[arg(long, default_value = "left")]
+    pub track: String,
+    /// Welch segment length, m.
+    #[arg(long, default_value_t = 100.0)]
+    pub segment_length: f64,
+    /// Fit band [n₁, n₂], cycle/m.
+    #[arg(long, num_args = 2, default_values_t = [0.011, 2.83])]
+    pub band: Vec<f64>,
+    /// Write an SVG plot of the PSD against the class lines.
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vbi bench`.
@@ -117,6 +189,12 @@ pub enum CliError {
     /// The run could not start.
     #[error(transparent)]
     Setup(#[from] run::RunError),
+    /// Bad command-line value.
+    #[error("{0}")]
+    Usage(String),
+    /// A road profile could not be used.
+    #[error(transparent)]
+    Road(#[from] vehicle_proc::road::RoadError),
     /// Writing results failed.
     #[error("writing {path}: {source}")]
     Io {
@@ -134,6 +212,8 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Modes(a) => cmd_modes(&a),
         Command::Check(a) => cmd_check(&a),
         Command::Bench(a) => cmd_bench(&a),
+        Command::Road(RoadCommand::Generate(a)) => cmd_road_generate(&a),
+        Command::Road(RoadCommand::Classify(a)) => cmd_road_classify(&a),
     }
 }
 
@@ -346,6 +426,108 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
         println!("    shm    {:>8.4} s", r.shm_wall_time_s);
         println!("    inproc {:>8.4} s", r.inproc_wall_time_s);
         println!("    ratio shm/inproc {:.2}", r.ratio);
+    }
+    Ok(())
+}
+
+fn cmd_road_generate(a: &RoadGenerateArgs) -> Result<(), CliError> {
+    use interfaces::{ProfileKind, RoadParams, TrackCorrelation};
+    let tracks = match a.coherence.as_str() {
+        "identical" => TrackCorrelation::Identical,
+        "independent" => TrackCorrelation::Independent,
+        "exponential" => TrackCorrelation::Coherent,
+        other => {
+            return Err(CliError::Usage(format!(
+                "--coherence `{other}`: expected identical | independent | exponential"
+            )))
+        }
+    };
+    if !(1..=2).contains(&a.tracks) {
+        return Err(CliError::Usage(format!(
+            "--tracks {}: expected 1 or 2",
+            a.tracks
+        )));
+    }
+    if !(a.length > 0.0 && a.dx > 0.0 && a.dx < a.length) {
+        return Err(CliError::Usage(
+            "--length and --dx must be > 0 m with dx < length".into(),
+        ));
+    }
+    let p = RoadParams {
+        profile: ProfileKind::Iso8608,
+        class: a.class.clone(),
+        gd_n0: a.gd_n0,
+        seed: a.seed,
+        harmonics: a.harmonics,
+        tracks,
+        track_distance: Some(a.track_distance),
+        ..RoadParams::default()
+    };
+    let errors = p.validate();
+    if !errors.is_empty() {
+        return Err(CliError::Usage(
+            errors
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join("; "),
+        ));
+    }
+    let h = vehicle_proc::road::HarmonicProfile::new(&p)?;
+    let csv = crate::road::profile_csv(&h, a.length, a.dx, a.tracks);
+    std::fs::write(&a.out, csv).map_err(|source| CliError::Io {
+        path: a.out.clone(),
+        source,
+    })?;
+    let (gd, n0) = p.psd_reference().expect("validated");
+    if a.json {
+        let j = serde_json::json!({"file": a.out, "gd_n0": gd, "n0": n0, "rms_m": h.variance().sqrt(), "seed": a.seed, "points": (a.length / a.dx).round() as u64 + 1});
+        println!("{j}");
+    } else {
+        println!("wrote {} ({} m at {} m, Gd(n₀) = {gd:.3e} m³ at n₀ = {n0:.4} cycle/m, target RMS {:.3} mm)", a.out.display(), a.length, a.dx, h.variance().sqrt() * 1e3);
+    }
+    Ok(())
+}
+
+fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
+    let m = vehicle_proc::road::MeasuredProfile::read(&a.file)?;
+    let track = match a.track.as_str() {
+        "left" => 0,
+        "right" => 1,
+        other => {
+            return Err(CliError::Usage(format!(
+                "--track `{other}`: expected left | right"
+            )))
+        }
+    };
+    let mut gaps: Vec<f64> = m.x.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_by(f64::total_cmp);
+    let dx = gaps[gaps.len() / 2];
+    let y = crate::road::resample(&m, track, dx);
+    let seg = ((a.segment_length / dx).round() as usize).clamp(16, y.len());
+    let spec = crate::road::welch(&y, None, dx, seg);
+    let band = [a.band[0], a.band[1]];
+    let c = crate::road::classify(&spec, &y, band, 0.1, 2.0);
+    if let Some(p) = &a.plot {
+        std::fs::write(p, crate::road::psd_svg(&spec, &c)).map_err(|source| CliError::Io {
+            path: p.clone(),
+            source,
+        })?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&c).expect("serialises"));
+    } else {
+        println!(
+            "{}: Gd(n₀ = 0.1) = {:.3e} m³ → ISO 8608 class {}; RMS {:.3} mm; free fit w = {:.2} ({} bins, {:.3}–{:.3} cycle/m)",
+            a.file.display(),
+            c.gd_n0,
+            c.class,
+            c.rms_m * 1e3,
+            c.free_fit.1,
+            c.bins,
+            band[0],
+            band[1]
+        );
     }
     Ok(())
 }

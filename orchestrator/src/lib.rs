@@ -9,6 +9,7 @@
 //! * [`scenario`] — TOML scenario → validated [`scenario::Scenario`];
 //! * [`coupling`] — convergence measures, acceleration, explicit / serial-implicit schemes;
 //! * [`transport`] — how slaves are reached (`inproc`);
+//! * [`road`] — profile generation, Welch PSD, ISO 8608 classification, plots;
 //! * [`run`] — the time loop, the static reference and the impact factor;
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
@@ -19,6 +20,7 @@ pub mod cli;
 pub mod coupling;
 pub mod observer;
 pub mod output;
+pub mod road;
 pub mod run;
 pub mod scenario;
 pub mod transport;

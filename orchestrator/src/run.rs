@@ -50,12 +50,17 @@ impl RunPlan {
     pub fn new(s: &Scenario) -> Self {
         let step = Ticks::from_seconds(s.run.time_step).expect("validated time step");
         let steps = (s.duration_s() / step.as_seconds()).ceil().max(1.0) as u64;
+        let start = -s.run.approach_length;
+        let travelled = s.run.speed_mps() * steps as f64 * step.as_seconds();
+        let wheelbase = crate::scenario::vehicle_length_m(&s.vehicle);
         Self {
             vehicle: VehicleConfig {
                 model: s.vehicle.clone(),
                 speed_mps: s.run.speed_mps(),
-                front_axle_start_m: -s.run.approach_length,
+                front_axle_start_m: start,
                 gravity_mps2: GRAVITY_MPS2,
+                road: s.resolved_road(),
+                path_m: [start - wheelbase - 0.5, start + travelled + 0.5],
             },
             bridge: BridgeConfig {
                 params: s.bridge.clone(),

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use interfaces::params::Checker;
-use interfaces::{BridgeParams, ParamError, VehicleModel};
+use interfaces::{BridgeParams, ParamError, RoadParams, VehicleModel};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::CouplingParams;
@@ -93,6 +93,9 @@ pub struct Scenario {
     pub bridge: BridgeParams,
     /// The vehicle.
     pub vehicle: VehicleModel,
+    /// The road (deck and approach) profile.
+    #[serde(default)]
+    pub road: RoadParams,
     /// Time stepping and kinematics.
     pub run: RunParams,
     /// Coupling scheme and convergence control.
@@ -101,6 +104,9 @@ pub struct Scenario {
     /// What is reported.
     #[serde(default)]
     pub output: OutputParams,
+    /// Directory of the scenario file (relative paths in it are relative to this).
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
 }
 
 impl Scenario {
@@ -150,6 +156,7 @@ impl Scenario {
     pub fn validate(&self) -> Vec<ParamError> {
         let mut errors = self.bridge.validate();
         errors.extend(self.vehicle.validate());
+        errors.extend(self.road.validate());
         let mut c = Checker::new("run");
         match (self.run.speed, self.run.speed_kmh) {
             (Some(v), None) => c.range("speed", v, 0.01, 150.0, false, "m/s"),
@@ -210,6 +217,19 @@ impl Scenario {
             }
         }
         errors
+    }
+
+    /// The road with a relative `file` resolved against the scenario's directory.
+    #[must_use]
+    pub fn resolved_road(&self) -> RoadParams {
+        let mut r = self.road.clone();
+        if let (Some(f), Some(base)) = (&r.file, &self.base_dir) {
+            let p = Path::new(f);
+            if p.is_relative() {
+                r.file = Some(base.join(p).to_string_lossy().into_owned());
+            }
+        }
+        r
     }
 
     /// Simulated duration, s: approach + bridge + vehicle length, then free vibration.

@@ -161,3 +161,74 @@ fn every_shipped_scenario_is_valid() {
     }
     assert!(n >= 2);
 }
+
+#[test]
+fn road_generate_is_reproducible_and_classify_finds_the_class() {
+    let dir = tmpdir("road");
+    let a = dir.join("a.csv");
+    let b = dir.join("b.csv");
+    let c = dir.join("c.csv");
+    for (path, seed) in [(&a, "7"), (&b, "7"), (&c, "8")] {
+        let o = vbi(&[
+            "road",
+            "generate",
+            "--class",
+            "D",
+            "--length",
+            "400",
+            "--dx",
+            "0.05",
+            "--seed",
+            seed,
+            "--tracks",
+            "2",
+            "--out",
+            path.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let (ta, tb, tc) = (
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        std::fs::read(&c).unwrap(),
+    );
+    assert!(ta == tb, "same seed must give identical files");
+    assert!(ta != tc, "another seed must give another profile");
+    let svg = dir.join("psd.svg");
+    let o = vbi(&[
+        "road",
+        "classify",
+        a.to_str().unwrap(),
+        "--json",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["class"], "D");
+    let gd = j["gd_n0"].as_f64().unwrap();
+    assert!((gd / 1024e-6 - 1.0).abs() < 0.25, "Gd(n0) {gd}");
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+}
+
+#[test]
+fn road_file_outside_the_path_is_refused_with_its_name() {
+    let dir = tmpdir("roadfile");
+    let f = dir.join("short.csv");
+    std::fs::write(&f, "x_m,left_m\n0,0\n10,0.001\n").unwrap();
+    let q = scenario_path("quickstart.toml");
+    let set = format!("road.file=\"{}\"", f.display());
+    let o = vbi(&[
+        "run",
+        q.to_str().unwrap(),
+        "--transport",
+        "inproc",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "road.profile=\"file\"",
+        "--set",
+        &set,
+    ]);
+    assert_fails_naming(&o, &["short.csv", "covers"]);
+}

@@ -322,3 +322,8 @@ fn missing_slave_binary_is_named() {
     assert!(!o.status.success());
     assert!(err.contains("/nonexistent/vehicle-proc"), "{err}");
 }
+
+#[test]
+fn shm_is_bit_identical_to_inproc_on_a_rough_deck() {
+    assert_identical("quickstart-rough.toml", &[]);
+}

@@ -8,7 +8,7 @@ use interfaces::{
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use crate::model::LinearVehicle;
-use crate::road::{Road, Smooth};
+use crate::road::{build_road, Road};
 
 /// Failure to build a vehicle from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -22,6 +22,9 @@ pub enum BuildError {
     /// The mass matrix is singular.
     #[error("vehicle mass matrix is not positive definite")]
     SingularMass,
+    /// The road could not be built.
+    #[error(transparent)]
+    Road(#[from] crate::road::RoadError),
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -51,9 +54,10 @@ pub struct BuiltinVehicle {
 }
 
 impl BuiltinVehicle {
-    /// Instantiates the vehicle (FMI `instantiate`) on a smooth road.
+    /// Instantiates the vehicle (FMI `instantiate`) on the road of its configuration.
     pub fn new(config: &VehicleConfig) -> Result<Self, BuildError> {
-        Self::with_road(config, Box::new(Smooth))
+        let road = build_road(&config.road, config.path_m)?;
+        Self::with_road(config, road)
     }
 
     /// Instantiates the vehicle on a given road profile.
@@ -182,7 +186,8 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.enter_initialization()?;
-        // Static equilibrium: z = 0 is the loaded equilibrium on a flat road.
+        // z = 0 is the loaded equilibrium on a flat road; exit_initialization
+        // moves it to the equilibrium on the surface the wheels start on.
         self.start = start;
         self.state.tick = start;
         self.state.z.fill(0.0);
@@ -193,10 +198,31 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.exit_initialization()?;
-        // Consistent initial acceleration for whatever surface the wheels start on.
-        if let Some(chol) = &self.m_chol {
-            let f = self.excitation(self.state.tick);
-            self.state.zdd = chol.solve(&f);
+        let n = self.vehicle.dofs();
+        if n > 0 {
+            // Static equilibrium on the starting surface s(x₀) (road profile,
+            // deck at rest): K_tot z₀ = Σ e k_t s, so every tyre carries exactly
+            // its static load. Then the consistent acceleration
+            // M z̈₀ = Σ e (k_t s + c_t ṡ) − K_tot z₀ = Σ e c_t ṡ.
+            let tick = self.state.tick;
+            let mut stiff = DVector::zeros(n);
+            for (i, w) in self.vehicle.wheels.iter().enumerate() {
+                if let Some(d) = w.dof {
+                    stiff[d] += w.stiffness * self.surface(i, tick).0;
+                }
+            }
+            if stiff.iter().any(|&v| v != 0.0) {
+                self.state.z = self
+                    .k_tot
+                    .clone()
+                    .lu()
+                    .solve(&stiff)
+                    .ok_or_else(|| SlaveError::Fatal("vehicle stiffness singular".into()))?;
+            }
+            let f = self.excitation(tick) - &self.k_tot * &self.state.z;
+            if let Some(chol) = &self.m_chol {
+                self.state.zdd = chol.solve(&f);
+            }
         }
         Ok(StepOutcome::Ok)
     }
