@@ -17,4 +17,4 @@ pub mod beam;
 pub mod modal;
 pub mod slave;
 
-pub use slave::{BeamBridge, BuildError};
+pub use slave::{BeamBridge, BuildError, Formulation};

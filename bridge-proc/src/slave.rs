@@ -27,6 +27,31 @@ pub enum BuildError {
     Singular,
 }
 
+/// The equations a [`BeamBridge`] integrates (see [`BeamBridge::formulation`]).
+#[derive(Debug, Clone, Copy)]
+pub enum Formulation<'a> {
+    /// `q̈ⱼ + 2ζωⱼ q̇ⱼ + ωⱼ² qⱼ = φⱼᵀ F` for the first `count` modes; physical
+    /// displacement `u = Φ q + R F` with `R` the residual flexibility (if any),
+    /// whose rate is the backward difference of `R F`.
+    Modal {
+        /// The modes.
+        modes: &'a Modes,
+        /// Modes kept.
+        count: usize,
+        /// ζ of every mode.
+        damping_ratio: f64,
+        /// `K⁻¹ − Φ Ω⁻² Φᵀ`, if the static correction is on.
+        residual_flexibility: Option<&'a DMatrix<f64>>,
+    },
+    /// `M ü + C u̇ + K u = F` over the free DOFs with this Rayleigh `C`.
+    Direct {
+        /// Damping matrix.
+        damping: &'a DMatrix<f64>,
+    },
+    /// Quasi-static `K u = F`.
+    Static,
+}
+
 /// Dynamic state: modal coordinates (modal solver) or free DOFs (direct/static).
 #[derive(Clone, Debug, PartialEq)]
 struct State {
@@ -197,6 +222,26 @@ impl BeamBridge {
     #[must_use]
     pub fn modes(&self) -> &Modes {
         &self.modes
+    }
+
+    /// How the bridge is integrated, with the matrices a monolithic solver
+    /// needs to reproduce it exactly.
+    #[must_use]
+    pub fn formulation(&self) -> Formulation<'_> {
+        match &self.solver {
+            Solver::Modal {
+                zeta,
+                count,
+                residual_flexibility,
+            } => Formulation::Modal {
+                modes: &self.modes,
+                count: *count,
+                damping_ratio: *zeta,
+                residual_flexibility: residual_flexibility.as_ref(),
+            },
+            Solver::Direct { c, .. } => Formulation::Direct { damping: c },
+            Solver::Static { .. } => Formulation::Static,
+        }
     }
 
     /// Consistent nodal load vector of the current inputs, into `self.rhs`.

@@ -152,6 +152,13 @@ pub struct RunArgs {
     /// shm: the bridge process [env: VBI_BRIDGE_PROC; default: next to vbi].
     #[arg(long, value_name = "PATH")]
     pub bridge_proc: Option<PathBuf>,
+    /// Solve the vehicle and the bridge as one coupled system (the reference
+    /// the partitioned schemes converge to); in-process, no coupling iteration.
+    #[arg(long)]
+    pub monolithic: bool,
+    /// Also write iterations.csv (one row per step) and convergence.csv (one row per iteration).
+    #[arg(long)]
+    pub diagnostics: bool,
     /// shm: longest wait for one reply of a slave process, s.
     #[arg(long, value_name = "SECONDS", default_value_t = 1.0)]
     pub reply_timeout: f64,
@@ -308,7 +315,11 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         .out
         .clone()
         .unwrap_or_else(|| default_out(&a.scenario.scenario));
-    let outcome = run::run(&s, a.transport, &a.shm_options())?;
+    let outcome = if a.monolithic {
+        crate::monolithic::run_monolithic(&s)?
+    } else {
+        run::run(&s, a.transport, &a.shm_options())?
+    };
     let plan = RunPlan::new(&s);
     std::fs::create_dir_all(&out).map_err(|source| CliError::Io {
         path: out.clone(),
@@ -324,7 +335,11 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
             .failure
             .as_ref()
             .map_or_else(|| "ok".into(), ToString::to_string),
-        transport: a.transport.name().into(),
+        transport: if a.monolithic {
+            "monolithic".into()
+        } else {
+            a.transport.name().into()
+        },
         impact,
         output_point_m: s.output_point_m(),
         steps: records.len().saturating_sub(1) as u64,
@@ -341,6 +356,15 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         path: hp.clone(),
         source,
     })?;
+    if a.diagnostics {
+        let ip = out.join("iterations.csv");
+        output::write_diagnostics(&ip, &out.join("convergence.csv"), &outcome).map_err(
+            |source| CliError::Io {
+                path: ip.clone(),
+                source,
+            },
+        )?;
+    }
     let sp = out.join("summary.json");
     output::write_summary(&sp, &summary).map_err(|source| CliError::Io {
         path: sp.clone(),

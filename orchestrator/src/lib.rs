@@ -11,6 +11,7 @@
 //! * [`transport`] — how slaves are reached (`inproc`);
 //! * [`road`] — profile generation, Welch PSD, ISO 8608 classification, plots;
 //! * [`run`] — the time loop, the static reference and the impact factor;
+//! * [`monolithic`] — the coupled system solved directly (the reference);
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`cli`] — the command line.
@@ -18,6 +19,7 @@
 pub mod bench;
 pub mod cli;
 pub mod coupling;
+pub mod monolithic;
 pub mod observer;
 pub mod output;
 pub mod road;

@@ -83,3 +83,27 @@ pub fn write_summary(path: &Path, summary: &Summary) -> std::io::Result<()> {
     let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
     std::fs::write(path, text + "\n")
 }
+
+/// Writes `iterations.csv` (per step: iterations and final measure values) and
+/// `convergence.csv` (per iteration: measure values).
+pub fn write_diagnostics(
+    iterations: &Path,
+    convergence: &Path,
+    o: &crate::run::RunOutcome,
+) -> std::io::Result<()> {
+    let names = o.measure_names.join(",");
+    let mut w = std::io::BufWriter::new(std::fs::File::create(iterations)?);
+    writeln!(w, "step,t,iterations,{names}")?;
+    for (step, t, it, vals) in &o.iteration_log {
+        let v: Vec<String> = vals.iter().map(|x| format!("{x:e}")).collect();
+        writeln!(w, "{step},{t},{it},{}", v.join(","))?;
+    }
+    w.flush()?;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(convergence)?);
+    writeln!(w, "step,iteration,{names}")?;
+    for (step, k, vals) in &o.convergence_log {
+        let v: Vec<String> = vals.iter().map(|x| format!("{x:e}")).collect();
+        writeln!(w, "{step},{k},{}", v.join(","))?;
+    }
+    w.flush()
+}

@@ -89,6 +89,12 @@ pub struct CouplingStats {
     pub iterations_mean: f64,
     /// Largest final residual of any accepted step.
     pub max_residual: f64,
+    /// Steps accepted without convergence (`accept-with-warning`).
+    pub unconverged_steps: u64,
+    /// Window halvings by `retry-smaller-step`.
+    pub step_retries: u64,
+    /// Steps that needed more than half of `max_iterations` (and more than 10).
+    pub slow_steps: u64,
     /// Whether every step converged.
     pub converged: bool,
     /// Warnings raised by the slaves (first 20).
@@ -110,6 +116,64 @@ pub struct RunOutcome {
     pub failure: Option<CouplingError>,
     /// Wall time of the time loop, s.
     pub wall_time_s: f64,
+    /// Per step: (step, t, iterations, final measure values).
+    pub iteration_log: Vec<(u64, f64, usize, Vec<f64>)>,
+    /// Per iteration: (step, iteration, measure values).
+    pub convergence_log: Vec<(u64, usize, Vec<f64>)>,
+    /// Names of the measures.
+    pub measure_names: Vec<String>,
+}
+
+/// One window, halved recursively on non-convergence if the policy says so.
+fn advance(
+    coupler: &mut Coupler,
+    slaves: &mut Slaves,
+    policy: &crate::coupling::CouplingParams,
+    index: u64,
+    current: Ticks,
+    step: Ticks,
+    depth: usize,
+) -> Result<crate::coupling::StepReport, CouplingError> {
+    use crate::coupling::NonConvergence;
+    match coupler.step(
+        slaves.vehicle.as_mut(),
+        slaves.bridge.as_mut(),
+        index,
+        current,
+        step,
+    ) {
+        Err(CouplingError::NotConverged { .. })
+            if policy.on_nonconvergence == NonConvergence::RetrySmallerStep
+                && depth < policy.max_step_halvings
+                && step.0 % 2 == 0 =>
+        {
+            coupler.roll_back(
+                slaves.vehicle.as_mut(),
+                slaves.bridge.as_mut(),
+                index,
+                current,
+            )?;
+            let half = Ticks(step.0 / 2);
+            let a = advance(coupler, slaves, policy, index, current, half, depth + 1)?;
+            let b = advance(
+                coupler,
+                slaves,
+                policy,
+                index,
+                current.plus(half),
+                half,
+                depth + 1,
+            )?;
+            let mut r = b.clone();
+            r.iterations = a.iterations + b.iterations;
+            r.retries = 1 + a.retries + b.retries;
+            r.history = a.history.into_iter().chain(b.history).collect();
+            r.warnings = a.warnings.into_iter().chain(b.warnings).collect();
+            r.accepted_unconverged |= a.accepted_unconverged;
+            Ok(r)
+        }
+        other => other,
+    }
 }
 
 /// Connects the slaves over `transport` and runs the crossing.
@@ -161,6 +225,9 @@ pub fn simulate(
     let vehicle = slaves.vehicle.info().clone();
     let bridge = slaves.bridge.info().clone();
     let mut failure = None;
+    let mut iteration_log = Vec::new();
+    let mut convergence_log = Vec::new();
+    let measure_names = coupler.measure_names();
     let mut emit = |rec: StepRecord, history: &mut History| {
         history.observe(&rec);
         for o in observers.iter_mut() {
@@ -175,14 +242,43 @@ pub fn simulate(
         emit(record(&coupler, Ticks::ZERO, 0, 0.0), &mut history);
         for n in 0..plan.steps {
             let current = Ticks(n * plan.step.0);
-            match coupler.step(
-                slaves.vehicle.as_mut(),
-                slaves.bridge.as_mut(),
+            match advance(
+                &mut coupler,
+                slaves,
+                &s.coupling,
                 n + 1,
                 current,
                 plan.step,
+                0,
             ) {
                 Ok(rep) => {
+                    let t_end = (n + 1) as f64 * plan.step.as_seconds();
+                    if rep.accepted_unconverged {
+                        stats.unconverged_steps += 1;
+                        if stats.unconverged_steps <= 5 {
+                            tracing::warn!(
+                                "step {} (t = {t_end:.6} s) accepted without convergence: residuals {:?}",
+                                n + 1,
+                                rep.residuals
+                            );
+                        }
+                    }
+                    stats.step_retries += rep.retries as u64;
+                    if rep.iterations > 10 && rep.iterations * 2 > s.coupling.max_iterations {
+                        stats.slow_steps += 1;
+                        if stats.slow_steps == 1 {
+                            tracing::warn!(
+                                "step {} needed {} coupling iterations (max {}); consider coupling.acceleration",
+                                n + 1,
+                                rep.iterations,
+                                s.coupling.max_iterations
+                            );
+                        }
+                    }
+                    iteration_log.push((n + 1, t_end, rep.iterations, rep.residuals.clone()));
+                    for (k, v) in rep.history.iter().enumerate() {
+                        convergence_log.push((n + 1, k + 1, v.clone()));
+                    }
                     stats.iterations_total += rep.iterations as u64;
                     stats.iterations_max = stats.iterations_max.max(rep.iterations);
                     stats.max_residual = stats.max_residual.max(rep.residual);
@@ -225,6 +321,9 @@ pub fn simulate(
         bridge,
         failure,
         wall_time_s: started.elapsed().as_secs_f64(),
+        iteration_log,
+        convergence_log,
+        measure_names,
     }
 }
 

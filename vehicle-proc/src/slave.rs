@@ -186,29 +186,23 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.enter_initialization()?;
-        // z = 0 is the loaded equilibrium on a flat road; exit_initialization
-        // moves it to the equilibrium on the surface the wheels start on.
         self.start = start;
         self.state.tick = start;
         self.state.z.fill(0.0);
         self.state.zd.fill(0.0);
         self.state.zdd.fill(0.0);
-        Ok(StepOutcome::Ok)
-    }
-
-    fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
-        self.lifecycle.exit_initialization()?;
+        // The vehicle enters in static equilibrium on the surface under its
+        // wheels (road profile; the deck is at rest and unloaded):
+        // K_tot z₀ = Σ e k_t r(x₀), so every tyre carries exactly its static
+        // load. (z = 0 is the equilibrium on a flat road.)
+        self.deck.deflection_m.fill(0.0);
+        self.deck.deflection_rate_mps.fill(0.0);
         let n = self.vehicle.dofs();
         if n > 0 {
-            // Static equilibrium on the starting surface s(x₀) (road profile,
-            // deck at rest): K_tot z₀ = Σ e k_t s, so every tyre carries exactly
-            // its static load. Then the consistent acceleration
-            // M z̈₀ = Σ e (k_t s + c_t ṡ) − K_tot z₀ = Σ e c_t ṡ.
-            let tick = self.state.tick;
             let mut stiff = DVector::zeros(n);
             for (i, w) in self.vehicle.wheels.iter().enumerate() {
                 if let Some(d) = w.dof {
-                    stiff[d] += w.stiffness * self.surface(i, tick).0;
+                    stiff[d] += w.stiffness * self.surface(i, start).0;
                 }
             }
             if stiff.iter().any(|&v| v != 0.0) {
@@ -219,10 +213,17 @@ impl CoSimSlave for BuiltinVehicle {
                     .solve(&stiff)
                     .ok_or_else(|| SlaveError::Fatal("vehicle stiffness singular".into()))?;
             }
-            let f = self.excitation(tick) - &self.k_tot * &self.state.z;
-            if let Some(chol) = &self.m_chol {
-                self.state.zdd = chol.solve(&f);
-            }
+        }
+        Ok(StepOutcome::Ok)
+    }
+
+    fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.exit_initialization()?;
+        // Consistent initial acceleration under the deck inputs exchanged in
+        // initialization: M z̈₀ = Σ e (k_t s + c_t ṡ) − K_tot z₀.
+        if let Some(chol) = &self.m_chol {
+            let f = self.excitation(self.state.tick) - &self.k_tot * &self.state.z;
+            self.state.zdd = chol.solve(&f);
         }
         Ok(StepOutcome::Ok)
     }

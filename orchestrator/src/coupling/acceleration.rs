@@ -7,8 +7,11 @@ use serde::{Deserialize, Serialize};
 pub trait Acceleration: std::fmt::Debug + Send {
     /// Name for reports.
     fn name(&self) -> &'static str;
-    /// Called at the start of every time step.
-    fn reset(&mut self);
+    /// Called at the start of every time step; `weights` scale each interface
+    /// entry to comparable units; the first `primary` entries are the
+    /// deflections, the coupling variable proper (scalar relaxation is tuned on
+    /// them: the rates follow the deflections and would only blur the estimate).
+    fn reset(&mut self, weights: &[f64], primary: usize);
     /// Overwrites `input` (the iterate the vehicle used) with the next iterate,
     /// given `output = H(input)`.
     fn next(&mut self, input: &mut [f64], output: &[f64]);
@@ -32,6 +35,26 @@ pub enum AccelerationParams {
         #[serde(default = "default_initial_relaxation")]
         initial_relaxation: f64,
     },
+    /// Interface quasi-Newton with inverse Jacobian from a least-squares fit
+    /// (IQN-ILS, Degroote et al. 2009).
+    IqnIls {
+        /// ω of the very first iteration (no columns yet), in (0, 1].
+        #[serde(default = "default_initial_relaxation")]
+        initial_relaxation: f64,
+        /// Time steps whose columns are reused (0 = only the current step).
+        #[serde(default = "default_reuse")]
+        reuse_steps: usize,
+        /// QR filter: columns whose new direction is below this fraction of their norm are dropped.
+        #[serde(default = "default_filter")]
+        filter: f64,
+    },
+}
+
+fn default_reuse() -> usize {
+    8
+}
+fn default_filter() -> f64 {
+    1e-10
 }
 
 fn default_initial_relaxation() -> f64 {
@@ -62,6 +85,22 @@ impl AccelerationParams {
                     "relaxation factor",
                 );
             }
+            AccelerationParams::IqnIls {
+                initial_relaxation,
+                reuse_steps,
+                filter,
+            } => {
+                c.range(
+                    "acceleration.initial_relaxation",
+                    *initial_relaxation,
+                    1e-6,
+                    1.0,
+                    false,
+                    "relaxation factor",
+                );
+                c.count("acceleration.reuse_steps", *reuse_steps, 0, 100);
+                c.range("acceleration.filter", *filter, 0.0, 0.5, false, "fraction");
+            }
         }
     }
 
@@ -82,6 +121,23 @@ impl AccelerationParams {
                 omega: initial_relaxation,
                 prev_residual: Vec::new(),
                 residual: Vec::new(),
+                weights: Vec::new(),
+                primary: usize::MAX,
+            }),
+            AccelerationParams::IqnIls {
+                initial_relaxation,
+                reuse_steps,
+                filter,
+            } => Box::new(IqnIls {
+                initial: initial_relaxation,
+                reuse_steps,
+                filter,
+                weights: Vec::new(),
+                columns: Vec::new(),
+                prev: None,
+                step_index: 0,
+                stalls: 0,
+                last_norm: f64::INFINITY,
             }),
         }
     }
@@ -98,7 +154,7 @@ impl Acceleration for Constant {
     fn name(&self) -> &'static str {
         self.name
     }
-    fn reset(&mut self) {}
+    fn reset(&mut self, _weights: &[f64], _primary: usize) {}
     fn next(&mut self, input: &mut [f64], output: &[f64]) {
         for (x, h) in input.iter_mut().zip(output) {
             *x += self.omega * (h - *x);
@@ -113,37 +169,200 @@ struct Aitken {
     omega: f64,
     prev_residual: Vec<f64>,
     residual: Vec<f64>,
+    weights: Vec<f64>,
+    primary: usize,
 }
 
 impl Acceleration for Aitken {
     fn name(&self) -> &'static str {
         "aitken"
     }
-    fn reset(&mut self) {
+    fn reset(&mut self, weights: &[f64], primary: usize) {
         self.prev_residual.clear();
         self.omega = self.initial;
+        self.weights.clear();
+        self.weights.extend_from_slice(weights);
+        self.primary = primary;
     }
     fn next(&mut self, input: &mut [f64], output: &[f64]) {
         self.residual.clear();
         self.residual
             .extend(input.iter().zip(output).map(|(x, h)| h - x));
         if self.prev_residual.len() == self.residual.len() {
+            // Inner products in scaled units, so that no block dominates.
             let (mut num, mut den) = (0.0, 0.0);
-            for (r, p) in self.residual.iter().zip(&self.prev_residual) {
+            for (i, (r, p)) in self
+                .residual
+                .iter()
+                .zip(&self.prev_residual)
+                .enumerate()
+                .take(self.primary)
+            {
+                let w2 = self.weights.get(i).map_or(1.0, |w| w * w);
                 let d = r - p;
-                num += p * d;
-                den += d * d;
+                num += p * d * w2;
+                den += d * d * w2;
             }
             if den > 0.0 {
                 self.omega = -self.omega * num / den;
             }
+            // A vanishing or runaway factor would freeze or blow up the
+            // iteration: restart from the initial relaxation.
+            if !self.omega.is_finite() || self.omega.abs() < 1e-4 || self.omega.abs() > 1e4 {
+                self.omega = self.initial;
+            }
         } else {
             self.omega = self.initial;
         }
-        for (x, r) in input.iter_mut().zip(&self.residual) {
-            *x += self.omega * r;
+        // Relax the deflections; the rates (secondary entries) take the new
+        // output directly: their error does not feed back through a relaxed
+        // factor tuned for the deflections.
+        for (i, (x, r)) in input.iter_mut().zip(&self.residual).enumerate() {
+            *x += if i < self.primary { self.omega } else { 1.0 } * r;
         }
         std::mem::swap(&mut self.prev_residual, &mut self.residual);
+    }
+}
+
+/// One secant pair: Δr (scaled residual difference) and Δx̃ (output difference).
+#[derive(Debug, Clone)]
+struct Column {
+    dr: Vec<f64>,
+    dx: Vec<f64>,
+    step: u64,
+}
+
+/// IQN-ILS: `xₖ₊₁ = x̃ₖ + W α`, `α = argmin ‖V α + rₖ‖` with V the residual
+/// differences and W the output differences of this and the last
+/// `reuse_steps` time steps. Near-dependent columns are removed by a filtered
+/// modified Gram–Schmidt QR (newest kept). If the residual grows twice in a
+/// row (a non-smooth operator, e.g. a wheel leaving the deck), the columns are
+/// dropped and the iteration falls back to relaxation.
+#[derive(Debug, Clone)]
+struct IqnIls {
+    initial: f64,
+    reuse_steps: usize,
+    filter: f64,
+    weights: Vec<f64>,
+    columns: Vec<Column>,
+    /// (scaled residual, output) of the previous iteration of this step.
+    prev: Option<(Vec<f64>, Vec<f64>)>,
+    step_index: u64,
+    stalls: usize,
+    last_norm: f64,
+}
+
+impl IqnIls {
+    fn relax(&self, input: &mut [f64], output: &[f64], omega: f64) {
+        for (x, h) in input.iter_mut().zip(output) {
+            *x += omega * (h - *x);
+        }
+    }
+}
+
+impl Acceleration for IqnIls {
+    fn name(&self) -> &'static str {
+        "iqn-ils"
+    }
+
+    fn reset(&mut self, weights: &[f64], _primary: usize) {
+        self.step_index += 1;
+        if self.weights.len() != weights.len() {
+            self.columns.clear();
+        }
+        self.weights.clear();
+        self.weights.extend_from_slice(weights);
+        let oldest = self.step_index.saturating_sub(self.reuse_steps as u64);
+        self.columns
+            .retain(|c| c.step >= oldest && c.step < self.step_index);
+        self.prev = None;
+        self.stalls = 0;
+        self.last_norm = f64::INFINITY;
+    }
+
+    fn next(&mut self, input: &mut [f64], output: &[f64]) {
+        let n = input.len();
+        let w = |i: usize| self.weights.get(i).copied().unwrap_or(1.0);
+        let r: Vec<f64> = (0..n).map(|i| (output[i] - input[i]) * w(i)).collect();
+        let norm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if let Some((pr, px)) = self.prev.take() {
+            if pr.len() == n {
+                self.columns.push(Column {
+                    dr: (0..n).map(|i| r[i] - pr[i]).collect(),
+                    dx: (0..n).map(|i| output[i] - px[i]).collect(),
+                    step: self.step_index,
+                });
+            }
+        }
+        self.stalls = if norm > self.last_norm {
+            self.stalls + 1
+        } else {
+            0
+        };
+        self.last_norm = norm;
+        self.prev = Some((r.clone(), output.to_vec()));
+        if self.stalls >= 2 {
+            // Non-smooth or inconsistent secant information: start over.
+            self.columns.clear();
+            self.stalls = 0;
+            self.relax(input, output, self.initial);
+            return;
+        }
+        // Filtered modified Gram–Schmidt, newest column first.
+        let mut q: Vec<Vec<f64>> = Vec::new();
+        let mut rmat: Vec<Vec<f64>> = Vec::new(); // rmat[j][i] = R[i][j]
+        let mut kept: Vec<usize> = Vec::new();
+        for (ci, col) in self.columns.iter().enumerate().rev() {
+            let mut v = col.dr.clone();
+            let cn = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if cn == 0.0 {
+                continue;
+            }
+            let mut coeffs = Vec::with_capacity(q.len() + 1);
+            for qi in &q {
+                let d: f64 = qi.iter().zip(&v).map(|(a, b)| a * b).sum();
+                for (vk, qk) in v.iter_mut().zip(qi) {
+                    *vk -= d * qk;
+                }
+                coeffs.push(d);
+            }
+            let vn = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if vn < self.filter * cn || q.len() >= n {
+                continue;
+            }
+            for vk in &mut v {
+                *vk /= vn;
+            }
+            coeffs.push(vn);
+            q.push(v);
+            rmat.push(coeffs);
+            kept.push(ci);
+        }
+        if q.is_empty() {
+            self.relax(input, output, self.initial);
+            return;
+        }
+        // α = R⁻¹ Qᵀ(−r), back substitution on the upper-triangular R.
+        let m = q.len();
+        let rhs: Vec<f64> = q
+            .iter()
+            .map(|qi| -qi.iter().zip(&r).map(|(a, b)| a * b).sum::<f64>())
+            .collect();
+        let mut alpha = vec![0.0; m];
+        for i in (0..m).rev() {
+            let mut s = rhs[i];
+            for j in i + 1..m {
+                s -= rmat[j][i] * alpha[j];
+            }
+            alpha[i] = s / rmat[i][i];
+        }
+        for i in 0..n {
+            let mut x = output[i];
+            for (j, &ci) in kept.iter().enumerate() {
+                x += self.columns[ci].dx[i] * alpha[j];
+            }
+            input[i] = x;
+        }
     }
 }
 
@@ -161,7 +380,7 @@ mod tests {
             initial_relaxation: 0.1,
         }
         .build();
-        acc.reset();
+        acc.reset(&[1.0], 1);
         let mut x = [0.0];
         for _ in 0..20 {
             let out = [h(x[0])];
@@ -179,5 +398,43 @@ mod tests {
             plain.next(&mut y, &out);
         }
         assert!(y[0].abs() > 1e6, "plain iteration should diverge");
+    }
+
+    /// IQN-ILS solves a linear fixed point H(x) = A x + b in at most dim + 1
+    /// iterations, even when plain iteration diverges.
+    #[test]
+    fn iqn_ils_solves_a_divergent_linear_system() {
+        let a = [[0.5, -2.0, 0.3], [1.5, 0.2, 0.0], [0.0, 0.7, -1.4]];
+        let b = [1.0, -2.0, 0.5];
+        let h = |x: &[f64]| -> Vec<f64> {
+            (0..3)
+                .map(|i| (0..3).map(|j| a[i][j] * x[j]).sum::<f64>() + b[i])
+                .collect()
+        };
+        let mut acc = AccelerationParams::IqnIls {
+            initial_relaxation: 0.1,
+            reuse_steps: 0,
+            filter: 1e-12,
+        }
+        .build();
+        acc.reset(&[1.0; 3], 3);
+        let mut x = vec![0.0; 3];
+        let mut iterations = 0;
+        loop {
+            let out = h(&x);
+            let res: f64 = out
+                .iter()
+                .zip(&x)
+                .map(|(o, i)| (o - i).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            iterations += 1;
+            if res < 1e-12 {
+                break;
+            }
+            assert!(iterations <= 6, "IQN-ILS did not converge: residual {res}");
+            acc.next(&mut x, &out);
+        }
+        assert!(iterations <= 5, "{iterations} iterations");
     }
 }

@@ -14,7 +14,7 @@ pub mod convergence;
 pub mod scheme;
 
 pub use acceleration::{Acceleration, AccelerationParams};
-pub use convergence::{ConvergenceMeasure, RelativeMeasure};
+pub use convergence::{ConvergenceMeasure, MeasureData, MeasureKind, MeasureSpec, RelativeMeasure};
 pub use scheme::{Coupler, CouplingError, Partition, StepReport};
 
 use interfaces::params::Checker;
@@ -29,8 +29,36 @@ pub enum SchemeKind {
     #[default]
     #[serde(alias = "serial-implicit")]
     Implicit,
+    /// Parallel implicit (Jacobi): both partitions step from the previous
+    /// iterate of the other's outputs; iterate to convergence.
+    ParallelImplicit,
     /// One vehicle pass and one bridge pass per step, no iteration (lagged deck).
     Explicit,
+}
+
+/// What happens when a step does not converge within `max_iterations`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NonConvergence {
+    /// Stop with an error naming the step, the time and the residual history.
+    #[default]
+    Fail,
+    /// Accept the last iterate, count and report it.
+    AcceptWithWarning,
+    /// Roll back and redo the window in two half steps (recursively, up to
+    /// `max_step_halvings`), like an FMI `Discard`.
+    RetrySmallerStep,
+}
+
+/// Initial guess of the deck response at the start of a step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Predictor {
+    /// The value accepted at the previous step.
+    #[default]
+    Constant,
+    /// Linear extrapolation from the last two steps.
+    Linear,
 }
 
 impl SchemeKind {
@@ -39,6 +67,7 @@ impl SchemeKind {
     pub fn name(self) -> &'static str {
         match self {
             SchemeKind::Implicit => "implicit",
+            SchemeKind::ParallelImplicit => "parallel-implicit",
             SchemeKind::Explicit => "explicit",
         }
     }
@@ -71,9 +100,31 @@ pub struct CouplingParams {
     /// Iterations per step before the step fails.
     #[serde(default = "default_max_iterations")]
     pub max_iterations: usize,
+    /// Iterations per step at least (implicit schemes).
+    #[serde(default = "default_min_iterations")]
+    pub min_iterations: usize,
+    /// Convergence measures; default: relative on displacement and on rate with `tolerance`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measures: Option<Vec<MeasureSpec>>,
     /// Acceleration of the fixed-point iteration.
     #[serde(default)]
     pub acceleration: AccelerationParams,
+    /// Initial guess of each step.
+    #[serde(default)]
+    pub predictor: Predictor,
+    /// `fail` | `accept-with-warning` | `retry-smaller-step`.
+    #[serde(default)]
+    pub on_nonconvergence: NonConvergence,
+    /// Halvings allowed per window by `retry-smaller-step`.
+    #[serde(default = "default_halvings")]
+    pub max_step_halvings: usize,
+}
+
+fn default_min_iterations() -> usize {
+    1
+}
+fn default_halvings() -> usize {
+    4
 }
 
 impl Default for CouplingParams {
@@ -83,7 +134,12 @@ impl Default for CouplingParams {
             tolerance: default_tolerance(),
             absolute_tolerance: default_absolute_tolerance(),
             max_iterations: default_max_iterations(),
+            min_iterations: default_min_iterations(),
+            measures: None,
             acceleration: AccelerationParams::default(),
+            predictor: Predictor::default(),
+            on_nonconvergence: NonConvergence::default(),
+            max_step_halvings: default_halvings(),
         }
     }
 }
@@ -103,7 +159,63 @@ impl CouplingParams {
             "m",
         );
         c.count("max_iterations", self.max_iterations, 1, 10_000);
+        c.count(
+            "min_iterations",
+            self.min_iterations,
+            1,
+            self.max_iterations.max(1),
+        );
+        c.count("max_step_halvings", self.max_step_halvings, 0, 20);
+        if let Some(m) = &self.measures {
+            if m.is_empty() {
+                c.fail(
+                    "measures",
+                    "[]".into(),
+                    "give at least one measure, or omit the key".into(),
+                );
+            }
+            for (i, spec) in m.iter().enumerate() {
+                spec.check(&mut c, i);
+            }
+        }
         self.acceleration.check(&mut c);
         c.finish()
+    }
+
+    /// The measures in force (explicit list or the default pair).
+    #[must_use]
+    pub fn measure_specs(&self) -> Vec<MeasureSpec> {
+        self.measures.clone().unwrap_or_else(|| {
+            let mut v = vec![
+                MeasureSpec {
+                    kind: MeasureKind::Relative,
+                    data: MeasureData::Displacement,
+                    limit: self.tolerance,
+                    floor: Some(self.absolute_tolerance),
+                    suffices: false,
+                    strict: false,
+                },
+                MeasureSpec {
+                    kind: MeasureKind::Relative,
+                    data: MeasureData::Rate,
+                    limit: self.tolerance,
+                    floor: Some(self.absolute_tolerance * 1e3),
+                    suffices: false,
+                    strict: false,
+                },
+            ];
+            if self.scheme == SchemeKind::ParallelImplicit {
+                // Jacobi iterates the loads too: they must have settled as well.
+                v.push(MeasureSpec {
+                    kind: MeasureKind::Relative,
+                    data: MeasureData::Force,
+                    limit: self.tolerance,
+                    floor: None,
+                    suffices: false,
+                    strict: false,
+                });
+            }
+            v
+        })
     }
 }

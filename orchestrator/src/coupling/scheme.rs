@@ -18,8 +18,8 @@ use interfaces::{
 };
 
 use super::acceleration::Acceleration;
-use super::convergence::{ConvergenceMeasure, RelativeMeasure};
-use super::{CouplingParams, SchemeKind};
+use super::convergence::{ConvergenceMeasure, MeasureData, MeasureSpec};
+use super::{CouplingParams, NonConvergence, Predictor, SchemeKind};
 
 /// Which partition a failure came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,7 +48,7 @@ pub enum CouplingError {
          residual history [{}] (limit {limit:e}); raise coupling.max_iterations, \
          add coupling.acceleration or reduce run.time_step",
         residuals.len(),
-        residuals.iter().map(|r| format!("{r:.3e}")).collect::<Vec<_>>().join(", ")
+        abbreviated(residuals)
     )]
     NotConverged {
         /// Step index (1-based: the step ending at `time_s`).
@@ -76,13 +76,36 @@ pub enum CouplingError {
     },
 }
 
+/// The residual history for a message: all of it if short, else first and last five.
+fn abbreviated(r: &[f64]) -> String {
+    let f = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if r.len() <= 12 {
+        f(r)
+    } else {
+        format!("{}, …, {}", f(&r[..5]), f(&r[r.len() - 5..]))
+    }
+}
+
 /// What one accepted step took.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepReport {
     /// Coupling iterations (1 for explicit).
     pub iterations: usize,
-    /// Final convergence-measure value.
+    /// Final value of the first convergence measure.
     pub residual: f64,
+    /// Final value of every measure.
+    pub residuals: Vec<f64>,
+    /// Every iteration's measure values (for `convergence.csv`).
+    pub history: Vec<Vec<f64>>,
+    /// Accepted without convergence (`accept-with-warning`).
+    pub accepted_unconverged: bool,
+    /// Halvings of the window needed (`retry-smaller-step`).
+    pub retries: usize,
     /// Warnings raised by the slaves.
     pub warnings: Vec<String>,
 }
@@ -92,19 +115,29 @@ pub struct StepReport {
 pub struct Coupler {
     scheme: SchemeKind,
     max_iterations: usize,
-    measure: Box<dyn ConvergenceMeasure>,
+    min_iterations: usize,
+    specs: Vec<MeasureSpec>,
+    measures: Vec<Box<dyn ConvergenceMeasure>>,
     acceleration: Box<dyn Acceleration>,
-    /// Deck response accepted at the current time.
+    predictor: Predictor,
+    accept_unconverged: bool,
+    /// Deck response accepted at the current time, and at the step before.
     deck: DeckResponse,
+    deck_prev: Option<DeckResponse>,
     /// Iterate the vehicle is fed.
     deck_in: DeckResponse,
     /// Bridge output of the current iteration.
     deck_out: DeckResponse,
     /// Vehicle output of the current (finally: accepted) iteration.
     loads: ContactLoads,
+    /// Parallel scheme: loads the bridge is fed; serial: previous iteration's loads.
+    loads_in: ContactLoads,
     x_in: Vec<f64>,
     x_out: Vec<f64>,
+    weights: Vec<f64>,
     residuals: Vec<f64>,
+    /// Which measures were met at the last iteration.
+    last_flags: Vec<bool>,
     limit: f64,
 }
 
@@ -136,25 +169,40 @@ fn note(outcome: StepOutcome, who: Partition, warnings: &mut Vec<String>) {
     }
 }
 
+fn block_weight(v: &[f64]) -> f64 {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if n > 0.0 && n.is_finite() {
+        1.0 / n
+    } else {
+        1.0
+    }
+}
+
 impl Coupler {
     /// A coupler configured from `[coupling]`.
     #[must_use]
     pub fn new(params: &CouplingParams) -> Self {
+        let specs = params.measure_specs();
         Self {
             scheme: params.scheme,
             max_iterations: params.max_iterations,
-            measure: Box::new(RelativeMeasure {
-                limit: params.tolerance,
-                floor: params.absolute_tolerance,
-            }),
+            min_iterations: params.min_iterations,
+            measures: specs.iter().map(MeasureSpec::build).collect(),
+            specs,
             acceleration: params.acceleration.build(),
+            predictor: params.predictor,
+            accept_unconverged: params.on_nonconvergence == NonConvergence::AcceptWithWarning,
             deck: DeckResponse::default(),
+            deck_prev: None,
             deck_in: DeckResponse::default(),
             deck_out: DeckResponse::default(),
             loads: ContactLoads::default(),
+            loads_in: ContactLoads::default(),
             x_in: Vec::new(),
             x_out: Vec::new(),
+            weights: Vec::new(),
             residuals: Vec::new(),
+            last_flags: Vec::new(),
             limit: params.tolerance,
         }
     }
@@ -171,10 +219,23 @@ impl Coupler {
         &self.loads
     }
 
-    /// Description of the convergence measure.
+    /// Description of the convergence measures.
     #[must_use]
     pub fn measure_description(&self) -> String {
-        self.measure.describe()
+        self.measures
+            .iter()
+            .map(|m| m.describe())
+            .collect::<Vec<_>>()
+            .join(" and ")
+    }
+
+    /// Names of the measures (columns of `convergence.csv`).
+    #[must_use]
+    pub fn measure_names(&self) -> Vec<String> {
+        self.specs
+            .iter()
+            .map(|s| format!("{:?}_{}", s.kind, s.data.name()).to_lowercase())
+            .collect()
     }
 
     /// Name of the acceleration.
@@ -241,7 +302,48 @@ impl Coupler {
         // Outputs after initialization (initial accelerations are now consistent).
         ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
         ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck))?;
+        self.deck_prev = None;
         Ok(warnings)
+    }
+
+    /// Restores both slaves to the checkpoint of the current window (used by
+    /// `retry-smaller-step` after a failed step) and forgets the failed iterate.
+    pub fn roll_back(
+        &mut self,
+        vehicle: &mut dyn VehicleSlave,
+        bridge: &mut dyn BridgeSlave,
+        index: u64,
+        current: Ticks,
+    ) -> Result<(), CouplingError> {
+        let ctx = Ctx {
+            step: index,
+            time_s: current.as_seconds(),
+        };
+        ctx.wrap(Partition::Vehicle, "restore_state", vehicle.restore_state())?;
+        ctx.wrap(Partition::Bridge, "restore_state", bridge.restore_state())?;
+        Ok(())
+    }
+
+    fn predict(&mut self) {
+        self.deck_in.copy_valid_from(&self.deck);
+        if let (Predictor::Linear, Some(prev)) = (self.predictor, &self.deck_prev) {
+            let n = self.deck.count as usize;
+            if prev.count as usize == n {
+                for i in 0..n {
+                    self.deck_in.deflection_m[i] =
+                        2.0 * self.deck.deflection_m[i] - prev.deflection_m[i];
+                    self.deck_in.deflection_rate_mps[i] =
+                        2.0 * self.deck.deflection_rate_mps[i] - prev.deflection_rate_mps[i];
+                }
+            }
+        }
+    }
+
+    fn accept(&mut self) {
+        let mut prev = self.deck_prev.take().unwrap_or_default();
+        prev.copy_valid_from(&self.deck);
+        self.deck_prev = Some(prev);
+        self.deck.copy_valid_from(&self.deck_out);
     }
 
     /// Advances both slaves by one step, `current → current + step`.
@@ -259,24 +361,61 @@ impl Coupler {
         };
         use Partition::{Bridge as B, Vehicle as V};
         let mut report = StepReport::default();
-        let implicit = self.scheme == SchemeKind::Implicit;
+        let implicit = self.scheme != SchemeKind::Explicit;
+        let parallel = self.scheme == SchemeKind::ParallelImplicit;
         if implicit {
             ctx.wrap(V, "save_state", vehicle.save_state())?;
             ctx.wrap(B, "save_state", bridge.save_state())?;
         }
-        self.deck_in.copy_valid_from(&self.deck);
-        self.measure.reset();
-        self.acceleration.reset();
+        self.predict();
+        let prev_loads = self.loads;
+        self.loads_in.copy_valid_from(&self.loads);
+        if parallel {
+            // Jacobi's first bridge pass runs before the vehicle reports its new
+            // contact positions: advance them kinematically (constant speed).
+            let dt = step.as_seconds();
+            for p in &mut self.loads_in.points[..self.loads.count as usize] {
+                p.x_m += p.vx_mps * dt;
+            }
+        }
+        for m in &mut self.measures {
+            m.reset();
+        }
+        // Interface vector x = [w…, ẇ…] (serial) or [w…, ẇ…, F…] (parallel),
+        // each block scaled to unit norm for the quasi-Newton least squares.
+        let n = self.deck.count as usize;
+        let nl = self.loads.count as usize;
+        self.weights.clear();
+        self.weights.extend(std::iter::repeat_n(
+            block_weight(self.deck.deflections()),
+            n,
+        ));
+        self.weights.extend(std::iter::repeat_n(
+            block_weight(self.deck.deflection_rates()),
+            n,
+        ));
+        if parallel {
+            self.weights
+                .extend(std::iter::repeat_n(block_weight(self.loads.forces()), nl));
+        }
+        self.acceleration.reset(&self.weights, n);
         self.residuals.clear();
+        let mut last_loads = prev_loads;
         for k in 1..=self.max_iterations {
             ctx.wrap(V, "set_inputs", vehicle.set_inputs(&self.deck_in))?;
+            if parallel {
+                // Jacobi: the bridge steps with the previous iterate's loads.
+                ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads_in))?;
+            }
             note(
                 ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
                 V,
                 &mut report.warnings,
             );
             ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
-            ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
+            if !parallel {
+                ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
+            }
             note(
                 ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
                 B,
@@ -286,13 +425,43 @@ impl Coupler {
 
             pack(&self.deck_in, &mut self.x_in);
             pack(&self.deck_out, &mut self.x_out);
-            let n = self.deck_out.count as usize;
-            let m = self.measure.measure(k, &self.x_in[..n], &self.x_out[..n]);
-            self.residuals.push(m.value);
+            let (forces_before, forces_now) = if parallel {
+                (
+                    self.loads_in.forces().to_vec(),
+                    self.loads.forces().to_vec(),
+                )
+            } else {
+                (last_loads.forces().to_vec(), self.loads.forces().to_vec())
+            };
+            if parallel {
+                self.x_in.extend_from_slice(&forces_before);
+                self.x_out.extend_from_slice(&forces_now);
+            }
+            let mut all = true;
+            let mut any_sufficient = false;
+            let mut values = Vec::with_capacity(self.measures.len());
+            let mut flags = Vec::with_capacity(self.measures.len());
+            for (spec, m) in self.specs.iter().zip(self.measures.iter_mut()) {
+                let r = match spec.data {
+                    MeasureData::Displacement => m.measure(k, &self.x_in[..n], &self.x_out[..n]),
+                    MeasureData::Rate => m.measure(k, &self.x_in[n..2 * n], &self.x_out[n..2 * n]),
+                    MeasureData::Force => m.measure(k, &forces_before, &forces_now),
+                };
+                values.push(r.value);
+                flags.push(r.converged);
+                all &= r.converged;
+                any_sufficient |= spec.suffices && r.converged;
+            }
+            last_loads = self.loads;
+            self.last_flags = flags;
+            self.residuals.push(values[0]);
             report.iterations = k;
-            report.residual = m.value;
-            if !implicit || m.converged {
-                self.deck.copy_valid_from(&self.deck_out);
+            report.residual = values[0];
+            report.residuals.clone_from(&values);
+            report.history.push(values);
+            let converged = (all || any_sufficient) && k >= self.min_iterations;
+            if !implicit || converged {
+                self.accept();
                 return Ok(report);
             }
             if k == self.max_iterations {
@@ -302,9 +471,26 @@ impl Coupler {
             ctx.wrap(B, "restore_state", bridge.restore_state())?;
             self.acceleration.next(&mut self.x_in, &self.x_out);
             unpack(&self.x_in, &mut self.deck_in);
+            if parallel {
+                self.loads_in.force_down_n[..nl].copy_from_slice(&self.x_in[2 * n..2 * n + nl]);
+                // Positions and monitors come from the vehicle's latest output.
+                for i in 0..nl {
+                    self.loads_in.points[i] = self.loads.points[i];
+                }
+                self.loads_in.monitor = self.loads.monitor;
+                self.loads_in.tick = self.loads.tick;
+            }
         }
-        // Keep the last iterate as the state the run reports up to.
-        self.deck.copy_valid_from(&self.deck_out);
+        let strict_unmet = self
+            .specs
+            .iter()
+            .zip(&self.last_flags)
+            .any(|(s, &ok)| s.strict && !ok);
+        if self.accept_unconverged && !strict_unmet {
+            report.accepted_unconverged = true;
+            self.accept();
+            return Ok(report);
+        }
         Err(CouplingError::NotConverged {
             step: index,
             time_s: ctx.time_s,
