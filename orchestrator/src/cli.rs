@@ -32,6 +32,67 @@ pub enum Command {
     /// Road profiles: generate (ISO 8608) and classify (Welch PSD fit).
     #[command(subcommand)]
     Road(RoadCommand),
+    /// Parameter sweeps / Monte Carlo studies (resumable, parallel, shardable).
+    Sweep(SweepArgs),
+    /// Design-code impact factors for a bridge frequency and span.
+    Code(CodeArgs),
+}
+
+/// `vbi sweep`.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SweepArgs {
+    /// `merge DIR... --out DIR` joins shard results.
+    #[command(subcommand)]
+    pub merge: Option<SweepCommand>,
+    /// Sweep file (TOML; see scenarios/README.md).
+    pub sweep: Option<PathBuf>,
+    /// Output directory (results.csv, stats.json, stats.csv, report.md, plots).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Parallel runs (default: number of CPUs).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run only share I of N (1-based), e.g. `--shard 2/3`, for job arrays.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Stop after this many new runs (the sweep can be resumed later).
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `vbi sweep merge`.
+#[derive(Debug, Subcommand)]
+pub enum SweepCommand {
+    /// Merge the results of several sweep directories (shards) and analyse them.
+    Merge {
+        /// Sweep directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// `vbi code`.
+#[derive(Debug, Args)]
+pub struct CodeArgs {
+    /// First bending frequency, Hz.
+    #[arg(long)]
+    pub frequency: f64,
+    /// Span (loaded length), m.
+    #[arg(long)]
+    pub span: f64,
+    /// Axles of the design vehicle (CSA S6).
+    #[arg(long, default_value_t = 3)]
+    pub axles: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vbi road …`.
@@ -199,6 +260,9 @@ pub enum CliError {
     /// Bad command-line value.
     #[error("{0}")]
     Usage(String),
+    /// A sweep failed.
+    #[error(transparent)]
+    Sweep(#[from] crate::sweep::SweepError),
     /// A road profile could not be used.
     #[error(transparent)]
     Road(#[from] vehicle_proc::road::RoadError),
@@ -221,6 +285,8 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Bench(a) => cmd_bench(&a),
         Command::Road(RoadCommand::Generate(a)) => cmd_road_generate(&a),
         Command::Road(RoadCommand::Classify(a)) => cmd_road_classify(&a),
+        Command::Sweep(a) => cmd_sweep(&a),
+        Command::Code(a) => cmd_code(&a),
     }
 }
 
@@ -551,6 +617,93 @@ fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
             c.bins,
             band[0],
             band[1]
+        );
+    }
+    Ok(())
+}
+
+fn cmd_code(a: &CodeArgs) -> Result<(), CliError> {
+    if !(a.frequency > 0.0 && a.span > 0.0) {
+        return Err(CliError::Usage(
+            "--frequency (Hz) and --span (m) must be > 0".into(),
+        ));
+    }
+    let p = crate::codes::Provisions::new(a.frequency, a.span, a.axles);
+    if a.json {
+        println!("{}", serde_json::to_string(&p).expect("serialises"));
+    } else {
+        println!(
+            "f1 = {} Hz, span = {} m, {} axles:",
+            a.frequency, a.span, a.axles
+        );
+        println!("  JTG D60-2015          {:.4}", p.jtg_d60_2015);
+        println!(
+            "  AASHTO LRFD           {:.2} (fatigue {:.2}, deck joints {:.2})",
+            p.aashto_lrfd, p.aashto_lrfd_fatigue, p.aashto_lrfd_deck_joints
+        );
+        println!("  AASHTO Standard       {:.4}", p.aashto_standard);
+        println!("  CSA S6                {:.2}", p.csa_s6);
+    }
+    Ok(())
+}
+
+fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
+    if let Some(SweepCommand::Merge { dirs, out }) = &a.merge {
+        let n = crate::sweep::merge(dirs, out)?;
+        println!("merged {n} runs into {}", out.display());
+        return Ok(());
+    }
+    let sweep = a.sweep.as_ref().ok_or_else(|| {
+        CliError::Usage(
+            "vbi sweep SWEEP.toml --out DIR (or vbi sweep merge DIR... --out DIR)".into(),
+        )
+    })?;
+    let out = a.out.clone().unwrap_or_else(|| default_out(sweep));
+    let shard = match &a.shard {
+        None => None,
+        Some(text) => {
+            let parsed = text.split_once('/').and_then(|(i, n)| {
+                Some((
+                    i.trim().parse::<usize>().ok()?,
+                    n.trim().parse::<usize>().ok()?,
+                ))
+            });
+            match parsed {
+                Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Some((i, n)),
+                _ => {
+                    return Err(CliError::Usage(format!(
+                        "--shard `{text}`: expected I/N with 1 ≤ I ≤ N"
+                    )))
+                }
+            }
+        }
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let progress = std::io::IsTerminal::is_terminal(&std::io::stderr()) && !a.json;
+    let r = crate::sweep::run_sweep(
+        sweep,
+        &out,
+        crate::sweep::SweepOptions {
+            jobs,
+            shard,
+            limit: a.limit,
+            progress,
+        },
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r).expect("serialises"));
+    } else {
+        println!(
+            "{}: {} runs in this share, {} already done, {} run now ({} failed) in {:.1} s; results in {}",
+            sweep.display(),
+            r.jobs,
+            r.skipped,
+            r.ran,
+            r.failed,
+            r.wall_time_s,
+            out.display()
         );
     }
     Ok(())

@@ -14,15 +14,20 @@
 //! * [`monolithic`] — the coupled system solved directly (the reference);
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
+//! * [`codes`] — design-code impact factors (JTG D60, AASHTO, CSA S6);
+//! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports;
 //! * [`cli`] — the command line.
 
 pub mod bench;
 pub mod cli;
+pub mod codes;
 pub mod coupling;
 pub mod monolithic;
 pub mod observer;
 pub mod output;
+pub mod plot;
 pub mod road;
 pub mod run;
 pub mod scenario;
+pub mod sweep;
 pub mod transport;

@@ -1,0 +1,245 @@
+//! Small SVG plots for reports (no plotting dependency needed for line charts
+//! with error bars and histograms).
+
+use std::fmt::Write as _;
+
+use crate::sweep::Analysis;
+
+/// (x, mean, std) of one cell.
+type Point = (f64, f64, f64);
+
+const COLORS: [&str; 8] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+];
+
+struct Frame {
+    w: f64,
+    h: f64,
+    ml: f64,
+    mr: f64,
+    mt: f64,
+    mb: f64,
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        self.ml + (x - self.x0) / (self.x1 - self.x0).max(1e-300) * (self.w - self.ml - self.mr)
+    }
+    fn py(&self, y: f64) -> f64 {
+        self.h
+            - self.mb
+            - (y - self.y0) / (self.y1 - self.y0).max(1e-300) * (self.h - self.mt - self.mb)
+    }
+    fn open(&self, title: &str, xlabel: &str, ylabel: &str) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="12">"#,
+            self.w, self.h
+        );
+        let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+        let _ = writeln!(
+            s,
+            r#"<rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+            self.ml,
+            self.mt,
+            self.w - self.ml - self.mr,
+            self.h - self.mt - self.mb
+        );
+        for k in 0..=5 {
+            let x = self.x0 + (self.x1 - self.x0) * k as f64 / 5.0;
+            let y = self.y0 + (self.y1 - self.y0) * k as f64 / 5.0;
+            let _ = writeln!(
+                s,
+                r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+                self.px(x),
+                self.h - self.mb + 16.0,
+                fmt(x)
+            );
+            let _ = writeln!(
+                s,
+                r##"<line x1="{:.1}" x2="{:.1}" y1="{:.1}" y2="{:.1}" stroke="#eee"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
+                self.ml,
+                self.w - self.mr,
+                self.py(y),
+                self.py(y),
+                self.ml - 5.0,
+                self.py(y) + 4.0,
+                fmt(y)
+            );
+        }
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="18" text-anchor="middle">{title}</text>"#,
+            self.w / 2.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{xlabel}</text>"#,
+            (self.ml + self.w - self.mr) / 2.0,
+            self.h - 8.0
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="14" y="{0:.1}" transform="rotate(-90 14 {0:.1})" text-anchor="middle">{ylabel}</text>"#,
+            self.h / 2.0
+        );
+        s
+    }
+}
+
+fn fmt(v: f64) -> String {
+    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.3}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_owned()
+    }
+}
+
+/// Mean IM (±1 std) against the first numeric axis, one series per value of
+/// the first other axis.
+#[must_use]
+pub fn im_vs_axis(a: &Analysis) -> Option<String> {
+    let num = |v: &str| v.trim_matches('"').parse::<f64>().ok();
+    let xi = (0..a.axes.len()).find(|&i| a.cells.iter().all(|c| num(&c.values[i]).is_some()))?;
+    let gi = (0..a.axes.len()).find(|&i| i != xi);
+    let mut series: Vec<(String, Vec<Point>)> = Vec::new();
+    for c in &a.cells {
+        let name = gi.map_or_else(
+            || "IM".to_owned(),
+            |g| c.values[g].trim_matches('"').to_owned(),
+        );
+        let pt = (
+            num(&c.values[xi])?,
+            c.im.mean,
+            if c.im.std.is_finite() { c.im.std } else { 0.0 },
+        );
+        match series.iter_mut().find(|(n, _)| *n == name) {
+            Some(s) => s.1.push(pt),
+            None => series.push((name, vec![pt])),
+        }
+    }
+    let pts: Vec<&(f64, f64, f64)> = series.iter().flat_map(|s| &s.1).collect();
+    let (x0, x1) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let (y0, y1) = pts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.1 - p.2), b.max(p.1 + p.2))
+        });
+    let pad = (y1 - y0).abs().max(1e-6) * 0.08;
+    let f = Frame {
+        w: 720.0,
+        h: 460.0,
+        ml: 70.0,
+        mr: 130.0,
+        mt: 30.0,
+        mb: 45.0,
+        x0,
+        x1: if x1 > x0 { x1 } else { x0 + 1.0 },
+        y0: y0 - pad,
+        y1: y1 + pad,
+    };
+    let mut s = f.open(
+        "impact factor (mean ± 1 std)",
+        &a.axes[xi],
+        "IM (deflection)",
+    );
+    for (k, (name, mut p)) in series.into_iter().enumerate() {
+        p.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let col = COLORS[k % COLORS.len()];
+        let path: String = p
+            .iter()
+            .enumerate()
+            .map(|(i, q)| {
+                format!(
+                    "{}{:.1},{:.1} ",
+                    if i == 0 { "M" } else { "L" },
+                    f.px(q.0),
+                    f.py(q.1)
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.6"/>"#
+        );
+        for q in &p {
+            let (x, ya, yb) = (f.px(q.0), f.py(q.1 - q.2), f.py(q.1 + q.2));
+            let _ = writeln!(
+                s,
+                r#"<line x1="{x:.1}" x2="{x:.1}" y1="{ya:.1}" y2="{yb:.1}" stroke="{col}"/><circle cx="{x:.1}" cy="{:.1}" r="3" fill="{col}"/>"#,
+                f.py(q.1)
+            );
+        }
+        let ly = f.mt + 16.0 * (k as f64 + 1.0);
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{col}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
+            f.w - f.mr + 10.0,
+            f.w - f.mr + 30.0,
+            f.w - f.mr + 35.0,
+            ly + 4.0
+        );
+    }
+    s.push_str("</svg>\n");
+    Some(s)
+}
+
+/// Histogram with about √n bins.
+#[must_use]
+pub fn histogram(v: &[f64], xlabel: &str) -> String {
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let bins = ((v.len() as f64).sqrt().ceil() as usize).clamp(1, 40);
+    let width = if hi > lo {
+        (hi - lo) / bins as f64
+    } else {
+        1.0
+    };
+    let mut counts = vec![0usize; bins];
+    for &x in v {
+        let k = (((x - lo) / width) as usize).min(bins - 1);
+        counts[k] += 1;
+    }
+    let cmax = *counts.iter().max().unwrap_or(&1) as f64;
+    let f = Frame {
+        w: 640.0,
+        h: 400.0,
+        ml: 60.0,
+        mr: 20.0,
+        mt: 30.0,
+        mb: 45.0,
+        x0: lo,
+        x1: lo + width * bins as f64,
+        y0: 0.0,
+        y1: cmax * 1.05,
+    };
+    let mut s = f.open(&format!("histogram of {} runs", v.len()), xlabel, "runs");
+    for (k, &c) in counts.iter().enumerate() {
+        let xa = f.px(lo + width * k as f64);
+        let xb = f.px(lo + width * (k + 1) as f64);
+        let _ = writeln!(
+            s,
+            r##"<rect x="{xa:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="#1f77b4" stroke="white"/>"##,
+            f.py(c as f64),
+            (xb - xa).max(0.5),
+            f.py(0.0) - f.py(c as f64)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
