@@ -2,8 +2,8 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, InterfaceData,
-    Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
+    BridgeConfig, BridgeInfo, BridgeSolver, Checkpoint, CoSimSlave, ContactLoads, DeckResponse,
+    InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
@@ -95,7 +95,7 @@ pub struct BeamBridge {
     monitors_m: Vec<f64>,
     loads: ContactLoads,
     state: State,
-    checkpoint: Option<State>,
+    checkpoint: Checkpoint<State>,
     /// Physical displacement/velocity over free DOFs at the current state.
     u: DVector<f64>,
     v: DVector<f64>,
@@ -203,7 +203,7 @@ impl BeamBridge {
                 corr: DVector::zeros(n_corr),
                 corr_rate: DVector::zeros(n_corr),
             },
-            checkpoint: None,
+            checkpoint: Checkpoint::default(),
             u: DVector::zeros(n),
             v: DVector::zeros(n),
             rhs: DVector::zeros(n),
@@ -352,16 +352,7 @@ impl CoSimSlave for BeamBridge {
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
-        self.lifecycle.require_step_mode("do_step")?;
-        if current != self.state.tick {
-            return Err(SlaveError::TimeMismatch {
-                requested: current.0,
-                actual: self.state.tick.0,
-            });
-        }
-        if step.0 == 0 {
-            return Err(SlaveError::InvalidInput("step of zero ticks".into()));
-        }
+        self.lifecycle.begin_step(current, self.state.tick, step)?;
         let nm = Newmark::average_acceleration(step.as_seconds());
         self.assemble_loads();
         match &mut self.solver {
@@ -424,20 +415,13 @@ impl CoSimSlave for BeamBridge {
 
     fn save_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("save_state")?;
-        match &mut self.checkpoint {
-            Some(c) => c.clone_from(&self.state),
-            None => self.checkpoint = Some(self.state.clone()),
-        }
+        self.checkpoint.save(&self.state);
         Ok(())
     }
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        let c = self
-            .checkpoint
-            .as_ref()
-            .ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
-        self.state.clone_from(c);
+        self.checkpoint.restore(&mut self.state)?;
         self.update_physical();
         Ok(())
     }

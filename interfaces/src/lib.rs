@@ -39,7 +39,7 @@ pub use params::{
     TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
 };
 pub use slave::{
-    BridgeInfo, BridgeSlave, CoSimSlave, ContactLayout, Lifecycle, SlaveError, SlaveState,
-    StepOutcome, VehicleInfo, VehicleSlave,
+    BridgeInfo, BridgeSlave, Checkpoint, CoSimSlave, ContactLayout, Lifecycle, SlaveError,
+    SlaveState, StepOutcome, VehicleInfo, VehicleSlave,
 };
 pub use time::Ticks;

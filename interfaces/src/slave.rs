@@ -265,6 +265,54 @@ impl Lifecycle {
     pub fn require_step_mode(&self, call: &'static str) -> Result<(), SlaveError> {
         self.require(call, &[SlaveState::StepMode])
     }
+
+    /// The checks every `do_step(current, step)` makes: step mode, `current`
+    /// equal to the slave's own time `now`, and a non-empty step.
+    pub fn begin_step(&self, current: Ticks, now: Ticks, step: Ticks) -> Result<(), SlaveError> {
+        self.require_step_mode("do_step")?;
+        if current != now {
+            return Err(SlaveError::TimeMismatch {
+                requested: current.0,
+                actual: now.0,
+            });
+        }
+        if step.0 == 0 {
+            return Err(SlaveError::InvalidInput("step of zero ticks".into()));
+        }
+        Ok(())
+    }
+}
+
+/// The single checkpoint slot of a slave (`save_state` / `restore_state`).
+#[derive(Clone, Debug)]
+pub struct Checkpoint<T: Clone> {
+    saved: Option<T>,
+}
+
+impl<T: Clone> Default for Checkpoint<T> {
+    fn default() -> Self {
+        Self { saved: None }
+    }
+}
+
+impl<T: Clone> Checkpoint<T> {
+    /// Saves `state` (reusing the slot's allocation).
+    pub fn save(&mut self, state: &T) {
+        match &mut self.saved {
+            Some(c) => c.clone_from(state),
+            None => self.saved = Some(state.clone()),
+        }
+    }
+
+    /// Overwrites `state` with the saved one.
+    pub fn restore(&self, state: &mut T) -> Result<(), SlaveError> {
+        let c = self
+            .saved
+            .as_ref()
+            .ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
+        state.clone_from(c);
+        Ok(())
+    }
 }
 
 #[cfg(test)]

@@ -2,8 +2,8 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData, Lifecycle, SlaveError,
-    SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
+    Checkpoint, CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData, Lifecycle,
+    SlaveError, SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
@@ -49,7 +49,7 @@ pub struct BuiltinVehicle {
     factor: Option<(Ticks, Cholesky<f64, Dyn>)>,
     deck: DeckResponse,
     state: State,
-    checkpoint: Option<State>,
+    checkpoint: Checkpoint<State>,
     start: Ticks,
 }
 
@@ -125,7 +125,7 @@ impl BuiltinVehicle {
                 zd: zero.clone(),
                 zdd: zero,
             },
-            checkpoint: None,
+            checkpoint: Checkpoint::default(),
             start: Ticks::ZERO,
             vehicle,
         })
@@ -273,16 +273,7 @@ impl CoSimSlave for BuiltinVehicle {
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
-        self.lifecycle.require_step_mode("do_step")?;
-        if current != self.state.tick {
-            return Err(SlaveError::TimeMismatch {
-                requested: current.0,
-                actual: self.state.tick.0,
-            });
-        }
-        if step.0 == 0 {
-            return Err(SlaveError::InvalidInput("step of zero ticks".into()));
-        }
+        self.lifecycle.begin_step(current, self.state.tick, step)?;
         let next = current.plus(step);
         let n = self.vehicle.dofs();
         if n > 0 {
@@ -323,20 +314,13 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn save_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("save_state")?;
-        match &mut self.checkpoint {
-            Some(c) => c.clone_from(&self.state),
-            None => self.checkpoint = Some(self.state.clone()),
-        }
+        self.checkpoint.save(&self.state);
         Ok(())
     }
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        let c = self
-            .checkpoint
-            .as_ref()
-            .ok_or_else(|| SlaveError::Fatal("restore_state without save_state".into()))?;
-        self.state.clone_from(c);
+        self.checkpoint.restore(&mut self.state)?;
         Ok(())
     }
 
