@@ -35,8 +35,8 @@ pub use data::{
     MAX_MONITORS,
 };
 pub use params::{
-    BridgeConfig, BridgeParams, BridgeSolver, ParamError, ProfileKind, RoadParams,
-    TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
+    BridgeConfig, BridgeParams, BridgeSolver, ContactModel, ContactParams, ParamError, ProfileKind,
+    RoadParams, TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
 };
 pub use slave::{
     BridgeInfo, BridgeSlave, Checkpoint, CoSimSlave, ContactLayout, Lifecycle, SlaveError,

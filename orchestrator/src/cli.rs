@@ -413,6 +413,8 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         simulated_time_s: records.last().map_or(0.0, |r| r.t),
         wall_time_s: outcome.wall_time_s,
         coupling: outcome.coupling.clone(),
+        airborne_fraction: outcome.airborne_fraction(),
+        min_contact_force_n: outcome.min_contact_force_n,
         bridge: outcome.bridge.clone(),
         vehicle: outcome.vehicle.clone(),
         scenario: s.clone(),

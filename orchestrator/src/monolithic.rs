@@ -313,6 +313,14 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                 n + 1
             )))
         })?;
+        if plan.vehicle.contact.separation && f.iter().any(|&x| x < 0.0) {
+            return Err(RunError::Slave(interfaces::SlaveError::Fatal(format!(
+                "a tyre would pull on the deck at step {} (t = {:.6} s): the monolithic reference is linear; \
+                 set contact.separation = false to compare a case where wheels leave the deck",
+                n + 1,
+                tick.as_seconds()
+            ))));
+        }
         // Back-substitution and Newmark updates.
         let mut z_new = z0;
         for j in 0..nc {
@@ -361,5 +369,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
         iteration_log: Vec::new(),
         convergence_log: Vec::new(),
         measure_names: Vec::new(),
+        airborne_steps: Vec::new(),
+        min_contact_force_n: f64::NAN,
     })
 }

@@ -36,6 +36,10 @@ pub struct Summary {
     pub wall_time_s: f64,
     /// Coupling statistics.
     pub coupling: CouplingStats,
+    /// Fraction of the run each tyre was off the deck (tyre separation).
+    pub airborne_fraction: Vec<f64>,
+    /// Smallest contact force of any point, N (≥ 0 with separation).
+    pub min_contact_force_n: f64,
     /// Bridge description (frequencies, Hz).
     pub bridge: BridgeInfo,
     /// Vehicle description.

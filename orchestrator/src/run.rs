@@ -61,6 +61,7 @@ impl RunPlan {
                 gravity_mps2: GRAVITY_MPS2,
                 road: s.resolved_road(),
                 path_m: [start - wheelbase - 0.5, start + travelled + 0.5],
+                contact: s.contact.clone(),
             },
             bridge: BridgeConfig {
                 params: s.bridge.clone(),
@@ -122,6 +123,45 @@ pub struct RunOutcome {
     pub convergence_log: Vec<(u64, usize, Vec<f64>)>,
     /// Names of the measures.
     pub measure_names: Vec<String>,
+    /// Per tyre: accepted steps during which no point of it touched the deck.
+    pub airborne_steps: Vec<u64>,
+    /// Smallest contact force of any point over the run, N.
+    pub min_contact_force_n: f64,
+}
+
+impl RunOutcome {
+    /// Fraction of the accepted steps each tyre was off the deck.
+    #[must_use]
+    pub fn airborne_fraction(&self) -> Vec<f64> {
+        let steps = self.history.records.len().saturating_sub(1).max(1) as f64;
+        self.airborne_steps
+            .iter()
+            .map(|&a| a as f64 / steps)
+            .collect()
+    }
+}
+
+/// Per-tyre airborne bookkeeping from the accepted loads.
+fn tally_contact(
+    loads: &interfaces::ContactLoads,
+    tyres: usize,
+    airborne: &mut [u64],
+    min_force: &mut f64,
+) {
+    let mut touching = vec![false; tyres];
+    for (p, &f) in loads.points().iter().zip(loads.forces()) {
+        if f > 0.0 {
+            if let Some(t) = touching.get_mut(p.wheel_id as usize) {
+                *t = true;
+            }
+        }
+        *min_force = min_force.min(f);
+    }
+    for (a, t) in airborne.iter_mut().zip(touching) {
+        if !t {
+            *a += 1;
+        }
+    }
 }
 
 /// One window, halved recursively on non-convergence if the policy says so.
@@ -228,6 +268,14 @@ pub fn simulate(
     let mut iteration_log = Vec::new();
     let mut convergence_log = Vec::new();
     let measure_names = coupler.measure_names();
+    let tyres = vehicle
+        .contacts
+        .iter()
+        .map(|c| c.wheel_id as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut airborne_steps = vec![0u64; tyres];
+    let mut min_contact_force_n = f64::INFINITY;
     let mut emit = |rec: StepRecord, history: &mut History| {
         history.observe(&rec);
         for o in observers.iter_mut() {
@@ -279,6 +327,12 @@ pub fn simulate(
                     for (k, v) in rep.history.iter().enumerate() {
                         convergence_log.push((n + 1, k + 1, v.clone()));
                     }
+                    tally_contact(
+                        coupler.loads(),
+                        tyres,
+                        &mut airborne_steps,
+                        &mut min_contact_force_n,
+                    );
                     stats.iterations_total += rep.iterations as u64;
                     stats.iterations_max = stats.iterations_max.max(rep.iterations);
                     stats.max_residual = stats.max_residual.max(rep.residual);
@@ -324,6 +378,8 @@ pub fn simulate(
         iteration_log,
         convergence_log,
         measure_names,
+        airborne_steps,
+        min_contact_force_n,
     }
 }
 

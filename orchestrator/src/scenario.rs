@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use interfaces::params::Checker;
-use interfaces::{BridgeParams, ParamError, RoadParams, VehicleModel};
+use interfaces::{BridgeParams, ContactParams, ParamError, RoadParams, VehicleModel};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::CouplingParams;
@@ -96,6 +96,9 @@ pub struct Scenario {
     /// The road (deck and approach) profile.
     #[serde(default)]
     pub road: RoadParams,
+    /// Wheel–deck contact (single- or multi-point, separation).
+    #[serde(default)]
+    pub contact: ContactParams,
     /// Time stepping and kinematics.
     pub run: RunParams,
     /// Coupling scheme and convergence control.
@@ -157,6 +160,7 @@ impl Scenario {
         let mut errors = self.bridge.validate();
         errors.extend(self.vehicle.validate());
         errors.extend(self.road.validate());
+        errors.extend(self.contact.validate());
         let mut c = Checker::new("run");
         match (self.run.speed, self.run.speed_kmh) {
             (Some(v), None) => c.range("speed", v, 0.01, 150.0, false, "m/s"),

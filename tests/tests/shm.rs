@@ -327,3 +327,19 @@ fn missing_slave_binary_is_named() {
 fn shm_is_bit_identical_to_inproc_on_a_rough_deck() {
     assert_identical("quickstart-rough.toml", &[]);
 }
+
+#[test]
+fn shm_is_bit_identical_to_inproc_with_patches_and_separation() {
+    // 12 contact points per tyre, wheels leaving a class E deck.
+    assert_identical(
+        "quickstart-rough.toml",
+        &[
+            "--set",
+            "contact.model=\"multi-point\"",
+            "--set",
+            "road.class=\"E\"",
+            "--set",
+            "run.speed_kmh=120",
+        ],
+    );
+}

@@ -10,12 +10,14 @@
 use interfaces::params::{
     MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
 };
-use interfaces::VehicleModel;
+use interfaces::{ContactParams, VehicleModel};
 use nalgebra::{DMatrix, DVector};
 
-/// One wheel (tyre) of a vehicle.
+/// One contact point of a tyre (a whole tyre for single-point contact).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Wheel {
+    /// The tyre this point belongs to (index among the vehicle's tyres).
+    pub tyre: usize,
     /// The DOF the tyre acts on; `None` for a moving force (no dynamics).
     pub dof: Option<usize>,
     /// Axle index, 0 = front.
@@ -59,14 +61,49 @@ impl LinearVehicle {
     /// Assembles a built-in model; parameters must have passed validation.
     #[must_use]
     pub fn new(model: &VehicleModel, gravity: f64) -> Self {
+        Self::with_contact(model, gravity, &ContactParams::default())
+    }
+
+    /// Assembles a built-in model with a contact model: each tyre becomes the
+    /// points of its patch, each with `k/N`, `c/N` and `F_static/N`, so the
+    /// tyre's total spring–damper and static load are unchanged.
+    #[must_use]
+    pub fn with_contact(model: &VehicleModel, gravity: f64, contact: &ContactParams) -> Self {
         let mut v = match model {
             VehicleModel::MovingForce(p) => moving_force(p, gravity),
             VehicleModel::SprungMass(p) => sprung_mass(p),
             VehicleModel::QuarterCar(p) => quarter_car(p),
             VehicleModel::PlanarTruck(p) => planar_truck(p),
         };
+        for (i, w) in v.wheels.iter_mut().enumerate() {
+            w.tyre = i;
+        }
         v.compute_static_loads(gravity);
+        let patch = contact.patch_points();
+        if patch.len() > 1 {
+            let n = patch.len() as f64;
+            v.wheels = v
+                .wheels
+                .iter()
+                .flat_map(|w| {
+                    patch.iter().map(move |&(dx, dy)| Wheel {
+                        offset_x_m: w.offset_x_m + dx,
+                        y_m: w.y_m + dy,
+                        stiffness: w.stiffness / n,
+                        damping: w.damping / n,
+                        static_load_n: w.static_load_n / n,
+                        ..w.clone()
+                    })
+                })
+                .collect();
+        }
         v
+    }
+
+    /// Number of tyres.
+    #[must_use]
+    pub fn tyres(&self) -> usize {
+        self.wheels.iter().map(|w| w.tyre + 1).max().unwrap_or(0)
     }
 
     /// Number of DOFs.
@@ -158,6 +195,7 @@ fn moving_force(p: &MovingForceParams, gravity: f64) -> LinearVehicle {
                 offset -= p.axle_spacings[i - 1];
             }
             Wheel {
+                tyre: i,
                 dof: None,
                 axle: i,
                 offset_x_m: offset,
@@ -190,6 +228,7 @@ fn sprung_mass(p: &SprungMassParams) -> LinearVehicle {
         k: DMatrix::zeros(1, 1),
         r_vertical: DVector::from_element(1, 1.0),
         wheels: vec![Wheel {
+            tyre: 0,
             dof: Some(0),
             axle: 0,
             offset_x_m: 0.0,
@@ -237,6 +276,7 @@ fn quarter_car(p: &QuarterCarParams) -> LinearVehicle {
         k,
         r_vertical: DVector::from_element(2, 1.0),
         wheels: vec![Wheel {
+            tyre: 0,
             dof: Some(1),
             axle: 0,
             offset_x_m: 0.0,
@@ -274,6 +314,7 @@ fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
         dof_names.push(format!("axle{}_bounce_m", i + 1));
         r.push(1.0);
         wheels.push(Wheel {
+            tyre: i,
             dof: Some(2 + i),
             axle: i,
             offset_x_m: a - front,

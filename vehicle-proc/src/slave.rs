@@ -33,6 +33,8 @@ struct State {
     z: DVector<f64>,
     zd: DVector<f64>,
     zdd: DVector<f64>,
+    /// Which contact points touch the deck (all, without separation).
+    active: Vec<bool>,
 }
 
 /// A built-in linear vehicle driving at constant speed.
@@ -66,7 +68,12 @@ impl BuiltinVehicle {
         if !errors.is_empty() {
             return Err(BuildError::Invalid(errors));
         }
-        let vehicle = LinearVehicle::new(&config.model, config.gravity_mps2);
+        let errors = config.contact.validate();
+        if !errors.is_empty() {
+            return Err(BuildError::Invalid(errors));
+        }
+        let vehicle =
+            LinearVehicle::with_contact(&config.model, config.gravity_mps2, &config.contact);
         if vehicle.wheels.len() > MAX_CONTACTS {
             return Err(BuildError::TooManyContacts(vehicle.wheels.len()));
         }
@@ -86,8 +93,8 @@ impl BuiltinVehicle {
             .wheels
             .iter()
             .enumerate()
-            .map(|(i, w)| ContactLayout {
-                wheel_id: i as u32,
+            .map(|(_, w)| ContactLayout {
+                wheel_id: w.tyre as u32,
                 axle: w.axle as u32,
                 offset_x_m: w.offset_x_m,
                 y_m: w.y_m,
@@ -120,6 +127,7 @@ impl BuiltinVehicle {
             factor: None,
             deck,
             state: State {
+                active: vec![true; vehicle.wheels.len()],
                 tick: Ticks::ZERO,
                 z: zero.clone(),
                 zd: zero.clone(),
@@ -171,6 +179,57 @@ impl BuiltinVehicle {
     }
 }
 
+impl BuiltinVehicle {
+    /// Newmark displacement at `next` with the tyre points in `active` touching
+    /// the deck; the others carry nothing (their static share is no longer
+    /// supported: `−F_static` on their DOF).
+    fn solve_step(
+        &mut self,
+        nm: &Newmark,
+        step: Ticks,
+        next: Ticks,
+        active: &[bool],
+        hm: &DVector<f64>,
+        hc: &DVector<f64>,
+    ) -> Result<DVector<f64>, SlaveError> {
+        let singular =
+            || SlaveError::Fatal("vehicle effective stiffness not positive definite".into());
+        if active.iter().all(|&a| a) {
+            // All in contact: the linear system of the whole run, factorised once.
+            if self.factor.as_ref().map(|(t, _)| *t) != Some(step) {
+                let k_eff = &self.k_tot + &self.vehicle.m * nm.a0 + &self.c_tot * nm.a1;
+                self.factor = Some((step, k_eff.cholesky().ok_or_else(singular)?));
+            }
+            let mut rhs = self.excitation(next);
+            rhs.gemv(1.0, &self.vehicle.m, hm, 1.0);
+            rhs.gemv(1.0, &self.c_tot, hc, 1.0);
+            return Ok(self
+                .factor
+                .as_ref()
+                .expect("factor built above")
+                .1
+                .solve(&rhs));
+        }
+        let (mut k, mut c) = (self.vehicle.k.clone(), self.vehicle.c.clone());
+        let mut rhs = DVector::zeros(self.vehicle.dofs());
+        for (i, w) in self.vehicle.wheels.iter().enumerate() {
+            let Some(d) = w.dof else { continue };
+            if active[i] {
+                let (s, sd) = self.surface(i, next);
+                k[(d, d)] += w.stiffness;
+                c[(d, d)] += w.damping;
+                rhs[d] += w.stiffness * s + w.damping * sd;
+            } else {
+                rhs[d] -= w.static_load_n;
+            }
+        }
+        rhs.gemv(1.0, &self.vehicle.m, hm, 1.0);
+        rhs.gemv(1.0, &c, hc, 1.0);
+        let k_eff = k + &self.vehicle.m * nm.a0 + c * nm.a1;
+        Ok(k_eff.cholesky().ok_or_else(singular)?.solve(&rhs))
+    }
+}
+
 impl CoSimSlave for BuiltinVehicle {
     type Input = DeckResponse;
     type Output = ContactLoads;
@@ -191,6 +250,7 @@ impl CoSimSlave for BuiltinVehicle {
         self.state.z.fill(0.0);
         self.state.zd.fill(0.0);
         self.state.zdd.fill(0.0);
+        self.state.active.fill(true);
         // The vehicle enters in static equilibrium on the surface under its
         // wheels (road profile; the deck is at rest and unloaded):
         // K_tot z₀ = Σ e k_t r(x₀), so every tyre carries exactly its static
@@ -252,14 +312,21 @@ impl CoSimSlave for BuiltinVehicle {
             p.x_m = x_front + w.offset_x_m;
             p.y_m = w.y_m;
             p.vx_mps = self.config.speed_mps;
-            p.wheel_id = i as u32;
+            p.wheel_id = w.tyre as u32;
             out.force_down_n[i] = match w.dof {
                 None => w.static_load_n,
+                Some(_) if !self.state.active[i] => 0.0,
                 Some(d) => {
                     let (s, sd) = self.surface(i, tick);
-                    w.static_load_n
+                    let f = w.static_load_n
                         + w.stiffness * (s - self.state.z[d])
-                        + w.damping * (sd - self.state.zd[d])
+                        + w.damping * (sd - self.state.zd[d]);
+                    // A tyre carries no tension.
+                    if self.config.contact.separation {
+                        f.max(0.0)
+                    } else {
+                        f
+                    }
                 }
             };
         }
@@ -276,40 +343,69 @@ impl CoSimSlave for BuiltinVehicle {
         self.lifecycle.begin_step(current, self.state.tick, step)?;
         let next = current.plus(step);
         let n = self.vehicle.dofs();
+        let mut outcome = StepOutcome::Ok;
         if n > 0 {
             let nm = Newmark::average_acceleration(step.as_seconds());
-            if self.factor.as_ref().map(|(t, _)| *t) != Some(step) {
-                let k_eff = &self.k_tot + &self.vehicle.m * nm.a0 + &self.c_tot * nm.a1;
-                let chol = k_eff.cholesky().ok_or_else(|| {
-                    SlaveError::Fatal("vehicle effective stiffness not positive definite".into())
-                })?;
-                self.factor = Some((step, chol));
-            }
-            let mut rhs = self.excitation(next);
-            let s = &self.state;
             let mut hm = DVector::zeros(n);
             let mut hc = DVector::zeros(n);
             for i in 0..n {
-                (hm[i], hc[i]) = nm.history(s.z[i], s.zd[i], s.zdd[i]);
+                (hm[i], hc[i]) = nm.history(self.state.z[i], self.state.zd[i], self.state.zdd[i]);
             }
-            rhs.gemv(1.0, &self.vehicle.m, &hm, 1.0);
-            rhs.gemv(1.0, &self.c_tot, &hc, 1.0);
-            let z_new = self
-                .factor
-                .as_ref()
-                .expect("factor built above")
-                .1
-                .solve(&rhs);
+            // Active-set iteration for tyre separation: solve with the points
+            // in contact, drop those that would pull, re-admit those that
+            // would press, until the set is stable.
+            let mut active = self.state.active.clone();
+            let mut sweeps = 0;
+            let (z_new, zd_new, zdd_new) = loop {
+                let z_new = self.solve_step(&nm, step, next, &active, &hm, &hc)?;
+                let mut zd_new = DVector::zeros(n);
+                let mut zdd_new = DVector::zeros(n);
+                for i in 0..n {
+                    (zd_new[i], zdd_new[i]) = nm.update(
+                        self.state.z[i],
+                        self.state.zd[i],
+                        self.state.zdd[i],
+                        z_new[i],
+                    );
+                }
+                if !self.config.contact.separation {
+                    break (z_new, zd_new, zdd_new);
+                }
+                let trial: Vec<bool> = self
+                    .vehicle
+                    .wheels
+                    .iter()
+                    .enumerate()
+                    .map(|(i, w)| match w.dof {
+                        None => true,
+                        Some(d) => {
+                            let (s, sd) = self.surface(i, next);
+                            w.static_load_n
+                                + w.stiffness * (s - z_new[d])
+                                + w.damping * (sd - zd_new[d])
+                                > 0.0
+                        }
+                    })
+                    .collect();
+                if trial == active {
+                    break (z_new, zd_new, zdd_new);
+                }
+                sweeps += 1;
+                if sweeps > 30 {
+                    outcome =
+                        StepOutcome::Warning("tyre contact set did not settle in 30 sweeps".into());
+                    break (z_new, zd_new, zdd_new);
+                }
+                active = trial;
+            };
             let s = &mut self.state;
-            for i in 0..n {
-                let (vn, an) = nm.update(s.z[i], s.zd[i], s.zdd[i], z_new[i]);
-                s.zd[i] = vn;
-                s.zdd[i] = an;
-            }
             s.z = z_new;
+            s.zd = zd_new;
+            s.zdd = zdd_new;
+            s.active = active;
         }
         self.state.tick = next;
-        Ok(StepOutcome::Ok)
+        Ok(outcome)
     }
 
     fn save_state(&mut self) -> Result<(), SlaveError> {
