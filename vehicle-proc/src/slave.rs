@@ -92,8 +92,7 @@ impl BuiltinVehicle {
         let contacts = vehicle
             .wheels
             .iter()
-            .enumerate()
-            .map(|(_, w)| ContactLayout {
+            .map(|w| ContactLayout {
                 wheel_id: w.tyre as u32,
                 axle: w.axle as u32,
                 offset_x_m: w.offset_x_m,
