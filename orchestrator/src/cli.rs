@@ -36,6 +36,16 @@ pub enum Command {
     Sweep(SweepArgs),
     /// Design-code impact factors for a bridge frequency and span.
     Code(CodeArgs),
+    /// Vehicle information: DOFs, masses, static loads, modes.
+    #[command(subcommand)]
+    Vehicle(VehicleCommand),
+}
+
+/// `vbi vehicle …`.
+#[derive(Debug, Subcommand)]
+pub enum VehicleCommand {
+    /// DOF list, total mass, static axle loads and natural frequencies with mode descriptions.
+    Info(ScenarioArgs),
 }
 
 /// `vbi sweep`.
@@ -287,6 +297,7 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Road(RoadCommand::Classify(a)) => cmd_road_classify(&a),
         Command::Sweep(a) => cmd_sweep(&a),
         Command::Code(a) => cmd_code(&a),
+        Command::Vehicle(VehicleCommand::Info(a)) => cmd_vehicle_info(&a),
     }
 }
 
@@ -707,6 +718,51 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             r.wall_time_s,
             out.display()
         );
+    }
+    Ok(())
+}
+
+fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
+    use interfaces::CoSimSlave;
+    let s = load(a)?;
+    let plan = RunPlan::new(&s);
+    let v = vehicle_proc::BuiltinVehicle::new(&plan.vehicle)
+        .map_err(|e| run::RunError::Transport(e.into()))?;
+    let info = v.info();
+    let modes = v.model().modes();
+    if a.json {
+        let j = serde_json::json!({
+            "model": info.model,
+            "dof_names": info.dof_names,
+            "total_mass_kg": info.total_mass_kg,
+            "static_axle_loads_n": info.static_axle_loads_n,
+            "frequencies_hz": modes.iter().map(|m| m.0).collect::<Vec<_>>(),
+            "modes": modes.iter().map(|m| m.1.clone()).collect::<Vec<_>>(),
+            "contact_points": info.contacts.len(),
+            "wheelbase_m": info.wheelbase_m,
+        });
+        println!("{j}");
+    } else {
+        println!(
+            "{}: {} ({} DOFs, {:.1} kg, {} contact points)",
+            a.scenario.display(),
+            info.model,
+            info.dof_names.len(),
+            info.total_mass_kg,
+            info.contacts.len()
+        );
+        println!("  DOFs: {}", info.dof_names.join(", "));
+        println!(
+            "  static axle loads (front to rear): {} kN",
+            info.static_axle_loads_n
+                .iter()
+                .map(|l| format!("{:.2}", l / 1e3))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        );
+        for (f, d) in &modes {
+            println!("  {f:>9.4} Hz  {d}");
+        }
     }
     Ok(())
 }

@@ -232,3 +232,34 @@ fn road_file_outside_the_path_is_refused_with_its_name() {
     ]);
     assert_fails_naming(&o, &["short.csv", "covers"]);
 }
+
+#[test]
+fn vehicle_info_lists_modes_and_loads() {
+    let o = vbi(&[
+        "vehicle",
+        "info",
+        scenario_path("quickstart.toml").to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["total_mass_kg"], 20_000.0);
+    assert_eq!(j["static_axle_loads_n"][0], 20_000.0 * 9.81);
+    // Two-DOF closed form for the quickstart quarter car.
+    let (ms, mu, ks, kt) = (18_000.0f64, 2_000.0f64, 2.0e6f64, 8.0e6f64);
+    let b = ks / ms + (ks + kt) / mu;
+    let disc = (b * b - 4.0 * ks * kt / (ms * mu)).sqrt();
+    let f = |w2: f64| w2.sqrt() / (2.0 * std::f64::consts::PI);
+    let fj: Vec<f64> = j["frequencies_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (fj[0] - f((b - disc) / 2.0)).abs() < 1e-9 && (fj[1] - f((b + disc) / 2.0)).abs() < 1e-9,
+        "{fj:?}"
+    );
+    assert_eq!(j["modes"][0], "bounce");
+    assert_eq!(j["modes"][1], "wheel hop");
+}

@@ -155,6 +155,55 @@ impl LinearVehicle {
         loads
     }
 
+    /// Undamped modes on a rigid road: `(frequency Hz, description)`, ascending.
+    /// A mode is described by the DOFs that carry its kinetic energy
+    /// (`mᵢᵢ φᵢ²`): bounce, pitch, or wheel hop of an axle; DOFs with ≥ 25 % are named.
+    #[must_use]
+    pub fn modes(&self) -> Vec<(f64, String)> {
+        let n = self.dofs();
+        if n == 0 {
+            return Vec::new();
+        }
+        let (k_tot, _) = self.with_tyres();
+        let Some(chol) = self.m.clone().cholesky() else {
+            return Vec::new();
+        };
+        let l = chol.l();
+        let Some(x) = l.solve_lower_triangular(&k_tot) else {
+            return Vec::new();
+        };
+        let Some(a) = l.solve_lower_triangular(&x.transpose()) else {
+            return Vec::new();
+        };
+        let eig = ((&a + a.transpose()) * 0.5).symmetric_eigen();
+        let lt = l.transpose();
+        let mut out: Vec<(f64, String)> = (0..n)
+            .map(|j| {
+                let f = eig.eigenvalues[j].max(0.0).sqrt() / (2.0 * std::f64::consts::PI);
+                let phi = lt
+                    .solve_upper_triangular(&eig.eigenvectors.column(j).into_owned())
+                    .unwrap_or_else(|| DVector::zeros(n));
+                let energy: Vec<f64> = (0..n).map(|i| self.m[(i, i)] * phi[i] * phi[i]).collect();
+                let total: f64 = energy.iter().sum::<f64>().max(f64::MIN_POSITIVE);
+                let mut parts: Vec<(f64, String)> = energy
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, e)| **e / total >= 0.25)
+                    .map(|(i, e)| (e / total, describe_dof(&self.dof_names[i])))
+                    .collect();
+                parts.sort_by(|a, b| b.0.total_cmp(&a.0));
+                let text = parts
+                    .iter()
+                    .map(|(_, d)| d.clone())
+                    .collect::<Vec<_>>()
+                    .join(" + ");
+                (f, text)
+            })
+            .collect();
+        out.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out
+    }
+
     /// Undamped natural frequencies on a rigid road, Hz, ascending.
     #[must_use]
     pub fn frequencies_hz(&self) -> Vec<f64> {
@@ -181,6 +230,19 @@ impl LinearVehicle {
             .collect();
         f.sort_by(f64::total_cmp);
         f
+    }
+}
+
+/// Mode-description word of a DOF name.
+fn describe_dof(name: &str) -> String {
+    if name.contains("pitch") {
+        "pitch".into()
+    } else if let Some(axle) = name.strip_prefix("axle").and_then(|r| r.split('_').next()) {
+        format!("wheel hop (axle {axle})")
+    } else if name.starts_with("unsprung") {
+        "wheel hop".into()
+    } else {
+        "bounce".into()
     }
 }
 
@@ -373,6 +435,17 @@ mod tests {
         let tp = 2.0 * std::f64::consts::PI;
         assert!((f[0] - w1 / tp).abs() / (w1 / tp) < 1e-12, "{f:?}");
         assert!((f[1] - w2 / tp).abs() / (w2 / tp) < 1e-12, "{f:?}");
+    }
+
+    #[test]
+    fn modes_are_described() {
+        let v = LinearVehicle::new(&VehicleModel::QuarterCar(qc()), G);
+        let m = v.modes();
+        assert_eq!(m.len(), 2);
+        assert_eq!(m[0].1, "bounce");
+        assert_eq!(m[1].1, "wheel hop");
+        let f = v.frequencies_hz();
+        assert!((m[0].0 - f[0]).abs() < 1e-9 && (m[1].0 - f[1]).abs() < 1e-9);
     }
 
     #[test]

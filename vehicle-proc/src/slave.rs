@@ -105,7 +105,7 @@ impl BuiltinVehicle {
             dof_names: vehicle.dof_names.clone(),
             total_mass_kg: vehicle.total_mass_kg,
             static_axle_loads_n: vehicle.static_axle_loads(),
-            wheelbase_m: -contacts.iter().map(|c| c.offset_x_m).fold(0.0, f64::min),
+            wheelbase_m: contacts.iter().map(|c| -c.offset_x_m).fold(0.0, f64::max),
             contacts,
             frequencies_hz: vehicle.frequencies_hz(),
         };
