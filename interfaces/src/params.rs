@@ -300,6 +300,216 @@ pub struct PlanarTruckParams {
     pub tyre_dampings: Vec<f64>,
 }
 
+/// A rigid body of a `truck-3d` (bounce, pitch, roll).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    /// Name (for reports).
+    pub name: String,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Pitch inertia about the centre of mass, kg·m².
+    pub pitch_inertia: f64,
+    /// Roll inertia about the centre of mass, kg·m².
+    pub roll_inertia: f64,
+}
+
+/// An axle of a `truck-3d`: a left and a right wheel, values per wheel.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxleSpec {
+    /// Index of the body it hangs from.
+    pub body: usize,
+    /// Position from that body's centre of mass, m, + forward.
+    pub x: f64,
+    /// Half the track width, m (wheels at y = ±half_track).
+    pub half_track: f64,
+    /// Unsprung mass per wheel, kg.
+    pub unsprung_mass: f64,
+    /// Suspension stiffness per wheel, N/m.
+    pub suspension_stiffness: f64,
+    /// Suspension damping per wheel, N·s/m.
+    pub suspension_damping: f64,
+    /// Tyre stiffness per wheel, N/m.
+    pub tyre_stiffness: f64,
+    /// Tyre damping per wheel, N·s/m.
+    pub tyre_damping: f64,
+}
+
+/// A vertical hinge (fifth wheel): point `front_x` of body `front_body` and
+/// point `rear_x` of body `rear_body` move together vertically; the rear
+/// body's bounce is then not a DOF.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HingeSpec {
+    /// Leading body.
+    pub front_body: usize,
+    /// Hinge position from its centre, m (+ forward).
+    pub front_x: f64,
+    /// Trailing body (index > front_body).
+    pub rear_body: usize,
+    /// Hinge position from its centre, m (+ forward).
+    pub rear_x: f64,
+}
+
+/// `truck-3d`: rigid bodies with bounce, pitch and roll, optional hinges,
+/// and per-wheel suspensions and tyres on two wheel tracks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Truck3dParams {
+    /// Bodies, front first.
+    pub bodies: Vec<BodySpec>,
+    /// Axles, front to rear.
+    pub axles: Vec<AxleSpec>,
+    /// Hinges between bodies.
+    #[serde(default)]
+    pub hinges: Vec<HingeSpec>,
+}
+
+impl Truck3dParams {
+    /// The AASHTO HS20-44 tractor–semitrailer (11 DOFs) with the published
+    /// parameters. Of the published inertias, the larger of each pair is the
+    /// pitch inertia (tractor 8 544, trailer 181 216 kg·m²) and the smaller the
+    /// roll inertia (2 022, 33 153 kg·m²): a body that is much longer than wide
+    /// has I_pitch ≈ m L²/12 ≫ I_roll ≈ m B²/12 (tractor ≈ 6 m × 2.4 m:
+    /// 7 800 vs 1 250 kg·m²; trailer ≈ 12 m × 2.4 m: 3.1e5 vs 1.3e4 kg·m²), and
+    /// only this assignment gives roll and pitch body frequencies in the usual
+    /// 1–3 Hz range (see `vbi vehicle info`).
+    #[must_use]
+    pub fn hs20_44() -> Self {
+        let axle = |body, x, m, ks, cs, kt| AxleSpec {
+            body,
+            x,
+            half_track: 1.1,
+            unsprung_mass: m,
+            suspension_stiffness: ks,
+            suspension_damping: cs,
+            tyre_stiffness: kt,
+            tyre_damping: 2000.0,
+        };
+        Self {
+            bodies: vec![
+                BodySpec {
+                    name: "tractor".into(),
+                    mass: 2612.0,
+                    pitch_inertia: 8544.0,
+                    roll_inertia: 2022.0,
+                },
+                BodySpec {
+                    name: "trailer".into(),
+                    mass: 26113.0,
+                    pitch_inertia: 181_216.0,
+                    roll_inertia: 33153.0,
+                },
+            ],
+            axles: vec![
+                axle(0, 1.698, 490.0, 242_604.0, 2190.0, 875_082.0),
+                axle(0, -2.569, 808.0, 1_903_172.0, 7882.0, 3_503_307.0),
+                axle(1, -2.283, 653.0, 1_969_034.0, 7182.0, 3_507_429.0),
+            ],
+            hinges: vec![HingeSpec {
+                front_body: 0,
+                front_x: -2.215,
+                rear_body: 1,
+                rear_x: 2.338,
+            }],
+        }
+    }
+
+    /// Longitudinal position of each body's centre relative to body 0's, m.
+    #[must_use]
+    pub fn body_positions(&self) -> Vec<f64> {
+        let mut pos = vec![0.0; self.bodies.len()];
+        for h in &self.hinges {
+            if h.front_body < pos.len() && h.rear_body < pos.len() {
+                pos[h.rear_body] = pos[h.front_body] + h.front_x - h.rear_x;
+            }
+        }
+        pos
+    }
+
+    fn check(&self, c: &mut Checker) {
+        c.count("bodies", self.bodies.len(), 1, 8);
+        c.count("axles", self.axles.len(), 1, 32);
+        for (i, b) in self.bodies.iter().enumerate() {
+            c.positive(&format!("bodies[{i}].mass"), b.mass, "kg");
+            c.positive(
+                &format!("bodies[{i}].pitch_inertia"),
+                b.pitch_inertia,
+                "kg·m²",
+            );
+            c.positive(
+                &format!("bodies[{i}].roll_inertia"),
+                b.roll_inertia,
+                "kg·m²",
+            );
+        }
+        for (i, h) in self.hinges.iter().enumerate() {
+            if h.front_body >= h.rear_body || h.rear_body >= self.bodies.len() {
+                c.fail(
+                    &format!("hinges[{i}]"),
+                    format!("{} → {}", h.front_body, h.rear_body),
+                    "needs front_body < rear_body < number of bodies".into(),
+                );
+            }
+        }
+        let tied: Vec<usize> = self.hinges.iter().map(|h| h.rear_body).collect();
+        for b in 1..self.bodies.len() {
+            if !tied.contains(&b) {
+                c.fail(
+                    &format!("bodies[{b}]"),
+                    self.bodies[b].name.clone(),
+                    "every body after the first must hang on a hinge".into(),
+                );
+            }
+        }
+        let pos = self.body_positions();
+        let mut last = f64::INFINITY;
+        for (i, a) in self.axles.iter().enumerate() {
+            if a.body >= self.bodies.len() {
+                c.fail(
+                    &format!("axles[{i}].body"),
+                    format!("{}", a.body),
+                    format!("must be < {} (number of bodies)", self.bodies.len()),
+                );
+                continue;
+            }
+            let x = pos[a.body] + a.x;
+            if x >= last {
+                c.fail(
+                    &format!("axles[{i}].x"),
+                    format!("{}", a.x),
+                    "axles must be listed front to rear".into(),
+                );
+            }
+            last = x;
+            c.non_negative(&format!("axles[{i}].half_track"), a.half_track, "m");
+            c.positive(&format!("axles[{i}].unsprung_mass"), a.unsprung_mass, "kg");
+            c.positive(
+                &format!("axles[{i}].suspension_stiffness"),
+                a.suspension_stiffness,
+                "N/m",
+            );
+            c.non_negative(
+                &format!("axles[{i}].suspension_damping"),
+                a.suspension_damping,
+                "N·s/m",
+            );
+            c.positive(
+                &format!("axles[{i}].tyre_stiffness"),
+                a.tyre_stiffness,
+                "N/m",
+            );
+            c.non_negative(&format!("axles[{i}].tyre_damping"), a.tyre_damping, "N·s/m");
+        }
+    }
+}
+
+/// `hs20-44`: the AASHTO HS20-44 truck as a `truck-3d` (no parameters).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Hs2044Params {}
+
 /// `[vehicle]`: which built-in model, with its parameters.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case")]
@@ -312,6 +522,12 @@ pub enum VehicleModel {
     QuarterCar(QuarterCarParams),
     /// Rigid body (bounce, pitch) on N axles.
     PlanarTruck(PlanarTruckParams),
+    /// General linear 3-D truck (bodies with bounce, pitch, roll; hinges; two wheel tracks).
+    #[serde(rename = "truck-3d")]
+    Truck3d(Truck3dParams),
+    /// AASHTO HS20-44 tractor–semitrailer (11 DOFs, published parameters).
+    #[serde(rename = "hs20-44")]
+    Hs2044(Hs2044Params),
 }
 
 impl VehicleModel {
@@ -323,6 +539,8 @@ impl VehicleModel {
             VehicleModel::SprungMass(_) => "sprung-mass",
             VehicleModel::QuarterCar(_) => "quarter-car",
             VehicleModel::PlanarTruck(_) => "planar-truck",
+            VehicleModel::Truck3d(_) => "truck-3d",
+            VehicleModel::Hs2044(_) => "hs20-44",
         }
     }
 
@@ -391,6 +609,8 @@ impl VehicleModel {
                     );
                 }
             }
+            VehicleModel::Truck3d(p) => p.check(&mut c),
+            VehicleModel::Hs2044(_) => {}
         }
         c.finish()
     }

@@ -255,6 +255,22 @@ pub fn vehicle_length_m(v: &VehicleModel) -> f64 {
                 - p.axle_positions.last().copied().unwrap_or(0.0)
         }
         VehicleModel::SprungMass(_) | VehicleModel::QuarterCar(_) => 0.0,
+        VehicleModel::Truck3d(p) => truck_3d_length(p),
+        VehicleModel::Hs2044(_) => truck_3d_length(&interfaces::params::Truck3dParams::hs20_44()),
+    }
+}
+
+fn truck_3d_length(p: &interfaces::params::Truck3dParams) -> f64 {
+    let pos = p.body_positions();
+    let x: Vec<f64> = p
+        .axles
+        .iter()
+        .filter(|a| a.body < pos.len())
+        .map(|a| pos[a.body] + a.x)
+        .collect();
+    match (x.first(), x.last()) {
+        (Some(f), Some(r)) => f - r,
+        _ => 0.0,
     }
 }
 

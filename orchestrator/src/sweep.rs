@@ -226,6 +226,19 @@ fn scale_vehicle_mass(s: &mut Scenario, k: f64) {
             p.pitch_inertia *= k;
             p.unsprung_masses.iter_mut().for_each(|m| *m *= k);
         }
+        V::Truck3d(_) | V::Hs2044(_) => {
+            let mut t = match &s.vehicle {
+                V::Truck3d(p) => p.clone(),
+                _ => interfaces::params::Truck3dParams::hs20_44(),
+            };
+            for b in &mut t.bodies {
+                b.mass *= k;
+                b.pitch_inertia *= k;
+                b.roll_inertia *= k;
+            }
+            t.axles.iter_mut().for_each(|a| a.unsprung_mass *= k);
+            s.vehicle = V::Truck3d(t);
+        }
     }
 }
 

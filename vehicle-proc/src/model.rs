@@ -7,6 +7,7 @@
 //! `Fᵢ = F_static,ᵢ + k_t (s − z_w) + c_t (ṡ − ż_w)` with `s = r(x) − w(x)` the
 //! surface elevation (road profile minus downward deck deflection).
 
+use interfaces::params::Truck3dParams;
 use interfaces::params::{
     MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
 };
@@ -74,6 +75,8 @@ impl LinearVehicle {
             VehicleModel::SprungMass(p) => sprung_mass(p),
             VehicleModel::QuarterCar(p) => quarter_car(p),
             VehicleModel::PlanarTruck(p) => planar_truck(p),
+            VehicleModel::Truck3d(p) => truck_3d(p, "truck-3d"),
+            VehicleModel::Hs2044(_) => truck_3d(&Truck3dParams::hs20_44(), "hs20-44"),
         };
         for (i, w) in v.wheels.iter_mut().enumerate() {
             w.tyre = i;
@@ -192,11 +195,13 @@ impl LinearVehicle {
                     .map(|(i, e)| (e / total, describe_dof(&self.dof_names[i])))
                     .collect();
                 parts.sort_by(|a, b| b.0.total_cmp(&a.0));
-                let text = parts
-                    .iter()
-                    .map(|(_, d)| d.clone())
-                    .collect::<Vec<_>>()
-                    .join(" + ");
+                let mut words: Vec<String> = Vec::new();
+                for (_, d) in parts {
+                    if !words.contains(&d) {
+                        words.push(d);
+                    }
+                }
+                let text = words.join(" + ");
                 (f, text)
             })
             .collect();
@@ -233,16 +238,25 @@ impl LinearVehicle {
     }
 }
 
-/// Mode-description word of a DOF name.
+/// Mode-description words of a DOF name: `bounce`, `pitch`, `roll` (with the
+/// body's name for multi-body trucks), or `wheel hop (axle k)`.
 fn describe_dof(name: &str) -> String {
-    if name.contains("pitch") {
-        "pitch".into()
-    } else if let Some(axle) = name.strip_prefix("axle").and_then(|r| r.split('_').next()) {
-        format!("wheel hop (axle {axle})")
-    } else if name.starts_with("unsprung") {
-        "wheel hop".into()
+    if let Some(axle) = name.strip_prefix("axle").and_then(|r| r.split('_').next()) {
+        return format!("wheel hop (axle {axle})");
+    }
+    if name.starts_with("unsprung") {
+        return "wheel hop".into();
+    }
+    let kind = if name.contains("pitch") {
+        "pitch"
+    } else if name.contains("roll") {
+        "roll"
     } else {
-        "bounce".into()
+        "bounce"
+    };
+    match name.split('_').next() {
+        Some(body) if !["body", "sprung", "mass"].contains(&body) => format!("{body} {kind}"),
+        _ => kind.into(),
     }
 }
 
@@ -399,6 +413,122 @@ fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
     }
 }
 
+/// Assembles a `truck-3d` from its description.
+///
+/// Full coordinates: per body (z, θ pitch nose-up, φ roll left-side-up), then
+/// one vertical DOF per wheel (left, right per axle). A point (x, y) of body b
+/// moves `z + x θ + y φ`. A hinge ties the rear body's bounce,
+/// `z_r = z_f + x_f θ_f − x_r θ_r`, so the reduced coordinates are `q_full = T q`
+/// and `M = Tᵀ M_full T` (likewise K, C); gravity follows as `−g M r`.
+fn truck_3d(p: &Truck3dParams, name: &'static str) -> LinearVehicle {
+    let nb = p.bodies.len();
+    let nw = 2 * p.axles.len();
+    let nfull = 3 * nb + nw;
+    let tied: Vec<Option<&interfaces::params::HingeSpec>> = (0..nb)
+        .map(|b| p.hinges.iter().find(|h| h.rear_body == b))
+        .collect();
+    // Reduced DOF numbering and names.
+    let mut names = Vec::new();
+    let mut red_of_full = vec![usize::MAX; nfull];
+    for (b, body) in p.bodies.iter().enumerate() {
+        for (k, what) in ["bounce_m", "pitch_rad", "roll_rad"].iter().enumerate() {
+            if k == 0 && tied[b].is_some() {
+                continue;
+            }
+            red_of_full[3 * b + k] = names.len();
+            names.push(format!("{}_{what}", body.name));
+        }
+    }
+    for a in 0..p.axles.len() {
+        for side in ["left", "right"] {
+            red_of_full
+                [3 * nb + names.len() - names.len() + 2 * a + usize::from(side == "right")] =
+                names.len();
+            names.push(format!("axle{}_{side}_bounce_m", a + 1));
+        }
+    }
+    let n = names.len();
+    // T: full × reduced.
+    let mut t = DMatrix::<f64>::zeros(nfull, n);
+    for f in 0..nfull {
+        if red_of_full[f] != usize::MAX {
+            t[(f, red_of_full[f])] = 1.0;
+        }
+    }
+    for (b, h) in tied.iter().enumerate() {
+        if let Some(h) = h {
+            // Rows of z_f, θ_f, θ_r are final (bodies in front order).
+            let row = t.row(3 * h.front_body).into_owned()
+                + t.row(3 * h.front_body + 1).into_owned() * h.front_x
+                - t.row(3 * b + 1).into_owned() * h.rear_x;
+            t.set_row(3 * b, &row);
+        }
+    }
+    let mut m_full = DMatrix::zeros(nfull, nfull);
+    let mut k_full = DMatrix::zeros(nfull, nfull);
+    let mut c_full = DMatrix::zeros(nfull, nfull);
+    for (b, body) in p.bodies.iter().enumerate() {
+        m_full[(3 * b, 3 * b)] = body.mass;
+        m_full[(3 * b + 1, 3 * b + 1)] = body.pitch_inertia;
+        m_full[(3 * b + 2, 3 * b + 2)] = body.roll_inertia;
+    }
+    let pos = p.body_positions();
+    let front_x = pos[p.axles[0].body] + p.axles[0].x;
+    let mut wheels = Vec::with_capacity(nw);
+    for (a, ax) in p.axles.iter().enumerate() {
+        for (side, y) in [(0usize, ax.half_track), (1, -ax.half_track)] {
+            let wf = 3 * nb + 2 * a + side;
+            m_full[(wf, wf)] = ax.unsprung_mass;
+            let b = ax.body;
+            add_link(
+                &mut k_full,
+                &mut c_full,
+                &[
+                    (wf, 1.0),
+                    (3 * b, -1.0),
+                    (3 * b + 1, -ax.x),
+                    (3 * b + 2, -y),
+                ],
+                ax.suspension_stiffness,
+                ax.suspension_damping,
+            );
+            wheels.push(Wheel {
+                tyre: 0,
+                dof: Some(red_of_full[wf]),
+                axle: a,
+                offset_x_m: pos[b] + ax.x - front_x,
+                y_m: y,
+                stiffness: ax.tyre_stiffness,
+                damping: ax.tyre_damping,
+                static_load_n: 0.0,
+            });
+        }
+    }
+    let m = t.transpose() * &m_full * &t;
+    let k = t.transpose() * &k_full * &t;
+    let c = t.transpose() * &c_full * &t;
+    // Rigid vertical translation: bounces and wheels 1, rotations 0.
+    let r = DVector::from_iterator(
+        n,
+        names
+            .iter()
+            .map(|nm| if nm.ends_with("bounce_m") { 1.0 } else { 0.0 }),
+    );
+    let total = p.bodies.iter().map(|b| b.mass).sum::<f64>()
+        + p.axles.iter().map(|a| 2.0 * a.unsprung_mass).sum::<f64>();
+    LinearVehicle {
+        name,
+        dof_names: names,
+        m,
+        c,
+        k,
+        r_vertical: r,
+        wheels,
+        body: Some((0, Some(1))),
+        total_mass_kg: total,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -435,6 +565,31 @@ mod tests {
         let tp = 2.0 * std::f64::consts::PI;
         assert!((f[0] - w1 / tp).abs() / (w1 / tp) < 1e-12, "{f:?}");
         assert!((f[1] - w2 / tp).abs() / (w2 / tp) < 1e-12, "{f:?}");
+    }
+
+    #[test]
+    fn hs20_44_static_axle_loads_and_spacings() {
+        let v = LinearVehicle::new(&VehicleModel::Hs2044(Default::default()), G);
+        assert_eq!(v.dofs(), 11);
+        let loads = v.static_axle_loads();
+        println!(
+            "HS20-44 static axle loads {:?} kN",
+            loads.iter().map(|l| l / 1e3).collect::<Vec<_>>()
+        );
+        for (l, want) in loads.iter().zip([35.6e3, 142.3e3, 142.3e3]) {
+            assert!((l - want).abs() / want < 0.005, "{l} vs {want}");
+        }
+        let offsets: Vec<f64> = v.wheels.iter().step_by(2).map(|w| w.offset_x_m).collect();
+        assert!(
+            (offsets[1] - -4.267).abs() < 1e-9 && (offsets[2] - -8.534).abs() < 1e-9,
+            "{offsets:?}"
+        );
+        assert!(
+            (loads.iter().sum::<f64>() - v.total_mass_kg * G).abs() < 1e-6 * v.total_mass_kg * G
+        );
+        for (f, d) in v.modes() {
+            println!("  {f:8.3} Hz  {d}");
+        }
     }
 
     #[test]
