@@ -124,6 +124,11 @@ impl Checker {
         self.push(key, value, allowed);
     }
 
+    /// Adds errors found elsewhere.
+    pub fn extend(&mut self, errors: Vec<ParamError>) {
+        self.errors.extend(errors);
+    }
+
     /// The collected errors.
     #[must_use]
     pub fn finish(self) -> Vec<ParamError> {
@@ -298,6 +303,49 @@ pub struct PlanarTruckParams {
     pub tyre_stiffnesses: Vec<f64>,
     /// Tyre damping per axle, N·s/m.
     pub tyre_dampings: Vec<f64>,
+}
+
+/// `half-car`: a body (bounce, pitch) on a front and a rear axle (4 DOFs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HalfCarParams {
+    /// Body mass, kg.
+    pub body_mass: f64,
+    /// Pitch inertia, kg·m².
+    pub pitch_inertia: f64,
+    /// Front axle ahead of the centre of mass, m.
+    pub front_distance: f64,
+    /// Rear axle behind the centre of mass, m.
+    pub rear_distance: f64,
+    /// Unsprung masses (front, rear), kg.
+    pub unsprung_masses: [f64; 2],
+    /// Suspension stiffnesses (front, rear), N/m.
+    pub suspension_stiffnesses: [f64; 2],
+    /// Suspension dampings (front, rear), N·s/m.
+    #[serde(default)]
+    pub suspension_dampings: [f64; 2],
+    /// Tyre stiffnesses (front, rear), N/m.
+    pub tyre_stiffnesses: [f64; 2],
+    /// Tyre dampings (front, rear), N·s/m.
+    #[serde(default)]
+    pub tyre_dampings: [f64; 2],
+}
+
+impl HalfCarParams {
+    /// The equivalent two-axle planar truck.
+    #[must_use]
+    pub fn planar(&self) -> PlanarTruckParams {
+        PlanarTruckParams {
+            body_mass: self.body_mass,
+            pitch_inertia: self.pitch_inertia,
+            axle_positions: vec![self.front_distance, -self.rear_distance],
+            unsprung_masses: self.unsprung_masses.to_vec(),
+            suspension_stiffnesses: self.suspension_stiffnesses.to_vec(),
+            suspension_dampings: self.suspension_dampings.to_vec(),
+            tyre_stiffnesses: self.tyre_stiffnesses.to_vec(),
+            tyre_dampings: self.tyre_dampings.to_vec(),
+        }
+    }
 }
 
 /// A rigid body of a `truck-3d` (bounce, pitch, roll).
@@ -505,7 +553,78 @@ impl Truck3dParams {
     }
 }
 
-/// `hs20-44`: the AASHTO HS20-44 truck as a `truck-3d` (no parameters).
+impl Truck3dParams {
+    /// The 34 t three-axle test truck of the Cao Guanying bridge study as a
+    /// `truck-3d`. Given: 34 t, track 1.8 m, front axle 3.5 m ahead of and the
+    /// rear group 1.3 m behind the body centre. Assumed (documented in
+    /// scenarios/cao-guanying-south.toml): rear tandem at −0.625 / −1.975 m,
+    /// body 30.8 t, unsprung 400 kg per front wheel and 600 kg per rear wheel,
+    /// per wheel suspension 0.3 / 1.0 MN/m and 5 / 10 kN·s/m, tyres 0.85 / 1.75
+    /// MN/m and 1.5 kN·s/m; pitch 1.6e5 kg·m², roll ≈ m (B² + H²)/12 with
+    /// B = 2.5 m, H = 2 m: 2.6e4 kg·m².
+    #[must_use]
+    pub fn three_axle_34t() -> Self {
+        let axle = |x, m, ks, cs, kt| AxleSpec {
+            body: 0,
+            x,
+            half_track: 0.9,
+            unsprung_mass: m,
+            suspension_stiffness: ks,
+            suspension_damping: cs,
+            tyre_stiffness: kt,
+            tyre_damping: 1500.0,
+        };
+        Self {
+            bodies: vec![BodySpec {
+                name: "body".into(),
+                mass: 30800.0,
+                pitch_inertia: 1.6e5,
+                roll_inertia: 2.6e4,
+            }],
+            axles: vec![
+                axle(3.5, 400.0, 3.0e5, 5.0e3, 8.5e5),
+                axle(-0.625, 600.0, 1.0e6, 1.0e4, 1.75e6),
+                axle(-1.975, 600.0, 1.0e6, 1.0e4, 1.75e6),
+            ],
+            hinges: Vec::new(),
+        }
+    }
+
+    /// A 20 t two-axle truck (as in the curved composite bridge study), assumed:
+    /// wheelbase 4.0 m with the front axle 2.8 m ahead of the body centre
+    /// (static axle loads ≈ 60 / 136 kN), body 18.5 t, unsprung 300 / 450 kg per
+    /// front / rear wheel, per wheel suspension 0.3 / 0.9 MN/m and 5 / 10 kN·s/m,
+    /// tyres 0.9 / 1.8 MN/m and 1.5 kN·s/m, track 1.8 m, pitch 9e4 and roll
+    /// 1.5e4 kg·m².
+    #[must_use]
+    pub fn two_axle_20t() -> Self {
+        let axle = |x, m, ks, cs, kt| AxleSpec {
+            body: 0,
+            x,
+            half_track: 0.9,
+            unsprung_mass: m,
+            suspension_stiffness: ks,
+            suspension_damping: cs,
+            tyre_stiffness: kt,
+            tyre_damping: 1500.0,
+        };
+        Self {
+            bodies: vec![BodySpec {
+                name: "body".into(),
+                mass: 18500.0,
+                pitch_inertia: 9.0e4,
+                roll_inertia: 1.5e4,
+            }],
+            axles: vec![
+                axle(2.8, 300.0, 3.0e5, 5.0e3, 9.0e5),
+                axle(-1.2, 450.0, 9.0e5, 1.0e4, 1.8e6),
+            ],
+            hinges: Vec::new(),
+        }
+    }
+}
+
+/// `hs20-44`, `three-axle-34t`, `two-axle-20t`: built-in `truck-3d`s (no parameters).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Hs2044Params {}
@@ -528,6 +647,28 @@ pub enum VehicleModel {
     /// AASHTO HS20-44 tractor–semitrailer (11 DOFs, published parameters).
     #[serde(rename = "hs20-44")]
     Hs2044(Hs2044Params),
+    /// Body (bounce, pitch) on two axles (4 DOFs).
+    HalfCar(HalfCarParams),
+    /// The 34 t three-axle test truck (Cao Guanying study) as a `truck-3d`.
+    #[serde(rename = "three-axle-34t")]
+    ThreeAxle34t(Hs2044Params),
+    /// A 20 t two-axle truck as a `truck-3d`.
+    #[serde(rename = "two-axle-20t")]
+    TwoAxle20t(Hs2044Params),
+}
+
+impl VehicleModel {
+    /// The `truck-3d` description of a 3-D model (built-in or user-defined).
+    #[must_use]
+    pub fn truck_3d(&self) -> Option<Truck3dParams> {
+        match self {
+            VehicleModel::Truck3d(p) => Some(p.clone()),
+            VehicleModel::Hs2044(_) => Some(Truck3dParams::hs20_44()),
+            VehicleModel::ThreeAxle34t(_) => Some(Truck3dParams::three_axle_34t()),
+            VehicleModel::TwoAxle20t(_) => Some(Truck3dParams::two_axle_20t()),
+            _ => None,
+        }
+    }
 }
 
 impl VehicleModel {
@@ -541,6 +682,9 @@ impl VehicleModel {
             VehicleModel::PlanarTruck(_) => "planar-truck",
             VehicleModel::Truck3d(_) => "truck-3d",
             VehicleModel::Hs2044(_) => "hs20-44",
+            VehicleModel::HalfCar(_) => "half-car",
+            VehicleModel::ThreeAxle34t(_) => "three-axle-34t",
+            VehicleModel::TwoAxle20t(_) => "two-axle-20t",
         }
     }
 
@@ -610,7 +754,20 @@ impl VehicleModel {
                 }
             }
             VehicleModel::Truck3d(p) => p.check(&mut c),
-            VehicleModel::Hs2044(_) => {}
+            VehicleModel::Hs2044(_)
+            | VehicleModel::ThreeAxle34t(_)
+            | VehicleModel::TwoAxle20t(_) => {}
+            VehicleModel::HalfCar(p) => {
+                let mut inner = VehicleModel::PlanarTruck(p.planar()).validate();
+                for e in &mut inner {
+                    e.key = e
+                        .key
+                        .replace("axle_positions", "front_distance/rear_distance");
+                }
+                c.extend(inner);
+                c.positive("front_distance", p.front_distance, "m");
+                c.positive("rear_distance", p.rear_distance, "m");
+            }
         }
         c.finish()
     }

@@ -431,9 +431,11 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         scenario: s.clone(),
     };
     let hp = out.join("history.csv");
-    output::write_history(&hp, records, &stat).map_err(|source| CliError::Io {
-        path: hp.clone(),
-        source,
+    output::write_history(&hp, records, &stat, &outcome.tyre_forces).map_err(|source| {
+        CliError::Io {
+            path: hp.clone(),
+            source,
+        }
     })?;
     if a.diagnostics {
         let ip = out.join("iterations.csv");

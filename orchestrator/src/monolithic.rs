@@ -233,6 +233,15 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                 residual: 0.0,
             }
         };
+    let ntyres = veh.tyres();
+    let per_tyre = |f: &DVector<f64>| -> Vec<f64> {
+        let mut t = vec![0.0; ntyres];
+        for (w, x) in veh.wheels.iter().zip(f.iter()) {
+            t[w.tyre] += x;
+        }
+        t
+    };
+    let mut tyre_forces = vec![per_tyre(&f)];
     history.observe(&record(Ticks::ZERO, &z, &zdd, &physical(&xi, &corr), &f));
 
     for n in 0..plan.steps {
@@ -346,6 +355,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
             corr = c;
         }
         history.observe(&record(tick, &z, &zdd, &physical(&xi, &corr), &f));
+        tyre_forces.push(per_tyre(&f));
     }
     let steps = plan.steps;
     Ok(RunOutcome {
@@ -371,5 +381,6 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
         measure_names: Vec::new(),
         airborne_steps: Vec::new(),
         min_contact_force_n: f64::NAN,
+        tyre_forces,
     })
 }

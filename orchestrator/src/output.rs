@@ -48,21 +48,28 @@ pub struct Summary {
     pub scenario: Scenario,
 }
 
-/// Writes `history.csv`: one row per accepted step.
+/// Writes `history.csv`: one row per accepted step, with one contact-force
+/// column per tyre (`tyre<k>_force_N`, sum over its patch points) if given.
 pub fn write_history(
     path: &Path,
     records: &[StepRecord],
     stat: &[(f64, f64)],
+    tyres: &[Vec<f64>],
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(
+    write!(
         w,
         "t,vehicle_x,deflection_m,moment_Nm,contact_force_N,body_acceleration_mps2,body_displacement_m,body_pitch_rad,static_deflection_m,static_moment_Nm,iterations,residual"
     )?;
+    let n_tyres = tyres.first().map_or(0, Vec::len);
+    for k in 0..n_tyres {
+        write!(w, ",tyre{}_force_N", k + 1)?;
+    }
+    writeln!(w)?;
     for (i, r) in records.iter().enumerate() {
         let (sd, sm) = stat.get(i).copied().unwrap_or((f64::NAN, f64::NAN));
         // `{}` on f64 prints the shortest text that reads back to the same bits.
-        writeln!(
+        write!(
             w,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
             r.t,
@@ -78,6 +85,12 @@ pub fn write_history(
             r.iterations,
             r.residual
         )?;
+        if let Some(t) = tyres.get(i) {
+            for f in t {
+                write!(w, ",{f}")?;
+            }
+        }
+        writeln!(w)?;
     }
     w.flush()
 }

@@ -127,6 +127,20 @@ pub struct RunOutcome {
     pub airborne_steps: Vec<u64>,
     /// Smallest contact force of any point over the run, N.
     pub min_contact_force_n: f64,
+    /// Per record: contact force of each tyre (sum over its patch points), N.
+    pub tyre_forces: Vec<Vec<f64>>,
+}
+
+/// Contact force per tyre (sum over its points), N.
+#[must_use]
+pub fn tyre_forces(loads: &interfaces::ContactLoads, tyres: usize) -> Vec<f64> {
+    let mut f = vec![0.0; tyres];
+    for (p, &x) in loads.points().iter().zip(loads.forces()) {
+        if let Some(t) = f.get_mut(p.wheel_id as usize) {
+            *t += x;
+        }
+    }
+    f
 }
 
 impl RunOutcome {
@@ -276,6 +290,7 @@ pub fn simulate(
         .unwrap_or(0);
     let mut airborne_steps = vec![0u64; tyres];
     let mut min_contact_force_n = f64::INFINITY;
+    let mut tyre_force_log = Vec::new();
     let mut emit = |rec: StepRecord, history: &mut History| {
         history.observe(&rec);
         for o in observers.iter_mut() {
@@ -288,6 +303,7 @@ pub fn simulate(
     }
     if failure.is_none() {
         emit(record(&coupler, Ticks::ZERO, 0, 0.0), &mut history);
+        tyre_force_log.push(tyre_forces(coupler.loads(), tyres));
         for n in 0..plan.steps {
             let current = Ticks(n * plan.step.0);
             match advance(
@@ -380,6 +396,7 @@ pub fn simulate(
         measure_names,
         airborne_steps,
         min_contact_force_n,
+        tyre_forces: tyre_force_log,
     }
 }
 

@@ -255,8 +255,8 @@ pub fn vehicle_length_m(v: &VehicleModel) -> f64 {
                 - p.axle_positions.last().copied().unwrap_or(0.0)
         }
         VehicleModel::SprungMass(_) | VehicleModel::QuarterCar(_) => 0.0,
-        VehicleModel::Truck3d(p) => truck_3d_length(p),
-        VehicleModel::Hs2044(_) => truck_3d_length(&interfaces::params::Truck3dParams::hs20_44()),
+        VehicleModel::HalfCar(p) => p.front_distance + p.rear_distance,
+        other => other.truck_3d().map_or(0.0, |t| truck_3d_length(&t)),
     }
 }
 

@@ -226,11 +226,13 @@ fn scale_vehicle_mass(s: &mut Scenario, k: f64) {
             p.pitch_inertia *= k;
             p.unsprung_masses.iter_mut().for_each(|m| *m *= k);
         }
-        V::Truck3d(_) | V::Hs2044(_) => {
-            let mut t = match &s.vehicle {
-                V::Truck3d(p) => p.clone(),
-                _ => interfaces::params::Truck3dParams::hs20_44(),
-            };
+        V::HalfCar(p) => {
+            p.body_mass *= k;
+            p.pitch_inertia *= k;
+            p.unsprung_masses.iter_mut().for_each(|m| *m *= k);
+        }
+        V::Truck3d(_) | V::Hs2044(_) | V::ThreeAxle34t(_) | V::TwoAxle20t(_) => {
+            let mut t = s.vehicle.truck_3d().expect("3-D model");
             for b in &mut t.bodies {
                 b.mass *= k;
                 b.pitch_inertia *= k;

@@ -58,3 +58,48 @@ fn hs20_44_partitioned_converges_to_monolithic() {
     println!("HS20-44 (11 DOFs, 6 wheels, coherent tracks): max |w − w_mono| / peak = {d:.2e}");
     assert!(d <= 1e-8, "{d:e}");
 }
+
+#[test]
+fn builtin_trucks_carry_their_weight_and_report_per_tyre_forces() {
+    for (model, mass, axles) in [
+        ("three-axle-34t", 34_000.0, 3),
+        ("two-axle-20t", 20_000.0, 2),
+    ] {
+        let set = format!("vehicle={{ model = \"{model}\" }}");
+        let o = run_inproc(&shipped("cao-guanying-south.toml", &[&set]));
+        let loads = &o.vehicle.static_axle_loads_n;
+        assert_eq!(loads.len(), axles, "{model}");
+        assert!(
+            (loads.iter().sum::<f64>() - mass * 9.81).abs() < 1e-6 * mass,
+            "{model}: {loads:?}"
+        );
+        // Per-tyre forces add up to the total contact force at every step.
+        for (r, t) in o.history.records.iter().zip(&o.tyre_forces) {
+            assert_eq!(t.len(), 2 * axles);
+            let sum: f64 = t.iter().sum();
+            assert!((sum - r.contact_force_n).abs() <= 1e-9 * r.contact_force_n.abs().max(1.0));
+        }
+        println!(
+            "{model}: static axle loads {:?} kN, frequencies {:?} Hz",
+            loads
+                .iter()
+                .map(|l| (l / 10.0).round() / 100.0)
+                .collect::<Vec<_>>(),
+            o.vehicle
+                .frequencies_hz
+                .iter()
+                .map(|f| (f * 100.0).round() / 100.0)
+                .collect::<Vec<_>>()
+        );
+    }
+}
+
+#[test]
+fn half_car_is_the_two_axle_planar_truck() {
+    let hc = "vehicle={ model = \"half-car\", body_mass = 15000.0, pitch_inertia = 5.0e4, front_distance = 2.0, rear_distance = 1.5, unsprung_masses = [500.0, 800.0], suspension_stiffnesses = [4.0e5, 8.0e5], suspension_dampings = [5.0e3, 8.0e3], tyre_stiffnesses = [1.5e6, 3.0e6], tyre_dampings = [1.0e3, 1.0e3] }";
+    let pt = "vehicle={ model = \"planar-truck\", body_mass = 15000.0, pitch_inertia = 5.0e4, axle_positions = [2.0, -1.5], unsprung_masses = [500.0, 800.0], suspension_stiffnesses = [4.0e5, 8.0e5], suspension_dampings = [5.0e3, 8.0e3], tyre_stiffnesses = [1.5e6, 3.0e6], tyre_dampings = [1.0e3, 1.0e3] }";
+    let a = run_inproc(&shipped("quickstart-rough.toml", &[hc]));
+    let b = run_inproc(&shipped("quickstart-rough.toml", &[pt]));
+    assert_eq!(a.vehicle.dof_names.len(), 4);
+    assert_eq!(a.history.records, b.history.records);
+}

@@ -75,8 +75,14 @@ impl LinearVehicle {
             VehicleModel::SprungMass(p) => sprung_mass(p),
             VehicleModel::QuarterCar(p) => quarter_car(p),
             VehicleModel::PlanarTruck(p) => planar_truck(p),
-            VehicleModel::Truck3d(p) => truck_3d(p, "truck-3d"),
-            VehicleModel::Hs2044(_) => truck_3d(&Truck3dParams::hs20_44(), "hs20-44"),
+            VehicleModel::HalfCar(p) => LinearVehicle {
+                name: "half-car",
+                ..planar_truck(&p.planar())
+            },
+            other => truck_3d(
+                &other.truck_3d().expect("3-D models have a description"),
+                other.name(),
+            ),
         };
         for (i, w) in v.wheels.iter_mut().enumerate() {
             w.tyre = i;
