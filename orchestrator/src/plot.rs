@@ -243,3 +243,155 @@ pub fn histogram(v: &[f64], xlabel: &str) -> String {
     s.push_str("</svg>\n");
     s
 }
+
+/// Mean IM (±1 std) for each value of one axis (categorical x), e.g. IM vs roughness class.
+#[must_use]
+pub fn im_by_value(axis: &str, groups: &[(String, crate::sweep::Stats)]) -> String {
+    let n = groups.len().max(1);
+    let lo = groups
+        .iter()
+        .map(|g| g.1.mean - g.1.std.max(0.0))
+        .fold(f64::INFINITY, f64::min);
+    let hi = groups
+        .iter()
+        .map(|g| g.1.mean + g.1.std.max(0.0))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let pad = (hi - lo).abs().max(1e-6) * 0.1;
+    let f = Frame {
+        w: 640.0,
+        h: 420.0,
+        ml: 70.0,
+        mr: 20.0,
+        mt: 30.0,
+        mb: 45.0,
+        x0: -0.5,
+        x1: n as f64 - 0.5,
+        y0: (lo - pad).min(0.0),
+        y1: hi + pad,
+    };
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="12">"#,
+        f.w, f.h
+    );
+    let _ = writeln!(
+        s,
+        r#"<rect width="100%" height="100%" fill="white"/><rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="black"/>"#,
+        f.ml,
+        f.mt,
+        f.w - f.ml - f.mr,
+        f.h - f.mt - f.mb
+    );
+    for k in 0..=5 {
+        let y = f.y0 + (f.y1 - f.y0) * k as f64 / 5.0;
+        let _ = writeln!(
+            s,
+            r##"<line x1="{:.1}" x2="{:.1}" y1="{:.1}" y2="{:.1}" stroke="#eee"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
+            f.ml,
+            f.w - f.mr,
+            f.py(y),
+            f.py(y),
+            f.ml - 5.0,
+            f.py(y) + 4.0,
+            fmt(y)
+        );
+    }
+    for (i, (v, st)) in groups.iter().enumerate() {
+        let x = f.px(i as f64);
+        let sd = if st.std.is_finite() { st.std } else { 0.0 };
+        let _ = writeln!(
+            s,
+            r##"<line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{:.1}" stroke="#1f77b4"/><circle cx="{x:.1}" cy="{:.1}" r="4" fill="#1f77b4"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
+            f.py(st.mean - sd),
+            f.py(st.mean + sd),
+            f.py(st.mean),
+            f.h - f.mb + 16.0,
+            v.trim_matches('"')
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="18" text-anchor="middle">mean impact factor ± 1 std by {axis}</text>"#,
+        f.w / 2.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{axis}</text>"#,
+        (f.ml + f.w - f.mr) / 2.0,
+        f.h - 8.0
+    );
+    s.push_str("</svg>\n");
+    s
+}
+
+/// Dynamic and static deflection at the response point against the front-axle position.
+#[must_use]
+pub fn deflection_history(x: &[f64], dynamic: &[f64], stat: &[f64]) -> String {
+    let (x0, x1) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let all = dynamic
+        .iter()
+        .chain(stat)
+        .copied()
+        .filter(|v| v.is_finite());
+    let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let pad = (hi - lo).abs().max(1e-9) * 0.08;
+    let f = Frame {
+        w: 720.0,
+        h: 420.0,
+        ml: 80.0,
+        mr: 110.0,
+        mt: 30.0,
+        mb: 45.0,
+        x0,
+        x1: if x1 > x0 { x1 } else { x0 + 1.0 },
+        y0: lo - pad,
+        y1: hi + pad,
+    };
+    let mut s = f.open(
+        "deflection at the response point (positive downward)",
+        "front axle position (m)",
+        "deflection (m)",
+    );
+    for (k, (series, name)) in [(dynamic, "dynamic"), (stat, "static")]
+        .into_iter()
+        .enumerate()
+    {
+        let col = COLORS[k];
+        let step = (series.len() / 2000).max(1);
+        let path: String = (0..series.len())
+            .step_by(step)
+            .filter(|&i| series[i].is_finite())
+            .enumerate()
+            .map(|(j, i)| {
+                format!(
+                    "{}{:.1},{:.1} ",
+                    if j == 0 { "M" } else { "L" },
+                    f.px(x[i]),
+                    f.py(series[i])
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.4"/>"#
+        );
+        let ly = f.mt + 16.0 * (k as f64 + 1.0);
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{col}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
+            f.w - f.mr + 10.0,
+            f.w - f.mr + 30.0,
+            f.w - f.mr + 35.0,
+            ly + 4.0
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}

@@ -1007,11 +1007,46 @@ pub fn analyse(out: &Path, sweep: Option<&SweepFile>, base: &Path) -> Result<Ana
         codes,
         regression,
     };
-    write_outputs(out, &analysis, &ok)?;
+    let example = sweep.and_then(|s| example_plots(s, base));
+    write_outputs(out, &analysis, &ok, example)?;
     Ok(analysis)
 }
 
-fn write_outputs(out: &Path, a: &Analysis, ok: &[&ResultRow]) -> Result<(), SweepError> {
+/// The first run of the sweep, again: its static vs dynamic deflection history
+/// and the PSD of its road profile (SVG), for the report.
+fn example_plots(sweep: &SweepFile, base: &Path) -> Option<(String, Option<String>)> {
+    let job = jobs(sweep).into_iter().next()?;
+    let sc = job_scenario(sweep, base, &job).ok()?;
+    let out = run::run(&sc, TransportKind::Inproc, &ShmOptions::default()).ok()?;
+    let plan = RunPlan::new(&sc);
+    let stat = run::static_reference(&plan, &out.vehicle, &out.history.records).ok()?;
+    let x: Vec<f64> = out.history.records.iter().map(|r| r.vehicle_x).collect();
+    let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
+    let ws: Vec<f64> = stat.iter().map(|s| s.0).collect();
+    let hist = crate::plot::deflection_history(&x, &w, &ws);
+    let psd = if sc.road.profile == interfaces::ProfileKind::Iso8608 {
+        (|| {
+            let h = vehicle_proc::road::HarmonicProfile::new(&sc.resolved_road()).ok()?;
+            let dx = 0.05;
+            let len = ((plan.vehicle.path_m[1] - plan.vehicle.path_m[0]).max(50.0) / dx) as usize;
+            let y = h.sample(plan.vehicle.path_m[0], dx, len)[0].0.clone();
+            let spec = crate::road::welch(&y, None, dx, ((50.0 / dx) as usize).min(len));
+            let (_, n0) = sc.road.psd_reference()?;
+            let c = crate::road::classify(&spec, &y, sc.road.band, n0, sc.road.waviness);
+            Some(crate::road::psd_svg(&spec, &c))
+        })()
+    } else {
+        None
+    };
+    Some((hist, psd))
+}
+
+fn write_outputs(
+    out: &Path,
+    a: &Analysis,
+    ok: &[&ResultRow],
+    example_run: Option<(String, Option<String>)>,
+) -> Result<(), SweepError> {
     let p = out.join("stats.json");
     std::fs::write(
         &p,
@@ -1046,11 +1081,27 @@ fn write_outputs(out: &Path, a: &Analysis, ok: &[&ResultRow]) -> Result<(), Swee
     let p = out.join("stats.csv");
     std::fs::write(&p, csv).map_err(io(&p))?;
     // Plots.
-    let mut figures = Vec::new();
+    let mut figures: Vec<String> = Vec::new();
     if let Some(svg) = crate::plot::im_vs_axis(a) {
         let p = out.join("im_vs_axis.svg");
         std::fs::write(&p, svg).map_err(io(&p))?;
-        figures.push("im_vs_axis.svg");
+        figures.push("im_vs_axis.svg".into());
+    }
+    for (axis, groups) in &a.marginals {
+        let name = format!("im_by_{}.svg", axis.replace(['.', '/'], "_"));
+        let p = out.join(&name);
+        std::fs::write(&p, crate::plot::im_by_value(axis, groups)).map_err(io(&p))?;
+        figures.push(name);
+    }
+    if let Some((hist, psd)) = example_run {
+        let p = out.join("example_history.svg");
+        std::fs::write(&p, hist).map_err(io(&p))?;
+        figures.push("example_history.svg".into());
+        if let Some(psd) = psd {
+            let p = out.join("example_road_psd.svg");
+            std::fs::write(&p, psd).map_err(io(&p))?;
+            figures.push("example_road_psd.svg".into());
+        }
     }
     let ims: Vec<f64> = ok
         .iter()
@@ -1064,7 +1115,7 @@ fn write_outputs(out: &Path, a: &Analysis, ok: &[&ResultRow]) -> Result<(), Swee
             crate::plot::histogram(&ims, "impact factor IM (deflection)"),
         )
         .map_err(io(&p))?;
-        figures.push("im_histogram.svg");
+        figures.push("im_histogram.svg".into());
     }
     // Report.
     let mut md = String::from("# vbi sweep report\n\n");
