@@ -564,16 +564,7 @@ impl Truck3dParams {
     /// B = 2.5 m, H = 2 m: 2.6e4 kg·m².
     #[must_use]
     pub fn three_axle_34t() -> Self {
-        let axle = |x, m, ks, cs, kt| AxleSpec {
-            body: 0,
-            x,
-            half_track: 0.9,
-            unsprung_mass: m,
-            suspension_stiffness: ks,
-            suspension_damping: cs,
-            tyre_stiffness: kt,
-            tyre_damping: 1500.0,
-        };
+        let axle = single_body_axle;
         Self {
             bodies: vec![BodySpec {
                 name: "body".into(),
@@ -598,16 +589,7 @@ impl Truck3dParams {
     /// 1.5e4 kg·m².
     #[must_use]
     pub fn two_axle_20t() -> Self {
-        let axle = |x, m, ks, cs, kt| AxleSpec {
-            body: 0,
-            x,
-            half_track: 0.9,
-            unsprung_mass: m,
-            suspension_stiffness: ks,
-            suspension_damping: cs,
-            tyre_stiffness: kt,
-            tyre_damping: 1500.0,
-        };
+        let axle = single_body_axle;
         Self {
             bodies: vec![BodySpec {
                 name: "body".into(),
@@ -621,6 +603,20 @@ impl Truck3dParams {
             ],
             hinges: Vec::new(),
         }
+    }
+}
+
+/// An axle of a single-body truck with a 1.8 m track and 1.5 kN·s/m tyre damping.
+fn single_body_axle(x: f64, m: f64, ks: f64, cs: f64, kt: f64) -> AxleSpec {
+    AxleSpec {
+        body: 0,
+        x,
+        half_track: 0.9,
+        unsprung_mass: m,
+        suspension_stiffness: ks,
+        suspension_damping: cs,
+        tyre_stiffness: kt,
+        tyre_damping: 1500.0,
     }
 }
 

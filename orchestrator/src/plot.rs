@@ -35,6 +35,11 @@ impl Frame {
             - (y - self.y0) / (self.y1 - self.y0).max(1e-300) * (self.h - self.mt - self.mb)
     }
     fn open(&self, title: &str, xlabel: &str, ylabel: &str) -> String {
+        self.open_with(title, xlabel, ylabel, true)
+    }
+
+    /// Canvas, frame, y grid, title and axis labels; numeric x ticks if `x_ticks`.
+    fn open_with(&self, title: &str, xlabel: &str, ylabel: &str, x_ticks: bool) -> String {
         let mut s = String::new();
         let _ = writeln!(
             s,
@@ -53,13 +58,15 @@ impl Frame {
         for k in 0..=5 {
             let x = self.x0 + (self.x1 - self.x0) * k as f64 / 5.0;
             let y = self.y0 + (self.y1 - self.y0) * k as f64 / 5.0;
-            let _ = writeln!(
-                s,
-                r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-                self.px(x),
-                self.h - self.mb + 16.0,
-                fmt(x)
-            );
+            if x_ticks {
+                let _ = writeln!(
+                    s,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+                    self.px(x),
+                    self.h - self.mb + 16.0,
+                    fmt(x)
+                );
+            }
             let _ = writeln!(
                 s,
                 r##"<line x1="{:.1}" x2="{:.1}" y1="{:.1}" y2="{:.1}" stroke="#eee"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
@@ -269,34 +276,12 @@ pub fn im_by_value(axis: &str, groups: &[(String, crate::sweep::Stats)]) -> Stri
         y0: (lo - pad).min(0.0),
         y1: hi + pad,
     };
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif" font-size="12">"#,
-        f.w, f.h
+    let mut s = f.open_with(
+        &format!("mean impact factor ± 1 std by {axis}"),
+        axis,
+        "IM (deflection)",
+        false,
     );
-    let _ = writeln!(
-        s,
-        r#"<rect width="100%" height="100%" fill="white"/><rect x="{}" y="{}" width="{}" height="{}" fill="none" stroke="black"/>"#,
-        f.ml,
-        f.mt,
-        f.w - f.ml - f.mr,
-        f.h - f.mt - f.mb
-    );
-    for k in 0..=5 {
-        let y = f.y0 + (f.y1 - f.y0) * k as f64 / 5.0;
-        let _ = writeln!(
-            s,
-            r##"<line x1="{:.1}" x2="{:.1}" y1="{:.1}" y2="{:.1}" stroke="#eee"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
-            f.ml,
-            f.w - f.mr,
-            f.py(y),
-            f.py(y),
-            f.ml - 5.0,
-            f.py(y) + 4.0,
-            fmt(y)
-        );
-    }
     for (i, (v, st)) in groups.iter().enumerate() {
         let x = f.px(i as f64);
         let sd = if st.std.is_finite() { st.std } else { 0.0 };
@@ -310,17 +295,6 @@ pub fn im_by_value(axis: &str, groups: &[(String, crate::sweep::Stats)]) -> Stri
             v.trim_matches('"')
         );
     }
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="18" text-anchor="middle">mean impact factor ± 1 std by {axis}</text>"#,
-        f.w / 2.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{axis}</text>"#,
-        (f.ml + f.w - f.mr) / 2.0,
-        f.h - 8.0
-    );
     s.push_str("</svg>\n");
     s
 }

@@ -218,29 +218,7 @@ impl LinearVehicle {
     /// Undamped natural frequencies on a rigid road, Hz, ascending.
     #[must_use]
     pub fn frequencies_hz(&self) -> Vec<f64> {
-        let n = self.dofs();
-        if n == 0 {
-            return Vec::new();
-        }
-        let (k_tot, _) = self.with_tyres();
-        let Some(chol) = self.m.clone().cholesky() else {
-            return Vec::new();
-        };
-        let l = chol.l();
-        let Some(x) = l.solve_lower_triangular(&k_tot) else {
-            return Vec::new();
-        };
-        let Some(a) = l.solve_lower_triangular(&x.transpose()) else {
-            return Vec::new();
-        };
-        let a = (&a + a.transpose()) * 0.5;
-        let mut f: Vec<f64> = a
-            .symmetric_eigenvalues()
-            .iter()
-            .map(|&l| l.max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
-            .collect();
-        f.sort_by(f64::total_cmp);
-        f
+        self.modes().into_iter().map(|(f, _)| f).collect()
     }
 }
 
