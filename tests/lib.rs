@@ -49,6 +49,22 @@ pub fn run_inproc(s: &Scenario) -> RunOutcome {
     out
 }
 
+/// Deflection at the response point over a run, m.
+#[must_use]
+pub fn deflections(o: &RunOutcome) -> Vec<f64> {
+    o.history.records.iter().map(|r| r.deflection_m).collect()
+}
+
+/// Largest downward deflection at the response point, m.
+#[must_use]
+pub fn peak_deflection(o: &RunOutcome) -> f64 {
+    o.history
+        .records
+        .iter()
+        .map(|r| r.deflection_m)
+        .fold(f64::MIN, f64::max)
+}
+
 /// Largest `|a − b|` over two equally long series.
 #[must_use]
 pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {

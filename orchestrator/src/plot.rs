@@ -34,6 +34,21 @@ impl Frame {
             - self.mb
             - (y - self.y0) / (self.y1 - self.y0).max(1e-300) * (self.h - self.mt - self.mb)
     }
+    /// Legend entry `k` (a coloured line and its name) right of the frame.
+    fn legend(&self, s: &mut String, k: usize, col: &str, name: &str) {
+        let ly = self.mt + 16.0 * (k as f64 + 1.0);
+        let (xa, xb, xt) = (
+            self.w - self.mr + 10.0,
+            self.w - self.mr + 30.0,
+            self.w - self.mr + 35.0,
+        );
+        let _ = writeln!(
+            s,
+            r#"<line x1="{xa:.1}" x2="{xb:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{col}" stroke-width="2"/><text x="{xt:.1}" y="{:.1}">{name}</text>"#,
+            ly + 4.0
+        );
+    }
+
     fn open(&self, title: &str, xlabel: &str, ylabel: &str) -> String {
         self.open_with(title, xlabel, ylabel, true)
     }
@@ -189,15 +204,7 @@ pub fn im_vs_axis(a: &Analysis) -> Option<String> {
                 f.py(q.1)
             );
         }
-        let ly = f.mt + 16.0 * (k as f64 + 1.0);
-        let _ = writeln!(
-            s,
-            r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{col}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
-            f.w - f.mr + 10.0,
-            f.w - f.mr + 30.0,
-            f.w - f.mr + 35.0,
-            ly + 4.0
-        );
+        f.legend(&mut s, k, col, &name);
     }
     s.push_str("</svg>\n");
     Some(s)
@@ -356,15 +363,7 @@ pub fn deflection_history(x: &[f64], dynamic: &[f64], stat: &[f64]) -> String {
             s,
             r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.4"/>"#
         );
-        let ly = f.mt + 16.0 * (k as f64 + 1.0);
-        let _ = writeln!(
-            s,
-            r#"<line x1="{:.1}" x2="{:.1}" y1="{ly:.1}" y2="{ly:.1}" stroke="{col}" stroke-width="2"/><text x="{:.1}" y="{:.1}">{name}</text>"#,
-            f.w - f.mr + 10.0,
-            f.w - f.mr + 30.0,
-            f.w - f.mr + 35.0,
-            ly + 4.0
-        );
+        f.legend(&mut s, k, col, name);
     }
     s.push_str("</svg>\n");
     s

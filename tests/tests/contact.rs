@@ -4,13 +4,7 @@
 use orchestrator::monolithic::run_monolithic;
 use vbi_tests::{max_abs_diff, run_inproc, shipped};
 
-fn peak(o: &orchestrator::run::RunOutcome) -> f64 {
-    o.history
-        .records
-        .iter()
-        .map(|r| r.deflection_m)
-        .fold(f64::MIN, f64::max)
-}
+use vbi_tests::{deflections, peak_deflection as peak};
 
 #[test]
 fn multi_point_patch_keeps_the_static_loads_and_the_smooth_response() {
@@ -48,13 +42,7 @@ fn multi_point_patch_keeps_the_static_loads_and_the_smooth_response() {
         "quickstart.toml",
         &["contact.model=\"multi-point\"", "coupling.tolerance=1e-12"],
     ));
-    let w = |o: &orchestrator::run::RunOutcome| {
-        o.history
-            .records
-            .iter()
-            .map(|r| r.deflection_m)
-            .collect::<Vec<_>>()
-    };
+    let w = deflections;
     assert!(max_abs_diff(&w(&o), &w(&mono)) / pb <= 1e-8);
 }
 

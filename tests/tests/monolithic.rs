@@ -9,11 +9,7 @@ use orchestrator::monolithic::run_monolithic;
 use orchestrator::run::{self, RunOutcome};
 use orchestrator::scenario::Scenario;
 use orchestrator::transport::{ShmOptions, TransportKind};
-use vbi_tests::{max_abs_diff, shipped};
-
-fn deflections(o: &RunOutcome) -> Vec<f64> {
-    o.history.records.iter().map(|r| r.deflection_m).collect()
-}
+use vbi_tests::{deflections, max_abs_diff, shipped};
 
 fn partitioned(s: &Scenario) -> RunOutcome {
     run::run(s, TransportKind::Inproc, &ShmOptions::default()).unwrap()

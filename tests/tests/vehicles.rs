@@ -1,6 +1,6 @@
 //! Vehicle library: the HS20-44 and user-defined 3-D trucks.
 
-use vbi_tests::{run_inproc, shipped};
+use vbi_tests::{deflections, run_inproc, shipped};
 
 #[test]
 fn user_defined_truck_equals_the_builtin_hs20_44() {
@@ -46,13 +46,7 @@ fn hs20_44_partitioned_converges_to_monolithic() {
     let s = shipped("hs20-44-user.toml", &["coupling.tolerance=1e-12"]);
     let o = run_inproc(&s);
     let m = orchestrator::monolithic::run_monolithic(&s).unwrap();
-    let w = |o: &orchestrator::run::RunOutcome| {
-        o.history
-            .records
-            .iter()
-            .map(|r| r.deflection_m)
-            .collect::<Vec<_>>()
-    };
+    let w = deflections;
     let peak = w(&m).iter().cloned().fold(0.0, f64::max);
     let d = vbi_tests::max_abs_diff(&w(&o), &w(&m)) / peak;
     println!("HS20-44 (11 DOFs, 6 wheels, coherent tracks): max |w − w_mono| / peak = {d:.2e}");

@@ -61,43 +61,27 @@ fn default_initial_relaxation() -> f64 {
     0.5
 }
 
+/// A relaxation factor must be in (0, 1].
+fn relaxation_in_range(c: &mut Checker, key: &str, value: f64) {
+    c.range(key, value, 1e-6, 1.0, false, "relaxation factor");
+}
+
 impl AccelerationParams {
     pub(crate) fn check(&self, c: &mut Checker) {
         match self {
             AccelerationParams::None => {}
             AccelerationParams::Constant { relaxation } => {
-                c.range(
-                    "acceleration.relaxation",
-                    *relaxation,
-                    1e-6,
-                    1.0,
-                    false,
-                    "relaxation factor",
-                );
+                relaxation_in_range(c, "acceleration.relaxation", *relaxation);
             }
             AccelerationParams::Aitken { initial_relaxation } => {
-                c.range(
-                    "acceleration.initial_relaxation",
-                    *initial_relaxation,
-                    1e-6,
-                    1.0,
-                    false,
-                    "relaxation factor",
-                );
+                relaxation_in_range(c, "acceleration.initial_relaxation", *initial_relaxation);
             }
             AccelerationParams::IqnIls {
                 initial_relaxation,
                 reuse_steps,
                 filter,
             } => {
-                c.range(
-                    "acceleration.initial_relaxation",
-                    *initial_relaxation,
-                    1e-6,
-                    1.0,
-                    false,
-                    "relaxation factor",
-                );
+                relaxation_in_range(c, "acceleration.initial_relaxation", *initial_relaxation);
                 c.count("acceleration.reuse_steps", *reuse_steps, 0, 100);
                 c.range("acceleration.filter", *filter, 0.0, 0.5, false, "fraction");
             }
