@@ -73,6 +73,8 @@ pub struct BeamModel {
     pub k: DMatrix<f64>,
     /// Consistent mass over free DOFs, kg.
     pub m: DMatrix<f64>,
+    /// Per support: `(free dof, K entry)` of its eliminated deflection row.
+    pub reaction_rows: Vec<Vec<(usize, f64)>>,
 }
 
 impl BeamModel {
@@ -112,6 +114,7 @@ impl BeamModel {
         }
         let mut k = DMatrix::zeros(n_free, n_free);
         let mut m = DMatrix::zeros(n_free, n_free);
+        let mut reaction_rows = vec![Vec::new(); support_nodes.len()];
         let ei = p.flexural_rigidity;
         let mu = p.mass_per_length;
         for e in 0..n_nodes - 1 {
@@ -122,6 +125,13 @@ impl BeamModel {
             for a in 0..4 {
                 let fa = free_index[g[a]];
                 if fa == FIXED {
+                    let support = support_nodes.iter().position(|&n| n == g[a] / 2);
+                    for b in 0..4 {
+                        let fb = free_index[g[b]];
+                        if let (Some(s), true) = (support, fb != FIXED) {
+                            reaction_rows[s].push((fb, ke[a][b]));
+                        }
+                    }
                     continue;
                 }
                 for b in 0..4 {
@@ -143,7 +153,19 @@ impl BeamModel {
             mass_per_length: mu,
             k,
             m,
+            reaction_rows,
         }
+    }
+
+    /// Upward reaction of each support, N (the elastic bearing force).
+    #[must_use]
+    pub fn reactions(&self, u: &[f64]) -> Vec<f64> {
+        // K u = F over all DOFs; at a support row F is the support's force on
+        // the beam in the downward (w) direction, so the upward reaction is −F.
+        self.reaction_rows
+            .iter()
+            .map(|row| -row.iter().map(|&(j, kv)| kv * u[j]).sum::<f64>())
+            .collect()
     }
 
     /// Total length, m.
@@ -289,6 +311,7 @@ mod tests {
             solver: BridgeSolver::Static,
             modes: 4,
             static_correction: true,
+            ..BridgeParams::default()
         }
     }
 

@@ -4,17 +4,30 @@
 //! [`interfaces`]: it takes [`interfaces::ContactLoads`] (where the tyres are
 //! and how hard they push) and returns [`interfaces::DeckResponse`] (deck
 //! deflection and its total time derivative at those points, plus monitored
-//! deflections and moments). It depends on `interfaces` only; the vehicle is
-//! never seen except through the contract.
+//! deflections, moments, torques and support reactions). It depends on
+//! `interfaces` only; the vehicle is never seen except through the contract.
 //!
-//! * [`beam`] — Euler–Bernoulli beam elements (Hermite cubics, consistent mass),
-//!   simply supported or continuous;
+//! * [`beam`] — planar Euler–Bernoulli beam elements (Hermite cubics,
+//!   consistent mass), simply supported or continuous;
+//! * [`frame`] — the 3-D frame element (6 DOF per node, torsion, rigid offsets);
+//! * [`grillage`] — grillage generator (girders, slab, cross-beams, bearings,
+//!   straight or curved) and the assembled [`grillage::FrameModel`];
+//! * [`deck`] — the deck surface grid: wheel position → nodal weights;
+//! * [`imported`] — modal deck models read from / written to JSON or CSV;
 //! * [`modal`] — generalised symmetric eigenproblem (faer), mass-normalised modes;
-//! * [`slave`] — [`BeamBridge`], the slave: modal superposition, direct Newmark
-//!   with Rayleigh damping, or quasi-static.
+//! * [`slave`] — [`BeamBridge`]; [`deck_slave`] — [`DeckBridge`] (3-D and
+//!   imported); [`any`] — [`Bridge`], either one behind one slave.
 
+pub mod any;
 pub mod beam;
+pub mod deck;
+pub mod deck_slave;
+pub mod frame;
+pub mod grillage;
+pub mod imported;
 pub mod modal;
 pub mod slave;
 
+pub use any::Bridge;
+pub use deck_slave::DeckBridge;
 pub use slave::{BeamBridge, BuildError, Formulation};

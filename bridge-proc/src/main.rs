@@ -6,9 +6,9 @@
 
 use std::process::ExitCode;
 
-use bridge_proc::BeamBridge;
+use bridge_proc::Bridge;
 use interfaces::BridgeConfig;
 
 fn main() -> ExitCode {
-    interfaces::shm::slave_main::<BridgeConfig, _, _>("bridge", BeamBridge::new)
+    interfaces::shm::slave_main::<BridgeConfig, _, _>("bridge", Bridge::new)
 }

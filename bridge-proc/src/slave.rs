@@ -25,6 +25,9 @@ pub enum BuildError {
     /// K is singular (a mechanism).
     #[error("stiffness matrix is singular (check supports)")]
     Singular,
+    /// The model could not be built or read (3-D grillage, imported modes).
+    #[error("{0}")]
+    Model(String),
 }
 
 /// The equations a [`BeamBridge`] integrates (see [`BeamBridge::formulation`]).
@@ -110,6 +113,12 @@ impl BeamBridge {
         if !errors.is_empty() {
             return Err(BuildError::Invalid(errors));
         }
+        if p.model != interfaces::BridgeKind::Beam {
+            return Err(BuildError::Model(format!(
+                "BeamBridge builds `model = \"beam\"` only (got {:?}); use bridge_proc::Bridge",
+                p.model
+            )));
+        }
         if config.monitors_m.len() > MAX_MONITORS {
             return Err(BuildError::TooManyMonitors(config.monitors_m.len()));
         }
@@ -180,6 +189,10 @@ impl BeamBridge {
             dofs: n,
             frequencies_hz: modes.frequencies_hz(),
             monitors_m: config.monitors_m.clone(),
+            monitor_girders: Vec::new(),
+            girder_offsets_m: Vec::new(),
+            mode_types: vec!["vertical bending".into(); n_modes],
+            radius_m: None,
         };
         let zero = DVector::zeros(dim);
         let n_corr = match &solver {
@@ -222,6 +235,46 @@ impl BeamBridge {
     #[must_use]
     pub fn modes(&self) -> &Modes {
         &self.modes
+    }
+
+    /// The beam's modes as a one-line modal deck (what `vbi modes --export`
+    /// writes): `w` up = −w_beam, `θn = dw_beam/dx`, no twist.
+    #[must_use]
+    pub fn modal_deck(&self) -> crate::imported::ModalDeck {
+        let b = &self.beam;
+        let nn = b.nodes_x.len();
+        let zeta = match &self.solver {
+            Solver::Modal { zeta, .. } => *zeta,
+            _ => 0.0,
+        };
+        let at = |col: &nalgebra::DVectorView<'_, f64>, g: usize| match b.free_index[g] {
+            crate::beam::FIXED => 0.0,
+            f => col[f],
+        };
+        let shapes = (0..self.modes.omega.len())
+            .map(|j| {
+                let col = self.modes.shapes.column(j);
+                let col = col.as_view();
+                let mut q = vec![0.0; 3 * nn];
+                for n in 0..nn {
+                    q[3 * n + crate::deck::W] = -at(&col, 2 * n);
+                    q[3 * n + crate::deck::ROT_N] = at(&col, 2 * n + 1);
+                }
+                q
+            })
+            .collect();
+        crate::imported::ModalDeck {
+            grid: crate::deck::DeckGrid {
+                stations_m: b.nodes_x.clone(),
+                offsets_m: vec![0.0],
+                radius_m: None,
+            },
+            supports_m: b.supports_x.clone(),
+            frequencies_hz: self.modes.frequencies_hz(),
+            damping: vec![Some(zeta); self.modes.omega.len()],
+            shapes,
+            source: format!("vbi euler-bernoulli-beam ({} DOFs)", b.n_free),
+        }
     }
 
     /// How the bridge is integrated, with the matrices a monolithic solver
@@ -347,7 +400,12 @@ impl CoSimSlave for BeamBridge {
         for (j, &x) in self.monitors_m.iter().enumerate() {
             out.monitor_deflection_m[j] = self.beam.locate(x).map_or(0.0, |l| l.field(u).value);
             out.monitor_moment_nm[j] = self.beam.moment_at(u, x);
+            out.monitor_torque_nm[j] = 0.0;
         }
+        let r = self.beam.reactions(u);
+        let nr = r.len().min(MAX_MONITORS);
+        out.reaction_count = nr as u32;
+        out.reaction_n[..nr].copy_from_slice(&r[..nr]);
         Ok(())
     }
 

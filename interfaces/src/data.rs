@@ -20,7 +20,7 @@ const _: () = assert!(
     MAX_CONTACTS >= 256,
     "the contract promises at least 256 contact points"
 );
-/// Capacity of monitored bridge response points.
+/// Capacity of monitored bridge response points (and of support-line reactions).
 pub const MAX_MONITORS: usize = 16;
 
 /// Interface data with a fixed capacity and a valid prefix.
@@ -142,6 +142,16 @@ pub struct DeckResponse {
     pub monitor_deflection_m: [f64; MAX_MONITORS],
     /// Bending moment at each monitor point, N·m, sagging positive.
     pub monitor_moment_nm: [f64; MAX_MONITORS],
+    /// Torque at each monitor point, N·m (right-hand about the direction of
+    /// travel; 0 for the planar beam).
+    pub monitor_torque_nm: [f64; MAX_MONITORS],
+    /// Number of valid entries in `reaction_n`.
+    pub reaction_count: u32,
+    /// Padding; always zero.
+    pub reserved: u32,
+    /// Vertical reaction of each support line (sum over its bearings), N,
+    /// upward positive: the elastic bearing forces `K_rf u`.
+    pub reaction_n: [f64; MAX_MONITORS],
 }
 
 impl Default for DeckResponse {
@@ -154,6 +164,10 @@ impl Default for DeckResponse {
             deflection_rate_mps: [0.0; MAX_CONTACTS],
             monitor_deflection_m: [0.0; MAX_MONITORS],
             monitor_moment_nm: [0.0; MAX_MONITORS],
+            monitor_torque_nm: [0.0; MAX_MONITORS],
+            reaction_count: 0,
+            reserved: 0,
+            reaction_n: [0.0; MAX_MONITORS],
         }
     }
 }
@@ -169,6 +183,11 @@ impl InterfaceData for DeckResponse {
         self.deflection_rate_mps[..n].copy_from_slice(&src.deflection_rate_mps[..n]);
         self.monitor_deflection_m[..m].copy_from_slice(&src.monitor_deflection_m[..m]);
         self.monitor_moment_nm[..m].copy_from_slice(&src.monitor_moment_nm[..m]);
+        self.monitor_torque_nm[..m].copy_from_slice(&src.monitor_torque_nm[..m]);
+        let r = (src.reaction_count as usize).min(MAX_MONITORS);
+        self.reaction_count = src.reaction_count;
+        self.reserved = 0;
+        self.reaction_n[..r].copy_from_slice(&src.reaction_n[..r]);
     }
 }
 
@@ -202,7 +221,7 @@ mod tests {
         );
         assert_eq!(
             std::mem::size_of::<DeckResponse>(),
-            16 + 2 * MAX_CONTACTS * 8 + 2 * MAX_MONITORS * 8
+            16 + 2 * MAX_CONTACTS * 8 + 3 * MAX_MONITORS * 8 + 8 + MAX_MONITORS * 8
         );
     }
 

@@ -24,6 +24,7 @@
 //! static equilibrium; contact forces include gravity.
 
 pub mod data;
+pub mod grillage;
 pub mod newmark;
 pub mod params;
 pub mod shm;
@@ -34,9 +35,13 @@ pub use data::{
     ContactLoads, ContactPoint, DeckResponse, InterfaceData, VehicleMonitor, MAX_CONTACTS,
     MAX_MONITORS,
 };
+pub use grillage::{
+    BearingParams, CrossBeamParams, GirderParams, GrillageParams, Restraint, SectionParams,
+    SlabParams,
+};
 pub use params::{
-    BridgeConfig, BridgeParams, BridgeSolver, ContactModel, ContactParams, ParamError, ProfileKind,
-    RoadParams, TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
+    BridgeConfig, BridgeKind, BridgeParams, BridgeSolver, ContactModel, ContactParams, ParamError,
+    ProfileKind, RoadParams, TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
 };
 pub use slave::{
     BridgeInfo, BridgeSlave, Checkpoint, CoSimSlave, ContactLayout, Lifecycle, SlaveError,

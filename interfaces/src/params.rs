@@ -8,6 +8,11 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::grillage::{
+    BearingParams, BridgeKind, CrossBeamParams, GirderParams, GrillageParams, Restraint,
+    SectionParams, SlabParams,
+};
+
 /// Standard gravity, m/s².
 pub const GRAVITY_MPS2: f64 = 9.81;
 
@@ -161,12 +166,24 @@ fn default_modes() -> usize {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BridgeParams {
+    /// `beam` (default) | `grillage` | `imported-modes`.
+    #[serde(default)]
+    pub model: BridgeKind,
     /// Span lengths, m, left to right.
     pub spans: Vec<f64>,
-    /// Flexural rigidity EI, N·m².
+    /// Beam: flexural rigidity EI, N·m².
+    #[serde(default)]
     pub flexural_rigidity: f64,
-    /// Mass per unit length, kg/m.
+    /// Beam: mass per unit length, kg/m.
+    #[serde(default)]
     pub mass_per_length: f64,
+    /// Grillage: girders, slab, cross-beams, curvature, bearings.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grillage: Option<GrillageParams>,
+    /// Imported modes: the modal model file (`.json` or `.csv`, layout in
+    /// bridge-proc's `imported` module), relative to the scenario file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub modal_file: Option<String>,
     /// Damping ratio (fraction of critical), e.g. 0.02.
     #[serde(default)]
     pub damping_ratio: f64,
@@ -190,6 +207,26 @@ fn default_true() -> bool {
     true
 }
 
+impl Default for BridgeParams {
+    /// No spans; the serde defaults of every optional key (a base for struct
+    /// update syntax, not a valid bridge).
+    fn default() -> Self {
+        Self {
+            model: BridgeKind::Beam,
+            spans: Vec::new(),
+            flexural_rigidity: 0.0,
+            mass_per_length: 0.0,
+            grillage: None,
+            modal_file: None,
+            damping_ratio: 0.0,
+            elements_per_span: default_elements_per_span(),
+            solver: BridgeSolver::Modal,
+            modes: default_modes(),
+            static_correction: true,
+        }
+    }
+}
+
 impl BridgeParams {
     /// Total length, m.
     #[must_use]
@@ -205,8 +242,43 @@ impl BridgeParams {
         for (i, &s) in self.spans.iter().enumerate() {
             c.range(&format!("spans[{i}]"), s, 0.5, 5000.0, false, "m");
         }
-        c.positive("flexural_rigidity", self.flexural_rigidity, "N·m²");
-        c.positive("mass_per_length", self.mass_per_length, "kg/m");
+        match self.model {
+            BridgeKind::Beam => {
+                c.positive("flexural_rigidity", self.flexural_rigidity, "N·m²");
+                c.positive("mass_per_length", self.mass_per_length, "kg/m");
+            }
+            BridgeKind::Grillage => match &self.grillage {
+                Some(g) => c.extend(g.validate(self.spans.len(), self.length_m())),
+                None => c.fail(
+                    "grillage",
+                    "missing".into(),
+                    "model = \"grillage\" needs a [bridge.grillage] table".into(),
+                ),
+            },
+            BridgeKind::ImportedModes => {
+                if self.modal_file.is_none() {
+                    c.fail(
+                        "modal_file",
+                        "missing".into(),
+                        "model = \"imported-modes\" needs `modal_file` (a .json or .csv modal model)".into(),
+                    );
+                }
+                if self.solver != BridgeSolver::Modal {
+                    c.fail(
+                        "solver",
+                        format!("{:?}", self.solver).to_lowercase(),
+                        "an imported modal model can only be integrated by `modal`".into(),
+                    );
+                }
+            }
+        }
+        if self.model != BridgeKind::Grillage && self.grillage.is_some() {
+            c.fail(
+                "grillage",
+                "given".into(),
+                "[bridge.grillage] is only read with model = \"grillage\"".into(),
+            );
+        }
         c.range(
             "damping_ratio",
             self.damping_ratio,
@@ -216,7 +288,11 @@ impl BridgeParams {
             "fraction of critical",
         );
         c.count("elements_per_span", self.elements_per_span, 1, 2000);
-        let dofs = 2 * (self.spans.len() * self.elements_per_span + 1);
+        let nodes = self.spans.len() * self.elements_per_span + 1;
+        let dofs = match (&self.model, &self.grillage) {
+            (BridgeKind::Grillage, Some(g)) => 6 * nodes * g.girders.len().max(1),
+            _ => 2 * nodes,
+        };
         if dofs > 8000 {
             c.fail(
                 "elements_per_span",
@@ -225,7 +301,9 @@ impl BridgeParams {
             );
         }
         let free = dofs.saturating_sub(self.spans.len() + 1);
-        c.count("modes", self.modes, 1, free.max(1));
+        if self.model != BridgeKind::ImportedModes {
+            c.count("modes", self.modes, 1, free.max(1));
+        }
         c.finish()
     }
 }
@@ -233,10 +311,16 @@ impl BridgeParams {
 /// What the bridge slave is built from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BridgeConfig {
-    /// The beam.
+    /// The bridge model.
     pub params: BridgeParams,
-    /// Monitor points (deflection and moment are reported there), m from the left end.
+    /// Monitor stations, m from the left end along the reference line.
+    /// Deflection, moment and torque are reported there — for a 3-D model once
+    /// per girder (monitor `station · girders + girder`, girders right to left).
     pub monitors_m: Vec<f64>,
+    /// Lateral offset of the vehicle's lane centreline, m (positive left). On a
+    /// curved deck the vehicle's path coordinate runs along this lane.
+    #[serde(default)]
+    pub lane_offset_m: f64,
 }
 
 /// `moving-force`: constant axle loads, no dynamics.
@@ -1111,6 +1195,11 @@ pub struct VehicleConfig {
     /// Wheel–deck contact.
     #[serde(default)]
     pub contact: ContactParams,
+    /// Lateral offset of the lane centreline from the deck reference line, m
+    /// (positive left): added to every contact's `y_m`. The road profile is
+    /// looked up in vehicle coordinates (its tracks move with the lane).
+    #[serde(default)]
+    pub lane_offset_m: f64,
 }
 
 #[cfg(test)]

@@ -192,6 +192,19 @@ pub struct BridgeInfo {
     pub frequencies_hz: Vec<f64>,
     /// Monitor point positions, m, in the order of [`DeckResponse`]'s monitors.
     pub monitors_m: Vec<f64>,
+    /// Girder of each monitor (index into `girder_offsets_m`; empty for the beam).
+    #[serde(default)]
+    pub monitor_girders: Vec<usize>,
+    /// Lateral offsets of the girder lines, m, right to left (empty for the beam).
+    #[serde(default)]
+    pub girder_offsets_m: Vec<f64>,
+    /// Type of each mode in `frequencies_hz`: `vertical bending`, `torsion`,
+    /// `lateral`, `longitudinal`, `transverse` (deck distortion) or `mixed`.
+    #[serde(default)]
+    pub mode_types: Vec<String>,
+    /// Horizontal radius of the reference line, m (`None` = straight).
+    #[serde(default)]
+    pub radius_m: Option<f64>,
 }
 
 /// Lifecycle bookkeeping shared by slave implementations: checks that each call

@@ -24,7 +24,7 @@ pub enum Command {
     /// Run a coupled crossing and write summary.json and history.csv.
     Run(RunArgs),
     /// Print the bridge's natural frequencies.
-    Modes(ScenarioArgs),
+    Modes(ModesArgs),
     /// Validate a scenario and print what it describes (nothing is simulated).
     Check(ScenarioArgs),
     /// Measure the shm transport: exchange latency and a crossing's wall time vs inproc.
@@ -204,6 +204,26 @@ pub struct ScenarioArgs {
     pub json: bool,
 }
 
+/// `vbi modes`.
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    /// Scenario and overrides.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Write the modal model (frequencies, damping, mass-normalised deck
+    /// shapes) to this `.json` or `.csv` file — the layout `model =
+    /// "imported-modes"` reads.
+    #[arg(long, value_name = "FILE")]
+    pub export: Option<PathBuf>,
+    /// Plot the first `--count` mode shapes (vertical component along every
+    /// girder line) to this SVG file.
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
+    /// Modes to plot.
+    #[arg(long, default_value_t = 6)]
+    pub count: usize,
+}
+
 /// `vbi run`.
 #[derive(Debug, Args)]
 pub struct RunArgs {
@@ -305,30 +325,69 @@ fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
     Ok(Scenario::load(&a.scenario, &a.overrides)?)
 }
 
-fn cmd_modes(a: &ScenarioArgs) -> Result<(), CliError> {
-    let s = load(a)?;
+fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
+    let s = load(&a.scenario)?;
     let plan = RunPlan::new(&s);
-    let bridge = bridge_proc::BeamBridge::new(&plan.bridge)
-        .map_err(|e| run::RunError::Transport(e.into()))?;
-    let modes = bridge.modes();
-    let f = modes.frequencies_hz();
-    if a.json {
+    let bridge =
+        bridge_proc::Bridge::new(&plan.bridge).map_err(|e| run::RunError::Transport(e.into()))?;
+    let info = interfaces::CoSimSlave::info(&bridge).clone();
+    let deck = match &bridge {
+        bridge_proc::Bridge::Beam(b) => Some(b.modal_deck()),
+        bridge_proc::Bridge::Deck(d) => d.modal_deck(),
+    };
+    if let Some(path) = &a.export {
+        let d = deck.as_ref().ok_or_else(|| {
+            CliError::Usage("--export needs the modal solver (bridge.solver = \"modal\")".into())
+        })?;
+        d.write(path).map_err(|source| CliError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    if let Some(path) = &a.plot {
+        let d = deck.as_ref().ok_or_else(|| {
+            CliError::Usage("--plot needs the modal solver (bridge.solver = \"modal\")".into())
+        })?;
+        let svg = crate::plot::mode_shapes(d, &info.mode_types, a.count);
+        std::fs::write(path, svg).map_err(|source| CliError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    let f = &info.frequencies_hz;
+    if a.scenario.json {
         let j = serde_json::json!({
+            "model": info.model,
             "frequencies_hz": f,
-            "bridge_length_m": bridge.beam().length(),
-            "supports_m": bridge.beam().supports_x,
-            "dofs": bridge.beam().n_free,
+            "mode_types": info.mode_types,
+            "bridge_length_m": info.length_m,
+            "supports_m": info.supports_m,
+            "girder_offsets_m": info.girder_offsets_m,
+            "radius_m": info.radius_m,
+            "dofs": info.dofs,
         });
         println!("{j}");
     } else {
         println!(
-            "{}: {} DOFs, {} modes",
-            a.scenario.display(),
-            bridge.beam().n_free,
+            "{}: {}, {} DOFs, {} modes",
+            a.scenario.scenario.display(),
+            info.model,
+            info.dofs,
             f.len()
         );
         for (i, fi) in f.iter().enumerate() {
-            println!("  mode {:>3}: {:>10.4} Hz", i + 1, fi);
+            println!(
+                "  mode {:>3}: {:>10.4} Hz  {}",
+                i + 1,
+                fi,
+                info.mode_types.get(i).map_or("", String::as_str)
+            );
+        }
+        if let Some(p) = &a.export {
+            println!("modal model written to {}", p.display());
+        }
+        if let Some(p) = &a.plot {
+            println!("mode shapes plotted in {}", p.display());
         }
     }
     Ok(())
@@ -404,7 +463,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     })?;
     let records = &outcome.history.records;
     let stat = run::static_reference(&plan, &outcome.vehicle, records)?;
-    let impact = ImpactFactor::compute(records, &stat);
+    let impact = ImpactFactor::compute(records, &stat, &plan);
+    let headline = run::headline_monitor(&plan, &stat);
+    let offsets = outcome.bridge.girder_offsets_m.clone();
     let summary = Summary {
         vbi_version: env!("CARGO_PKG_VERSION"),
         scenario_file: a.scenario.scenario.display().to_string(),
@@ -419,6 +480,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         },
         impact,
         output_point_m: s.output_point_m(),
+        output_girder: (!offsets.is_empty()).then_some(headline),
+        girders: output::girder_results(records, &stat, &offsets),
+        max_reactions_n: output::max_reactions(records, &stat),
         steps: records.len().saturating_sub(1) as u64,
         time_step_s: plan.step.as_seconds(),
         simulated_time_s: records.last().map_or(0.0, |r| r.t),
@@ -431,11 +495,17 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         scenario: s.clone(),
     };
     let hp = out.join("history.csv");
-    output::write_history(&hp, records, &stat, &outcome.tyre_forces).map_err(|source| {
-        CliError::Io {
-            path: hp.clone(),
-            source,
-        }
+    output::write_history(
+        &hp,
+        records,
+        &stat,
+        headline,
+        offsets.len(),
+        &outcome.tyre_forces,
+    )
+    .map_err(|source| CliError::Io {
+        path: hp.clone(),
+        source,
     })?;
     if a.diagnostics {
         let ip = out.join("iterations.csv");

@@ -32,7 +32,7 @@ use nalgebra::{DMatrix, DVector};
 use vehicle_proc::road::build_road;
 use vehicle_proc::BuiltinVehicle;
 
-use crate::observer::{History, Observer, StepRecord};
+use crate::observer::{History, MonitorSample, Observer, StepRecord};
 use crate::run::{CouplingStats, RunError, RunOutcome, RunPlan};
 use crate::scenario::Scenario;
 use crate::transport::TransportError;
@@ -69,6 +69,13 @@ fn dense_shape(
 pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
     let started = Instant::now();
     let plan = RunPlan::new(s);
+    if s.bridge.model != interfaces::BridgeKind::Beam {
+        return Err(RunError::Transport(TransportError::Bridge(
+            bridge_proc::BuildError::Model(
+                "--monolithic assembles the planar beam only; 3-D and imported bridges run partitioned (compare them with `bridge.solver = \"direct\"`)".into(),
+            ),
+        )));
+    }
     let bridge = BeamBridge::new(&plan.bridge).map_err(TransportError::from)?;
     let vehicle_slave = BuiltinVehicle::new(&plan.vehicle).map_err(TransportError::from)?;
     let road = build_road(&plan.vehicle.road, plan.vehicle.path_m)
@@ -231,6 +238,20 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                 body_pitch_rad: pitch.map_or(0.0, |p| z[p]),
                 iterations: 0,
                 residual: 0.0,
+                monitors: {
+                    let mut m = MonitorSample {
+                        count: 1,
+                        ..MonitorSample::default()
+                    };
+                    m.deflection_m[0] = beam
+                        .locate(monitor)
+                        .map_or(0.0, |l| l.field(u.as_slice()).value);
+                    m.moment_nm[0] = beam.moment_at(u.as_slice(), monitor);
+                    let r = beam.reactions(u.as_slice());
+                    m.reactions = r.len().min(interfaces::MAX_MONITORS);
+                    m.reaction_n[..m.reactions].copy_from_slice(&r[..m.reactions]);
+                    m
+                },
             }
         };
     let ntyres = veh.tyres();

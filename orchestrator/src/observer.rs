@@ -1,6 +1,60 @@
 //! Observers receive every accepted step (libcosim style); the history is one.
 
+use interfaces::{DeckResponse, MAX_MONITORS};
 use serde::Serialize;
+
+/// Every monitored bridge response of one step (all girders of a 3-D model).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct MonitorSample {
+    /// Valid monitors.
+    pub count: usize,
+    /// Deflection per monitor, m, downward positive.
+    #[serde(skip)]
+    pub deflection_m: [f64; MAX_MONITORS],
+    /// Sagging moment per monitor, N·m.
+    #[serde(skip)]
+    pub moment_nm: [f64; MAX_MONITORS],
+    /// Torque per monitor, N·m.
+    #[serde(skip)]
+    pub torque_nm: [f64; MAX_MONITORS],
+    /// Valid reactions.
+    pub reactions: usize,
+    /// Upward reaction per support line, N.
+    #[serde(skip)]
+    pub reaction_n: [f64; MAX_MONITORS],
+}
+
+impl Default for MonitorSample {
+    fn default() -> Self {
+        Self {
+            count: 0,
+            deflection_m: [0.0; MAX_MONITORS],
+            moment_nm: [0.0; MAX_MONITORS],
+            torque_nm: [0.0; MAX_MONITORS],
+            reactions: 0,
+            reaction_n: [0.0; MAX_MONITORS],
+        }
+    }
+}
+
+impl MonitorSample {
+    /// Copies the monitored part of a deck response.
+    #[must_use]
+    pub fn of(deck: &DeckResponse) -> Self {
+        let n = (deck.monitor_count as usize).min(MAX_MONITORS);
+        let r = (deck.reaction_count as usize).min(MAX_MONITORS);
+        let mut s = Self {
+            count: n,
+            reactions: r,
+            ..Self::default()
+        };
+        s.deflection_m[..n].copy_from_slice(&deck.monitor_deflection_m[..n]);
+        s.moment_nm[..n].copy_from_slice(&deck.monitor_moment_nm[..n]);
+        s.torque_nm[..n].copy_from_slice(&deck.monitor_torque_nm[..n]);
+        s.reaction_n[..r].copy_from_slice(&deck.reaction_n[..r]);
+        s
+    }
+}
 
 /// Everything reported about one accepted time step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -25,6 +79,9 @@ pub struct StepRecord {
     pub iterations: usize,
     /// Final coupling residual of this step.
     pub residual: f64,
+    /// All monitored responses (every girder, reactions).
+    #[serde(skip)]
+    pub monitors: MonitorSample,
 }
 
 /// Receives accepted steps.

@@ -6,7 +6,7 @@ use std::path::Path;
 use interfaces::{BridgeInfo, VehicleInfo};
 use serde::Serialize;
 
-use crate::observer::StepRecord;
+use crate::observer::{MonitorSample, StepRecord};
 use crate::run::{CouplingStats, ImpactFactor};
 use crate::scenario::Scenario;
 
@@ -26,6 +26,14 @@ pub struct Summary {
     pub impact: ImpactFactor,
     /// Response point, m.
     pub output_point_m: f64,
+    /// 3-D bridges: the headline girder (index right to left).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub output_girder: Option<usize>,
+    /// 3-D bridges: impact factors and peaks of every girder at the response point.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub girders: Vec<GirderResult>,
+    /// Peak upward reaction of each support line: (dynamic, static), N.
+    pub max_reactions_n: Vec<(f64, f64)>,
     /// Accepted steps.
     pub steps: u64,
     /// Time step, s.
@@ -48,12 +56,72 @@ pub struct Summary {
     pub scenario: Scenario,
 }
 
-/// Writes `history.csv`: one row per accepted step, with one contact-force
-/// column per tyre (`tyre<k>_force_N`, sum over its patch points) if given.
+/// One girder's result (3-D bridges).
+#[derive(Clone, Debug, Serialize)]
+pub struct GirderResult {
+    /// Girder index, right to left.
+    pub girder: usize,
+    /// Lateral offset, m.
+    pub offset_m: f64,
+    /// IM and peaks by deflection and moment.
+    #[serde(flatten)]
+    pub impact: ImpactFactor,
+    /// Peak |torque| of the coupled run and of the static reference, N·m.
+    pub max_dynamic_torque_nm: f64,
+    /// Peak |torque| of the static reference, N·m.
+    pub max_static_torque_nm: f64,
+}
+
+/// Per-girder results from the monitors (girder `g` = monitor `g`).
+#[must_use]
+pub fn girder_results(
+    records: &[StepRecord],
+    stat: &[MonitorSample],
+    offsets: &[f64],
+) -> Vec<GirderResult> {
+    let peak = |it: &mut dyn Iterator<Item = f64>| it.fold(0.0f64, |a, b| a.max(b.abs()));
+    offsets
+        .iter()
+        .enumerate()
+        .map(|(g, &offset_m)| GirderResult {
+            girder: g,
+            offset_m,
+            impact: ImpactFactor::at_monitor(records, stat, g),
+            max_dynamic_torque_nm: peak(&mut records.iter().map(|r| r.monitors.torque_nm[g])),
+            max_static_torque_nm: peak(&mut stat.iter().map(|s| s.torque_nm[g])),
+        })
+        .collect()
+}
+
+/// Peak upward reaction per support line: (dynamic, static), N.
+#[must_use]
+pub fn max_reactions(records: &[StepRecord], stat: &[MonitorSample]) -> Vec<(f64, f64)> {
+    let n = records.first().map_or(0, |r| r.monitors.reactions);
+    (0..n)
+        .map(|j| {
+            let d = records
+                .iter()
+                .map(|r| r.monitors.reaction_n[j])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let s = stat
+                .iter()
+                .map(|s| s.reaction_n[j])
+                .fold(f64::NEG_INFINITY, f64::max);
+            (d, s)
+        })
+        .collect()
+}
+
+/// Writes `history.csv`: one row per accepted step (headline response first),
+/// one contact-force column per tyre (`tyre<k>_force_N`, sum over its patch
+/// points), and for 3-D bridges the deflection, moment and torque of every
+/// girder (`g<k>_…`, dynamic and static), then the support reactions.
 pub fn write_history(
     path: &Path,
     records: &[StepRecord],
-    stat: &[(f64, f64)],
+    stat: &[MonitorSample],
+    output: usize,
+    girders: usize,
     tyres: &[Vec<f64>],
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
@@ -65,17 +133,30 @@ pub fn write_history(
     for k in 0..n_tyres {
         write!(w, ",tyre{}_force_N", k + 1)?;
     }
+    for g in 0..girders {
+        write!(
+            w,
+            ",g{g}_deflection_m,g{g}_moment_Nm,g{g}_torque_Nm,g{g}_static_deflection_m,g{g}_static_moment_Nm"
+        )?;
+    }
+    let n_react = records.first().map_or(0, |r| r.monitors.reactions);
+    for j in 0..n_react {
+        write!(w, ",reaction{j}_N")?;
+    }
     writeln!(w)?;
     for (i, r) in records.iter().enumerate() {
-        let (sd, sm) = stat.get(i).copied().unwrap_or((f64::NAN, f64::NAN));
+        let st = stat.get(i);
+        let (sd, sm) = st.map_or((f64::NAN, f64::NAN), |s| {
+            (s.deflection_m[output], s.moment_nm[output])
+        });
         // `{}` on f64 prints the shortest text that reads back to the same bits.
         write!(
             w,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
             r.t,
             r.vehicle_x,
-            r.deflection_m,
-            r.moment_nm,
+            r.monitors.deflection_m[output],
+            r.monitors.moment_nm[output],
             r.contact_force_n,
             r.body_acceleration_mps2,
             r.body_displacement_m,
@@ -89,6 +170,20 @@ pub fn write_history(
             for f in t {
                 write!(w, ",{f}")?;
             }
+        }
+        let m = &r.monitors;
+        for g in 0..girders {
+            let (a, b) = st.map_or((f64::NAN, f64::NAN), |s| {
+                (s.deflection_m[g], s.moment_nm[g])
+            });
+            write!(
+                w,
+                ",{},{},{},{a},{b}",
+                m.deflection_m[g], m.moment_nm[g], m.torque_nm[g]
+            )?;
+        }
+        for j in 0..n_react {
+            write!(w, ",{}", m.reaction_n[j])?;
         }
         writeln!(w)?;
     }

@@ -368,3 +368,71 @@ pub fn deflection_history(x: &[f64], dynamic: &[f64], stat: &[f64]) -> String {
     s.push_str("</svg>\n");
     s
 }
+
+/// Mode shapes of a deck model: one panel per mode, the vertical component
+/// along every girder line (normalised to the largest |w| of the mode),
+/// titled with its frequency and type.
+#[must_use]
+pub fn mode_shapes(
+    deck: &bridge_proc::imported::ModalDeck,
+    types: &[String],
+    count: usize,
+) -> String {
+    let g = &deck.grid;
+    let ns = g.stations_m.len();
+    let count = count.min(deck.shapes.len());
+    let (pw, ph) = (720.0, 200.0);
+    let mut s = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{pw}" height="{}" font-family="sans-serif" font-size="12">"#,
+        ph * count as f64
+    );
+    s.push('\n');
+    for j in 0..count {
+        let shape = &deck.shapes[j];
+        let wmax = (0..g.nodes())
+            .map(|n| shape[3 * n].abs())
+            .fold(1e-300, f64::max);
+        let f = Frame {
+            w: pw,
+            h: ph,
+            ml: 60.0,
+            mr: 150.0,
+            mt: 28.0,
+            mb: 40.0,
+            x0: 0.0,
+            x1: g.length_m(),
+            y0: -1.1,
+            y1: 1.1,
+        };
+        let title = format!(
+            "mode {}: {:.3} Hz, {}",
+            j + 1,
+            deck.frequencies_hz[j],
+            types.get(j).map_or("", String::as_str)
+        );
+        let panel = f.open(&title, "station along the reference line (m)", "w / max|w|");
+        s.push_str(&panel.replacen("<svg ", &format!(r#"<svg y="{}" "#, ph * j as f64), 1));
+        for (line, &y) in g.offsets_m.iter().enumerate() {
+            let col = COLORS[line % COLORS.len()];
+            let path: String = (0..ns)
+                .map(|k| {
+                    let w = shape[3 * (line * ns + k)] / wmax;
+                    format!(
+                        "{}{:.1},{:.1} ",
+                        if k == 0 { "M" } else { "L" },
+                        f.px(g.stations_m[k]),
+                        f.py(w)
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.4"/>"#
+            );
+            f.legend(&mut s, line, col, &format!("line y = {y:.2} m"));
+        }
+        s.push_str("</svg>\n");
+    }
+    s.push_str("</svg>\n");
+    s
+}

@@ -10,7 +10,7 @@ use interfaces::{
 use serde::Serialize;
 
 use crate::coupling::{Coupler, CouplingError};
-use crate::observer::{History, Observer, StepRecord};
+use crate::observer::{History, MonitorSample, Observer, StepRecord};
 use crate::scenario::Scenario;
 use crate::transport::{self, ShmOptions, Slaves, TransportError, TransportKind};
 
@@ -42,6 +42,10 @@ pub struct RunPlan {
     pub step: Ticks,
     /// Number of steps.
     pub steps: u64,
+    /// Monitor whose deflection and moment are the headline response:
+    /// `output.girder` of a 3-D model, or `None` = the governing girder (the
+    /// largest static deflection; see [`headline_monitor`]). 0 for the beam.
+    pub output_monitor: Option<usize>,
 }
 
 impl RunPlan {
@@ -62,13 +66,16 @@ impl RunPlan {
                 road: s.resolved_road(),
                 path_m: [start - wheelbase - 0.5, start + travelled + 0.5],
                 contact: s.contact.clone(),
+                lane_offset_m: s.run.lane_offset_m,
             },
             bridge: BridgeConfig {
-                params: s.bridge.clone(),
+                params: s.resolved_bridge(),
                 monitors_m: vec![s.output_point_m()],
+                lane_offset_m: s.run.lane_offset_m,
             },
             step,
             steps,
+            output_monitor: s.output_girder(),
         }
     }
 }
@@ -241,14 +248,21 @@ pub fn run(
     Ok(simulate(s, &plan, &mut slaves, &mut []))
 }
 
-fn record(coupler: &Coupler, tick: Ticks, iterations: usize, residual: f64) -> StepRecord {
+fn record(
+    coupler: &Coupler,
+    tick: Ticks,
+    iterations: usize,
+    residual: f64,
+    output: usize,
+) -> StepRecord {
     let loads: &ContactLoads = coupler.loads();
     let deck: &DeckResponse = coupler.deck();
     StepRecord {
         t: tick.as_seconds(),
         vehicle_x: loads.monitor.front_axle_x_m,
-        deflection_m: deck.monitor_deflection_m[0],
-        moment_nm: deck.monitor_moment_nm[0],
+        deflection_m: deck.monitor_deflection_m[output],
+        moment_nm: deck.monitor_moment_nm[output],
+        monitors: MonitorSample::of(deck),
         contact_force_n: loads.total_force_n(),
         body_displacement_m: loads.monitor.body_displacement_m,
         body_acceleration_mps2: loads.monitor.body_acceleration_mps2,
@@ -302,7 +316,16 @@ pub fn simulate(
         Err(e) => failure = Some(e),
     }
     if failure.is_none() {
-        emit(record(&coupler, Ticks::ZERO, 0, 0.0), &mut history);
+        emit(
+            record(
+                &coupler,
+                Ticks::ZERO,
+                0,
+                0.0,
+                plan.output_monitor.unwrap_or(0),
+            ),
+            &mut history,
+        );
         tyre_force_log.push(tyre_forces(coupler.loads(), tyres));
         for n in 0..plan.steps {
             let current = Ticks(n * plan.step.0);
@@ -363,6 +386,7 @@ pub fn simulate(
                             Ticks((n + 1) * plan.step.0),
                             rep.iterations,
                             rep.residual,
+                            plan.output_monitor.unwrap_or(0),
                         ),
                         &mut history,
                     );
@@ -400,17 +424,23 @@ pub fn simulate(
     }
 }
 
-/// Quasi-static reference at the response point: the vehicle's static contact
+/// Quasi-static reference at the monitors: the vehicle's static contact
 /// loads at each recorded position, solved statically (the crawl-speed limit).
-/// Returns `(deflection_m, moment_nm)` per record.
+/// Returns every monitored response per record.
+///
+/// An imported modal model has no stiffness matrix; its static reference is
+/// the modal static response `Σ φⱼ φⱼᵀ F / ωⱼ²` of the imported modes (the
+/// modal solver's own quasi-static limit).
 pub fn static_reference(
     plan: &RunPlan,
     vehicle: &VehicleInfo,
     records: &[StepRecord],
-) -> Result<Vec<(f64, f64)>, RunError> {
+) -> Result<Vec<MonitorSample>, RunError> {
     let mut cfg = plan.bridge.clone();
-    cfg.params.solver = BridgeSolver::Static;
-    let mut bridge = bridge_proc::BeamBridge::new(&cfg).map_err(TransportError::from)?;
+    if cfg.params.model != interfaces::BridgeKind::ImportedModes {
+        cfg.params.solver = BridgeSolver::Static;
+    }
+    let mut bridge = bridge_proc::Bridge::new(&cfg).map_err(TransportError::from)?;
     let mut loads = ContactLoads {
         count: vehicle.contacts.len() as u32,
         ..ContactLoads::default()
@@ -437,9 +467,28 @@ pub fn static_reference(
         let _ = bridge.do_step(tick, plan.step).map_err(e)?;
         tick = tick.plus(plan.step);
         bridge.get_outputs(&mut deck).map_err(e)?;
-        out.push((deck.monitor_deflection_m[0], deck.monitor_moment_nm[0]));
+        out.push(MonitorSample::of(&deck));
     }
     Ok(out)
+}
+
+/// The headline monitor: the plan's, or the one with the largest static
+/// deflection (the governing girder of a 3-D bridge).
+#[must_use]
+pub fn headline_monitor(plan: &RunPlan, stat: &[MonitorSample]) -> usize {
+    plan.output_monitor.unwrap_or_else(|| {
+        let n = stat.first().map_or(1, |s| s.count.max(1));
+        (0..n)
+            .max_by(|&a, &b| {
+                let peak = |i: usize| {
+                    stat.iter()
+                        .map(|s| s.deflection_m[i])
+                        .fold(f64::NEG_INFINITY, f64::max)
+                };
+                peak(a).total_cmp(&peak(b))
+            })
+            .unwrap_or(0)
+    })
 }
 
 /// Peak values and impact factors.
@@ -460,14 +509,20 @@ pub struct ImpactFactor {
 }
 
 impl ImpactFactor {
-    /// From the dynamic records and the static reference.
+    /// At the headline monitor of `plan` from the dynamic records and the static reference.
     #[must_use]
-    pub fn compute(records: &[StepRecord], stat: &[(f64, f64)]) -> Self {
+    pub fn compute(records: &[StepRecord], stat: &[MonitorSample], plan: &RunPlan) -> Self {
+        Self::at_monitor(records, stat, headline_monitor(plan, stat))
+    }
+
+    /// At monitor `i`.
+    #[must_use]
+    pub fn at_monitor(records: &[StepRecord], stat: &[MonitorSample], i: usize) -> Self {
         let max = |it: &mut dyn Iterator<Item = f64>| it.fold(f64::NEG_INFINITY, f64::max);
-        let dd = max(&mut records.iter().map(|r| r.deflection_m));
-        let dm = max(&mut records.iter().map(|r| r.moment_nm));
-        let sd = max(&mut stat.iter().map(|s| s.0));
-        let sm = max(&mut stat.iter().map(|s| s.1));
+        let dd = max(&mut records.iter().map(|r| r.monitors.deflection_m[i]));
+        let dm = max(&mut records.iter().map(|r| r.monitors.moment_nm[i]));
+        let sd = max(&mut stat.iter().map(|s| s.deflection_m[i]));
+        let sm = max(&mut stat.iter().map(|s| s.moment_nm[i]));
         let ratio = |d: f64, s: f64| if s > 0.0 { d / s - 1.0 } else { f64::NAN };
         Self {
             impact_factor: ratio(dd, sd),

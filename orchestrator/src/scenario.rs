@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use interfaces::params::Checker;
-use interfaces::{BridgeParams, ContactParams, ParamError, RoadParams, VehicleModel};
+use interfaces::{BridgeKind, BridgeParams, ContactParams, ParamError, RoadParams, VehicleModel};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::CouplingParams;
@@ -62,6 +62,11 @@ pub struct RunParams {
     /// Time simulated after the last axle leaves the bridge, s.
     #[serde(default)]
     pub free_vibration: f64,
+    /// Lateral offset of the lane centreline from the deck reference line, m
+    /// (positive left; 3-D bridges). On a curved deck the vehicle follows the
+    /// arc at this offset.
+    #[serde(default)]
+    pub lane_offset_m: f64,
 }
 
 impl RunParams {
@@ -80,6 +85,12 @@ pub struct OutputParams {
     /// Response point, m from the left end (default: midspan of the first span).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub point: Option<f64>,
+    /// 3-D bridges: the girder whose response is the headline (index right to
+    /// left, 0-based; default: the governing girder, i.e. the one with the
+    /// largest static deflection). Every girder is reported in summary.json
+    /// and history.csv anyway.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub girder: Option<usize>,
 }
 
 /// A whole scenario file.
@@ -110,6 +121,9 @@ pub struct Scenario {
     /// Directory of the scenario file (relative paths in it are relative to this).
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
+    /// Imported modal model: the lateral offsets of its deck lines, m (read at load).
+    #[serde(skip)]
+    pub imported_lines_m: Vec<f64>,
 }
 
 impl Scenario {
@@ -132,10 +146,30 @@ impl Scenario {
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let scenario: Scenario = table
+        let mut scenario: Scenario = table
             .try_into()
             .map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
-        let errors = scenario.validate();
+        scenario.base_dir = path.parent().map(|p| {
+            if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            }
+            .to_owned()
+        });
+        let mut errors = scenario.validate();
+        if errors.is_empty() && scenario.bridge.model == BridgeKind::ImportedModes {
+            let file = scenario.resolved_bridge().modal_file.unwrap_or_default();
+            match bridge_proc::imported::ModalDeck::read(Path::new(&file)) {
+                Ok(deck) => scenario.imported_lines_m = deck.grid.offsets_m,
+                Err(e) => errors.push(ParamError {
+                    key: "bridge.modal_file".into(),
+                    value: format!("{file:?}"),
+                    allowed: e.to_string(),
+                }),
+            }
+            errors.extend(scenario.check_lane());
+        }
         if errors.is_empty() {
             Ok(scenario)
         } else {
@@ -193,7 +227,18 @@ impl Scenario {
             false,
             "s",
         );
+        c.range(
+            "lane_offset_m",
+            self.run.lane_offset_m,
+            -50.0,
+            50.0,
+            false,
+            "m",
+        );
         errors.extend(c.finish());
+        if self.bridge.model == BridgeKind::Grillage {
+            errors.extend(self.check_lane());
+        }
         errors.extend(self.coupling.validate());
         let mut c = Checker::new("output");
         if let Some(p) = self.output.point {
@@ -221,6 +266,67 @@ impl Scenario {
             }
         }
         errors
+    }
+
+    /// Girder line offsets of a 3-D bridge, m, right to left (empty for the beam).
+    #[must_use]
+    pub fn girder_offsets_m(&self) -> Vec<f64> {
+        match (&self.bridge.model, &self.bridge.grillage) {
+            (BridgeKind::Grillage, Some(g)) => g.sorted_offsets(),
+            (BridgeKind::ImportedModes, _) => self.imported_lines_m.clone(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Index of the headline monitor: `output.girder`; `None` for a 3-D
+    /// bridge without it (the governing girder is chosen after the static
+    /// reference); 0 for the beam.
+    #[must_use]
+    pub fn output_girder(&self) -> Option<usize> {
+        if self.girder_offsets_m().is_empty() {
+            return Some(0);
+        }
+        self.output.girder
+    }
+
+    /// Lane and output-girder checks of a 3-D bridge.
+    fn check_lane(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("run");
+        let half = match &self.bridge.grillage {
+            Some(g) if self.bridge.model == BridgeKind::Grillage => g.deck_width_m / 2.0,
+            _ => f64::INFINITY,
+        };
+        if half.is_finite() {
+            c.range(
+                "lane_offset_m",
+                self.run.lane_offset_m,
+                -half,
+                half,
+                false,
+                "m, within ±deck_width_m/2 of the reference line",
+            );
+        }
+        let mut errors = c.finish();
+        let n = self.girder_offsets_m().len();
+        if let Some(g) = self.output.girder {
+            let mut c = Checker::new("output");
+            c.count("girder", g, 0, n.saturating_sub(1));
+            errors.extend(c.finish());
+        }
+        errors
+    }
+
+    /// The bridge with a relative `modal_file` resolved against the scenario's directory.
+    #[must_use]
+    pub fn resolved_bridge(&self) -> BridgeParams {
+        let mut b = self.bridge.clone();
+        if let (Some(f), Some(base)) = (&b.modal_file, &self.base_dir) {
+            let p = Path::new(f);
+            if p.is_relative() {
+                b.modal_file = Some(base.join(p).to_string_lossy().into_owned());
+            }
+        }
+        b
     }
 
     /// The road with a relative `file` resolved against the scenario's directory.

@@ -352,7 +352,7 @@ pub fn run_job(s: &SweepFile, base: &Path, job: &Job) -> ResultRow {
         let plan = RunPlan::new(&sc);
         let stat = run::static_reference(&plan, &out.vehicle, &out.history.records)
             .map_err(|e| e.to_string())?;
-        let im = ImpactFactor::compute(&out.history.records, &stat);
+        let im = ImpactFactor::compute(&out.history.records, &stat, &plan);
         let t: Vec<f64> = out.history.records.iter().map(|r| r.t).collect();
         let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
         let f1 = out
@@ -899,7 +899,7 @@ pub fn analyse(out: &Path, sweep: Option<&SweepFile>, base: &Path) -> Result<Ana
         .ok()
         .and_then(|sc| {
             let plan = RunPlan::new(&sc);
-            let b = bridge_proc::BeamBridge::new(&plan.bridge).ok()?;
+            let b = bridge_proc::Bridge::new(&plan.bridge).ok()?;
             let v = vehicle_proc::BuiltinVehicle::new(&plan.vehicle).ok()?;
             use interfaces::CoSimSlave;
             Some(Provisions::new(
@@ -1021,8 +1021,14 @@ fn example_plots(sweep: &SweepFile, base: &Path) -> Option<(String, Option<Strin
     let plan = RunPlan::new(&sc);
     let stat = run::static_reference(&plan, &out.vehicle, &out.history.records).ok()?;
     let x: Vec<f64> = out.history.records.iter().map(|r| r.vehicle_x).collect();
-    let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
-    let ws: Vec<f64> = stat.iter().map(|s| s.0).collect();
+    let head = run::headline_monitor(&plan, &stat);
+    let w: Vec<f64> = out
+        .history
+        .records
+        .iter()
+        .map(|r| r.monitors.deflection_m[head])
+        .collect();
+    let ws: Vec<f64> = stat.iter().map(|s| s.deflection_m[head]).collect();
     let hist = crate::plot::deflection_history(&x, &w, &ws);
     let psd = if sc.road.profile == interfaces::ProfileKind::Iso8608 {
         (|| {

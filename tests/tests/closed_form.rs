@@ -23,6 +23,7 @@ fn beam(spans: Vec<f64>, solver: BridgeSolver) -> BridgeParams {
         solver,
         modes: 20,
         static_correction: true,
+        ..BridgeParams::default()
     }
 }
 
@@ -31,6 +32,7 @@ fn static_response(params: BridgeParams, loads: &[(f64, f64)], monitors: Vec<f64
     let mut b = BeamBridge::new(&BridgeConfig {
         params,
         monitors_m: monitors,
+        lane_offset_m: 0.0,
     })
     .unwrap();
     let mut l = ContactLoads {
@@ -108,6 +110,7 @@ fn simply_supported_frequencies_match_closed_form() {
     let b = BeamBridge::new(&BridgeConfig {
         params: beam(vec![L], BridgeSolver::Modal),
         monitors_m: vec![],
+        lane_offset_m: 0.0,
     })
     .unwrap();
     let f = b.modes().frequencies_hz();

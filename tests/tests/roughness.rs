@@ -150,14 +150,12 @@ fn impact_factor_grows_with_roughness_class() {
                 ],
             );
             let out = run_inproc(&s);
-            let stat = orchestrator::run::static_reference(
-                &orchestrator::run::RunPlan::new(&s),
-                &out.vehicle,
-                &out.history.records,
-            )
-            .unwrap();
-            sum +=
-                orchestrator::run::ImpactFactor::compute(&out.history.records, &stat).impact_factor;
+            let plan = orchestrator::run::RunPlan::new(&s);
+            let stat =
+                orchestrator::run::static_reference(&plan, &out.vehicle, &out.history.records)
+                    .unwrap();
+            sum += orchestrator::run::ImpactFactor::compute(&out.history.records, &stat, &plan)
+                .impact_factor;
         }
         means.push(sum / 10.0);
         println!("class {class}: mean IM over 10 seeds = {:.4}", sum / 10.0);

@@ -96,7 +96,7 @@ impl BuiltinVehicle {
                 wheel_id: w.tyre as u32,
                 axle: w.axle as u32,
                 offset_x_m: w.offset_x_m,
-                y_m: w.y_m,
+                y_m: w.y_m + config.lane_offset_m,
                 static_load_n: w.static_load_n,
             })
             .collect::<Vec<_>>();
@@ -309,7 +309,7 @@ impl CoSimSlave for BuiltinVehicle {
         for (i, w) in self.vehicle.wheels.iter().enumerate() {
             let p = &mut out.points[i];
             p.x_m = x_front + w.offset_x_m;
-            p.y_m = w.y_m;
+            p.y_m = w.y_m + self.config.lane_offset_m;
             p.vx_mps = self.config.speed_mps;
             p.wheel_id = w.tyre as u32;
             out.force_down_n[i] = match w.dof {

@@ -78,7 +78,7 @@ pub fn connect(
     match kind {
         TransportKind::Inproc => Ok(Slaves {
             vehicle: Box::new(vehicle_proc::BuiltinVehicle::new(vehicle)?),
-            bridge: Box::new(bridge_proc::BeamBridge::new(bridge)?),
+            bridge: Box::new(bridge_proc::Bridge::new(bridge)?),
             run_id: None,
         }),
         TransportKind::Shm => {

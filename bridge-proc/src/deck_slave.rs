@@ -1,0 +1,729 @@
+//! 3-D deck bridges as a co-simulation slave: a vbi-built grillage
+//! ([`FrameModel`]) integrated by modal superposition (default), direct
+//! Newmark with a sparse Cholesky factorisation (the reference), or
+//! quasi-statically; or an imported [`ModalDeck`].
+//!
+//! Wheel positions come in lane coordinates: `x` along the vehicle's lane
+//! (offset `lane_offset_m`), `y` the wheel's lateral offset. On a curved deck
+//! the lane has radius `R − y_lane`, so the reference-line station is
+//! `s = x R / (R − y_lane)` and the station rate `ṡ = ẋ R / (R − y_lane)`;
+//! the total derivative of the deflection along the path is `∂w/∂t + ṡ ∂w/∂s`.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::SparseColMat;
+use faer::{MatMut, Side};
+use interfaces::newmark::Newmark;
+use interfaces::{
+    BridgeConfig, BridgeInfo, BridgeKind, BridgeSolver, Checkpoint, CoSimSlave, ContactLoads,
+    DeckResponse, InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks,
+    MAX_MONITORS,
+};
+use nalgebra::DMatrix;
+
+use crate::deck::DeckGrid;
+use crate::grillage::{FrameModel, ModeMix};
+use crate::imported::ModalDeck;
+use crate::modal::Modes;
+use crate::slave::BuildError;
+
+/// A sparse symmetric matrix with a fast product.
+#[derive(Debug)]
+struct Sparse(SparseColMat<usize, f64>);
+
+impl Sparse {
+    /// `y += a · A x`.
+    fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
+        let m = self.0.as_ref();
+        let (cp, ri, v) = (m.symbolic().col_ptr(), m.symbolic().row_idx(), m.val());
+        for j in 0..x.len() {
+            let xj = a * x[j];
+            if xj == 0.0 {
+                continue;
+            }
+            for p in cp[j]..cp[j + 1] {
+                y[ri[p]] += v[p] * xj;
+            }
+        }
+    }
+}
+
+fn factor(a: &SparseColMat<usize, f64>, what: &str) -> Result<Llt<usize, f64>, String> {
+    a.sp_cholesky(Side::Lower)
+        .map_err(|e| format!("{what} is not positive definite ({e:?}); check the bearings"))
+}
+
+fn solve(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
+    let n = rhs.len();
+    llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, n, 1));
+}
+
+#[derive(Debug)]
+enum Core {
+    /// Modal superposition over deck shapes (vbi-built or imported).
+    Modal {
+        omega: Vec<f64>,
+        zeta: Vec<f64>,
+        /// FE part (vbi-built): shapes over free DOFs and the static correction.
+        fe: Option<ModalFe>,
+    },
+    /// Newmark on the full sparse FE system, Rayleigh damping.
+    Direct {
+        k: Sparse,
+        m: Sparse,
+        alpha: f64,
+        beta: f64,
+        factor: Option<(Ticks, Llt<usize, f64>)>,
+    },
+    /// `K u = F` each step.
+    Static { llt: Llt<usize, f64> },
+}
+
+#[derive(Debug)]
+struct ModalFe {
+    phi: DMatrix<f64>,
+    /// Factor of K, if the static (residual-flexibility) correction is on.
+    correction: Option<Llt<usize, f64>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct State {
+    tick: Ticks,
+    x: Vec<f64>,
+    xd: Vec<f64>,
+    xdd: Vec<f64>,
+    corr: Vec<f64>,
+    corr_rate: Vec<f64>,
+}
+
+/// A 3-D deck bridge slave (grillage or imported modes).
+#[derive(Debug)]
+pub struct DeckBridge {
+    info: BridgeInfo,
+    lifecycle: Lifecycle,
+    grid: DeckGrid,
+    /// Mode shapes on the deck grid (modal core; empty otherwise).
+    deck_shapes: Vec<Vec<f64>>,
+    model: Option<FrameModel>,
+    core: Core,
+    monitors: Vec<(f64, usize)>,
+    lane_factor: f64,
+    loads: ContactLoads,
+    state: State,
+    checkpoint: Checkpoint<State>,
+    /// Free-DOF displacement and velocity (FE models).
+    u: Vec<f64>,
+    v: Vec<f64>,
+    /// Deck nodal quantities (displacement, velocity).
+    d: Vec<f64>,
+    dv: Vec<f64>,
+    /// Free-DOF load vector (FE) / nodal deck loads (imported).
+    rhs: Vec<f64>,
+    deck_rhs: Vec<f64>,
+}
+
+impl DeckBridge {
+    /// Instantiates the bridge.
+    pub fn new(config: &BridgeConfig) -> Result<Self, BuildError> {
+        let p = &config.params;
+        let errors = p.validate();
+        if !errors.is_empty() {
+            return Err(BuildError::Invalid(errors));
+        }
+        let (model, modal_deck) = match p.model {
+            BridgeKind::Grillage => (
+                Some(FrameModel::grillage(p).map_err(|e| BuildError::Model(e.to_string()))?),
+                None,
+            ),
+            BridgeKind::ImportedModes => {
+                let file = p.modal_file.as_deref().unwrap_or_default();
+                let deck = ModalDeck::read(std::path::Path::new(file))
+                    .map_err(|e| BuildError::Model(e.to_string()))?;
+                (None, Some(deck))
+            }
+            BridgeKind::Beam => {
+                return Err(BuildError::Model(
+                    "the beam is built by BeamBridge, not DeckBridge".into(),
+                ))
+            }
+        };
+        let grid = model.as_ref().map_or_else(
+            || modal_deck.as_ref().expect("one of them").grid.clone(),
+            |m| m.grid.clone(),
+        );
+        let girders = grid.offsets_m.len();
+        let monitors: Vec<(f64, usize)> = config
+            .monitors_m
+            .iter()
+            .flat_map(|&s| (0..girders).map(move |g| (s, g)))
+            .collect();
+        if monitors.len() > MAX_MONITORS {
+            return Err(BuildError::TooManyMonitors(monitors.len()));
+        }
+        let supports_m = model.as_ref().map_or_else(
+            || modal_deck.as_ref().expect("imported").supports_m.clone(),
+            |m| m.supports_m.clone(),
+        );
+        if supports_m.len() > MAX_MONITORS {
+            return Err(BuildError::Model(format!(
+                "{} support lines; at most {MAX_MONITORS} reactions are reported",
+                supports_m.len()
+            )));
+        }
+        // Modes.
+        let (omega, zeta, deck_shapes, mode_types, fe_modes, dofs) = match (&model, &modal_deck) {
+            (Some(m), _) => {
+                let count = match p.solver {
+                    BridgeSolver::Modal => p.modes.min(m.n_free),
+                    _ => 10.min(m.n_free),
+                };
+                let modes = Modes::solve(&m.k, &m.m, count)?;
+                let shapes: Vec<Vec<f64>> = (0..count)
+                    .map(|j| {
+                        let col = modes.shapes.column(j);
+                        (0..3 * grid.nodes())
+                            .map(|q| match m.deck_dof(q) {
+                                crate::grillage::FIXED => 0.0,
+                                f => col[f],
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let types = (0..count)
+                    .map(|j| {
+                        ModeMix::of(m, modes.shapes.column(j).as_slice())
+                            .label()
+                            .to_owned()
+                    })
+                    .collect();
+                (
+                    modes.omega.clone(),
+                    vec![p.damping_ratio; count],
+                    shapes,
+                    types,
+                    Some(modes),
+                    m.n_free,
+                )
+            }
+            (None, Some(d)) => {
+                let count = p.modes.min(d.shapes.len());
+                let omega: Vec<f64> = d.frequencies_hz[..count]
+                    .iter()
+                    .map(|f| 2.0 * std::f64::consts::PI * f)
+                    .collect();
+                let zeta = d.damping[..count]
+                    .iter()
+                    .map(|z| z.unwrap_or(p.damping_ratio))
+                    .collect();
+                let types = d.shapes[..count]
+                    .iter()
+                    .map(|s| deck_mode_label(&d.grid, s))
+                    .collect();
+                (omega, zeta, d.shapes[..count].to_vec(), types, None, count)
+            }
+            _ => unreachable!("a model or a modal deck"),
+        };
+        let core = match (p.solver, &model) {
+            (BridgeSolver::Modal, m) => {
+                let fe = match (m, fe_modes) {
+                    (Some(m), Some(modes)) => Some(ModalFe {
+                        phi: modes.shapes,
+                        correction: if p.static_correction && omega.len() < m.n_free {
+                            Some(
+                                factor(&m.sparse_combination(1.0, 0.0), "K")
+                                    .map_err(BuildError::Model)?,
+                            )
+                        } else {
+                            None
+                        },
+                    }),
+                    _ => None,
+                };
+                Core::Modal {
+                    omega: omega.clone(),
+                    zeta: zeta.clone(),
+                    fe,
+                }
+            }
+            (BridgeSolver::Direct, Some(m)) => {
+                let (w1, w2) = (omega[0], omega[1.min(omega.len() - 1)]);
+                let z = p.damping_ratio;
+                let (alpha, beta) = if w1 == w2 {
+                    (z * w1, z / w1)
+                } else {
+                    (2.0 * z * w1 * w2 / (w1 + w2), 2.0 * z / (w1 + w2))
+                };
+                Core::Direct {
+                    k: Sparse(m.sparse_combination(1.0, 0.0)),
+                    m: Sparse(m.sparse_combination(0.0, 1.0)),
+                    alpha,
+                    beta,
+                    factor: None,
+                }
+            }
+            (BridgeSolver::Static, Some(m)) => Core::Static {
+                llt: factor(&m.sparse_combination(1.0, 0.0), "K").map_err(BuildError::Model)?,
+            },
+            (_, None) => {
+                return Err(BuildError::Model(
+                    "an imported modal model can only be integrated by `modal`".into(),
+                ))
+            }
+        };
+        let lane_factor = grid
+            .radius_m
+            .map_or(1.0, |r| r / (r - config.lane_offset_m));
+        let n_free = model.as_ref().map_or(0, |m| m.n_free);
+        let dim = match core {
+            Core::Modal { ref omega, .. } => omega.len(),
+            _ => n_free,
+        };
+        let n_corr = match &core {
+            Core::Modal {
+                fe:
+                    Some(ModalFe {
+                        correction: Some(_),
+                        ..
+                    }),
+                ..
+            } => n_free,
+            _ => 0,
+        };
+        let info = BridgeInfo {
+            model: match p.model {
+                BridgeKind::Grillage => "grillage-3d".into(),
+                _ => "imported-modes".into(),
+            },
+            length_m: grid.length_m(),
+            supports_m,
+            dofs,
+            frequencies_hz: omega
+                .iter()
+                .map(|w| w / (2.0 * std::f64::consts::PI))
+                .collect(),
+            monitors_m: monitors.iter().map(|m| m.0).collect(),
+            monitor_girders: monitors.iter().map(|m| m.1).collect(),
+            girder_offsets_m: grid.offsets_m.clone(),
+            mode_types,
+            radius_m: grid.radius_m,
+        };
+        let zero = vec![0.0; dim];
+        let nq = 3 * grid.nodes();
+        Ok(Self {
+            info,
+            lifecycle: Lifecycle::default(),
+            deck_shapes: if matches!(core, Core::Modal { .. }) {
+                deck_shapes
+            } else {
+                Vec::new()
+            },
+            core,
+            monitors,
+            lane_factor,
+            loads: ContactLoads::default(),
+            state: State {
+                tick: Ticks::ZERO,
+                x: zero.clone(),
+                xd: zero.clone(),
+                xdd: zero,
+                corr: vec![0.0; n_corr],
+                corr_rate: vec![0.0; n_corr],
+            },
+            checkpoint: Checkpoint::default(),
+            u: vec![0.0; n_free],
+            v: vec![0.0; n_free],
+            d: vec![0.0; nq],
+            dv: vec![0.0; nq],
+            rhs: vec![0.0; n_free],
+            deck_rhs: vec![0.0; nq],
+            grid,
+            model,
+        })
+    }
+
+    /// The FE model (vbi-built grillage only).
+    #[must_use]
+    pub fn model(&self) -> Option<&FrameModel> {
+        self.model.as_ref()
+    }
+
+    /// The deck grid.
+    #[must_use]
+    pub fn grid(&self) -> &DeckGrid {
+        &self.grid
+    }
+
+    /// The modal deck of this bridge (modal solver): what `vbi modes --export` writes.
+    #[must_use]
+    pub fn modal_deck(&self) -> Option<ModalDeck> {
+        let Core::Modal { omega, zeta, .. } = &self.core else {
+            return None;
+        };
+        Some(ModalDeck {
+            grid: self.grid.clone(),
+            supports_m: self.info.supports_m.clone(),
+            frequencies_hz: omega
+                .iter()
+                .map(|w| w / (2.0 * std::f64::consts::PI))
+                .collect(),
+            damping: zeta.iter().map(|&z| Some(z)).collect(),
+            shapes: self.deck_shapes.clone(),
+            source: format!("vbi {} ({} DOFs)", self.info.model, self.info.dofs),
+        })
+    }
+
+    /// Current free-DOF displacement (FE models), m / rad, up positive.
+    #[must_use]
+    pub fn displacement(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// Locates the contacts and assembles their loads.
+    fn assemble_loads(&mut self) {
+        self.rhs.iter_mut().for_each(|x| *x = 0.0);
+        self.deck_rhs.iter_mut().for_each(|x| *x = 0.0);
+        for (p, &f) in self.loads.points().iter().zip(self.loads.forces()) {
+            let loc = self.grid.locate(p.x_m * self.lane_factor, p.y_m);
+            if let Some(loc) = &loc {
+                for i in 0..loc.len {
+                    // Downward force on an up-positive field.
+                    self.deck_rhs[loc.index[i]] -= f * loc.value[i];
+                }
+            }
+        }
+        if let Some(m) = &self.model {
+            for (q, &val) in self.deck_rhs.iter().enumerate() {
+                if val != 0.0 {
+                    let f = m.deck_dof(q);
+                    if f != crate::grillage::FIXED {
+                        self.rhs[f] += val;
+                    }
+                }
+            }
+        }
+    }
+
+    fn update_physical(&mut self) {
+        match &self.core {
+            Core::Modal { fe, .. } => {
+                self.d.iter_mut().for_each(|x| *x = 0.0);
+                self.dv.iter_mut().for_each(|x| *x = 0.0);
+                for (j, shape) in self.deck_shapes.iter().enumerate() {
+                    let (q, qd) = (self.state.x[j], self.state.xd[j]);
+                    for (i, &s) in shape.iter().enumerate() {
+                        self.d[i] += s * q;
+                        self.dv[i] += s * qd;
+                    }
+                }
+                if let Some(fe) = fe {
+                    let n = self.u.len();
+                    for i in 0..n {
+                        let row = fe.phi.row(i);
+                        let (mut a, mut b) = (0.0, 0.0);
+                        for j in 0..self.state.x.len() {
+                            a += row[j] * self.state.x[j];
+                            b += row[j] * self.state.xd[j];
+                        }
+                        self.u[i] = a;
+                        self.v[i] = b;
+                    }
+                    if !self.state.corr.is_empty() {
+                        let m = self.model.as_ref().expect("FE modal has a model");
+                        for i in 0..n {
+                            self.u[i] += self.state.corr[i];
+                            self.v[i] += self.state.corr_rate[i];
+                        }
+                        for q in 0..self.d.len() {
+                            let f = m.deck_dof(q);
+                            if f != crate::grillage::FIXED {
+                                self.d[q] += self.state.corr[f];
+                                self.dv[q] += self.state.corr_rate[f];
+                            }
+                        }
+                    }
+                }
+            }
+            _ => {
+                self.u.copy_from_slice(&self.state.x);
+                self.v.copy_from_slice(&self.state.xd);
+                let m = self.model.as_ref().expect("direct/static have a model");
+                for q in 0..self.d.len() {
+                    let f = m.deck_dof(q);
+                    (self.d[q], self.dv[q]) = if f == crate::grillage::FIXED {
+                        (0.0, 0.0)
+                    } else {
+                        (self.u[f], self.v[f])
+                    };
+                }
+            }
+        }
+    }
+
+    /// Modal forces `φⱼᵀ F`.
+    fn modal_forces(&self) -> Vec<f64> {
+        self.deck_shapes
+            .iter()
+            .map(|s| s.iter().zip(&self.deck_rhs).map(|(a, b)| a * b).sum())
+            .collect()
+    }
+
+    /// `K⁻¹F − Φ Ω⁻² Φᵀ F` over the free DOFs.
+    fn residual_static(
+        &self,
+        llt: &Llt<usize, f64>,
+        phi: &DMatrix<f64>,
+        omega: &[f64],
+    ) -> Vec<f64> {
+        let mut u = self.rhs.clone();
+        solve(llt, &mut u);
+        let f = self.modal_forces();
+        for (j, w) in omega.iter().enumerate() {
+            let c = f[j] / (w * w);
+            let col = phi.column(j);
+            for i in 0..u.len() {
+                u[i] -= col[i] * c;
+            }
+        }
+        u
+    }
+}
+
+/// Mode type of a deck-only shape (imported models: from the vertical
+/// components and twists; lateral motion is not in the file).
+fn deck_mode_label(grid: &DeckGrid, shape: &[f64]) -> String {
+    let ns = grid.stations_m.len();
+    let ng = grid.offsets_m.len();
+    let (mut bend, mut tors, mut rest) = (0.0, 0.0, 0.0);
+    for k in 0..ns {
+        let w: Vec<f64> = (0..ng).map(|g| shape[3 * (g * ns + k)]).collect();
+        let mean = w.iter().sum::<f64>() / ng as f64;
+        let ybar = grid.offsets_m.iter().sum::<f64>() / ng as f64;
+        let syy: f64 = grid.offsets_m.iter().map(|y| (y - ybar).powi(2)).sum();
+        let b = if syy > 0.0 {
+            grid.offsets_m
+                .iter()
+                .zip(&w)
+                .map(|(y, w)| (y - ybar) * w)
+                .sum::<f64>()
+                / syy
+        } else {
+            0.0
+        };
+        let total: f64 = w.iter().map(|x| x * x).sum();
+        bend += ng as f64 * mean * mean;
+        tors += b * b * syy;
+        rest += (total - ng as f64 * mean * mean - b * b * syy).max(0.0);
+    }
+    let mix = ModeMix {
+        bending: bend,
+        torsion: tors,
+        transverse: rest,
+        lateral: 0.0,
+        longitudinal: 0.0,
+    };
+    mix.label().to_owned()
+}
+
+impl CoSimSlave for DeckBridge {
+    type Input = ContactLoads;
+    type Output = DeckResponse;
+    type Info = BridgeInfo;
+
+    fn info(&self) -> &BridgeInfo {
+        &self.info
+    }
+
+    fn state(&self) -> SlaveState {
+        self.lifecycle.state()
+    }
+
+    fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.enter_initialization()?;
+        let s = &mut self.state;
+        s.tick = start;
+        for v in [
+            &mut s.x,
+            &mut s.xd,
+            &mut s.xdd,
+            &mut s.corr,
+            &mut s.corr_rate,
+        ] {
+            v.iter_mut().for_each(|x| *x = 0.0);
+        }
+        self.update_physical();
+        Ok(StepOutcome::Ok)
+    }
+
+    fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.exit_initialization()?;
+        // At rest, unloaded history: M ẍ₀ = F₀.
+        self.assemble_loads();
+        match &self.core {
+            Core::Modal { omega, fe, .. } => {
+                self.state.xdd = self.modal_forces();
+                if let Some(ModalFe {
+                    phi,
+                    correction: Some(llt),
+                }) = fe
+                {
+                    self.state.corr = self.residual_static(llt, phi, omega);
+                }
+            }
+            Core::Direct { m, .. } => {
+                let llt = factor(&m.0, "M").map_err(SlaveError::Fatal)?;
+                let mut a = self.rhs.clone();
+                solve(&llt, &mut a);
+                self.state.xdd = a;
+            }
+            Core::Static { llt } => {
+                let mut x = self.rhs.clone();
+                solve(llt, &mut x);
+                self.state.x = x;
+            }
+        }
+        self.update_physical();
+        Ok(StepOutcome::Ok)
+    }
+
+    fn set_inputs(&mut self, input: &ContactLoads) -> Result<(), SlaveError> {
+        self.lifecycle.require_io("set_inputs")?;
+        self.loads.copy_valid_from(input);
+        Ok(())
+    }
+
+    fn get_outputs(&mut self, out: &mut DeckResponse) -> Result<(), SlaveError> {
+        self.lifecycle.require_io("get_outputs")?;
+        out.tick = self.state.tick.0;
+        out.count = self.loads.count;
+        for (i, p) in self.loads.points().iter().enumerate() {
+            match self.grid.locate(p.x_m * self.lane_factor, p.y_m) {
+                Some(loc) => {
+                    let (w, dw) = loc.sample(|q| self.d[q]);
+                    let (wd, _) = loc.sample(|q| self.dv[q]);
+                    out.deflection_m[i] = -w;
+                    out.deflection_rate_mps[i] = -(wd + p.vx_mps * self.lane_factor * dw);
+                }
+                None => {
+                    out.deflection_m[i] = 0.0;
+                    out.deflection_rate_mps[i] = 0.0;
+                }
+            }
+        }
+        out.monitor_count = self.monitors.len() as u32;
+        for (j, &(s, g)) in self.monitors.iter().enumerate() {
+            let y = self.grid.offsets_m[g];
+            out.monitor_deflection_m[j] = self
+                .grid
+                .locate(s, y)
+                .map_or(0.0, |l| -l.sample(|q| self.d[q]).0);
+            let (m, t) = self
+                .model
+                .as_ref()
+                .map_or((0.0, 0.0), |model| model.girder_forces(&self.u, g, s));
+            out.monitor_moment_nm[j] = m;
+            out.monitor_torque_nm[j] = t;
+        }
+        match &self.model {
+            Some(model) => {
+                let r = model.reactions(&self.u);
+                out.reaction_count = r.len() as u32;
+                out.reaction_n[..r.len()].copy_from_slice(&r);
+            }
+            None => out.reaction_count = 0,
+        }
+        Ok(())
+    }
+
+    fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+        self.lifecycle.begin_step(current, self.state.tick, step)?;
+        let nm = Newmark::average_acceleration(step.as_seconds());
+        self.assemble_loads();
+        match &self.core {
+            Core::Modal { omega, zeta, fe } => {
+                let f = self.modal_forces();
+                if let Some(ModalFe {
+                    phi,
+                    correction: Some(llt),
+                }) = fe
+                {
+                    let corr = self.residual_static(llt, phi, omega);
+                    let s = &mut self.state;
+                    for i in 0..corr.len() {
+                        s.corr_rate[i] = (corr[i] - s.corr[i]) / nm.dt;
+                    }
+                    s.corr = corr;
+                }
+                let s = &mut self.state;
+                for j in 0..omega.len() {
+                    let w = omega[j];
+                    let (q, qd, qdd) =
+                        nm.step_scalar(2.0 * zeta[j] * w, w * w, s.x[j], s.xd[j], s.xdd[j], f[j]);
+                    (s.x[j], s.xd[j], s.xdd[j]) = (q, qd, qdd);
+                }
+            }
+            Core::Direct { .. } => {
+                let Core::Direct {
+                    k,
+                    m,
+                    alpha,
+                    beta,
+                    factor: fac,
+                } = &mut self.core
+                else {
+                    unreachable!()
+                };
+                if fac.as_ref().map(|(t, _)| *t) != Some(step) {
+                    let model = self.model.as_ref().expect("direct has a model");
+                    let a = model.sparse_combination(1.0 + nm.a1 * *beta, nm.a0 + nm.a1 * *alpha);
+                    let llt = factor(&a, "K_eff").map_err(SlaveError::Fatal)?;
+                    *fac = Some((step, llt));
+                }
+                let s = &mut self.state;
+                let n = s.x.len();
+                let mut hm = vec![0.0; n];
+                let mut hc = vec![0.0; n];
+                for i in 0..n {
+                    (hm[i], hc[i]) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
+                }
+                // rhs = F + M hm + C hc, C = αM + βK.
+                let mut rhs = self.rhs.clone();
+                let mh: Vec<f64> = (0..n).map(|i| hm[i] + *alpha * hc[i]).collect();
+                m.mul_add(1.0, &mh, &mut rhs);
+                k.mul_add(*beta, &hc, &mut rhs);
+                solve(&fac.as_ref().expect("factored above").1, &mut rhs);
+                for i in 0..n {
+                    let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], rhs[i]);
+                    s.xd[i] = vn;
+                    s.xdd[i] = an;
+                }
+                s.x = rhs;
+            }
+            Core::Static { llt } => {
+                let mut x = self.rhs.clone();
+                solve(llt, &mut x);
+                self.state.x = x;
+                self.state.xd.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        self.state.tick = current.plus(step);
+        self.update_physical();
+        Ok(StepOutcome::Ok)
+    }
+
+    fn save_state(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.require_step_mode("save_state")?;
+        self.checkpoint.save(&self.state);
+        Ok(())
+    }
+
+    fn restore_state(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.require_step_mode("restore_state")?;
+        self.checkpoint.restore(&mut self.state)?;
+        self.update_physical();
+        Ok(())
+    }
+
+    fn terminate(&mut self) -> Result<(), SlaveError> {
+        self.lifecycle.terminate()
+    }
+}

@@ -1,0 +1,496 @@
+//! Grillage generator and the assembled 3-D frame model.
+//!
+//! Nodes sit on the deck grid ([`crate::deck::DeckGrid`]): one line per girder,
+//! a node at every station (stations at `elements_per_span` equal divisions of
+//! each span, so supports are nodes). Members:
+//! * girders — one frame member per station interval on each line, hung by
+//!   rigid links `centroid_below_deck_m` below the node plane;
+//! * slab — a transverse member between neighbouring lines at every station,
+//!   tributary width `b` (half the distance to the neighbouring stations each
+//!   side): `I = b t³/12 · 1/(1 − ν²)` (plate bending), `J = b t³/6` (the
+//!   usual grillage value, Hambly 1991 §3), `A = b t`, massless (the girders'
+//!   mass per length includes their share of slab);
+//! * cross-beams — a member between neighbouring lines at each cross-beam
+//!   station (mass as given);
+//! * bearings — at every support line and girder, vertical fixed and the
+//!   other directions as [`interfaces::BearingParams`] says, in the node's
+//!   tangent/normal frame (skew supports on a curved deck).
+//!
+//! Node frames (rows = tangent, left normal, up) are used for every node, so
+//! the nodal DOFs are `u_t, u_n, u_z, θ_t, θ_n, θ_z` and the deck quantities of
+//! [`crate::deck`] are plain DOFs: `w = u_z`, `θt = θ_t`, `θn = θ_n`.
+
+use faer::sparse::{SparseColMat, Triplet};
+use interfaces::{BridgeParams, Restraint};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use crate::deck::{DeckGrid, ROT_N, TWIST, W};
+use crate::frame::{MemberProperties, PlacedMember};
+
+/// Constrained-DOF marker.
+pub const FIXED: usize = usize::MAX;
+
+/// What a member is (for output and mode classification).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MemberKind {
+    /// Longitudinal girder on line `g`.
+    Girder(usize),
+    /// Transverse slab strip.
+    Slab,
+    /// Cross-beam / diaphragm.
+    CrossBeam,
+}
+
+/// One assembled member.
+#[derive(Clone, Debug)]
+pub struct Member {
+    /// Kind.
+    pub kind: MemberKind,
+    /// End nodes.
+    pub nodes: [usize; 2],
+    /// Geometry and transformation.
+    pub placed: PlacedMember,
+    /// Rigidities and inertia.
+    pub props: MemberProperties,
+}
+
+/// The assembled 3-D frame model of a grillage.
+#[derive(Debug)]
+pub struct FrameModel {
+    /// The deck grid (node `g · stations + k`).
+    pub grid: DeckGrid,
+    /// Members.
+    pub members: Vec<Member>,
+    /// Node DOF (6 · node + i, node frame) → free index, or [`FIXED`].
+    pub free_index: Vec<usize>,
+    /// Number of free DOFs.
+    pub n_free: usize,
+    /// Stiffness over the free DOFs (dense, for the eigen-solve), N/m.
+    pub k: DMatrix<f64>,
+    /// Consistent mass over the free DOFs, kg.
+    pub m: DMatrix<f64>,
+    /// Stiffness as sparse triplets over the free DOFs (for the direct solver).
+    pub k_triplets: Vec<(usize, usize, f64)>,
+    /// Mass as sparse triplets over the free DOFs.
+    pub m_triplets: Vec<(usize, usize, f64)>,
+    /// Per support line: `(free dof, K entry)` of the vertical bearing rows,
+    /// so `R = Σ K_rf u_f` is the line's upward reaction, N.
+    pub reaction_rows: Vec<Vec<(usize, f64)>>,
+    /// Stations of the support lines, m.
+    pub supports_m: Vec<f64>,
+    /// Per girder line: its members in station order (indices into `members`).
+    pub girder_members: Vec<Vec<usize>>,
+}
+
+/// Why a grillage could not be built.
+#[derive(thiserror::Error, Debug, Clone, PartialEq, Eq)]
+pub enum GrillageError {
+    /// `[bridge.grillage]` is missing.
+    #[error("model = \"grillage\" needs a [bridge.grillage] table")]
+    Missing,
+}
+
+impl FrameModel {
+    /// Meshes and assembles the grillage of `p` (validated parameters).
+    pub fn grillage(p: &BridgeParams) -> Result<Self, GrillageError> {
+        let g = p.grillage.as_ref().ok_or(GrillageError::Missing)?;
+        let ne = p.elements_per_span;
+        let mut stations = vec![0.0];
+        let mut support_k = vec![0usize];
+        let mut x0 = 0.0;
+        for &span in &p.spans {
+            for e in 1..=ne {
+                stations.push(if e == ne {
+                    x0 + span
+                } else {
+                    x0 + span * e as f64 / ne as f64
+                });
+            }
+            x0 += span;
+            support_k.push(stations.len() - 1);
+        }
+        let mut girders: Vec<_> = g.girders.iter().collect();
+        girders.sort_by(|a, b| a.offset_m.total_cmp(&b.offset_m));
+        let grid = DeckGrid {
+            stations_m: stations.clone(),
+            offsets_m: girders.iter().map(|g| g.offset_m).collect(),
+            radius_m: g.radius_m,
+        };
+        let n_nodes = grid.nodes();
+        let ns = stations.len();
+        // Node positions and frames.
+        let mut pos = Vec::with_capacity(n_nodes);
+        let mut frame = Vec::with_capacity(n_nodes);
+        for &y in &grid.offsets_m {
+            for &s in &stations {
+                let (x, yy) = grid.plan(s, y);
+                let (tx, ty) = grid.tangent(s);
+                pos.push(Vector3::new(x, yy, 0.0));
+                frame.push(Matrix3::new(tx, ty, 0.0, -ty, tx, 0.0, 0.0, 0.0, 1.0));
+            }
+        }
+        let mut members = Vec::new();
+        let mut girder_members = vec![Vec::new(); girders.len()];
+        let place = |a: usize, b: usize, ea: Vector3<f64>, eb: Vector3<f64>| {
+            PlacedMember::new(&pos[a], &pos[b], &ea, &eb, &frame[a], &frame[b])
+        };
+        for (gi, gd) in girders.iter().enumerate() {
+            let props = MemberProperties::from_section(&gd.section);
+            let e = Vector3::new(0.0, 0.0, -gd.centroid_below_deck_m);
+            for k in 0..ns - 1 {
+                let (a, b) = (grid.node(gi, k), grid.node(gi, k + 1));
+                girder_members[gi].push(members.len());
+                members.push(Member {
+                    kind: MemberKind::Girder(gi),
+                    nodes: [a, b],
+                    placed: place(a, b, e, e),
+                    props,
+                });
+            }
+        }
+        if let Some(slab) = &g.slab {
+            let gs = slab.e_pa / (2.0 * (1.0 + slab.poisson));
+            let t = slab.thickness_m;
+            for k in 0..ns {
+                let left = if k > 0 {
+                    stations[k] - stations[k - 1]
+                } else {
+                    0.0
+                };
+                let right = if k + 1 < ns {
+                    stations[k + 1] - stations[k]
+                } else {
+                    0.0
+                };
+                let b = 0.5 * (left + right);
+                let props = MemberProperties {
+                    ea: slab.e_pa * b * t,
+                    ei_vertical: slab.e_pa * b * t.powi(3) / 12.0 / (1.0 - slab.poisson.powi(2)),
+                    ei_lateral: slab.e_pa * t * b.powi(3) / 12.0,
+                    gj: gs * b * t.powi(3) / 6.0,
+                    mass_per_length: 0.0,
+                    polar_mass: 0.0,
+                };
+                for gi in 0..girders.len().saturating_sub(1) {
+                    let (a, bn) = (grid.node(gi, k), grid.node(gi + 1, k));
+                    members.push(Member {
+                        kind: MemberKind::Slab,
+                        nodes: [a, bn],
+                        placed: place(a, bn, Vector3::zeros(), Vector3::zeros()),
+                        props,
+                    });
+                }
+            }
+        }
+        if let Some(x) = &g.cross_beams {
+            let props = MemberProperties::from_section(&x.section);
+            let length = grid.length_m();
+            let wanted: Vec<f64> = match x.count {
+                Some(n) => (0..n).map(|i| length * i as f64 / (n - 1) as f64).collect(),
+                None => x.stations_m.clone(),
+            };
+            let mut ks: Vec<usize> = wanted
+                .iter()
+                .map(|&s| {
+                    (0..ns)
+                        .min_by(|&a, &b| {
+                            (stations[a] - s).abs().total_cmp(&(stations[b] - s).abs())
+                        })
+                        .expect("stations")
+                })
+                .collect();
+            ks.dedup();
+            for k in ks {
+                for gi in 0..girders.len() - 1 {
+                    let (a, b) = (grid.node(gi, k), grid.node(gi + 1, k));
+                    let (ea, eb) = (
+                        Vector3::new(0.0, 0.0, -girders[gi].centroid_below_deck_m),
+                        Vector3::new(0.0, 0.0, -girders[gi + 1].centroid_below_deck_m),
+                    );
+                    members.push(Member {
+                        kind: MemberKind::CrossBeam,
+                        nodes: [a, b],
+                        placed: place(a, b, ea, eb),
+                        props,
+                    });
+                }
+            }
+        }
+        // Restraints.
+        let bearings = g.bearings_for(support_k.len());
+        let mut restrained = vec![None; 6 * n_nodes];
+        for (line, (&k, b)) in support_k.iter().zip(&bearings).enumerate() {
+            for gi in 0..girders.len() {
+                let n = grid.node(gi, k);
+                restrained[6 * n + 2] = Some(line);
+                if b.longitudinal == Restraint::Fixed {
+                    restrained[6 * n] = Some(usize::MAX);
+                }
+                if b.lateral == Restraint::Fixed {
+                    restrained[6 * n + 1] = Some(usize::MAX);
+                }
+                if b.torsion == Restraint::Fixed {
+                    restrained[6 * n + 3] = Some(usize::MAX);
+                }
+            }
+        }
+        let mut free_index = vec![FIXED; 6 * n_nodes];
+        let mut n_free = 0;
+        for (d, slot) in free_index.iter_mut().enumerate() {
+            if restrained[d].is_none() {
+                *slot = n_free;
+                n_free += 1;
+            }
+        }
+        let mut k = DMatrix::zeros(n_free, n_free);
+        let mut m = DMatrix::zeros(n_free, n_free);
+        let mut k_triplets = Vec::new();
+        let mut m_triplets = Vec::new();
+        let mut reaction_rows = vec![Vec::new(); support_k.len()];
+        for mem in &members {
+            let (ke, me) = mem.placed.matrices(&mem.props);
+            let dofs: Vec<usize> = (0..12).map(|i| 6 * mem.nodes[i / 6] + i % 6).collect();
+            for a in 0..12 {
+                let fa = free_index[dofs[a]];
+                for b in 0..12 {
+                    let fb = free_index[dofs[b]];
+                    if fb == FIXED {
+                        continue;
+                    }
+                    if fa == FIXED {
+                        if let Some(line) = restrained[dofs[a]].filter(|&l| l != usize::MAX) {
+                            if ke[(a, b)] != 0.0 {
+                                reaction_rows[line].push((fb, ke[(a, b)]));
+                            }
+                        }
+                        continue;
+                    }
+                    k[(fa, fb)] += ke[(a, b)];
+                    m[(fa, fb)] += me[(a, b)];
+                    if ke[(a, b)] != 0.0 {
+                        k_triplets.push((fa, fb, ke[(a, b)]));
+                    }
+                    if me[(a, b)] != 0.0 {
+                        m_triplets.push((fa, fb, me[(a, b)]));
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            grid,
+            members,
+            free_index,
+            n_free,
+            k,
+            m,
+            k_triplets,
+            m_triplets,
+            reaction_rows,
+            supports_m: support_k.iter().map(|&k| stations[k]).collect(),
+            girder_members,
+        })
+    }
+
+    /// Free index of nodal deck quantity `q` (node · 3 + {W, TWIST, ROT_N}).
+    #[must_use]
+    pub fn deck_dof(&self, q: usize) -> usize {
+        let (node, what) = (q / 3, q % 3);
+        let local = match what {
+            W => 2,
+            TWIST => 3,
+            ROT_N => 4,
+            _ => unreachable!("three deck quantities"),
+        };
+        self.free_index[6 * node + local]
+    }
+
+    /// Value of a free-DOF field at a node DOF (0 where restrained).
+    #[inline]
+    #[must_use]
+    pub fn at(&self, u: &[f64], node_dof: usize) -> f64 {
+        match self.free_index[node_dof] {
+            FIXED => 0.0,
+            f => u[f],
+        }
+    }
+
+    /// Sparse `a·K + b·M` over the free DOFs.
+    #[must_use]
+    pub fn sparse_combination(&self, a: f64, b: f64) -> SparseColMat<usize, f64> {
+        let mut t: Vec<Triplet<usize, usize, f64>> = self
+            .k_triplets
+            .iter()
+            .map(|&(i, j, v)| Triplet::new(i, j, a * v))
+            .collect();
+        t.extend(
+            self.m_triplets
+                .iter()
+                .map(|&(i, j, v)| Triplet::new(i, j, b * v)),
+        );
+        SparseColMat::try_new_from_triplets(self.n_free, self.n_free, &t)
+            .expect("triplets are in range")
+    }
+
+    /// Local end DOFs of member `i` from a free-DOF field.
+    #[must_use]
+    pub fn member_local(&self, i: usize, u: &[f64]) -> [f64; 12] {
+        let mem = &self.members[i];
+        let mut nodal = [0.0; 12];
+        for (j, v) in nodal.iter_mut().enumerate() {
+            *v = self.at(u, 6 * mem.nodes[j / 6] + j % 6);
+        }
+        mem.placed.local(&nodal)
+    }
+
+    /// Girder `g`'s sagging moment (N·m) and torque (N·m, right-hand about
+    /// the direction of increasing s) at station `s`, from the member's own
+    /// Hermite curvature (`M = EI w″`, averaged over the two members at a
+    /// node) and twist rate (`T = GJ Δθx / L`).
+    #[must_use]
+    pub fn girder_forces(&self, u: &[f64], g: usize, s: f64) -> (f64, f64) {
+        let st = &self.grid.stations_m;
+        if !(0.0..=self.grid.length_m()).contains(&s) {
+            return (0.0, 0.0);
+        }
+        let k = match st.partition_point(|&x| x <= s) {
+            0 => 0,
+            i => (i - 1).min(st.len() - 2),
+        };
+        let eval = |k: usize, xi: f64| {
+            let i = self.girder_members[g][k];
+            let mem = &self.members[i];
+            let d = self.member_local(i, u);
+            let l = mem.placed.length;
+            let (_, _, ddn) = crate::beam::hermite(xi, l);
+            // Vertical plane: (w1, w1′ = −θy1, w2, w2′ = −θy2).
+            let curv = ddn[0] * d[2] - ddn[1] * d[4] + ddn[2] * d[8] - ddn[3] * d[10];
+            (
+                mem.props.ei_vertical * curv,
+                mem.props.gj * (d[9] - d[3]) / l,
+            )
+        };
+        let xi = ((s - st[k]) / (st[k + 1] - st[k])).clamp(0.0, 1.0);
+        let here = eval(k, xi);
+        // At an interior node, average the members on both sides.
+        let node = st.partition_point(|&x| x < s - 1e-9);
+        if node > 0 && node < st.len() - 1 && (st[node] - s).abs() < 1e-9 {
+            let left = eval(node - 1, 1.0);
+            let right = eval(node, 0.0);
+            return (0.5 * (left.0 + right.0), 0.5 * (left.1 + right.1));
+        }
+        here
+    }
+
+    /// Upward reaction of each support line, N.
+    #[must_use]
+    pub fn reactions(&self, u: &[f64]) -> Vec<f64> {
+        self.reaction_rows
+            .iter()
+            .map(|row| row.iter().map(|&(j, kv)| kv * u[j]).sum())
+            .collect()
+    }
+
+    /// Total mass of the model (rigid vertical translation), kg.
+    #[must_use]
+    pub fn total_mass_kg(&self) -> f64 {
+        self.members
+            .iter()
+            .map(|m| m.props.mass_per_length * m.placed.length)
+            .sum()
+    }
+}
+
+/// Energy fractions of a mode shape (free-DOF vector) by motion type, from the
+/// diagonal of the mass matrix: vertical bending (the cross-section's mean
+/// vertical motion), torsion (its rotation: the linear part of the girders'
+/// vertical motion across the deck plus the girders' twist), transverse
+/// distortion (the rest of the vertical motion), lateral and longitudinal.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ModeMix {
+    /// Vertical bending fraction.
+    pub bending: f64,
+    /// Torsion fraction.
+    pub torsion: f64,
+    /// Transverse deck distortion fraction.
+    pub transverse: f64,
+    /// Lateral (horizontal, across) fraction.
+    pub lateral: f64,
+    /// Longitudinal fraction.
+    pub longitudinal: f64,
+}
+
+impl ModeMix {
+    /// The dominant type: `vertical bending`, `torsion`, `lateral`,
+    /// `longitudinal`, `transverse`, or `bending-torsion` when both exceed 30 %.
+    #[must_use]
+    pub fn label(&self) -> &'static str {
+        if self.bending > 0.3 && self.torsion > 0.3 {
+            return "bending-torsion";
+        }
+        let c = [
+            (self.bending, "vertical bending"),
+            (self.torsion, "torsion"),
+            (self.transverse, "transverse"),
+            (self.lateral, "lateral"),
+            (self.longitudinal, "longitudinal"),
+        ];
+        c.iter()
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or("mixed", |x| x.1)
+    }
+
+    /// Classifies mode `phi` of `model`.
+    #[must_use]
+    pub fn of(model: &FrameModel, phi: &[f64]) -> Self {
+        let md = |node_dof: usize| match model.free_index[node_dof] {
+            FIXED => (0.0, 0.0),
+            f => (model.m[(f, f)], phi[f]),
+        };
+        let grid = &model.grid;
+        let (mut mix, mut total) = (Self::default(), 0.0);
+        for k in 0..grid.stations_m.len() {
+            // Weighted least squares w_g ≈ a + b (y_g − ȳ) over the lines.
+            let pts: Vec<(f64, f64, f64)> = (0..grid.offsets_m.len())
+                .map(|g| {
+                    let (m, w) = md(6 * grid.node(g, k) + 2);
+                    (grid.offsets_m[g], m, w)
+                })
+                .collect();
+            let msum: f64 = pts.iter().map(|p| p.1).sum();
+            let vert: f64 = pts.iter().map(|p| p.1 * p.2 * p.2).sum();
+            if msum > 0.0 {
+                let ybar = pts.iter().map(|p| p.1 * p.0).sum::<f64>() / msum;
+                let a = pts.iter().map(|p| p.1 * p.2).sum::<f64>() / msum;
+                let syy: f64 = pts.iter().map(|p| p.1 * (p.0 - ybar).powi(2)).sum();
+                let b = if syy > 0.0 {
+                    pts.iter().map(|p| p.1 * (p.0 - ybar) * p.2).sum::<f64>() / syy
+                } else {
+                    0.0
+                };
+                let eb = msum * a * a;
+                let et = b * b * syy;
+                mix.bending += eb;
+                mix.torsion += et;
+                mix.transverse += (vert - eb - et).max(0.0);
+            }
+            for g in 0..grid.offsets_m.len() {
+                let n = grid.node(g, k);
+                let (mt, ut) = md(6 * n);
+                let (mn, un) = md(6 * n + 1);
+                let (mr, rt) = md(6 * n + 3);
+                mix.longitudinal += mt * ut * ut;
+                mix.lateral += mn * un * un;
+                mix.torsion += mr * rt * rt;
+            }
+        }
+        total += mix.bending + mix.torsion + mix.transverse + mix.lateral + mix.longitudinal;
+        if total > 0.0 {
+            mix.bending /= total;
+            mix.torsion /= total;
+            mix.transverse /= total;
+            mix.lateral /= total;
+            mix.longitudinal /= total;
+        }
+        mix
+    }
+}
