@@ -81,25 +81,8 @@ impl BeamModel {
     /// Meshes and assembles the beam. Parameters must have passed validation.
     #[must_use]
     pub fn new(p: &BridgeParams) -> Self {
-        let ne = p.elements_per_span;
-        let mut nodes_x = vec![0.0];
-        let mut supports_x = vec![0.0];
-        let mut support_nodes = vec![0usize];
-        let mut x0 = 0.0;
-        for &span in &p.spans {
-            for e in 1..=ne {
-                // Node positions from the span start, not accumulated increments,
-                // so supports sit exactly at the span ends.
-                nodes_x.push(if e == ne {
-                    x0 + span
-                } else {
-                    x0 + span * e as f64 / ne as f64
-                });
-            }
-            x0 += span;
-            supports_x.push(x0);
-            support_nodes.push(nodes_x.len() - 1);
-        }
+        let (nodes_x, support_nodes) = span_stations(&p.spans, p.elements_per_span);
+        let supports_x: Vec<f64> = support_nodes.iter().map(|&k| nodes_x[k]).collect();
         let n_nodes = nodes_x.len();
         let mut free_index = vec![FIXED; 2 * n_nodes];
         let mut n_free = 0;
@@ -241,6 +224,28 @@ impl BeamModel {
             }
         }
     }
+}
+
+/// Stations of `ne` equal elements per span and the indices of the support
+/// stations (the span ends). Positions are computed from each span's start,
+/// not by accumulating increments, so supports sit exactly at the span ends.
+#[must_use]
+pub fn span_stations(spans: &[f64], ne: usize) -> (Vec<f64>, Vec<usize>) {
+    let mut stations = vec![0.0];
+    let mut supports = vec![0usize];
+    let mut x0 = 0.0;
+    for &span in spans {
+        for e in 1..=ne {
+            stations.push(if e == ne {
+                x0 + span
+            } else {
+                x0 + span * e as f64 / ne as f64
+            });
+        }
+        x0 += span;
+        supports.push(stations.len() - 1);
+    }
+    (stations, supports)
 }
 
 /// Hermite cubic shape functions on an element of length `l` at `ξ ∈ [0, 1]`:

@@ -94,21 +94,7 @@ impl FrameModel {
     /// Meshes and assembles the grillage of `p` (validated parameters).
     pub fn grillage(p: &BridgeParams) -> Result<Self, GrillageError> {
         let g = p.grillage.as_ref().ok_or(GrillageError::Missing)?;
-        let ne = p.elements_per_span;
-        let mut stations = vec![0.0];
-        let mut support_k = vec![0usize];
-        let mut x0 = 0.0;
-        for &span in &p.spans {
-            for e in 1..=ne {
-                stations.push(if e == ne {
-                    x0 + span
-                } else {
-                    x0 + span * e as f64 / ne as f64
-                });
-            }
-            x0 += span;
-            support_k.push(stations.len() - 1);
-        }
+        let (stations, support_k) = crate::beam::span_stations(&p.spans, p.elements_per_span);
         let mut girders: Vec<_> = g.girders.iter().collect();
         girders.sort_by(|a, b| a.offset_m.total_cmp(&b.offset_m));
         let grid = DeckGrid {
