@@ -40,8 +40,9 @@ pub use grillage::{
     SlabParams,
 };
 pub use params::{
-    BridgeConfig, BridgeKind, BridgeParams, BridgeSolver, ContactModel, ContactParams, ParamError,
-    ProfileKind, RoadParams, TrackCorrelation, VehicleConfig, VehicleModel, GRAVITY_MPS2,
+    BridgeConfig, BridgeKind, BridgeParams, BridgeSolver, ContactModel, ContactParams, FmuContact,
+    FmuParams, ParamError, ProfileKind, RoadParams, TrackCorrelation, VehicleConfig, VehicleModel,
+    GRAVITY_MPS2,
 };
 pub use slave::{
     BridgeInfo, BridgeSlave, Checkpoint, CoSimSlave, ContactLayout, Lifecycle, SlaveError,

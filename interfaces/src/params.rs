@@ -735,6 +735,57 @@ pub enum VehicleModel {
     /// A 20 t two-axle truck as a `truck-3d`.
     #[serde(rename = "two-axle-20t")]
     TwoAxle20t(Hs2044Params),
+    /// A third-party (or vbi-exported) FMI 3.0 Co-Simulation FMU, hosted by vehicle-proc.
+    Fmu(FmuParams),
+}
+
+/// `[vehicle] model = "fmu"`: an FMI 3.0 Co-Simulation FMU as the vehicle.
+///
+/// The FMU sees the **surface** under each contact point — road profile
+/// plus deck, `elevation = r − w` (m, up positive) and its total time
+/// derivative along the path (m/s) — and returns the contact force (N,
+/// downward positive, gravity included). Inputs set before `fmi3DoStep(t, h)`
+/// are the surface at `t + h` (the end of the step: implicit coupling), and
+/// inputs set before `fmi3EnterInitializationMode` are the surface the vehicle
+/// starts in equilibrium on.
+///
+/// Naming convention (used when `contacts` is empty), contact `i = 0, 1, …`:
+/// inputs `elevation_<i>`, `elevation_rate_<i>`; output `force_<i>`;
+/// constant outputs `x_offset_<i>` (m from the front axle, negative rearward),
+/// `y_<i>` (m from the vehicle centreline, positive left) and Int32
+/// constants `axle_<i>`, `wheel_<i>`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FmuParams {
+    /// Path of the `.fmu` file (relative to the scenario).
+    pub fmu: String,
+    /// Values for the FMU's parameters, by variable name.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub parameters: std::collections::BTreeMap<String, f64>,
+    /// Explicit mapping of FMU variables to contact points (instead of the naming convention).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contacts: Vec<FmuContact>,
+}
+
+/// One contact point of an FMU vehicle, mapped by variable names.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FmuContact {
+    /// Position behind the front axle, m (0 or negative).
+    pub x_offset_m: f64,
+    /// Lateral position from the vehicle centreline, m (positive left).
+    #[serde(default)]
+    pub y_m: f64,
+    /// Axle index (front = 0).
+    #[serde(default)]
+    pub axle: u32,
+    /// Input variable: surface elevation, m.
+    pub elevation: String,
+    /// Input variable: surface elevation rate, m/s (optional).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub elevation_rate: Option<String>,
+    /// Output variable: contact force, N, downward positive.
+    pub force: String,
 }
 
 impl VehicleModel {
@@ -765,6 +816,7 @@ impl VehicleModel {
             VehicleModel::HalfCar(_) => "half-car",
             VehicleModel::ThreeAxle34t(_) => "three-axle-34t",
             VehicleModel::TwoAxle20t(_) => "two-axle-20t",
+            VehicleModel::Fmu(_) => "fmu",
         }
     }
 
@@ -847,6 +899,34 @@ impl VehicleModel {
                 c.extend(inner);
                 c.positive("front_distance", p.front_distance, "m");
                 c.positive("rear_distance", p.rear_distance, "m");
+            }
+            VehicleModel::Fmu(p) => {
+                if p.fmu.trim().is_empty() {
+                    c.fail(
+                        "fmu",
+                        "\"\"".into(),
+                        "the path of an FMI 3.0 .fmu file".into(),
+                    );
+                }
+                for (k, v) in &p.parameters {
+                    if !v.is_finite() {
+                        c.fail(
+                            &format!("parameters.{k}"),
+                            format!("{v}"),
+                            "a finite number".into(),
+                        );
+                    }
+                }
+                for (i, m) in p.contacts.iter().enumerate() {
+                    c.range(
+                        &format!("contacts[{i}].x_offset_m"),
+                        m.x_offset_m,
+                        -100.0,
+                        0.0,
+                        false,
+                        "m behind the front axle",
+                    );
+                }
             }
         }
         c.finish()

@@ -175,6 +175,10 @@ pub struct VehicleInfo {
     pub wheelbase_m: f64,
     /// Undamped natural frequencies on a rigid road, Hz, ascending.
     pub frequencies_hz: Vec<f64>,
+    /// Whether the vehicle can save and restore its state (`save_state` /
+    /// `restore_state`): needed for implicit (iterative) coupling.
+    #[serde(default = "yes")]
+    pub can_save_state: bool,
 }
 
 /// Description of a bridge slave.
@@ -205,6 +209,10 @@ pub struct BridgeInfo {
     /// Horizontal radius of the reference line, m (`None` = straight).
     #[serde(default)]
     pub radius_m: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Lifecycle bookkeeping shared by slave implementations: checks that each call

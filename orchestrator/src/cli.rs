@@ -39,6 +39,61 @@ pub enum Command {
     /// Vehicle information: DOFs, masses, static loads, modes.
     #[command(subcommand)]
     Vehicle(VehicleCommand),
+    /// FMI 3.0: export a vehicle as a Co-Simulation FMU, inspect or run an FMU.
+    #[command(subcommand)]
+    Fmu(FmuCommand),
+}
+
+/// `vbi fmu …`.
+#[derive(Debug, Subcommand)]
+pub enum FmuCommand {
+    /// Export the scenario's vehicle as an FMI 3.0 Co-Simulation FMU.
+    Export(FmuExportArgs),
+    /// Describe an FMU: model, state support, contacts, parameters.
+    Info(FmuInfoArgs),
+    /// Run an FMU standalone on a CSV of inputs (FMPy's call sequence) and
+    /// write its outputs as CSV.
+    Simulate(FmuSimulateArgs),
+}
+
+/// `vbi fmu export`.
+#[derive(Debug, Args)]
+pub struct FmuExportArgs {
+    /// Scenario whose `[vehicle]` (and `[contact]`) is exported.
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The `.fmu` file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Declare and implement no FMU-state support (for testing importers).
+    #[arg(long)]
+    pub without_state: bool,
+}
+
+/// `vbi fmu info`.
+#[derive(Debug, Args)]
+pub struct FmuInfoArgs {
+    /// The `.fmu` file.
+    pub fmu: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `vbi fmu simulate`.
+#[derive(Debug, Args)]
+pub struct FmuSimulateArgs {
+    /// The `.fmu` file.
+    pub fmu: PathBuf,
+    /// CSV with a `time` column and one column per FMU input (header = variable names).
+    #[arg(long)]
+    pub inputs: PathBuf,
+    /// Output variables to record (default: every `force_<i>` of the naming convention).
+    #[arg(long = "output", value_name = "NAME")]
+    pub outputs: Vec<String>,
+    /// The CSV to write (`time` then the outputs, at every input row time).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `vbi vehicle …`.
@@ -318,6 +373,9 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Sweep(a) => cmd_sweep(&a),
         Command::Code(a) => cmd_code(&a),
         Command::Vehicle(VehicleCommand::Info(a)) => cmd_vehicle_info(&a),
+        Command::Fmu(FmuCommand::Export(a)) => cmd_fmu_export(&a),
+        Command::Fmu(FmuCommand::Info(a)) => cmd_fmu_info(&a),
+        Command::Fmu(FmuCommand::Simulate(a)) => cmd_fmu_simulate(&a),
     }
 }
 
@@ -798,10 +856,14 @@ fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
     use interfaces::CoSimSlave;
     let s = load(a)?;
     let plan = RunPlan::new(&s);
-    let v = vehicle_proc::BuiltinVehicle::new(&plan.vehicle)
+    let v = vehicle_proc::Vehicle::new(&plan.vehicle)
         .map_err(|e| run::RunError::Transport(e.into()))?;
     let info = v.info();
-    let modes = v.model().modes();
+    let modes = match &v {
+        vehicle_proc::Vehicle::Builtin(b) => b.model().modes(),
+        // An FMU's modes are not known to vbi.
+        vehicle_proc::Vehicle::Fmu(_) => Vec::new(),
+    };
     if a.json {
         let j = serde_json::json!({
             "model": info.model,
@@ -836,5 +898,176 @@ fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
             println!("  {f:>9.4} Hz  {d}");
         }
     }
+    Ok(())
+}
+
+/// The FMU shared library: `$VBI_FMU_LIBRARY`, or `libvbi_vehicle.so` next to
+/// `vbi` (cargo puts it there with `cargo build`, and in `deps/` when it is
+/// built as a dependency, e.g. by `cargo test`).
+fn fmu_library() -> PathBuf {
+    if let Some(p) = std::env::var_os("VBI_FMU_LIBRARY") {
+        return PathBuf::from(p);
+    }
+    let dir = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+        .unwrap_or_default();
+    let here = dir.join("libvbi_vehicle.so");
+    let deps = dir.join("deps").join("libvbi_vehicle.so");
+    // The newer of the two (a `cargo test` after an old `cargo build`
+    // refreshes only `deps/`).
+    let mtime = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    match (mtime(&here), mtime(&deps)) {
+        (Some(a), Some(b)) if b > a => deps,
+        (None, Some(_)) => deps,
+        _ => here,
+    }
+}
+
+fn fmu_error(e: impl std::fmt::Display) -> CliError {
+    CliError::Usage(e.to_string())
+}
+
+fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
+    let s = load(&a.scenario)?;
+    if matches!(s.vehicle, interfaces::VehicleModel::Fmu(_)) {
+        return Err(CliError::Usage(
+            "the scenario's vehicle is already an FMU".into(),
+        ));
+    }
+    // Built-in 3-D trucks are exported from their description, so that every
+    // body, axle and wheel parameter is an FMU parameter.
+    let model = s
+        .vehicle
+        .truck_3d()
+        .map_or_else(|| s.vehicle.clone(), interfaces::VehicleModel::Truck3d);
+    let spec = vehicle_proc::fmu::layout::FmuSpec {
+        model,
+        contact: s.contact.clone(),
+        gravity_mps2: interfaces::GRAVITY_MPS2,
+        can_get_and_set_state: !a.without_state,
+    };
+    let layout =
+        vehicle_proc::fmu::package::export(&spec, &fmu_library(), &a.out).map_err(fmu_error)?;
+    if a.scenario.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "fmu": a.out.display().to_string(),
+                "model": spec.model.name(),
+                "contacts": layout.contacts.len(),
+                "parameters": layout.parameters.iter().map(|p| &p.name).collect::<Vec<_>>(),
+                "instantiation_token": layout.token,
+            })
+        );
+    } else {
+        println!(
+            "wrote {} (FMI 3.0 Co-Simulation, {} vehicle, {} contacts, {} parameters, FMU state {})",
+            a.out.display(),
+            spec.model.name(),
+            layout.contacts.len(),
+            layout.parameters.len(),
+            if a.without_state { "not supported" } else { "get/set/serialize" }
+        );
+    }
+    Ok(())
+}
+
+fn cmd_fmu_info(a: &FmuInfoArgs) -> Result<(), CliError> {
+    let s = vehicle_proc::fmu::host::summary(&a.fmu).map_err(fmu_error)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&s).expect("serialisable"));
+    } else {
+        println!(
+            "{}: {}, FMU state {}, {} contacts, {} parameters",
+            a.fmu.display(),
+            s.model_name,
+            if s.can_get_and_set_fmu_state {
+                "supported"
+            } else {
+                "NOT supported (explicit coupling only)"
+            },
+            s.contacts.len(),
+            s.parameters.len()
+        );
+        for (i, (x, y)) in s.contacts.iter().enumerate() {
+            println!("  contact {i}: x = {x:+.3} m, y = {y:+.3} m");
+        }
+        for p in &s.parameters {
+            println!("  parameter {p}");
+        }
+    }
+    Ok(())
+}
+
+fn cmd_fmu_simulate(a: &FmuSimulateArgs) -> Result<(), CliError> {
+    let io = |path: &PathBuf| {
+        let path = path.clone();
+        move |source| CliError::Io {
+            path: path.clone(),
+            source,
+        }
+    };
+    let text = std::fs::read_to_string(&a.inputs).map_err(io(&a.inputs))?;
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with('#'));
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| CliError::Usage(format!("{}: empty", a.inputs.display())))?
+        .split(',')
+        .map(|c| c.trim().to_owned())
+        .collect();
+    if header.first().map(String::as_str) != Some("time") {
+        return Err(CliError::Usage(format!(
+            "{}: the first column must be `time`",
+            a.inputs.display()
+        )));
+    }
+    let mut table = Vec::new();
+    for (k, l) in lines.enumerate() {
+        let row: Result<Vec<f64>, _> = l.split(',').map(|c| c.trim().parse::<f64>()).collect();
+        let row = row.map_err(|e| {
+            CliError::Usage(format!("{}: data row {}: {e}", a.inputs.display(), k + 1))
+        })?;
+        if row.len() != header.len() {
+            return Err(CliError::Usage(format!(
+                "{}: data row {} has {} values, the header {}",
+                a.inputs.display(),
+                k + 1,
+                row.len(),
+                header.len()
+            )));
+        }
+        table.push(row);
+    }
+    let outputs = if a.outputs.is_empty() {
+        let s = vehicle_proc::fmu::host::summary(&a.fmu).map_err(fmu_error)?;
+        (0..s.contacts.len())
+            .map(|i| format!("force_{i}"))
+            .collect()
+    } else {
+        a.outputs.clone()
+    };
+    let rows = vehicle_proc::fmu::host::simulate_standalone(
+        &a.fmu,
+        &Default::default(),
+        &header[1..],
+        &outputs,
+        &table,
+    )
+    .map_err(fmu_error)?;
+    let mut out = String::from("time");
+    for o in &outputs {
+        out.push(',');
+        out.push_str(o);
+    }
+    out.push('\n');
+    for r in rows {
+        let cells: Vec<String> = r.iter().map(|x| format!("{x:?}")).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    std::fs::write(&a.out, out).map_err(io(&a.out))?;
     Ok(())
 }

@@ -76,6 +76,13 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
             ),
         )));
     }
+    if matches!(s.vehicle, interfaces::VehicleModel::Fmu(_)) {
+        return Err(RunError::Transport(TransportError::Vehicle(
+            vehicle_proc::BuildError::Fmu(
+                "--monolithic assembles built-in vehicles only; an FMU's equations are not available".into(),
+            ),
+        )));
+    }
     let bridge = BeamBridge::new(&plan.bridge).map_err(TransportError::from)?;
     let vehicle_slave = BuiltinVehicle::new(&plan.vehicle).map_err(TransportError::from)?;
     let road = build_road(&plan.vehicle.road, plan.vehicle.path_m)

@@ -56,10 +56,10 @@ impl RunPlan {
         let steps = (s.duration_s() / step.as_seconds()).ceil().max(1.0) as u64;
         let start = -s.run.approach_length;
         let travelled = s.run.speed_mps() * steps as f64 * step.as_seconds();
-        let wheelbase = crate::scenario::vehicle_length_m(&s.vehicle);
+        let wheelbase = s.vehicle_length_m();
         Self {
             vehicle: VehicleConfig {
-                model: s.vehicle.clone(),
+                model: s.resolved_vehicle(),
                 speed_mps: s.run.speed_mps(),
                 front_axle_start_m: start,
                 gravity_mps2: GRAVITY_MPS2,

@@ -124,6 +124,9 @@ pub struct Scenario {
     /// Imported modal model: the lateral offsets of its deck lines, m (read at load).
     #[serde(skip)]
     pub imported_lines_m: Vec<f64>,
+    /// FMU vehicle: front-to-rear contact distance, m (read at load).
+    #[serde(skip)]
+    pub fmu_length_m: f64,
 }
 
 impl Scenario {
@@ -169,6 +172,30 @@ impl Scenario {
                 }),
             }
             errors.extend(scenario.check_lane());
+        }
+        if errors.is_empty() {
+            if let VehicleModel::Fmu(p) = &scenario.resolved_vehicle() {
+                match vehicle_proc::fmu::fmu_contacts(p) {
+                    Ok((contacts, can_state)) => {
+                        scenario.fmu_length_m = contacts.iter().map(|c| -c.0).fold(0.0, f64::max);
+                        if !can_state && scenario.coupling.scheme.name() != "explicit" {
+                            errors.push(ParamError {
+                                key: "coupling.scheme".into(),
+                                value: format!("\"{}\"", scenario.coupling.scheme.name()),
+                                allowed: format!(
+                                    "the FMU `{}` cannot save and restore its state (canGetAndSetFMUState is not true), which iterative coupling needs for its rollbacks; use \"explicit\"",
+                                    p.fmu
+                                ),
+                            });
+                        }
+                    }
+                    Err(e) => errors.push(ParamError {
+                        key: "vehicle.fmu".into(),
+                        value: format!("{:?}", p.fmu),
+                        allowed: e.to_string(),
+                    }),
+                }
+            }
         }
         if errors.is_empty() {
             Ok(scenario)
@@ -329,6 +356,27 @@ impl Scenario {
         b
     }
 
+    /// The vehicle with a relative `fmu` path resolved against the scenario's directory.
+    #[must_use]
+    pub fn resolved_vehicle(&self) -> VehicleModel {
+        let mut v = self.vehicle.clone();
+        if let (VehicleModel::Fmu(p), Some(base)) = (&mut v, &self.base_dir) {
+            if Path::new(&p.fmu).is_relative() {
+                p.fmu = base.join(&p.fmu).to_string_lossy().into_owned();
+            }
+        }
+        v
+    }
+
+    /// Front-to-rear axle distance, m.
+    #[must_use]
+    pub fn vehicle_length_m(&self) -> f64 {
+        match self.vehicle {
+            VehicleModel::Fmu(_) => self.fmu_length_m,
+            ref v => vehicle_length_m(v),
+        }
+    }
+
     /// The road with a relative `file` resolved against the scenario's directory.
     #[must_use]
     pub fn resolved_road(&self) -> RoadParams {
@@ -345,7 +393,7 @@ impl Scenario {
     /// Simulated duration, s: approach + bridge + vehicle length, then free vibration.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        let wheelbase = vehicle_length_m(&self.vehicle);
+        let wheelbase = self.vehicle_length_m();
         (self.run.approach_length + self.bridge.length_m() + wheelbase) / self.run.speed_mps()
             + self.run.free_vibration
     }

@@ -241,6 +241,9 @@ fn scale_vehicle_mass(s: &mut Scenario, k: f64) {
             t.axles.iter_mut().for_each(|a| a.unsprung_mass *= k);
             s.vehicle = V::Truck3d(t);
         }
+        // An FMU's masses are its own parameters: sweep them by name
+        // (`vehicle.parameters."vehicle.sprung_mass"`) instead.
+        V::Fmu(_) => {}
     }
 }
 
@@ -900,7 +903,7 @@ pub fn analyse(out: &Path, sweep: Option<&SweepFile>, base: &Path) -> Result<Ana
         .and_then(|sc| {
             let plan = RunPlan::new(&sc);
             let b = bridge_proc::Bridge::new(&plan.bridge).ok()?;
-            let v = vehicle_proc::BuiltinVehicle::new(&plan.vehicle).ok()?;
+            let v = vehicle_proc::Vehicle::new(&plan.vehicle).ok()?;
             use interfaces::CoSimSlave;
             Some(Provisions::new(
                 b.info().frequencies_hz[0],

@@ -7,8 +7,8 @@
 use std::process::ExitCode;
 
 use interfaces::VehicleConfig;
-use vehicle_proc::BuiltinVehicle;
+use vehicle_proc::Vehicle;
 
 fn main() -> ExitCode {
-    interfaces::shm::slave_main::<VehicleConfig, _, _>("vehicle", BuiltinVehicle::new)
+    interfaces::shm::slave_main::<VehicleConfig, _, _>("vehicle", Vehicle::new)
 }

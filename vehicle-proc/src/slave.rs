@@ -25,6 +25,85 @@ pub enum BuildError {
     /// The road could not be built.
     #[error(transparent)]
     Road(#[from] crate::road::RoadError),
+    /// An FMU vehicle could not be loaded (names what is wrong).
+    #[error("{0}")]
+    Fmu(String),
+}
+
+/// A complete copy of a [`BuiltinVehicle`]'s dynamic state, for any number of
+/// saved states (the FMU's `fmi3GetFMUState`) and for serialisation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleSnapshot {
+    state: State,
+    deck_w: Vec<f64>,
+    deck_rate: Vec<f64>,
+}
+
+impl VehicleSnapshot {
+    /// Little-endian bytes: tick, DOF and contact counts, z, ż, z̈, the
+    /// active set and the deck inputs.
+    #[must_use]
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let s = &self.state;
+        let mut b = Vec::new();
+        b.extend_from_slice(&s.tick.0.to_le_bytes());
+        b.extend_from_slice(&(s.z.len() as u64).to_le_bytes());
+        b.extend_from_slice(&(s.active.len() as u64).to_le_bytes());
+        for v in s.z.iter().chain(s.zd.iter()).chain(s.zdd.iter()) {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b.extend(s.active.iter().map(|&a| u8::from(a)));
+        for v in self.deck_w.iter().chain(&self.deck_rate) {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    /// Inverse of [`VehicleSnapshot::to_bytes`]; `None` if malformed.
+    #[must_use]
+    pub fn from_bytes(b: &[u8]) -> Option<Self> {
+        let mut at = 0usize;
+        let mut u64_ = |b: &[u8]| -> Option<u64> {
+            let v = u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?);
+            at += 8;
+            Some(v)
+        };
+        let tick = u64_(b)?;
+        let n = usize::try_from(u64_(b)?).ok()?;
+        let m = usize::try_from(u64_(b)?).ok()?;
+        let expected = n
+            .checked_mul(24)
+            .and_then(|x| x.checked_add(m.checked_mul(17)?))
+            .and_then(|x| x.checked_add(24))?;
+        if b.len() != expected {
+            return None;
+        }
+        let f =
+            |i: usize| f64::from_le_bytes(b[24 + 8 * i..32 + 8 * i].try_into().expect("8 bytes"));
+        let z = DVector::from_fn(n, |i, _| f(i));
+        let zd = DVector::from_fn(n, |i, _| f(n + i));
+        let zdd = DVector::from_fn(n, |i, _| f(2 * n + i));
+        let a0 = 24 + 24 * n;
+        let active = b[a0..a0 + m].iter().map(|&x| x != 0).collect();
+        let g = |i: usize| {
+            f64::from_le_bytes(
+                b[a0 + m + 8 * i..a0 + m + 8 * i + 8]
+                    .try_into()
+                    .expect("8 bytes"),
+            )
+        };
+        Some(Self {
+            state: State {
+                tick: Ticks(tick),
+                z,
+                zd,
+                zdd,
+                active,
+            },
+            deck_w: (0..m).map(g).collect(),
+            deck_rate: (0..m).map(|i| g(m + i)).collect(),
+        })
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -53,6 +132,9 @@ pub struct BuiltinVehicle {
     state: State,
     checkpoint: Checkpoint<State>,
     start: Ticks,
+    /// Deck deflection under each contact at the start (default 0: the deck
+    /// at rest and unloaded); the vehicle starts in equilibrium on `r − w₀`.
+    initial_deflection: Vec<f64>,
 }
 
 impl BuiltinVehicle {
@@ -67,6 +149,11 @@ impl BuiltinVehicle {
         let errors = config.model.validate();
         if !errors.is_empty() {
             return Err(BuildError::Invalid(errors));
+        }
+        if matches!(config.model, interfaces::VehicleModel::Fmu(_)) {
+            return Err(BuildError::Fmu(
+                "model = \"fmu\" is hosted by vehicle_proc::FmuVehicle, not BuiltinVehicle".into(),
+            ));
         }
         let errors = config.contact.validate();
         if !errors.is_empty() {
@@ -108,6 +195,7 @@ impl BuiltinVehicle {
             wheelbase_m: contacts.iter().map(|c| -c.offset_x_m).fold(0.0, f64::max),
             contacts,
             frequencies_hz: vehicle.frequencies_hz(),
+            can_save_state: true,
         };
         let n = vehicle.dofs();
         let zero = DVector::zeros(n);
@@ -134,8 +222,42 @@ impl BuiltinVehicle {
             },
             checkpoint: Checkpoint::default(),
             start: Ticks::ZERO,
+            initial_deflection: vec![0.0; vehicle.wheels.len()],
             vehicle,
         })
+    }
+
+    /// Sets the deck deflection under each contact at the start (m, downward
+    /// positive): `enter_initialization_mode` puts the vehicle in static
+    /// equilibrium on `r − w₀` instead of the bare road. Used by the FMU
+    /// export, whose inputs are the whole surface.
+    pub fn set_initial_deflection(&mut self, w: &[f64]) {
+        self.initial_deflection.copy_from_slice(w);
+    }
+
+    /// A copy of the dynamic state and the current deck inputs.
+    #[must_use]
+    pub fn snapshot(&self) -> VehicleSnapshot {
+        let n = self.vehicle.wheels.len();
+        VehicleSnapshot {
+            state: self.state.clone(),
+            deck_w: self.deck.deflection_m[..n].to_vec(),
+            deck_rate: self.deck.deflection_rate_mps[..n].to_vec(),
+        }
+    }
+
+    /// Restores a [`VehicleSnapshot`] of this vehicle.
+    pub fn restore_snapshot(&mut self, s: &VehicleSnapshot) -> Result<(), SlaveError> {
+        let n = self.vehicle.wheels.len();
+        if s.state.z.len() != self.vehicle.dofs() || s.deck_w.len() != n {
+            return Err(SlaveError::InvalidInput(
+                "the snapshot belongs to another vehicle".into(),
+            ));
+        }
+        self.state = s.state.clone();
+        self.deck.deflection_m[..n].copy_from_slice(&s.deck_w);
+        self.deck.deflection_rate_mps[..n].copy_from_slice(&s.deck_rate);
+        Ok(())
     }
 
     /// The assembled model.
@@ -256,6 +378,8 @@ impl CoSimSlave for BuiltinVehicle {
         // load. (z = 0 is the equilibrium on a flat road.)
         self.deck.deflection_m.fill(0.0);
         self.deck.deflection_rate_mps.fill(0.0);
+        let nw = self.initial_deflection.len();
+        self.deck.deflection_m[..nw].copy_from_slice(&self.initial_deflection);
         let n = self.vehicle.dofs();
         if n > 0 {
             let mut stiff = DVector::zeros(n);
@@ -421,5 +545,57 @@ impl CoSimSlave for BuiltinVehicle {
 
     fn terminate(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.terminate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn snapshots_round_trip_through_bytes_and_restore_the_state() {
+        let cfg = VehicleConfig {
+            model: interfaces::VehicleModel::Hs2044(Default::default()),
+            speed_mps: 20.0,
+            front_axle_start_m: 0.0,
+            gravity_mps2: 9.81,
+            road: interfaces::RoadParams::default(),
+            path_m: [-20.0, 50.0],
+            contact: interfaces::ContactParams::default(),
+            lane_offset_m: 0.0,
+        };
+        let mut v = BuiltinVehicle::new(&cfg).unwrap();
+        let mut deck = DeckResponse {
+            count: v.info().contacts.len() as u32,
+            ..DeckResponse::default()
+        };
+        let _ = v.enter_initialization_mode(Ticks::ZERO).unwrap();
+        let _ = v.exit_initialization_mode().unwrap();
+        let dt = Ticks::from_seconds(0.002).unwrap();
+        let mut t = Ticks::ZERO;
+        let mut out = ContactLoads::default();
+        let mut run = |v: &mut BuiltinVehicle, t: &mut Ticks, n: usize| {
+            let mut f = Vec::new();
+            for k in 0..n {
+                deck.deflection_m[0] = 1e-3 * (k as f64 * 0.3).sin();
+                v.set_inputs(&deck).unwrap();
+                let _ = v.do_step(*t, dt).unwrap();
+                *t = t.plus(dt);
+                v.get_outputs(&mut out).unwrap();
+                f.push(out.force_down_n[0]);
+            }
+            f
+        };
+        let _ = run(&mut v, &mut t, 10);
+        let snap = v.snapshot();
+        let back = VehicleSnapshot::from_bytes(&snap.to_bytes()).unwrap();
+        assert_eq!(back, snap);
+        assert!(VehicleSnapshot::from_bytes(&snap.to_bytes()[1..]).is_none());
+        let t0 = t;
+        let a = run(&mut v, &mut t, 10);
+        v.restore_snapshot(&back).unwrap();
+        t = t0;
+        let b = run(&mut v, &mut t, 10);
+        assert_eq!(a, b);
     }
 }

@@ -77,7 +77,7 @@ pub fn connect(
 ) -> Result<Slaves, TransportError> {
     match kind {
         TransportKind::Inproc => Ok(Slaves {
-            vehicle: Box::new(vehicle_proc::BuiltinVehicle::new(vehicle)?),
+            vehicle: Box::new(vehicle_proc::Vehicle::new(vehicle)?),
             bridge: Box::new(bridge_proc::Bridge::new(bridge)?),
             run_id: None,
         }),
