@@ -336,6 +336,92 @@ impl<T: Clone> Checkpoint<T> {
     }
 }
 
+/// Implements [`CoSimSlave`] for an enum whose variants each hold a boxed
+/// slave with the same interface types, by delegating every call to the
+/// variant present. Used by the partitions' "any model" slaves
+/// (`bridge_proc::Bridge`, `vehicle_proc::Vehicle`).
+///
+/// ```
+/// use interfaces::{delegate_slave, BridgeInfo, CoSimSlave, ContactLoads, DeckResponse};
+/// # #[derive(Debug)] struct A; #[derive(Debug)] struct B;
+/// # macro_rules! stub { ($t:ty) => { impl CoSimSlave for $t {
+/// #   type Input = ContactLoads; type Output = DeckResponse; type Info = BridgeInfo;
+/// #   fn info(&self) -> &BridgeInfo { unimplemented!() }
+/// #   fn state(&self) -> interfaces::SlaveState { interfaces::SlaveState::Instantiated }
+/// #   fn enter_initialization_mode(&mut self, _: interfaces::Ticks) -> Result<interfaces::StepOutcome, interfaces::SlaveError> { Ok(interfaces::StepOutcome::Ok) }
+/// #   fn exit_initialization_mode(&mut self) -> Result<interfaces::StepOutcome, interfaces::SlaveError> { Ok(interfaces::StepOutcome::Ok) }
+/// #   fn set_inputs(&mut self, _: &ContactLoads) -> Result<(), interfaces::SlaveError> { Ok(()) }
+/// #   fn get_outputs(&mut self, _: &mut DeckResponse) -> Result<(), interfaces::SlaveError> { Ok(()) }
+/// #   fn do_step(&mut self, _: interfaces::Ticks, _: interfaces::Ticks) -> Result<interfaces::StepOutcome, interfaces::SlaveError> { Ok(interfaces::StepOutcome::Ok) }
+/// #   fn save_state(&mut self) -> Result<(), interfaces::SlaveError> { Ok(()) }
+/// #   fn restore_state(&mut self) -> Result<(), interfaces::SlaveError> { Ok(()) }
+/// #   fn terminate(&mut self) -> Result<(), interfaces::SlaveError> { Ok(()) } } } }
+/// # stub!(A); stub!(B);
+/// enum Either { A(Box<A>), B(Box<B>) }
+/// delegate_slave!(Either { A, B }: ContactLoads => DeckResponse, BridgeInfo);
+/// let mut s = Either::B(Box::new(B));
+/// assert!(s.terminate().is_ok());
+/// ```
+#[macro_export]
+macro_rules! delegate_slave {
+    ($ty:ident { $($variant:ident),+ $(,)? }: $input:ty => $output:ty, $info:ty) => {
+        impl $crate::CoSimSlave for $ty {
+            type Input = $input;
+            type Output = $output;
+            type Info = $info;
+
+            fn info(&self) -> &$info {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::info(&**s),)+ }
+            }
+
+            fn state(&self) -> $crate::SlaveState {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::state(&**s),)+ }
+            }
+
+            fn enter_initialization_mode(
+                &mut self,
+                start: $crate::Ticks,
+            ) -> Result<$crate::StepOutcome, $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::enter_initialization_mode(&mut **s, start),)+ }
+            }
+
+            fn exit_initialization_mode(
+                &mut self,
+            ) -> Result<$crate::StepOutcome, $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::exit_initialization_mode(&mut **s),)+ }
+            }
+
+            fn set_inputs(&mut self, input: &$input) -> Result<(), $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::set_inputs(&mut **s, input),)+ }
+            }
+
+            fn get_outputs(&mut self, out: &mut $output) -> Result<(), $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::get_outputs(&mut **s, out),)+ }
+            }
+
+            fn do_step(
+                &mut self,
+                current: $crate::Ticks,
+                step: $crate::Ticks,
+            ) -> Result<$crate::StepOutcome, $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::do_step(&mut **s, current, step),)+ }
+            }
+
+            fn save_state(&mut self) -> Result<(), $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::save_state(&mut **s),)+ }
+            }
+
+            fn restore_state(&mut self) -> Result<(), $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::restore_state(&mut **s),)+ }
+            }
+
+            fn terminate(&mut self) -> Result<(), $crate::SlaveError> {
+                match self { $(Self::$variant(s) => $crate::CoSimSlave::terminate(&mut **s),)+ }
+            }
+        }
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
