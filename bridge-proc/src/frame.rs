@@ -34,6 +34,10 @@ pub struct MemberProperties {
     pub mass_per_length: f64,
     /// Polar mass moment per length about the member axis, kg·m²/m.
     pub polar_mass: f64,
+    /// Shear rigidity G·A_s for vertical bending, N (`None`: shear-rigid).
+    pub shear_vertical: Option<f64>,
+    /// Shear rigidity G·A_s for lateral bending, N (`None`: shear-rigid).
+    pub shear_lateral: Option<f64>,
 }
 
 impl MemberProperties {
@@ -47,6 +51,8 @@ impl MemberProperties {
             gj: s.shear_modulus() * s.torsion_constant_m4,
             mass_per_length: s.mass_per_length_kgpm,
             polar_mass: s.polar_mass(),
+            shear_vertical: s.shear_area_vertical_m2.map(|a| s.shear_modulus() * a),
+            shear_lateral: s.shear_area_lateral_m2.map(|a| s.shear_modulus() * a),
         }
     }
 }
@@ -73,23 +79,51 @@ pub fn local_matrices(p: &MemberProperties, l: f64) -> (Mat12, Mat12) {
     };
     bar_mass(&mut m, 0, 6, p.mass_per_length);
     bar_mass(&mut m, 3, 9, p.polar_mass);
-    // Bending: the standard Hermite matrices in (d1, φ1, d2, φ2) with φ = d′;
-    // lateral plane d = v, φ = θz (sign +1); vertical plane d = w, φ = −θy (sign −1).
-    let kb = crate::beam::element_stiffness(1.0, l);
+    // Bending: the standard matrices in (d1, φ1, d2, φ2) with φ the section
+    // rotation (= d′ when shear-rigid); lateral plane d = v, φ = θz (sign +1);
+    // vertical plane d = w, φ = −θy (sign −1). With a shear rigidity GA_s the
+    // stiffness is Timoshenko's (Przemieniecki 1968, Φ = 12 EI / (GA_s L²));
+    // the mass stays the Hermite consistent mass.
     let mb = crate::beam::element_mass(1.0, l);
-    for (dofs, sign, ei) in [
-        ([1usize, 5, 7, 11], 1.0, p.ei_lateral),
-        ([2usize, 4, 8, 10], -1.0, p.ei_vertical),
+    for (dofs, sign, ei, ga) in [
+        ([1usize, 5, 7, 11], 1.0, p.ei_lateral, p.shear_lateral),
+        ([2usize, 4, 8, 10], -1.0, p.ei_vertical, p.shear_vertical),
     ] {
+        let kb = timoshenko_stiffness(ei, ga, l);
         let s = [1.0, sign, 1.0, sign];
         for a in 0..4 {
             for b in 0..4 {
-                k[(dofs[a], dofs[b])] += ei * kb[a][b] * s[a] * s[b];
+                k[(dofs[a], dofs[b])] += kb[a][b] * s[a] * s[b];
                 m[(dofs[a], dofs[b])] += p.mass_per_length * mb[a][b] * s[a] * s[b];
             }
         }
     }
     (k, m)
+}
+
+/// Bending stiffness in (d1, φ1, d2, φ2): Euler–Bernoulli without `ga`,
+/// Timoshenko with shear rigidity `ga` (exact for end loads).
+#[must_use]
+pub fn timoshenko_stiffness(ei: f64, ga: Option<f64>, l: f64) -> [[f64; 4]; 4] {
+    let phi = ga.map_or(0.0, |ga| 12.0 * ei / (ga * l * l));
+    let c = ei / ((1.0 + phi) * l * l * l);
+    let (l1, l2) = (l, l * l);
+    [
+        [12.0 * c, 6.0 * l1 * c, -12.0 * c, 6.0 * l1 * c],
+        [
+            6.0 * l1 * c,
+            (4.0 + phi) * l2 * c,
+            -6.0 * l1 * c,
+            (2.0 - phi) * l2 * c,
+        ],
+        [-12.0 * c, -6.0 * l1 * c, 12.0 * c, -6.0 * l1 * c],
+        [
+            6.0 * l1 * c,
+            (2.0 - phi) * l2 * c,
+            -6.0 * l1 * c,
+            (4.0 + phi) * l2 * c,
+        ],
+    ]
 }
 
 /// Direction cosines of a member from `a` to `b` (rows: local x, y, z in
@@ -184,6 +218,8 @@ mod tests {
             gj: 1.0e9,
             mass_per_length: 1000.0,
             polar_mass: 300.0,
+            shear_vertical: None,
+            shear_lateral: None,
         }
     }
 

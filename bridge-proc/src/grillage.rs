@@ -156,6 +156,8 @@ impl FrameModel {
                     gj: gs * b * t.powi(3) / 6.0,
                     mass_per_length: 0.0,
                     polar_mass: 0.0,
+                    shear_vertical: None,
+                    shear_lateral: None,
                 };
                 for gi in 0..girders.len().saturating_sub(1) {
                     let (a, bn) = (grid.node(gi, k), grid.node(gi + 1, k));

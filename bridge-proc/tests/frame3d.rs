@@ -21,6 +21,8 @@ fn section(ei: f64, gj: f64, mu: f64) -> SectionParams {
         torsion_constant_m4: 1.0,
         mass_per_length_kgpm: mu,
         polar_mass_kgm2pm: Some(mu * 1.5),
+        shear_area_vertical_m2: None,
+        shear_area_lateral_m2: None,
     }
 }
 
@@ -360,4 +362,30 @@ fn curved_girder_under_a_central_load_matches_the_closed_form() {
     // The torsion term matters: the bending-only answer is > 10 % off.
     let (bend_only, _) = curved_crown_deflection(p, r, arc / (2.0 * r), EI, 1e30);
     assert!((exact - bend_only) / exact > 0.1);
+}
+
+#[test]
+fn timoshenko_girder_adds_the_shear_deflection() {
+    // Simply supported, central load: δ = PL³/48EI + PL/(4 GA_s), exact at the
+    // node under the load for Timoshenko elements; without a shear area the
+    // member is the Euler–Bernoulli one.
+    let (l, p, ga_s) = (12.0, 2.0e5, 4.0e8);
+    let mut params = single_girder(vec![l], 8, BridgeSolver::Static, None, 1e9);
+    let g = params.grillage.as_mut().unwrap();
+    // G = gj (J = 1) in these sections, so A_s = GA_s / G.
+    g.girders[0].section.shear_area_vertical_m2 = Some(ga_s / 1e9);
+    let mut b = Bridge::new(&config(params, vec![l / 2.0])).unwrap();
+    let out = static_response(&mut b, &[(l / 2.0, 0.0, p)]);
+    let exact = p * l.powi(3) / (48.0 * EI) + p * l / (4.0 * ga_s);
+    let rel = (out.monitor_deflection_m[0] - exact).abs() / exact;
+    eprintln!(
+        "Timoshenko midspan deflection {:.6e} vs {exact:.6e} ({rel:.1e})",
+        out.monitor_deflection_m[0]
+    );
+    assert!(rel < 1e-9, "{rel:e}");
+    let bending_only = p * l.powi(3) / (48.0 * EI);
+    assert!(
+        (exact - bending_only) / exact > 0.1,
+        "shear matters in this case"
+    );
 }

@@ -58,6 +58,9 @@ pub struct VehicleMonitor {
     pub body_acceleration_mps2: f64,
     /// Pitch of the first body, rad (nose up positive); 0 if it has no pitch DOF.
     pub body_pitch_rad: f64,
+    /// Roll of the first body, rad (right-hand about the direction of travel:
+    /// left side up positive); 0 if it has no roll DOF.
+    pub body_roll_rad: f64,
 }
 
 /// Vehicle → bridge: contact points and the vertical force at each.
@@ -214,10 +217,10 @@ mod tests {
         // The shared-memory handshake compares these sizes; a change here is a
         // protocol change and must bump the protocol version.
         assert_eq!(std::mem::size_of::<ContactPoint>(), 32);
-        assert_eq!(std::mem::size_of::<VehicleMonitor>(), 32);
+        assert_eq!(std::mem::size_of::<VehicleMonitor>(), 40);
         assert_eq!(
             std::mem::size_of::<ContactLoads>(),
-            16 + MAX_CONTACTS * 32 + MAX_CONTACTS * 8 + 32
+            16 + MAX_CONTACTS * 32 + MAX_CONTACTS * 8 + 40
         );
         assert_eq!(
             std::mem::size_of::<DeckResponse>(),

@@ -54,6 +54,13 @@ pub struct SectionParams {
     /// kg·m²/m (default: mass_per_length · (I_v + I_l) / A).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub polar_mass_kgm2pm: Option<f64>,
+    /// Shear area for vertical bending, m² (given: Timoshenko stiffness in
+    /// that plane; absent: shear-rigid Euler–Bernoulli).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_area_vertical_m2: Option<f64>,
+    /// Shear area for lateral bending, m² (as `shear_area_vertical_m2`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_area_lateral_m2: Option<f64>,
 }
 
 fn default_poisson() -> f64 {
@@ -102,6 +109,14 @@ impl SectionParams {
                 self.mass_per_length_kgpm,
                 "kg/m",
             );
+        }
+        for (k, a) in [
+            ("shear_area_vertical_m2", self.shear_area_vertical_m2),
+            ("shear_area_lateral_m2", self.shear_area_lateral_m2),
+        ] {
+            if let Some(a) = a {
+                c.positive(&format!("{key}.{k}"), a, "m²");
+            }
         }
         if let Some(j) = self.polar_mass_kgm2pm {
             if massless_ok {

@@ -75,6 +75,8 @@ pub struct StepRecord {
     pub body_acceleration_mps2: f64,
     /// First body pitch, rad (nose up positive).
     pub body_pitch_rad: f64,
+    /// First body roll, rad (left side up positive; 3-D trucks).
+    pub body_roll_rad: f64,
     /// Coupling iterations of this step.
     pub iterations: usize,
     /// Final coupling residual of this step.

@@ -127,7 +127,7 @@ pub fn write_history(
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     write!(
         w,
-        "t,vehicle_x,deflection_m,moment_Nm,contact_force_N,body_acceleration_mps2,body_displacement_m,body_pitch_rad,static_deflection_m,static_moment_Nm,iterations,residual"
+        "t,vehicle_x,deflection_m,moment_Nm,contact_force_N,body_acceleration_mps2,body_displacement_m,body_pitch_rad,body_roll_rad,static_deflection_m,static_moment_Nm,iterations,residual"
     )?;
     let n_tyres = tyres.first().map_or(0, Vec::len);
     for k in 0..n_tyres {
@@ -152,7 +152,7 @@ pub fn write_history(
         // `{}` on f64 prints the shortest text that reads back to the same bits.
         write!(
             w,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.t,
             r.vehicle_x,
             r.monitors.deflection_m[output],
@@ -161,6 +161,7 @@ pub fn write_history(
             r.body_acceleration_mps2,
             r.body_displacement_m,
             r.body_pitch_rad,
+            r.body_roll_rad,
             sd,
             sm,
             r.iterations,

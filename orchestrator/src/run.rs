@@ -267,6 +267,7 @@ fn record(
         body_displacement_m: loads.monitor.body_displacement_m,
         body_acceleration_mps2: loads.monitor.body_acceleration_mps2,
         body_pitch_rad: loads.monitor.body_pitch_rad,
+        body_roll_rad: loads.monitor.body_roll_rad,
         iterations,
         residual,
     }

@@ -89,6 +89,16 @@ fn twin_girder_eccentric_lane_loads_the_near_girder_and_the_far_one_vibrates_mor
         near.impact_factor, peaks[1], far.impact_factor, peaks[0]
     );
     assert!(near.max_dynamic_deflection_m > far.max_dynamic_deflection_m);
+    // The deck twists under the eccentric truck and rolls it (identical
+    // tracks would give no roll on a level deck).
+    let roll = |o: &orchestrator::run::RunOutcome| {
+        o.history
+            .records
+            .iter()
+            .map(|r| r.body_roll_rad.abs())
+            .fold(0.0, f64::max)
+    };
+    let eccentric_roll = roll(&out);
     assert!(
         far.impact_factor > near.impact_factor + 0.02,
         "far-girder IM {} should exceed the near girder's {}",
@@ -129,6 +139,15 @@ fn twin_girder_eccentric_lane_loads_the_near_girder_and_the_far_one_vibrates_mor
         .map(|r| (r.monitors.deflection_m[0] - r.monitors.deflection_m[1]).abs())
         .fold(0.0, f64::max);
     assert!(dmax < 1e-6 * p[0], "dynamic girders differ by {dmax:e} m");
+    // Symmetric deck, centred lane, identical tracks: the truck does not roll.
+    let centred_roll = roll(&out);
+    eprintln!("max truck roll: eccentric {eccentric_roll:.3e} rad, centred {centred_roll:.3e} rad");
+    assert!(centred_roll < 1e-9, "centred roll {centred_roll:e}");
+    let s = shipped("twin-girder-50m.toml", &["road.tracks=\"identical\""]);
+    let ecc = run_inproc(&s);
+    let r = roll(&ecc);
+    eprintln!("eccentric lane, identical tracks: roll {r:.3e} rad");
+    assert!(r > 1e-5, "the twisting deck rolls the truck: {r:e} rad");
 }
 
 #[test]

@@ -59,6 +59,12 @@ pub struct LinearVehicle {
 }
 
 impl LinearVehicle {
+    /// The first body's roll DOF, if the model has one (3-D trucks).
+    #[must_use]
+    pub fn body_roll_dof(&self) -> Option<usize> {
+        self.dof_names.iter().position(|n| n.ends_with("roll_rad"))
+    }
+
     /// Assembles a built-in model; parameters must have passed validation.
     #[must_use]
     pub fn new(model: &VehicleModel, gravity: f64) -> Self {

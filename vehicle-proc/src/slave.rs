@@ -458,6 +458,10 @@ impl CoSimSlave for BuiltinVehicle {
             out.monitor.body_displacement_m = self.state.z[b];
             out.monitor.body_acceleration_mps2 = self.state.zdd[b];
             out.monitor.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
+            out.monitor.body_roll_rad = self
+                .vehicle
+                .body_roll_dof()
+                .map_or(0.0, |r| self.state.z[r]);
         }
         Ok(())
     }

@@ -152,7 +152,8 @@ impl Instance {
             Quantity::Y(i) => c[i].y_m,
             Quantity::Body(0) => self.loads.monitor.body_displacement_m,
             Quantity::Body(1) => self.loads.monitor.body_acceleration_mps2,
-            Quantity::Body(_) => self.loads.monitor.body_pitch_rad,
+            Quantity::Body(2) => self.loads.monitor.body_pitch_rad,
+            Quantity::Body(_) => self.loads.monitor.body_roll_rad,
             Quantity::Parameter(k) => self.values[k],
             Quantity::Axle(_) | Quantity::Wheel(_) => {
                 return Err(format!("value reference {vr} is an Int32"))

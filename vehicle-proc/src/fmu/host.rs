@@ -417,6 +417,7 @@ pub struct FmuVehicle {
     road: Box<dyn Road>,
     map: Vec<ContactMap>,
     body: Option<[u32; 3]>,
+    roll: Option<u32>,
     can_state: bool,
     fmu: Loaded,
     /// Keeps the unpacked archive alive while the library is loaded.
@@ -533,6 +534,7 @@ impl FmuVehicle {
             .map(|n| d.vars.get(*n).map(|v| v.0))
             .collect::<Option<Vec<u32>>>()
             .map(|v| [v[0], v[1], v[2]]);
+        let roll = d.vars.get("body_roll").map(|v| v.0);
         // Static loads: the forces on a flat, unloaded deck right after initialization.
         let static_loads = {
             let probe = Loaded::instantiate(&opened, "vbi-static-probe")?;
@@ -581,6 +583,7 @@ impl FmuVehicle {
             config: config.clone(),
             road,
             body,
+            roll,
             can_state: d.can_state,
             fmu,
             _opened: Box::new(opened),
@@ -695,6 +698,11 @@ impl CoSimSlave for FmuVehicle {
             out.monitor.body_displacement_m = m[0];
             out.monitor.body_acceleration_mps2 = m[1];
             out.monitor.body_pitch_rad = m[2];
+        }
+        if let Some(vr) = self.roll {
+            let mut m = [0.0];
+            self.fmu.get(&[vr], &mut m)?;
+            out.monitor.body_roll_rad = m[0];
         }
         Ok(())
     }

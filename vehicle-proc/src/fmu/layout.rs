@@ -21,7 +21,7 @@ const VR_X_OFFSET: u32 = 100_000;
 const VR_Y: u32 = 200_000;
 const VR_AXLE: u32 = 300_000;
 const VR_WHEEL: u32 = 400_000;
-/// Value reference of `body_displacement` (then `body_acceleration`, `body_pitch`).
+/// Value reference of `body_displacement` (then `body_acceleration`, `body_pitch`, `body_roll`).
 pub const VR_BODY: u32 = 500_000;
 const VR_PARAM: u32 = 1_000_000;
 
@@ -131,7 +131,7 @@ pub enum Quantity {
     Axle(usize),
     /// Constant (Int32): wheel index.
     Wheel(usize),
-    /// Output: body displacement (0), acceleration (1), pitch (2).
+    /// Output: body displacement (0), acceleration (1), pitch (2), roll (3).
     Body(usize),
     /// Parameter `k`.
     Parameter(usize),
@@ -199,7 +199,7 @@ impl Layout {
         let ok = match q {
             Quantity::Time => true,
             Quantity::Parameter(k) => k < self.parameters.len(),
-            Quantity::Body(k) => self.has_body && k < 3,
+            Quantity::Body(k) => self.has_body && k < 4,
             Quantity::Elevation(i)
             | Quantity::ElevationRate(i)
             | Quantity::Force(i)
@@ -345,6 +345,7 @@ impl Layout {
                 ("body_displacement", "m"),
                 ("body_acceleration", "m/s2"),
                 ("body_pitch", "rad"),
+                ("body_roll", "rad"),
             ]
             .iter()
             .enumerate()
