@@ -510,9 +510,133 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
     Ok(deck)
 }
 
+/// Converts a nodal table in **global** coordinates — what FE programs print
+/// for mass-normalised modes — into a modal deck.
+///
+/// Input CSV (header required, `#` comments): `mode,frequency_hz,damping_ratio,x_m,y_m,uz`
+/// and optionally `rx,ry` (rotations about global X and Y, rad). The deck's
+/// reference line starts at the origin heading +X; with `radius_m` it is the
+/// arc of that radius with the centre at (0, R) (curving left). Each node is
+/// mapped to its station `s` along the reference line and its lateral offset
+/// `y` (positive left); rotations are turned into the line's frame (`twist`
+/// about the tangent, `rot_n` about the left normal). Nodes must lie on lines
+/// of constant offset at common stations (a girder-line / deck-line mesh).
+pub fn from_global_table(text: &str, radius_m: Option<f64>) -> Result<ModalDeck, String> {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    if let Some(r) = radius_m {
+        let _ = writeln!(out, "# radius_m = {r:?}");
+    }
+    out.push_str("mode,frequency_hz,damping_ratio,offset_m,station_m,w,twist,rot_n\n");
+    let mut header: Option<Vec<String>> = None;
+    for (ln, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let Some(h) = &header else {
+            let h: Vec<String> = cells.iter().map(|c| c.to_ascii_lowercase()).collect();
+            for need in ["mode", "frequency_hz", "x_m", "y_m", "uz"] {
+                if !h.iter().any(|c| c == need) {
+                    return Err(format!("line {}: header lacks column `{need}`", ln + 1));
+                }
+            }
+            header = Some(h);
+            continue;
+        };
+        let get = |name: &str| -> Result<Option<f64>, String> {
+            match h.iter().position(|c| c == name).and_then(|i| cells.get(i)) {
+                None | Some(&"") => Ok(None),
+                Some(v) => v
+                    .parse::<f64>()
+                    .map(Some)
+                    .map_err(|e| format!("line {}: `{name}` = {v:?}: {e}", ln + 1)),
+            }
+        };
+        let req =
+            |name: &str| get(name)?.ok_or_else(|| format!("line {}: `{name}` is empty", ln + 1));
+        let (x, y) = (req("x_m")?, req("y_m")?);
+        let (s, off, th) = match radius_m {
+            None => (x, y, 0.0),
+            Some(r) => {
+                let th = x.atan2(r - y);
+                (r * th, r - x.hypot(r - y), th)
+            }
+        };
+        let (rx, ry) = (get("rx")?, get("ry")?);
+        let (twist, rot_n) = match (rx, ry) {
+            (Some(rx), Some(ry)) => (
+                format!("{:?}", rx * th.cos() + ry * th.sin()),
+                format!("{:?}", -rx * th.sin() + ry * th.cos()),
+            ),
+            _ => (String::new(), String::new()),
+        };
+        let d = get("damping_ratio")?
+            .map(|d| format!("{d:?}"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "{},{:?},{d},{off:?},{s:?},{:?},{twist},{rot_n}",
+            req("mode")?,
+            req("frequency_hz")?,
+            req("uz")?
+        );
+    }
+    let mut deck = parse_csv(&out)?;
+    deck.source = "converted from a global nodal table".into();
+    deck.check()?;
+    Ok(deck)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn global_nodal_tables_convert_to_the_deck_layout() {
+        // A curved deck's modes written as an FE program would (global X, Y,
+        // rotations about X and Y), converted back: the same deck.
+        let d = sample();
+        let r = d.grid.radius_m.unwrap();
+        let mut t = String::from("mode,frequency_hz,damping_ratio,x_m,y_m,uz,rx,ry\n");
+        let ns = d.grid.stations_m.len();
+        for (j, shape) in d.shapes.iter().enumerate() {
+            for (g, &y) in d.grid.offsets_m.iter().enumerate() {
+                for (k, &s) in d.grid.stations_m.iter().enumerate() {
+                    let (gx, gy) = d.grid.plan(s, y);
+                    let th = s / r;
+                    let n = g * ns + k;
+                    let (tw, rn) = (shape[3 * n + TWIST], shape[3 * n + ROT_N]);
+                    // Rotation vector = tw·t + rn·n with t = (cos, sin), n = (−sin, cos).
+                    let (rx, ry) = (tw * th.cos() - rn * th.sin(), tw * th.sin() + rn * th.cos());
+                    let damping = d.damping[j].map(|z| format!("{z}")).unwrap_or_default();
+                    t.push_str(&format!(
+                        "{},{},{damping},{gx},{gy},{},{rx},{ry}\n",
+                        j + 1,
+                        d.frequencies_hz[j],
+                        shape[3 * n + W]
+                    ));
+                }
+            }
+        }
+        let back = from_global_table(&t, Some(r)).unwrap();
+        assert_eq!(back.grid.offsets_m.len(), d.grid.offsets_m.len());
+        for (a, b) in back.grid.offsets_m.iter().zip(&d.grid.offsets_m) {
+            assert!((a - b).abs() < 1e-9);
+        }
+        for (a, b) in back.grid.stations_m.iter().zip(&d.grid.stations_m) {
+            assert!((a - b).abs() < 1e-9);
+        }
+        for (sa, sb) in back.shapes.iter().zip(&d.shapes) {
+            for (a, b) in sa.iter().zip(sb) {
+                assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
+        }
+        assert!(from_global_table("mode,x_m\n", None)
+            .unwrap_err()
+            .contains("frequency_hz"));
+    }
 
     fn sample() -> ModalDeck {
         let grid = DeckGrid {
