@@ -120,6 +120,10 @@ pub struct DeckBridge {
     /// Free-DOF load vector (FE) / nodal deck loads (imported).
     rhs: Vec<f64>,
     deck_rhs: Vec<f64>,
+    /// Per-step scratch (no allocation on the step path): modal forces, and
+    /// three free-DOF work vectors.
+    modal_f: Vec<f64>,
+    work: [Vec<f64>; 3],
 }
 
 impl DeckBridge {
@@ -173,11 +177,21 @@ impl DeckBridge {
         // Modes.
         let (omega, zeta, deck_shapes, mode_types, fe_modes, dofs) = match (&model, &modal_deck) {
             (Some(m), _) => {
+                // The quasi-static slave (the static reference of every run)
+                // needs no modes: skip the dense eigen-solve.
                 let count = match p.solver {
                     BridgeSolver::Modal => p.modes.min(m.n_free),
-                    _ => 10.min(m.n_free),
+                    BridgeSolver::Direct => 10.min(m.n_free),
+                    BridgeSolver::Static => 0,
                 };
-                let modes = Modes::solve(&m.k, &m.m, count)?;
+                let modes = if count == 0 {
+                    Modes {
+                        omega: Vec::new(),
+                        shapes: DMatrix::zeros(m.n_free, 0),
+                    }
+                } else {
+                    Modes::solve(&m.k, &m.m, count)?
+                };
                 let shapes: Vec<Vec<f64>> = (0..count)
                     .map(|j| {
                         let col = modes.shapes.column(j);
@@ -308,6 +322,11 @@ impl DeckBridge {
             radius_m: grid.radius_m,
         };
         let zero = vec![0.0; dim];
+        let dim_modal = if matches!(core, Core::Modal { .. }) {
+            dim
+        } else {
+            0
+        };
         let nq = 3 * grid.nodes();
         Ok(Self {
             info,
@@ -336,6 +355,8 @@ impl DeckBridge {
             dv: vec![0.0; nq],
             rhs: vec![0.0; n_free],
             deck_rhs: vec![0.0; nq],
+            modal_f: vec![0.0; dim_modal],
+            work: [vec![0.0; n_free], vec![0.0; n_free], vec![0.0; n_free]],
             grid,
             model,
         })
@@ -459,32 +480,31 @@ impl DeckBridge {
         }
     }
 
-    /// Modal forces `φⱼᵀ F`.
-    fn modal_forces(&self) -> Vec<f64> {
-        self.deck_shapes
-            .iter()
-            .map(|s| s.iter().zip(&self.deck_rhs).map(|(a, b)| a * b).sum())
-            .collect()
+    /// Modal forces `φⱼᵀ F` into `self.modal_f`.
+    fn modal_forces(&mut self) {
+        for (f, s) in self.modal_f.iter_mut().zip(&self.deck_shapes) {
+            *f = s.iter().zip(&self.deck_rhs).map(|(a, b)| a * b).sum();
+        }
     }
 
-    /// `K⁻¹F − Φ Ω⁻² Φᵀ F` over the free DOFs.
+    /// `K⁻¹F − Φ Ω⁻² Φᵀ F` over the free DOFs into `out` (modal forces
+    /// already in `self.modal_f`).
     fn residual_static(
         &self,
         llt: &Llt<usize, f64>,
         phi: &DMatrix<f64>,
         omega: &[f64],
-    ) -> Vec<f64> {
-        let mut u = self.rhs.clone();
-        solve(llt, &mut u);
-        let f = self.modal_forces();
+        out: &mut [f64],
+    ) {
+        out.copy_from_slice(&self.rhs);
+        solve(llt, out);
         for (j, w) in omega.iter().enumerate() {
-            let c = f[j] / (w * w);
+            let c = self.modal_f[j] / (w * w);
             let col = phi.column(j);
-            for i in 0..u.len() {
-                u[i] -= col[i] * c;
+            for i in 0..out.len() {
+                out[i] -= col[i] * c;
             }
         }
-        u
     }
 }
 
@@ -558,15 +578,20 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle.exit_initialization()?;
         // At rest, unloaded history: M ẍ₀ = F₀.
         self.assemble_loads();
+        if matches!(self.core, Core::Modal { .. }) {
+            self.modal_forces();
+        }
         match &self.core {
             Core::Modal { omega, fe, .. } => {
-                self.state.xdd = self.modal_forces();
+                self.state.xdd.copy_from_slice(&self.modal_f);
                 if let Some(ModalFe {
                     phi,
                     correction: Some(llt),
                 }) = fe
                 {
-                    self.state.corr = self.residual_static(llt, phi, omega);
+                    let mut corr = std::mem::take(&mut self.state.corr);
+                    self.residual_static(llt, phi, omega, &mut corr);
+                    self.state.corr = corr;
                 }
             }
             Core::Direct { m, .. } => {
@@ -638,22 +663,26 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle.begin_step(current, self.state.tick, step)?;
         let nm = Newmark::average_acceleration(step.as_seconds());
         self.assemble_loads();
+        if matches!(self.core, Core::Modal { .. }) {
+            self.modal_forces();
+        }
         match &self.core {
             Core::Modal { omega, zeta, fe } => {
-                let f = self.modal_forces();
                 if let Some(ModalFe {
                     phi,
                     correction: Some(llt),
                 }) = fe
                 {
-                    let corr = self.residual_static(llt, phi, omega);
+                    let mut corr = std::mem::take(&mut self.work[0]);
+                    self.residual_static(llt, phi, omega, &mut corr);
                     let s = &mut self.state;
                     for i in 0..corr.len() {
                         s.corr_rate[i] = (corr[i] - s.corr[i]) / nm.dt;
                     }
-                    s.corr = corr;
+                    // The old correction becomes the next step's scratch.
+                    self.work[0] = std::mem::replace(&mut s.corr, corr);
                 }
-                let s = &mut self.state;
+                let (s, f) = (&mut self.state, &self.modal_f);
                 for j in 0..omega.len() {
                     let w = omega[j];
                     let (q, qd, qdd) =
@@ -680,28 +709,27 @@ impl CoSimSlave for DeckBridge {
                 }
                 let s = &mut self.state;
                 let n = s.x.len();
-                let mut hm = vec![0.0; n];
-                let mut hc = vec![0.0; n];
+                // rhs = F + M (h_m + α h_c) + β K h_c, C = αM + βK; the new
+                // displacement is solved in place of rhs.
+                let [mh, hc, rhs] = &mut self.work;
                 for i in 0..n {
-                    (hm[i], hc[i]) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
+                    let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
+                    (mh[i], hc[i]) = (a + *alpha * c, c);
                 }
-                // rhs = F + M hm + C hc, C = αM + βK.
-                let mut rhs = self.rhs.clone();
-                let mh: Vec<f64> = (0..n).map(|i| hm[i] + *alpha * hc[i]).collect();
-                m.mul_add(1.0, &mh, &mut rhs);
-                k.mul_add(*beta, &hc, &mut rhs);
-                solve(&fac.as_ref().expect("factored above").1, &mut rhs);
+                rhs.copy_from_slice(&self.rhs);
+                m.mul_add(1.0, mh, rhs);
+                k.mul_add(*beta, hc, rhs);
+                solve(&fac.as_ref().expect("factored above").1, rhs);
                 for i in 0..n {
                     let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], rhs[i]);
                     s.xd[i] = vn;
                     s.xdd[i] = an;
                 }
-                s.x = rhs;
+                std::mem::swap(&mut s.x, rhs);
             }
             Core::Static { llt } => {
-                let mut x = self.rhs.clone();
-                solve(llt, &mut x);
-                self.state.x = x;
+                self.state.x.copy_from_slice(&self.rhs);
+                solve(llt, &mut self.state.x);
                 self.state.xd.iter_mut().for_each(|v| *v = 0.0);
             }
         }

@@ -223,24 +223,18 @@ mod tests {
         }
     }
 
-    fn rigid_modes(ml: &Mat12, kl: &Mat12, t: &Mat12) {
-        // The six rigid-body motions of the nodes must be strain-free.
-        let _ = ml;
-        for r in 0..6 {
+    /// Rigid translations of both nodes (global frame) strain nothing.
+    fn translations_are_strain_free(k: &Mat12) {
+        for r in 0..3 {
             let mut u = SMatrix::<f64, 12, 1>::zeros();
-            for end in 0..2 {
-                u[6 * end + r] = 1.0;
-            }
-            let f = t.transpose() * kl * t * u;
-            // Rotations about an axis through node 1 move node 2 too; only the
-            // pure translations are checked here (rotations below).
-            if r < 3 {
-                assert!(
-                    f.norm() < 1e-3,
-                    "translation {r} strains the member: {}",
-                    f.norm()
-                );
-            }
+            u[r] = 1.0;
+            u[6 + r] = 1.0;
+            let f = k * u;
+            assert!(
+                f.norm() < 1e-12 * k.norm(),
+                "translation {r} strains the member: {}",
+                f.norm()
+            );
         }
     }
 
@@ -258,7 +252,7 @@ mod tests {
             &q,
             &q,
         );
-        rigid_modes(&ml, &m.matrices(&props()).0, &Mat12::identity());
+        translations_are_strain_free(&m.matrices(&props()).0);
     }
 
     #[test]
@@ -288,8 +282,6 @@ mod tests {
                 "rigid rotation strains: {}",
                 f.norm()
             );
-            // Kinetic energy of a rigid translation = ½ m L v².
-            let _ = &mm;
         }
         // Total mass under a unit translation along global X.
         let mut u = SMatrix::<f64, 12, 1>::zeros();

@@ -377,15 +377,6 @@ impl FrameModel {
             .map(|row| row.iter().map(|&(j, kv)| kv * u[j]).sum())
             .collect()
     }
-
-    /// Total mass of the model (rigid vertical translation), kg.
-    #[must_use]
-    pub fn total_mass_kg(&self) -> f64 {
-        self.members
-            .iter()
-            .map(|m| m.props.mass_per_length * m.placed.length)
-            .sum()
-    }
 }
 
 /// Energy fractions of a mode shape (free-DOF vector) by motion type, from the

@@ -156,8 +156,11 @@ fn modal_and_sparse_direct_agree_on_a_grillage_crossing() {
     let modal = run_inproc(&s);
     let d = shipped("t-beam-25m.toml", &["bridge.solver=\"direct\""]);
     let direct = run_inproc(&d);
-    // Per girder peak deflection within 1.5 % (Rayleigh vs modal damping on
-    // higher modes, and modal truncation with the static correction).
+    // Per loaded girder peak deflection within 0.5 % (Rayleigh vs modal
+    // damping on higher modes, and modal truncation with the static
+    // correction; measured ≤ 0.21 %). The far, lightly loaded girder (peak
+    // below 0.5 mm, +1.5 %) is dominated by the truncated torsional response
+    // and is not held to it.
     for g in 0..5 {
         let peak = |o: &orchestrator::run::RunOutcome| {
             o.history
@@ -173,7 +176,7 @@ fn modal_and_sparse_direct_agree_on_a_grillage_crossing() {
         );
         if b > 5e-4 {
             assert!(
-                (a - b).abs() < 0.015 * b,
+                (a - b).abs() < 0.005 * b,
                 "girder {g}: modal {a} vs direct {b}"
             );
         }

@@ -418,6 +418,10 @@ pub struct FmuVehicle {
     map: Vec<ContactMap>,
     body: Option<[u32; 3]>,
     roll: Option<u32>,
+    force_vrs: Vec<u32>,
+    forces: Vec<f64>,
+    input_vrs: Vec<u32>,
+    input_values: Vec<f64>,
     can_state: bool,
     fmu: Loaded,
     /// Keeps the unpacked archive alive while the library is loaded.
@@ -584,6 +588,10 @@ impl FmuVehicle {
             road,
             body,
             roll,
+            force_vrs: map.iter().map(|c| c.force).collect(),
+            forces: vec![0.0; n],
+            input_vrs: Vec::with_capacity(2 * n),
+            input_values: Vec::with_capacity(2 * n),
             can_state: d.can_state,
             fmu,
             _opened: Box::new(opened),
@@ -602,11 +610,14 @@ impl FmuVehicle {
     }
 
     /// Pushes the surface under every contact at `tick` (with the current deck).
-    fn push_surface(&self, tick: Ticks, with_deck: bool) -> Result<(), SlaveError> {
+    fn push_surface(&mut self, tick: Ticks, with_deck: bool) -> Result<(), SlaveError> {
         let v = self.config.speed_mps;
         let xf = self.front_axle_x(tick);
-        let mut vrs = Vec::with_capacity(2 * self.map.len());
-        let mut vals = Vec::with_capacity(2 * self.map.len());
+        // Value references and values in the same order (reused buffers:
+        // this runs several times per coupling iteration).
+        let (vrs, vals) = (&mut self.input_vrs, &mut self.input_values);
+        vrs.clear();
+        vals.clear();
         for (i, c) in self.map.iter().enumerate() {
             let (r, dr) = self.road.elevation_and_slope(xf + c.x_offset_m, c.y_m);
             let (w, wd) = if with_deck {
@@ -621,7 +632,7 @@ impl FmuVehicle {
                 vals.push(v * dr - wd);
             }
         }
-        self.fmu.set(&vrs, &vals)
+        self.fmu.set(vrs, vals)
     }
 }
 
@@ -676,9 +687,8 @@ impl CoSimSlave for FmuVehicle {
     fn get_outputs(&mut self, out: &mut ContactLoads) -> Result<(), SlaveError> {
         self.lifecycle.require_io("get_outputs")?;
         self.push_surface(self.tick, true)?;
-        let vrs: Vec<u32> = self.map.iter().map(|c| c.force).collect();
-        let mut f = vec![0.0; vrs.len()];
-        self.fmu.get(&vrs, &mut f)?;
+        self.fmu.get(&self.force_vrs, &mut self.forces)?;
+        let f = &self.forces;
         let xf = self.front_axle_x(self.tick);
         out.tick = self.tick.0;
         out.count = self.map.len() as u32;

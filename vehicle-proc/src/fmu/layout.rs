@@ -90,8 +90,6 @@ pub struct Layout {
     pub token: String,
     /// Whether the vehicle reports a body (bounce, acceleration, pitch).
     pub has_body: bool,
-    /// DOF names (for the description).
-    pub dof_names: Vec<String>,
 }
 
 /// Value reference of contact `i`'s surface elevation input.
@@ -160,7 +158,6 @@ impl Layout {
             contacts: info.contacts.clone(),
             parameters,
             has_body: v.model().body.is_some(),
-            dof_names: info.dof_names.clone(),
             spec: spec.clone(),
         })
     }
