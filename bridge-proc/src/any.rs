@@ -1,7 +1,9 @@
 //! [`Bridge`]: whichever bridge model the parameters describe, behind one slave.
 
-use interfaces::{BridgeConfig, BridgeInfo, BridgeKind, ContactLoads, DeckResponse};
+use interfaces::{BridgeConfig, BridgeDescription, ContactLoads, DeckResponse};
 
+use crate::params::BridgeKind;
+use crate::setup::BridgeSetup;
 use crate::{BeamBridge, BuildError, DeckBridge};
 
 /// The bridge slave of any `[bridge] model`.
@@ -14,15 +16,27 @@ pub enum Bridge {
 }
 
 impl Bridge {
-    /// Instantiates the model `config.params.model` names.
+    /// Instantiates the model the `[bridge]` table of `config` names.
     pub fn new(config: &BridgeConfig) -> Result<Self, BuildError> {
-        Ok(match config.params.model {
-            BridgeKind::Beam => Self::Beam(Box::new(BeamBridge::new(config)?)),
+        let setup = BridgeSetup::parse(config)?;
+        Ok(match setup.params.model {
+            BridgeKind::Beam => Self::Beam(Box::new(BeamBridge::with_setup(&setup, config)?)),
             BridgeKind::Grillage | BridgeKind::ImportedModes => {
-                Self::Deck(Box::new(DeckBridge::new(config)?))
+                Self::Deck(Box::new(DeckBridge::with_setup(&setup, config)?))
             }
         })
     }
+
+    /// The modal model of this bridge — frequencies, damping and
+    /// mass-normalised shapes on the deck grid (the layout `model =
+    /// "imported-modes"` reads) — if it is integrated modally.
+    #[must_use]
+    pub fn modal_deck(&self) -> Option<crate::imported::ModalDeck> {
+        match self {
+            Bridge::Beam(b) => Some(b.modal_deck()),
+            Bridge::Deck(d) => d.modal_deck(),
+        }
+    }
 }
 
-interfaces::delegate_slave!(Bridge { Beam, Deck }: ContactLoads => DeckResponse, BridgeInfo);
+interfaces::delegate_slave!(Bridge { Beam, Deck }: ContactLoads => DeckResponse, BridgeDescription);

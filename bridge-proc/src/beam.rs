@@ -5,7 +5,7 @@
 //! "roller" coincide in the vertical plane). Matrices are dense over the free
 //! DOFs; the models of this crate are small (hundreds of DOFs).
 
-use interfaces::BridgeParams;
+use crate::params::BridgeParams;
 use nalgebra::{DMatrix, DVector};
 
 /// Value, slope and curvature of a field at a point.
@@ -304,7 +304,7 @@ pub fn element_mass(mu: f64, l: f64) -> [[f64; 4]; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use interfaces::BridgeSolver;
+    use crate::params::BridgeSolver;
 
     fn params(spans: Vec<f64>, ne: usize) -> BridgeParams {
         BridgeParams {

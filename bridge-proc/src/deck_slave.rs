@@ -15,9 +15,8 @@ use faer::sparse::SparseColMat;
 use faer::{MatMut, Side};
 use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeKind, BridgeSolver, Checkpoint, CoSimSlave, ContactLoads,
-    DeckResponse, InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks,
-    MAX_MONITORS,
+    BridgeConfig, BridgeDescription, Checkpoint, CoSimSlave, ContactLoads, DeckResponse,
+    InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
 };
 use nalgebra::DMatrix;
 
@@ -25,6 +24,8 @@ use crate::deck::DeckGrid;
 use crate::grillage::{FrameModel, ModeMix};
 use crate::imported::ModalDeck;
 use crate::modal::Modes;
+use crate::params::{BridgeKind, BridgeSolver};
+use crate::setup::BridgeSetup;
 use crate::slave::BuildError;
 
 /// A sparse symmetric matrix with a fast product.
@@ -99,7 +100,7 @@ struct State {
 /// A 3-D deck bridge slave (grillage or imported modes).
 #[derive(Debug)]
 pub struct DeckBridge {
-    info: BridgeInfo,
+    info: BridgeDescription,
     lifecycle: Lifecycle,
     grid: DeckGrid,
     /// Mode shapes on the deck grid (modal core; empty otherwise).
@@ -129,20 +130,26 @@ pub struct DeckBridge {
 impl DeckBridge {
     /// Instantiates the bridge.
     pub fn new(config: &BridgeConfig) -> Result<Self, BuildError> {
-        let p = &config.params;
-        let errors = p.validate();
-        if !errors.is_empty() {
-            return Err(BuildError::Invalid(errors));
-        }
-        let (model, modal_deck) = match p.model {
+        Self::with_setup(&BridgeSetup::parse(config)?, config)
+    }
+
+    /// Builds the grillage or reads the modal model of `setup`.
+    fn load(setup: &BridgeSetup) -> Result<(Option<FrameModel>, Option<ModalDeck>), BuildError> {
+        let p = &setup.params;
+        Ok(match p.model {
             BridgeKind::Grillage => (
                 Some(FrameModel::grillage(p).map_err(|e| BuildError::Model(e.to_string()))?),
                 None,
             ),
             BridgeKind::ImportedModes => {
                 let file = p.modal_file.as_deref().unwrap_or_default();
-                let deck = ModalDeck::read(std::path::Path::new(file))
-                    .map_err(|e| BuildError::Model(e.to_string()))?;
+                let deck = ModalDeck::read(std::path::Path::new(file)).map_err(|e| {
+                    BuildError::Invalid(vec![interfaces::ParamError {
+                        key: "bridge.modal_file".into(),
+                        value: format!("{file:?}"),
+                        allowed: e.to_string(),
+                    }])
+                })?;
                 (None, Some(deck))
             }
             BridgeKind::Beam => {
@@ -150,11 +157,18 @@ impl DeckBridge {
                     "the beam is built by BeamBridge, not DeckBridge".into(),
                 ))
             }
-        };
-        let grid = model.as_ref().map_or_else(
-            || modal_deck.as_ref().expect("one of them").grid.clone(),
-            |m| m.grid.clone(),
-        );
+        })
+    }
+
+    /// Monitors (station × line), supports and the description without
+    /// frequencies, of a loaded model.
+    fn geometry(
+        setup: &BridgeSetup,
+        config: &BridgeConfig,
+        model: Option<&FrameModel>,
+        modal_deck: Option<&ModalDeck>,
+    ) -> Result<(Vec<(f64, usize)>, BridgeDescription), BuildError> {
+        let grid = model.map_or_else(|| &modal_deck.expect("one of them").grid, |m| &m.grid);
         let girders = grid.offsets_m.len();
         let monitors: Vec<(f64, usize)> = config
             .monitors_m
@@ -164,8 +178,8 @@ impl DeckBridge {
         if monitors.len() > MAX_MONITORS {
             return Err(BuildError::TooManyMonitors(monitors.len()));
         }
-        let supports_m = model.as_ref().map_or_else(
-            || modal_deck.as_ref().expect("imported").supports_m.clone(),
+        let supports_m = model.map_or_else(
+            || modal_deck.expect("imported").supports_m.clone(),
             |m| m.supports_m.clone(),
         );
         if supports_m.len() > MAX_MONITORS {
@@ -174,6 +188,54 @@ impl DeckBridge {
                 supports_m.len()
             )));
         }
+        let p = &setup.params;
+        let length_m = grid.length_m();
+        let info = BridgeDescription {
+            model: match p.model {
+                BridgeKind::Grillage => "grillage-3d".into(),
+                _ => "imported-modes".into(),
+            },
+            length_m,
+            supports_m,
+            dofs: match (model, modal_deck) {
+                (Some(m), _) => m.n_free,
+                (None, Some(d)) => p.modes.min(d.shapes.len()),
+                _ => 0,
+            },
+            frequencies_hz: Vec::new(),
+            monitors_m: monitors.iter().map(|m| m.0).collect(),
+            monitor_lines: monitors.iter().map(|m| m.1).collect(),
+            line_offsets_m: grid.offsets_m.clone(),
+            mode_types: Vec::new(),
+            radius_m: grid.radius_m,
+            deck_width_m: p.grillage.as_ref().map(|g| g.deck_width_m),
+            path_length_m: grid
+                .radius_m
+                .map_or(length_m, |r| length_m * (r - config.lane_offset_m) / r),
+            tables: setup.tables.clone(),
+        };
+        Ok((monitors, info))
+    }
+
+    /// The description of the bridge of `setup`, without the eigen-solve.
+    pub fn describe(
+        setup: &BridgeSetup,
+        config: &BridgeConfig,
+    ) -> Result<BridgeDescription, BuildError> {
+        let (model, modal_deck) = Self::load(setup)?;
+        Ok(Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?.1)
+    }
+
+    /// Instantiates the bridge of `setup` with the monitors and lane of `config`.
+    pub fn with_setup(setup: &BridgeSetup, config: &BridgeConfig) -> Result<Self, BuildError> {
+        let p = &setup.params;
+        let (model, modal_deck) = Self::load(setup)?;
+        let (monitors, mut info) =
+            Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?;
+        let grid = model.as_ref().map_or_else(
+            || modal_deck.as_ref().expect("one of them").grid.clone(),
+            |m| m.grid.clone(),
+        );
         // Modes.
         let (omega, zeta, deck_shapes, mode_types, fe_modes, dofs) = match (&model, &modal_deck) {
             (Some(m), _) => {
@@ -303,24 +365,12 @@ impl DeckBridge {
             } => n_free,
             _ => 0,
         };
-        let info = BridgeInfo {
-            model: match p.model {
-                BridgeKind::Grillage => "grillage-3d".into(),
-                _ => "imported-modes".into(),
-            },
-            length_m: grid.length_m(),
-            supports_m,
-            dofs,
-            frequencies_hz: omega
-                .iter()
-                .map(|w| w / (2.0 * std::f64::consts::PI))
-                .collect(),
-            monitors_m: monitors.iter().map(|m| m.0).collect(),
-            monitor_girders: monitors.iter().map(|m| m.1).collect(),
-            girder_offsets_m: grid.offsets_m.clone(),
-            mode_types,
-            radius_m: grid.radius_m,
-        };
+        info.dofs = dofs;
+        info.frequencies_hz = omega
+            .iter()
+            .map(|w| w / (2.0 * std::f64::consts::PI))
+            .collect();
+        info.mode_types = mode_types;
         let zero = vec![0.0; dim];
         let dim_modal = if matches!(core, Core::Modal { .. }) {
             dim
@@ -547,9 +597,9 @@ fn deck_mode_label(grid: &DeckGrid, shape: &[f64]) -> String {
 impl CoSimSlave for DeckBridge {
     type Input = ContactLoads;
     type Output = DeckResponse;
-    type Info = BridgeInfo;
+    type Info = BridgeDescription;
 
-    fn info(&self) -> &BridgeInfo {
+    fn info(&self) -> &BridgeDescription {
         &self.info
     }
 

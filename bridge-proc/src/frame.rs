@@ -43,7 +43,7 @@ pub struct MemberProperties {
 impl MemberProperties {
     /// From a section of the scenario.
     #[must_use]
-    pub fn from_section(s: &interfaces::SectionParams) -> Self {
+    pub fn from_section(s: &crate::grillage::params::SectionParams) -> Self {
         Self {
             ea: s.e_pa * s.area_m2,
             ei_vertical: s.e_pa * s.i_vertical_m4,

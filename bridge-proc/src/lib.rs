@@ -6,12 +6,18 @@
 //! deflection and its total time derivative at those points, plus monitored
 //! deflections, moments, torques and support reactions). It depends on
 //! `interfaces` only; the vehicle is never seen except through the contract.
+//! The partition owns its models' parameters and validation: the orchestrator
+//! passes the raw `[bridge]` table and learns about the bridge from its
+//! [`interfaces::BridgeDescription`].
 //!
+//! * [`params`] — the `[bridge]` table: model, spans, solver;
+//! * [`setup`] — the table parsed and validated; [`describe`];
 //! * [`beam`] — planar Euler–Bernoulli beam elements (Hermite cubics,
 //!   consistent mass), simply supported or continuous;
 //! * [`frame`] — the 3-D frame element (6 DOF per node, torsion, rigid offsets);
-//! * [`grillage`] — grillage generator (girders, slab, cross-beams, bearings,
-//!   straight or curved) and the assembled [`grillage::FrameModel`];
+//! * [`grillage`] — the `[bridge.grillage]` table and the grillage generator
+//!   (girders, slab, cross-beams, bearings, straight or curved), the assembled
+//!   [`grillage::FrameModel`];
 //! * [`deck`] — the deck surface grid: wheel position → nodal weights;
 //! * [`imported`] — modal deck models read from / written to JSON or CSV;
 //! * [`modal`] — generalised symmetric eigenproblem (faer), mass-normalised modes;
@@ -26,8 +32,11 @@ pub mod frame;
 pub mod grillage;
 pub mod imported;
 pub mod modal;
+pub mod params;
+pub mod setup;
 pub mod slave;
 
 pub use any::Bridge;
 pub use deck_slave::DeckBridge;
+pub use setup::{describe, BridgeSetup};
 pub use slave::{BeamBridge, BuildError, Formulation};

@@ -2,13 +2,16 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeSolver, Checkpoint, CoSimSlave, ContactLoads, DeckResponse,
-    InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
+    BridgeConfig, BridgeDescription, BuildFailure, Checkpoint, CoSimSlave, ContactLoads,
+    DeckResponse, InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks,
+    MAX_MONITORS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use crate::beam::BeamModel;
 use crate::modal::{ModalError, Modes};
+use crate::params::{BridgeKind, BridgeSolver};
+use crate::setup::BridgeSetup;
 
 /// Failure to build a bridge model from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -28,6 +31,21 @@ pub enum BuildError {
     /// The model could not be built or read (3-D grillage, imported modes).
     #[error("{0}")]
     Model(String),
+}
+
+impl From<BuildError> for BuildFailure {
+    fn from(e: BuildError) -> Self {
+        match e {
+            BuildError::Invalid(errors) => BuildFailure {
+                message: "invalid bridge parameters".into(),
+                errors,
+            },
+            other => BuildFailure {
+                message: other.to_string(),
+                errors: Vec::new(),
+            },
+        }
+    }
 }
 
 /// The equations a [`BeamBridge`] integrates (see [`BeamBridge::formulation`]).
@@ -90,7 +108,7 @@ enum Solver {
 /// Newmark, or quasi-statically.
 #[derive(Debug)]
 pub struct BeamBridge {
-    info: BridgeInfo,
+    info: BridgeDescription,
     lifecycle: Lifecycle,
     beam: BeamModel,
     modes: Modes,
@@ -108,20 +126,59 @@ pub struct BeamBridge {
 impl BeamBridge {
     /// Instantiates the bridge (FMI `instantiate`).
     pub fn new(config: &BridgeConfig) -> Result<Self, BuildError> {
-        let p = &config.params;
-        let errors = p.validate();
-        if !errors.is_empty() {
-            return Err(BuildError::Invalid(errors));
-        }
-        if p.model != interfaces::BridgeKind::Beam {
+        Self::with_setup(&BridgeSetup::parse(config)?, config)
+    }
+
+    fn check(setup: &BridgeSetup, config: &BridgeConfig) -> Result<(), BuildError> {
+        if setup.params.model != BridgeKind::Beam {
             return Err(BuildError::Model(format!(
                 "BeamBridge builds `model = \"beam\"` only (got {:?}); use bridge_proc::Bridge",
-                p.model
+                setup.params.model
             )));
         }
         if config.monitors_m.len() > MAX_MONITORS {
             return Err(BuildError::TooManyMonitors(config.monitors_m.len()));
         }
+        Ok(())
+    }
+
+    fn description(
+        beam: &BeamModel,
+        setup: &BridgeSetup,
+        config: &BridgeConfig,
+        frequencies_hz: Vec<f64>,
+    ) -> BridgeDescription {
+        BridgeDescription {
+            model: "euler-bernoulli-beam".into(),
+            length_m: beam.length(),
+            supports_m: beam.supports_x.clone(),
+            dofs: beam.n_free,
+            mode_types: vec!["vertical bending".into(); frequencies_hz.len()],
+            frequencies_hz,
+            monitors_m: config.monitors_m.clone(),
+            monitor_lines: Vec::new(),
+            line_offsets_m: Vec::new(),
+            radius_m: None,
+            deck_width_m: None,
+            path_length_m: beam.length(),
+            tables: setup.tables.clone(),
+        }
+    }
+
+    /// The description of the beam of `setup`, without the eigen-solve.
+    pub fn describe(
+        setup: &BridgeSetup,
+        config: &BridgeConfig,
+    ) -> Result<BridgeDescription, BuildError> {
+        Self::check(setup, config)?;
+        let beam = BeamModel::new(&setup.params);
+        Ok(Self::description(&beam, setup, config, Vec::new()))
+    }
+
+    /// Instantiates the beam of `setup` with the monitors of `config`.
+    pub fn with_setup(setup: &BridgeSetup, config: &BridgeConfig) -> Result<Self, BuildError> {
+        Self::check(setup, config)?;
+        let p = &setup.params;
         let beam = BeamModel::new(p);
         let n = beam.n_free;
         let n_modes = match p.solver {
@@ -182,18 +239,7 @@ impl BeamBridge {
             Solver::Modal { count, .. } => count,
             _ => n,
         };
-        let info = BridgeInfo {
-            model: "euler-bernoulli-beam".into(),
-            length_m: beam.length(),
-            supports_m: beam.supports_x.clone(),
-            dofs: n,
-            frequencies_hz: modes.frequencies_hz(),
-            monitors_m: config.monitors_m.clone(),
-            monitor_girders: Vec::new(),
-            girder_offsets_m: Vec::new(),
-            mode_types: vec!["vertical bending".into(); n_modes],
-            radius_m: None,
-        };
+        let info = Self::description(&beam, setup, config, modes.frequencies_hz());
         let zero = DVector::zeros(dim);
         let n_corr = match &solver {
             Solver::Modal {
@@ -327,9 +373,9 @@ impl BeamBridge {
 impl CoSimSlave for BeamBridge {
     type Input = ContactLoads;
     type Output = DeckResponse;
-    type Info = BridgeInfo;
+    type Info = BridgeDescription;
 
-    fn info(&self) -> &BridgeInfo {
+    fn info(&self) -> &BridgeDescription {
         &self.info
     }
 

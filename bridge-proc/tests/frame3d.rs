@@ -1,10 +1,9 @@
 //! 3-D frame / grillage models against closed forms and against the planar beam.
 
+use bridge_proc::grillage::params::{GirderParams, GrillageParams, SectionParams};
+use bridge_proc::params::{BridgeKind, BridgeParams, BridgeSolver};
 use bridge_proc::{BeamBridge, Bridge};
-use interfaces::{
-    BridgeConfig, BridgeKind, BridgeParams, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse,
-    GirderParams, GrillageParams, SectionParams, Ticks,
-};
+use interfaces::{BridgeConfig, CoSimSlave, ContactLoads, DeckResponse, Ticks};
 
 const EI: f64 = 2.0e10;
 const MU: f64 = 8000.0;
@@ -70,11 +69,7 @@ fn beam(spans: Vec<f64>, ne: usize, solver: BridgeSolver) -> BridgeParams {
 }
 
 fn config(params: BridgeParams, monitors: Vec<f64>) -> BridgeConfig {
-    BridgeConfig {
-        params,
-        monitors_m: monitors,
-        lane_offset_m: 0.0,
-    }
+    params.config(monitors, 0.0)
 }
 
 /// Static response to point loads `(x, y, F)`.

@@ -5,7 +5,7 @@
 //! place (no serialisation on the per-step path). Only the first `count`
 //! entries of each array are meaningful; entries beyond it are unspecified, and
 //! [`InterfaceData::copy_valid_from`] copies just the meaningful part (a few
-//! hundred bytes for a truck instead of the full capacity).
+//! hundred bytes for a few wheels instead of the full capacity).
 //!
 //! * vehicle → bridge: [`ContactLoads`] — where each tyre touches the deck and
 //!   how hard it pushes (N, downward positive, gravity included);

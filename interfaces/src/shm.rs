@@ -5,15 +5,22 @@
 //! `--run-id ID --role vehicle|bridge` and:
 //!
 //! 1. reads **one line of JSON** from stdin: its configuration
-//!    ([`crate::VehicleConfig`] or [`crate::BridgeConfig`]);
+//!    ([`crate::VehicleConfig`] or [`crate::BridgeConfig`]: the raw scenario
+//!    tables its partition owns, plus the run's kinematics);
 //! 2. instantiates its model, creates its iceoryx2 ports (see [`SlaveEndpoint`])
-//!    and prints **one line** `READY <info-json>` on stdout
-//!    ([`crate::VehicleInfo`] / [`crate::BridgeInfo`]), or `FAILED <message>`
-//!    and exits non-zero;
+//!    and prints **one line** `READY <description-json>` on stdout
+//!    ([`crate::VehicleDescription`] / [`crate::BridgeDescription`]), or
+//!    `FAILED <failure-json>` ([`crate::BuildFailure`]) and exits non-zero;
 //! 3. serves [`Request`]s until [`Op::Terminate`], replying to each with one
 //!    [`Reply`];
 //! 4. keeps reading stdin: end-of-file means the orchestrator is gone, and the
 //!    process exits on its own (parent-death detection without signals).
+//!
+//! Started with `--describe` instead, it reads the configuration, prints one
+//! line `DESCRIPTION <description-json>` (what it would say after
+//! instantiation, without the expensive parts; see [`crate::slave`]) or
+//! `FAILED <failure-json>`, and exits: the orchestrator checks a scenario
+//! against a swapped-in slave process this way before a run.
 //!
 //! ## Services (iceoryx2, publish–subscribe + events)
 //!
@@ -54,11 +61,11 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::data::{ContactLoads, DeckResponse, InterfaceData, MAX_CONTACTS, MAX_MONITORS};
-use crate::slave::{CoSimSlave, SlaveError, StepOutcome};
+use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -608,18 +615,22 @@ pub fn read_config_and_watch_parent() -> std::io::Result<(String, Arc<AtomicBool
 pub struct SlaveArgs {
     /// `--run-id ID`.
     pub run_id: String,
+    /// `--describe`: print the model description for the configuration on
+    /// stdin and exit (no ports, no run id).
+    pub describe: bool,
     /// `--protocol-version N` (testing only: claim another protocol version).
     pub protocol_version: Option<u32>,
 }
 
 impl SlaveArgs {
-    /// Parses `--run-id ID [--protocol-version N]`.
+    /// Parses `--run-id ID [--protocol-version N]` or `--describe`.
     pub fn parse(args: impl IntoIterator<Item = String>) -> Result<Self, String> {
         let mut out = SlaveArgs::default();
         let mut it = args.into_iter();
         while let Some(a) = it.next() {
             match a.as_str() {
                 "--run-id" => out.run_id = it.next().ok_or("--run-id needs a value")?,
+                "--describe" => out.describe = true,
                 "--protocol-version" => {
                     let v = it.next().ok_or("--protocol-version needs a value")?;
                     out.protocol_version = Some(
@@ -629,7 +640,7 @@ impl SlaveArgs {
                 }
                 "--help" | "-h" => {
                     return Err(
-                        "usage: <slave> --run-id ID   (started by `vbi run --transport shm`; \
+                        "usage: <slave> --run-id ID | --describe   (started by `vbi`; \
                                 reads its JSON configuration from stdin, see interfaces::shm)"
                             .into(),
                     )
@@ -637,7 +648,7 @@ impl SlaveArgs {
                 other => return Err(format!("unknown argument `{other}`")),
             }
         }
-        if !valid_run_id(&out.run_id) {
+        if !out.describe && !valid_run_id(&out.run_id) {
             return Err("--run-id ID is required (letters and digits, at most 40)".into());
         }
         Ok(out)
@@ -646,10 +657,14 @@ impl SlaveArgs {
 
 /// The whole life of a slave process (see the module docs): read the
 /// configuration from stdin, build the slave with `build`, open the ports,
-/// announce `READY <info>`, serve. `role` is `vehicle` or `bridge`.
-pub fn slave_main<C, S, E>(
+/// announce `READY <description>`, serve. With `--describe`, print
+/// `DESCRIPTION <json>` from `describe` instead and exit. Failures print
+/// `FAILED <json>` (a [`BuildFailure`]: message and keyed parameter errors).
+/// `role` is `vehicle` or `bridge`.
+pub fn slave_main<C, S, E, D>(
     role: &str,
     build: impl FnOnce(&C) -> Result<S, E>,
+    describe: impl FnOnce(&C) -> Result<D, E>,
 ) -> std::process::ExitCode
 where
     C: serde::de::DeserializeOwned,
@@ -657,36 +672,65 @@ where
     S::Info: serde::Serialize,
     S::Input: ZeroCopySend + std::fmt::Debug + Copy + 'static,
     S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
-    E: std::fmt::Display,
+    D: serde::Serialize,
+    E: Into<BuildFailure>,
 {
     use std::io::Write;
     use std::process::ExitCode;
     quiet_iceoryx_logs();
-    let fail = |msg: String| {
-        println!("FAILED {msg}");
+    let fail = |f: BuildFailure| {
+        println!(
+            "FAILED {}",
+            serde_json::to_string(&f).expect("failure serialises")
+        );
         let _ = std::io::stdout().flush();
-        eprintln!("{role}-proc: {msg}");
+        eprintln!("{role}-proc: {f}");
         ExitCode::FAILURE
+    };
+    let plain = |message: String| BuildFailure {
+        message,
+        errors: Vec::new(),
     };
     let args = match SlaveArgs::parse(std::env::args().skip(1)) {
         Ok(a) => a,
-        Err(e) => return fail(e),
+        Err(e) => return fail(plain(e)),
     };
+    if args.describe {
+        let mut line = String::new();
+        if let Err(e) = std::io::stdin().read_line(&mut line) {
+            return fail(plain(format!("reading configuration: {e}")));
+        }
+        let config: C = match serde_json::from_str(&line) {
+            Ok(c) => c,
+            Err(e) => return fail(plain(format!("configuration: {e}"))),
+        };
+        return match describe(&config) {
+            Ok(d) => {
+                println!(
+                    "DESCRIPTION {}",
+                    serde_json::to_string(&d).expect("description serialises")
+                );
+                let _ = std::io::stdout().flush();
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e.into()),
+        };
+    }
     let (line, parent_alive) = match read_config_and_watch_parent() {
         Ok(v) => v,
-        Err(e) => return fail(format!("reading configuration: {e}")),
+        Err(e) => return fail(plain(format!("reading configuration: {e}"))),
     };
     let config: C = match serde_json::from_str(&line) {
         Ok(c) => c,
-        Err(e) => return fail(format!("configuration: {e}")),
+        Err(e) => return fail(plain(format!("configuration: {e}"))),
     };
     let mut slave = match build(&config) {
         Ok(s) => s,
-        Err(e) => return fail(e.to_string()),
+        Err(e) => return fail(e.into()),
     };
     let node = match node(&args.run_id, &format!("{role}-proc")) {
         Ok(n) => n,
-        Err(e) => return fail(e.to_string()),
+        Err(e) => return fail(plain(e.to_string())),
     };
     let endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
         &node,
@@ -697,7 +741,7 @@ where
         WaitPolicy::default(),
     ) {
         Ok(e) => e,
-        Err(e) => return fail(e.to_string()),
+        Err(e) => return fail(plain(e.to_string())),
     };
     let info = serde_json::to_string(slave.info()).expect("info serialises");
     println!("READY {info}");

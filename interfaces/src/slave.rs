@@ -33,8 +33,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::Tables;
 use crate::data::{ContactLoads, DeckResponse};
 use crate::time::Ticks;
+use crate::validation::ParamError;
 
 /// Lifecycle state of a slave.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,10 +99,10 @@ pub trait CoSimSlave {
     type Input;
     /// Interface values read by the master after a step.
     type Output;
-    /// Static description available right after instantiation.
+    /// The model description, available right after instantiation.
     type Info;
 
-    /// Static description of the model.
+    /// The model description (what the master may know of the model).
     fn info(&self) -> &Self::Info;
     /// Current lifecycle state.
     fn state(&self) -> SlaveState;
@@ -125,21 +127,21 @@ pub trait CoSimSlave {
 
 /// The vehicle role: deck motion in, contact loads out.
 pub trait VehicleSlave:
-    CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo>
+    CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleDescription>
 {
 }
 impl<T> VehicleSlave for T where
-    T: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleInfo> + ?Sized
+    T: CoSimSlave<Input = DeckResponse, Output = ContactLoads, Info = VehicleDescription> + ?Sized
 {
 }
 
 /// The bridge role: contact loads in, deck motion out.
 pub trait BridgeSlave:
-    CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo>
+    CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeDescription>
 {
 }
 impl<T> BridgeSlave for T where
-    T: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeInfo> + ?Sized
+    T: CoSimSlave<Input = ContactLoads, Output = DeckResponse, Info = BridgeDescription> + ?Sized
 {
 }
 
@@ -152,63 +154,129 @@ pub struct ContactLayout {
     pub axle: u32,
     /// Longitudinal offset from the front axle, m (≤ 0: behind it).
     pub offset_x_m: f64,
-    /// Lateral offset, m (positive to the left).
+    /// Lateral offset, m (positive to the left; the lane offset included).
     pub y_m: f64,
     /// Static contact force (weight share) of this point, N, downward positive.
     pub static_load_n: f64,
 }
 
-/// Description of a vehicle slave.
+/// One natural mode of a vehicle on a rigid road.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VehicleInfo {
-    /// Model name (e.g. `quarter-car`).
+pub struct VehicleMode {
+    /// Undamped natural frequency, Hz.
+    pub frequency_hz: f64,
+    /// What moves (e.g. `body bounce 71 %, pitch 20 %`).
+    pub description: String,
+}
+
+/// What the orchestrator may know of a vehicle model: the description a
+/// vehicle slave returns after instantiation (as an FMU's model description).
+///
+/// A partition can also give it before instantiation (`describe`), when some
+/// quantities are only known after it (e.g. the static loads of an FMU, which
+/// need an instance) — those are then empty.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleDescription {
+    /// Model name (e.g. `two-mass-oscillator`).
     pub model: String,
     /// Names of the degrees of freedom (units in the name).
     pub dof_names: Vec<String>,
     /// Total mass, kg.
     pub total_mass_kg: f64,
-    /// Contact points in the order of [`ContactLoads`].
+    /// Contact points in the order of [`ContactLoads`]; their `y_m` give the
+    /// wheel tracks, their `axle` the axles.
     pub contacts: Vec<ContactLayout>,
     /// Static axle loads, N, front to rear.
     pub static_axle_loads_n: Vec<f64>,
-    /// Distance from the front to the rearmost axle, m.
+    /// Length of the vehicle on the deck: distance from the front to the
+    /// rearmost contact, m.
     pub wheelbase_m: f64,
     /// Undamped natural frequencies on a rigid road, Hz, ascending.
     pub frequencies_hz: Vec<f64>,
+    /// The same modes with what moves in each (empty when the model does not
+    /// say, e.g. a hosted FMU).
+    #[serde(default)]
+    pub modes: Vec<VehicleMode>,
     /// Whether the vehicle can save and restore its state (`save_state` /
     /// `restore_state`): needed for implicit (iterative) coupling.
     #[serde(default = "yes")]
     pub can_save_state: bool,
+    /// The partition's tables as it understood them (defaults filled in), for
+    /// the record of the run.
+    #[serde(default, skip_serializing_if = "Tables::is_empty")]
+    pub tables: Tables,
 }
 
-/// Description of a bridge slave.
+/// What the orchestrator may know of a bridge model: the description a bridge
+/// slave returns after instantiation.
+///
+/// A partition can also give it before instantiation (`describe`): the
+/// geometry is then complete, the frequencies and mode types (which need the
+/// eigen-solve) are empty.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BridgeInfo {
+pub struct BridgeDescription {
     /// Model name (e.g. `euler-bernoulli-beam`).
     pub model: String,
-    /// Total deck length, m.
+    /// Total deck length along the reference line, m.
     pub length_m: f64,
     /// Support positions, m from the left end.
     pub supports_m: Vec<f64>,
-    /// Number of free degrees of freedom of the FE model.
+    /// Number of free degrees of freedom of the FE model (the number of modes
+    /// of a modal model).
     pub dofs: usize,
     /// Natural frequencies, Hz, ascending (the lowest few).
     pub frequencies_hz: Vec<f64>,
     /// Monitor point positions, m, in the order of [`DeckResponse`]'s monitors.
     pub monitors_m: Vec<f64>,
-    /// Girder of each monitor (index into `girder_offsets_m`; empty for the beam).
+    /// Deck line of each monitor (index into `line_offsets_m`; empty for a
+    /// planar model).
     #[serde(default)]
-    pub monitor_girders: Vec<usize>,
-    /// Lateral offsets of the girder lines, m, right to left (empty for the beam).
+    pub monitor_lines: Vec<usize>,
+    /// Lateral offsets of the longitudinal deck lines whose responses are
+    /// monitored, m, right to left (empty for a planar model).
     #[serde(default)]
-    pub girder_offsets_m: Vec<f64>,
-    /// Type of each mode in `frequencies_hz`: `vertical bending`, `torsion`,
-    /// `lateral`, `longitudinal`, `transverse` (deck distortion) or `mixed`.
+    pub line_offsets_m: Vec<f64>,
+    /// Type of each mode in `frequencies_hz` (e.g. `vertical bending`,
+    /// `torsion`, `lateral`).
     #[serde(default)]
     pub mode_types: Vec<String>,
     /// Horizontal radius of the reference line, m (`None` = straight).
     #[serde(default)]
     pub radius_m: Option<f64>,
+    /// Deck width, m: lanes lie within ±width/2 of the reference line
+    /// (`None`: the model has no width, e.g. a planar beam).
+    #[serde(default)]
+    pub deck_width_m: Option<f64>,
+    /// Length of the vehicle's path on the deck along the configured lane, m
+    /// (`length_m` on a straight deck; `length_m (R − y)/R` on a lane at
+    /// offset `y` of a deck with radius `R`).
+    #[serde(default)]
+    pub path_length_m: f64,
+    /// The partition's tables as it understood them (defaults filled in).
+    #[serde(default, skip_serializing_if = "Tables::is_empty")]
+    pub tables: Tables,
+}
+
+/// Why a slave could not be instantiated, as it crosses a process boundary:
+/// the message and, for parameter errors, every [`ParamError`] with its key.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BuildFailure {
+    /// What went wrong, in one line.
+    pub message: String,
+    /// Parameter errors (empty for other failures).
+    #[serde(default)]
+    pub errors: Vec<ParamError>,
+}
+
+impl std::fmt::Display for BuildFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.errors.is_empty() {
+            f.write_str(&self.message)
+        } else {
+            let e: Vec<String> = self.errors.iter().map(ToString::to_string).collect();
+            f.write_str(&e.join("; "))
+        }
+    }
 }
 
 fn yes() -> bool {
@@ -342,11 +410,11 @@ impl<T: Clone> Checkpoint<T> {
 /// (`bridge_proc::Bridge`, `vehicle_proc::Vehicle`).
 ///
 /// ```
-/// use interfaces::{delegate_slave, BridgeInfo, CoSimSlave, ContactLoads, DeckResponse};
+/// use interfaces::{delegate_slave, BridgeDescription, CoSimSlave, ContactLoads, DeckResponse};
 /// # #[derive(Debug)] struct A; #[derive(Debug)] struct B;
 /// # macro_rules! stub { ($t:ty) => { impl CoSimSlave for $t {
-/// #   type Input = ContactLoads; type Output = DeckResponse; type Info = BridgeInfo;
-/// #   fn info(&self) -> &BridgeInfo { unimplemented!() }
+/// #   type Input = ContactLoads; type Output = DeckResponse; type Info = BridgeDescription;
+/// #   fn info(&self) -> &BridgeDescription { unimplemented!() }
 /// #   fn state(&self) -> interfaces::SlaveState { interfaces::SlaveState::Instantiated }
 /// #   fn enter_initialization_mode(&mut self, _: interfaces::Ticks) -> Result<interfaces::StepOutcome, interfaces::SlaveError> { Ok(interfaces::StepOutcome::Ok) }
 /// #   fn exit_initialization_mode(&mut self) -> Result<interfaces::StepOutcome, interfaces::SlaveError> { Ok(interfaces::StepOutcome::Ok) }
@@ -358,7 +426,7 @@ impl<T: Clone> Checkpoint<T> {
 /// #   fn terminate(&mut self) -> Result<(), interfaces::SlaveError> { Ok(()) } } } }
 /// # stub!(A); stub!(B);
 /// enum Either { A(Box<A>), B(Box<B>) }
-/// delegate_slave!(Either { A, B }: ContactLoads => DeckResponse, BridgeInfo);
+/// delegate_slave!(Either { A, B }: ContactLoads => DeckResponse, BridgeDescription);
 /// let mut s = Either::B(Box::new(B));
 /// assert!(s.terminate().is_ok());
 /// ```

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Parser, Subcommand};
 
 use crate::output::{self, Summary};
-use crate::run::{self, ImpactFactor, RunPlan};
+use crate::run::{self, RunPlan};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::transport::{ShmOptions, TransportKind};
 
@@ -348,9 +348,6 @@ pub enum CliError {
     /// A sweep failed.
     #[error(transparent)]
     Sweep(#[from] crate::sweep::SweepError),
-    /// A road profile could not be used.
-    #[error(transparent)]
-    Road(#[from] vehicle_proc::road::RoadError),
     /// Writing results failed.
     #[error("writing {path}: {source}")]
     Io {
@@ -386,27 +383,30 @@ fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
 fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
     let s = load(&a.scenario)?;
     let plan = RunPlan::new(&s);
-    let bridge =
-        bridge_proc::Bridge::new(&plan.bridge).map_err(|e| run::RunError::Transport(e.into()))?;
-    let info = interfaces::CoSimSlave::info(&bridge).clone();
-    let deck = match &bridge {
-        bridge_proc::Bridge::Beam(b) => Some(b.modal_deck()),
-        bridge_proc::Bridge::Deck(d) => d.modal_deck(),
+    let (info, modal) = crate::partitions::bridge_modes(&plan.bridge).map_err(|failure| {
+        run::RunError::Transport(crate::transport::TransportError::Build {
+            role: "bridge",
+            failure,
+        })
+    })?;
+    let need_modal = |what: &str| {
+        modal.as_ref().ok_or_else(|| {
+            CliError::Usage(format!(
+                "{what} needs the modal solver (bridge.solver = \"modal\")"
+            ))
+        })
     };
     if let Some(path) = &a.export {
-        let d = deck.as_ref().ok_or_else(|| {
-            CliError::Usage("--export needs the modal solver (bridge.solver = \"modal\")".into())
-        })?;
-        d.write(path).map_err(|source| CliError::Io {
-            path: path.clone(),
-            source,
-        })?;
+        need_modal("--export")?
+            .write(path)
+            .map_err(|source| CliError::Io {
+                path: path.clone(),
+                source,
+            })?;
     }
     if let Some(path) = &a.plot {
-        let d = deck.as_ref().ok_or_else(|| {
-            CliError::Usage("--plot needs the modal solver (bridge.solver = \"modal\")".into())
-        })?;
-        let svg = crate::plot::mode_shapes(d, &info.mode_types, a.count);
+        let svg =
+            crate::plot::mode_shapes(&need_modal("--plot")?.shapes(), &info.mode_types, a.count);
         std::fs::write(path, svg).map_err(|source| CliError::Io {
             path: path.clone(),
             source,
@@ -420,7 +420,7 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
             "mode_types": info.mode_types,
             "bridge_length_m": info.length_m,
             "supports_m": info.supports_m,
-            "girder_offsets_m": info.girder_offsets_m,
+            "girder_offsets_m": info.line_offsets_m,
             "radius_m": info.radius_m,
             "dofs": info.dofs,
         });
@@ -454,14 +454,8 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
 fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
     let s = load(a)?;
     let plan = RunPlan::new(&s);
-    let slaves = crate::transport::connect(
-        TransportKind::Inproc,
-        &plan.vehicle,
-        &plan.bridge,
-        &ShmOptions::default(),
-    )
-    .map_err(run::RunError::from)?;
-    let (v, b) = (slaves.vehicle.info(), slaves.bridge.info());
+    let (v, b) = run::describe_instantiated(&s)?;
+    let (v, b) = (&v, &crate::output::BridgeSummary::from(&b));
     if a.json {
         let j = serde_json::json!({
             "valid": true,
@@ -504,7 +498,21 @@ fn default_out(scenario: &Path) -> PathBuf {
 }
 
 fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
-    let s = load(&a.scenario)?;
+    let describers = if a.transport == TransportKind::Shm {
+        crate::scenario::Describers {
+            vehicle: a
+                .vehicle_proc
+                .clone()
+                .map_or_else(Default::default, crate::partitions::Describer::Process),
+            bridge: a
+                .bridge_proc
+                .clone()
+                .map_or_else(Default::default, crate::partitions::Describer::Process),
+        }
+    } else {
+        Default::default()
+    };
+    let s = Scenario::load_with(&a.scenario.scenario, &a.scenario.overrides, &describers)?;
     let out = a
         .out
         .clone()
@@ -514,71 +522,24 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     } else {
         run::run(&s, a.transport, &a.shm_options())?
     };
-    let plan = RunPlan::new(&s);
     std::fs::create_dir_all(&out).map_err(|source| CliError::Io {
         path: out.clone(),
         source,
     })?;
-    let records = &outcome.history.records;
-    let stat = run::static_reference(&plan, &outcome.vehicle, records)?;
-    let impact = ImpactFactor::compute(records, &stat, &plan);
-    let headline = run::headline_monitor(&plan, &stat);
-    let offsets = outcome.bridge.girder_offsets_m.clone();
-    let summary = Summary {
-        vbi_version: env!("CARGO_PKG_VERSION"),
-        scenario_file: a.scenario.scenario.display().to_string(),
-        status: outcome
-            .failure
-            .as_ref()
-            .map_or_else(|| "ok".into(), ToString::to_string),
-        transport: if a.monolithic {
-            "monolithic".into()
-        } else {
-            a.transport.name().into()
-        },
-        impact,
-        output_point_m: s.output_point_m(),
-        output_girder: (!offsets.is_empty()).then_some(headline),
-        girders: output::girder_results(records, &stat, &offsets),
-        max_reactions_n: output::max_reactions(records, &stat),
-        steps: records.len().saturating_sub(1) as u64,
-        time_step_s: plan.step.as_seconds(),
-        simulated_time_s: records.last().map_or(0.0, |r| r.t),
-        wall_time_s: outcome.wall_time_s,
-        coupling: outcome.coupling.clone(),
-        airborne_fraction: outcome.airborne_fraction(),
-        min_contact_force_n: outcome.min_contact_force_n,
-        bridge: outcome.bridge.clone(),
-        vehicle: outcome.vehicle.clone(),
-        scenario: s.clone(),
+    let c = run::postprocess(&s, outcome)?;
+    let transport = if a.monolithic {
+        "monolithic"
+    } else {
+        a.transport.name()
     };
-    let hp = out.join("history.csv");
-    output::write_history(
-        &hp,
-        records,
-        &stat,
-        headline,
-        offsets.len(),
-        &outcome.tyre_forces,
-    )
-    .map_err(|source| CliError::Io {
-        path: hp.clone(),
-        source,
-    })?;
-    if a.diagnostics {
-        let ip = out.join("iterations.csv");
-        output::write_diagnostics(&ip, &out.join("convergence.csv"), &outcome).map_err(
-            |source| CliError::Io {
-                path: ip.clone(),
-                source,
-            },
-        )?;
-    }
-    let sp = out.join("summary.json");
-    output::write_summary(&sp, &summary).map_err(|source| CliError::Io {
-        path: sp.clone(),
-        source,
-    })?;
+    let summary = Summary::of(
+        &s,
+        &c,
+        &a.scenario.scenario.display().to_string(),
+        transport,
+    );
+    output::write_run(&out, &c, &summary, a.diagnostics)
+        .map_err(|(path, source)| CliError::Io { path, source })?;
     if a.scenario.json {
         println!(
             "{}",
@@ -587,7 +548,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     } else {
         print_summary(&summary, &out);
     }
-    match outcome.failure {
+    match c.outcome.failure {
         None => Ok(()),
         Some(e) => Err(CliError::Run {
             out,
@@ -664,11 +625,10 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
 }
 
 fn cmd_road_generate(a: &RoadGenerateArgs) -> Result<(), CliError> {
-    use interfaces::{ProfileKind, RoadParams, TrackCorrelation};
     let tracks = match a.coherence.as_str() {
-        "identical" => TrackCorrelation::Identical,
-        "independent" => TrackCorrelation::Independent,
-        "exponential" => TrackCorrelation::Coherent,
+        "identical" => "identical",
+        "independent" => "independent",
+        "exponential" => "coherent",
         other => {
             return Err(CliError::Usage(format!(
                 "--coherence `{other}`: expected identical | independent | exponential"
@@ -686,44 +646,43 @@ fn cmd_road_generate(a: &RoadGenerateArgs) -> Result<(), CliError> {
             "--length and --dx must be > 0 m with dx < length".into(),
         ));
     }
-    let p = RoadParams {
-        profile: ProfileKind::Iso8608,
-        class: a.class.clone(),
-        gd_n0: a.gd_n0,
-        seed: a.seed,
-        harmonics: a.harmonics,
-        tracks,
-        track_distance: Some(a.track_distance),
-        ..RoadParams::default()
-    };
-    let errors = p.validate();
-    if !errors.is_empty() {
-        return Err(CliError::Usage(
-            errors
-                .iter()
-                .map(ToString::to_string)
-                .collect::<Vec<_>>()
-                .join("; "),
-        ));
+    let mut table = serde_json::json!({
+        "profile": "iso8608",
+        "seed": a.seed,
+        "harmonics": a.harmonics,
+        "tracks": tracks,
+        "track_distance": a.track_distance,
+    });
+    if let Some(c) = &a.class {
+        table["class"] = c.clone().into();
     }
-    let h = vehicle_proc::road::HarmonicProfile::new(&p)?;
-    let csv = crate::road::profile_csv(&h, a.length, a.dx, a.tracks);
-    std::fs::write(&a.out, csv).map_err(|source| CliError::Io {
+    if let Some(g) = a.gd_n0 {
+        table["gd_n0"] = g.into();
+    }
+    let g = crate::partitions::road_generate(&table, a.length, a.dx, a.tracks)
+        .map_err(CliError::Usage)?;
+    std::fs::write(&a.out, &g.csv).map_err(|source| CliError::Io {
         path: a.out.clone(),
         source,
     })?;
-    let (gd, n0) = p.psd_reference().expect("validated");
     if a.json {
-        let j = serde_json::json!({"file": a.out, "gd_n0": gd, "n0": n0, "rms_m": h.variance().sqrt(), "seed": a.seed, "points": (a.length / a.dx).round() as u64 + 1});
+        let j = serde_json::json!({"file": a.out, "gd_n0": g.gd_n0, "n0": g.n0, "rms_m": g.rms_m, "seed": a.seed, "points": g.points});
         println!("{j}");
     } else {
-        println!("wrote {} ({} m at {} m, Gd(n₀) = {gd:.3e} m³ at n₀ = {n0:.4} cycle/m, target RMS {:.3} mm)", a.out.display(), a.length, a.dx, h.variance().sqrt() * 1e3);
+        println!(
+            "wrote {} ({} m at {} m, Gd(n₀) = {:.3e} m³ at n₀ = {:.4} cycle/m, target RMS {:.3} mm)",
+            a.out.display(),
+            a.length,
+            a.dx,
+            g.gd_n0,
+            g.n0,
+            g.rms_m * 1e3
+        );
     }
     Ok(())
 }
 
 fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
-    let m = vehicle_proc::road::MeasuredProfile::read(&a.file)?;
     let track = match a.track.as_str() {
         "left" => 0,
         "right" => 1,
@@ -733,16 +692,12 @@ fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
             )))
         }
     };
-    let mut gaps: Vec<f64> = m.x.windows(2).map(|w| w[1] - w[0]).collect();
-    gaps.sort_by(f64::total_cmp);
-    let dx = gaps[gaps.len() / 2];
-    let y = crate::road::resample(&m, track, dx);
-    let seg = ((a.segment_length / dx).round() as usize).clamp(16, y.len());
-    let spec = crate::road::welch(&y, None, dx, seg);
     let band = [a.band[0], a.band[1]];
-    let c = crate::road::classify(&spec, &y, band, 0.1, 2.0);
-    if let Some(p) = &a.plot {
-        std::fs::write(p, crate::road::psd_svg(&spec, &c)).map_err(|source| CliError::Io {
+    let (c, svg) =
+        crate::partitions::road_classify(&a.file, track, a.segment_length, band, a.plot.is_some())
+            .map_err(CliError::Usage)?;
+    if let (Some(p), Some(svg)) = (&a.plot, svg) {
+        std::fs::write(p, svg).map_err(|source| CliError::Io {
             path: p.clone(),
             source,
         })?;
@@ -853,17 +808,14 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
 }
 
 fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
-    use interfaces::CoSimSlave;
     let s = load(a)?;
-    let plan = RunPlan::new(&s);
-    let v = vehicle_proc::Vehicle::new(&plan.vehicle)
-        .map_err(|e| run::RunError::Transport(e.into()))?;
-    let info = v.info();
-    let modes = match &v {
-        vehicle_proc::Vehicle::Builtin(b) => b.model().modes(),
-        // An FMU's modes are not known to vbi.
-        vehicle_proc::Vehicle::Fmu(_) => Vec::new(),
-    };
+    let (info, _) = run::describe_instantiated(&s)?;
+    let info = &info;
+    let modes: Vec<(f64, String)> = info
+        .modes
+        .iter()
+        .map(|m| (m.frequency_hz, m.description.clone()))
+        .collect();
     if a.json {
         let j = serde_json::json!({
             "model": info.model,
@@ -930,43 +882,27 @@ fn fmu_error(e: impl std::fmt::Display) -> CliError {
 
 fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
     let s = load(&a.scenario)?;
-    if matches!(s.vehicle, interfaces::VehicleModel::Fmu(_)) {
-        return Err(CliError::Usage(
-            "the scenario's vehicle is already an FMU".into(),
-        ));
-    }
-    // Built-in 3-D trucks are exported from their description, so that every
-    // body, axle and wheel parameter is an FMU parameter.
-    let model = s
-        .vehicle
-        .truck_3d()
-        .map_or_else(|| s.vehicle.clone(), interfaces::VehicleModel::Truck3d);
-    let spec = vehicle_proc::fmu::layout::FmuSpec {
-        model,
-        contact: s.contact.clone(),
-        gravity_mps2: interfaces::GRAVITY_MPS2,
-        can_get_and_set_state: !a.without_state,
-    };
-    let layout =
-        vehicle_proc::fmu::package::export(&spec, &fmu_library(), &a.out).map_err(fmu_error)?;
+    let plan = RunPlan::new(&s);
+    let e = crate::partitions::fmu_export(&plan.vehicle, &fmu_library(), &a.out, !a.without_state)
+        .map_err(fmu_error)?;
     if a.scenario.json {
         println!(
             "{}",
             serde_json::json!({
-                "fmu": a.out.display().to_string(),
-                "model": spec.model.name(),
-                "contacts": layout.contacts.len(),
-                "parameters": layout.parameters.iter().map(|p| &p.name).collect::<Vec<_>>(),
-                "instantiation_token": layout.token,
+                "fmu": e.fmu,
+                "model": e.model,
+                "contacts": e.contacts,
+                "parameters": e.parameters,
+                "instantiation_token": e.instantiation_token,
             })
         );
     } else {
         println!(
             "wrote {} (FMI 3.0 Co-Simulation, {} vehicle, {} contacts, {} parameters, FMU state {})",
             a.out.display(),
-            spec.model.name(),
-            layout.contacts.len(),
-            layout.parameters.len(),
+            e.model,
+            e.contacts,
+            e.parameters.len(),
             if a.without_state { "not supported" } else { "get/set/serialize" }
         );
     }
@@ -974,7 +910,7 @@ fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
 }
 
 fn cmd_fmu_info(a: &FmuInfoArgs) -> Result<(), CliError> {
-    let s = vehicle_proc::fmu::host::summary(&a.fmu).map_err(fmu_error)?;
+    let s = crate::partitions::fmu_info(&a.fmu).map_err(fmu_error)?;
     if a.json {
         println!("{}", serde_json::to_string(&s).expect("serialisable"));
     } else {
@@ -1042,14 +978,14 @@ fn cmd_fmu_simulate(a: &FmuSimulateArgs) -> Result<(), CliError> {
         table.push(row);
     }
     let outputs = if a.outputs.is_empty() {
-        let s = vehicle_proc::fmu::host::summary(&a.fmu).map_err(fmu_error)?;
+        let s = crate::partitions::fmu_info(&a.fmu).map_err(fmu_error)?;
         (0..s.contacts.len())
             .map(|i| format!("force_{i}"))
             .collect()
     } else {
         a.outputs.clone()
     };
-    let rows = vehicle_proc::fmu::host::simulate_standalone(
+    let rows = crate::partitions::fmu_simulate(
         &a.fmu,
         &Default::default(),
         &header[1..],

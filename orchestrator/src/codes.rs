@@ -93,6 +93,30 @@ impl Provisions {
     }
 }
 
+/// JTG/T J21-01-2015 test definition from the dynamic deflection signal:
+/// `1 + μ = f_d,max / f_j,max`, `f_j,max = (f_d,max + f_d,min)/2`, with
+/// `f_d,min` the trough of the same vibration cycle — taken as the minimum
+/// of the signal within one bridge period `T₁` after the peak. Returns μ.
+#[must_use]
+pub fn jtg_test_impact(t: &[f64], w: &[f64], f1_hz: f64) -> f64 {
+    let Some((imax, &wmax)) = w.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
+        return f64::NAN;
+    };
+    let t_end = t[imax] + 1.0 / f1_hz;
+    let wmin = w[imax..]
+        .iter()
+        .zip(&t[imax..])
+        .take_while(|(_, &ti)| ti <= t_end)
+        .map(|(x, _)| *x)
+        .fold(f64::INFINITY, f64::min);
+    let fj = 0.5 * (wmax + wmin);
+    if fj > 0.0 {
+        wmax / fj - 1.0
+    } else {
+        f64::NAN
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,5 +135,18 @@ mod tests {
             (csa_s6(1), csa_s6(2), csa_s6(3), csa_s6(5)),
             (0.40, 0.30, 0.25, 0.25)
         );
+    }
+
+    #[test]
+    fn jtg_test_definition_on_a_known_signal() {
+        // w = 1 + 0.2 sin(2π f t) peaks at 1.2 and troughs at 0.8 half a period
+        // later: f_j = 1.0, so μ = 1.2/1.0 − 1 = 0.2.
+        let f = 2.0;
+        let t: Vec<f64> = (0..2000).map(|i| i as f64 * 1e-3).collect();
+        let w: Vec<f64> = t
+            .iter()
+            .map(|&t| 1.0 + 0.2 * (2.0 * std::f64::consts::PI * f * t).sin())
+            .collect();
+        assert!((jtg_test_impact(&t, &w, f) - 0.2).abs() < 1e-4);
     }
 }

@@ -6,11 +6,14 @@
 //! the impact factor, and writes the results. The `vbi` binary is a thin shell
 //! over [`cli::execute`].
 //!
-//! * [`scenario`] — TOML scenario → validated [`scenario::Scenario`];
+//! * [`scenario`] — TOML scenario → validated [`scenario::Scenario`] (the
+//!   orchestrator's own tables typed, the partitions' tables raw, and the
+//!   partitions' descriptions of their models);
+//! * [`partitions`] — the one door to the built-in partition libraries;
 //! * [`coupling`] — convergence measures, acceleration, explicit / serial-implicit schemes;
 //! * [`transport`] — how slaves are reached (`inproc`);
-//! * [`road`] — profile generation, Welch PSD, ISO 8608 classification, plots;
-//! * [`run`] — the time loop, the static reference and the impact factor;
+//! * [`run`] — the time loop ([`run::simulate`]), the static reference and
+//!   the impact factor ([`run::cross`]);
 //! * [`monolithic`] — the coupled system solved directly (the reference);
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
@@ -25,8 +28,8 @@ pub mod coupling;
 pub mod monolithic;
 pub mod observer;
 pub mod output;
+pub mod partitions;
 pub mod plot;
-pub mod road;
 pub mod run;
 pub mod scenario;
 pub mod sweep;

@@ -27,9 +27,8 @@ use std::time::Instant;
 
 use bridge_proc::{BeamBridge, Formulation};
 use interfaces::newmark::Newmark;
-use interfaces::{CoSimSlave, Ticks};
+use interfaces::{BuildFailure, CoSimSlave, Ticks};
 use nalgebra::{DMatrix, DVector};
-use vehicle_proc::road::build_road;
 use vehicle_proc::BuiltinVehicle;
 
 use crate::observer::{History, MonitorSample, Observer, StepRecord};
@@ -69,24 +68,38 @@ fn dense_shape(
 pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
     let started = Instant::now();
     let plan = RunPlan::new(s);
-    if s.bridge.model != interfaces::BridgeKind::Beam {
-        return Err(RunError::Transport(TransportError::Bridge(
-            bridge_proc::BuildError::Model(
-                "--monolithic assembles the planar beam only; 3-D and imported bridges run partitioned (compare them with `bridge.solver = \"direct\"`)".into(),
-            ),
-        )));
-    }
-    if matches!(s.vehicle, interfaces::VehicleModel::Fmu(_)) {
-        return Err(RunError::Transport(TransportError::Vehicle(
-            vehicle_proc::BuildError::Fmu(
-                "--monolithic assembles built-in vehicles only; an FMU's equations are not available".into(),
-            ),
-        )));
-    }
-    let bridge = BeamBridge::new(&plan.bridge).map_err(TransportError::from)?;
-    let vehicle_slave = BuiltinVehicle::new(&plan.vehicle).map_err(TransportError::from)?;
-    let road = build_road(&plan.vehicle.road, plan.vehicle.path_m)
-        .map_err(|e| TransportError::Vehicle(e.into()))?;
+    // The partitions decide whether their model exposes the equations: the
+    // planar beam and the built-in (linear) vehicles do.
+    let bridge = BeamBridge::new(&plan.bridge).map_err(|e| {
+        let failure = match e {
+            bridge_proc::BuildError::Model(_) => BuildFailure {
+                message: format!(
+                    "--monolithic assembles the planar beam only; 3-D and imported bridges run partitioned (compare them with `bridge.solver = \"direct\"`), not `{}`",
+                    s.bridge.model
+                ),
+                errors: Vec::new(),
+            },
+            other => other.into(),
+        };
+        RunError::Transport(TransportError::Build {
+            role: "bridge",
+            failure,
+        })
+    })?;
+    let vehicle_slave = BuiltinVehicle::new(&plan.vehicle).map_err(|e| {
+        let failure = match e {
+            vehicle_proc::BuildError::Fmu(_) => BuildFailure {
+                message: "--monolithic assembles built-in vehicles only; an FMU's equations are not available".into(),
+                errors: Vec::new(),
+            },
+            other => other.into(),
+        };
+        RunError::Transport(TransportError::Build {
+            role: "vehicle",
+            failure,
+        })
+    })?;
+    let road = vehicle_slave.road();
     let veh = vehicle_slave.model();
     let beam = bridge.beam();
     let nf = beam.n_free;
@@ -351,7 +364,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                 n + 1
             )))
         })?;
-        if plan.vehicle.contact.separation && f.iter().any(|&x| x < 0.0) {
+        if vehicle_slave.separation() && f.iter().any(|&x| x < 0.0) {
             return Err(RunError::Slave(interfaces::SlaveError::Fatal(format!(
                 "a tyre would pull on the deck at step {} (t = {:.6} s): the monolithic reference is linear; \
                  set contact.separation = false to compare a case where wheels leave the deck",

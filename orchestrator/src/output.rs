@@ -3,12 +3,62 @@
 use std::io::Write;
 use std::path::Path;
 
-use interfaces::{BridgeInfo, VehicleInfo};
+use interfaces::{BridgeDescription, VehicleDescription};
 use serde::Serialize;
 
 use crate::observer::{MonitorSample, StepRecord};
-use crate::run::{CouplingStats, ImpactFactor};
+use crate::run::{CouplingStats, Crossing, ImpactFactor};
 use crate::scenario::Scenario;
+
+/// The bridge's description as summary.json reports it (a bridge engineer's
+/// names: the deck lines of a 3-D model are its girders).
+#[derive(Clone, Debug, Serialize)]
+pub struct BridgeSummary {
+    /// Model name.
+    pub model: String,
+    /// Deck length, m.
+    pub length_m: f64,
+    /// Support positions, m.
+    pub supports_m: Vec<f64>,
+    /// Free DOFs.
+    pub dofs: usize,
+    /// Natural frequencies, Hz.
+    pub frequencies_hz: Vec<f64>,
+    /// Monitor stations, m.
+    pub monitors_m: Vec<f64>,
+    /// Girder of each monitor.
+    pub monitor_girders: Vec<usize>,
+    /// Girder offsets, m, right to left.
+    pub girder_offsets_m: Vec<f64>,
+    /// Mode types.
+    pub mode_types: Vec<String>,
+    /// Horizontal radius, m.
+    pub radius_m: Option<f64>,
+    /// Deck width, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deck_width_m: Option<f64>,
+    /// Length of the vehicle's path on the deck, m.
+    pub path_length_m: f64,
+}
+
+impl From<&BridgeDescription> for BridgeSummary {
+    fn from(b: &BridgeDescription) -> Self {
+        Self {
+            model: b.model.clone(),
+            length_m: b.length_m,
+            supports_m: b.supports_m.clone(),
+            dofs: b.dofs,
+            frequencies_hz: b.frequencies_hz.clone(),
+            monitors_m: b.monitors_m.clone(),
+            monitor_girders: b.monitor_lines.clone(),
+            girder_offsets_m: b.line_offsets_m.clone(),
+            mode_types: b.mode_types.clone(),
+            radius_m: b.radius_m,
+            deck_width_m: b.deck_width_m,
+            path_length_m: b.path_length_m,
+        }
+    }
+}
 
 /// Contents of `summary.json`.
 #[derive(Clone, Debug, Serialize)]
@@ -49,11 +99,77 @@ pub struct Summary {
     /// Smallest contact force of any point, N (≥ 0 with separation).
     pub min_contact_force_n: f64,
     /// Bridge description (frequencies, Hz).
-    pub bridge: BridgeInfo,
+    pub bridge: BridgeSummary,
     /// Vehicle description.
-    pub vehicle: VehicleInfo,
+    pub vehicle: VehicleDescription,
     /// The scenario as run (overrides applied, defaults filled in).
-    pub scenario: Scenario,
+    pub scenario: serde_json::Value,
+}
+
+impl Summary {
+    /// The summary of a crossing of `s` read from `scenario_file` over `transport`.
+    #[must_use]
+    pub fn of(s: &Scenario, c: &Crossing, scenario_file: &str, transport: &str) -> Self {
+        let records = &c.outcome.history.records;
+        let offsets = c.outcome.bridge.line_offsets_m.clone();
+        let mut vehicle = c.outcome.vehicle.clone();
+        // The partition's tables are in `scenario`.
+        vehicle.tables.clear();
+        Summary {
+            vbi_version: env!("CARGO_PKG_VERSION"),
+            scenario_file: scenario_file.to_owned(),
+            status: c
+                .outcome
+                .failure
+                .as_ref()
+                .map_or_else(|| "ok".into(), ToString::to_string),
+            transport: transport.to_owned(),
+            impact: c.impact,
+            output_point_m: s.output_point_m(),
+            output_girder: (!offsets.is_empty()).then_some(c.headline),
+            girders: girder_results(records, &c.stat, &offsets),
+            max_reactions_n: max_reactions(records, &c.stat),
+            steps: records.len().saturating_sub(1) as u64,
+            time_step_s: c.plan.step.as_seconds(),
+            simulated_time_s: records.last().map_or(0.0, |r| r.t),
+            wall_time_s: c.outcome.wall_time_s,
+            coupling: c.outcome.coupling.clone(),
+            airborne_fraction: c.outcome.airborne_fraction(),
+            min_contact_force_n: c.outcome.min_contact_force_n,
+            bridge: BridgeSummary::from(&c.outcome.bridge),
+            vehicle,
+            scenario: s.record(),
+        }
+    }
+}
+
+/// Writes `history.csv`, `summary.json` and, with `diagnostics`,
+/// `iterations.csv` and `convergence.csv` of a crossing into `out`.
+pub fn write_run(
+    out: &Path,
+    c: &Crossing,
+    summary: &Summary,
+    diagnostics: bool,
+) -> Result<(), (std::path::PathBuf, std::io::Error)> {
+    std::fs::create_dir_all(out).map_err(|e| (out.to_owned(), e))?;
+    let hp = out.join("history.csv");
+    write_history(
+        &hp,
+        &c.outcome.history.records,
+        &c.stat,
+        c.headline,
+        c.outcome.bridge.line_offsets_m.len(),
+        &c.outcome.tyre_forces,
+    )
+    .map_err(|e| (hp.clone(), e))?;
+    if diagnostics {
+        let ip = out.join("iterations.csv");
+        write_diagnostics(&ip, &out.join("convergence.csv"), &c.outcome)
+            .map_err(|e| (ip.clone(), e))?;
+    }
+    let sp = out.join("summary.json");
+    write_summary(&sp, summary).map_err(|e| (sp.clone(), e))?;
+    Ok(())
 }
 
 /// One girder's result (3-D bridges).

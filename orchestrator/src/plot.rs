@@ -1,12 +1,15 @@
 //! Small SVG plots for reports (no plotting dependency needed for line charts
-//! with error bars and histograms).
+//! with error bars and histograms). Every function takes plain data: the
+//! plots know neither the studies nor the models.
 
 use std::fmt::Write as _;
 
-use crate::sweep::Analysis;
+use crate::partitions::ModeShapes;
 
 /// (x, mean, std) of one cell.
-type Point = (f64, f64, f64);
+pub type Point = (f64, f64, f64);
+/// A named series of points.
+pub type Series = (String, Vec<Point>);
 
 const COLORS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
@@ -125,29 +128,14 @@ fn fmt(v: f64) -> String {
     }
 }
 
-/// Mean IM (±1 std) against the first numeric axis, one series per value of
-/// the first other axis.
+/// Series of (x, mean, std) points with error bars, one line per series.
 #[must_use]
-pub fn im_vs_axis(a: &Analysis) -> Option<String> {
-    let num = |v: &str| v.trim_matches('"').parse::<f64>().ok();
-    let xi = (0..a.axes.len()).find(|&i| a.cells.iter().all(|c| num(&c.values[i]).is_some()))?;
-    let gi = (0..a.axes.len()).find(|&i| i != xi);
-    let mut series: Vec<(String, Vec<Point>)> = Vec::new();
-    for c in &a.cells {
-        let name = gi.map_or_else(
-            || "IM".to_owned(),
-            |g| c.values[g].trim_matches('"').to_owned(),
-        );
-        let pt = (
-            num(&c.values[xi])?,
-            c.im.mean,
-            if c.im.std.is_finite() { c.im.std } else { 0.0 },
-        );
-        match series.iter_mut().find(|(n, _)| *n == name) {
-            Some(s) => s.1.push(pt),
-            None => series.push((name, vec![pt])),
-        }
-    }
+pub fn mean_std_series(
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: Vec<Series>,
+) -> String {
     let pts: Vec<&(f64, f64, f64)> = series.iter().flat_map(|s| &s.1).collect();
     let (x0, x1) = pts
         .iter()
@@ -172,11 +160,7 @@ pub fn im_vs_axis(a: &Analysis) -> Option<String> {
         y0: y0 - pad,
         y1: y1 + pad,
     };
-    let mut s = f.open(
-        "impact factor (mean ± 1 std)",
-        &a.axes[xi],
-        "IM (deflection)",
-    );
+    let mut s = f.open(title, xlabel, ylabel);
     for (k, (name, mut p)) in series.into_iter().enumerate() {
         p.sort_by(|a, b| a.0.total_cmp(&b.0));
         let col = COLORS[k % COLORS.len()];
@@ -207,7 +191,7 @@ pub fn im_vs_axis(a: &Analysis) -> Option<String> {
         f.legend(&mut s, k, col, &name);
     }
     s.push_str("</svg>\n");
-    Some(s)
+    s
 }
 
 /// Histogram with about √n bins.
@@ -258,17 +242,18 @@ pub fn histogram(v: &[f64], xlabel: &str) -> String {
     s
 }
 
-/// Mean IM (±1 std) for each value of one axis (categorical x), e.g. IM vs roughness class.
+/// Mean IM (±1 std) for each value of one axis (categorical x), e.g. IM vs
+/// roughness class: `(value, mean, std)`.
 #[must_use]
-pub fn im_by_value(axis: &str, groups: &[(String, crate::sweep::Stats)]) -> String {
+pub fn mean_std_by_value(axis: &str, groups: &[(String, f64, f64)]) -> String {
     let n = groups.len().max(1);
     let lo = groups
         .iter()
-        .map(|g| g.1.mean - g.1.std.max(0.0))
+        .map(|g| g.1 - g.2.max(0.0))
         .fold(f64::INFINITY, f64::min);
     let hi = groups
         .iter()
-        .map(|g| g.1.mean + g.1.std.max(0.0))
+        .map(|g| g.1 + g.2.max(0.0))
         .fold(f64::NEG_INFINITY, f64::max);
     let pad = (hi - lo).abs().max(1e-6) * 0.1;
     let f = Frame {
@@ -289,15 +274,15 @@ pub fn im_by_value(axis: &str, groups: &[(String, crate::sweep::Stats)]) -> Stri
         "IM (deflection)",
         false,
     );
-    for (i, (v, st)) in groups.iter().enumerate() {
+    for (i, (v, mean, std)) in groups.iter().enumerate() {
         let x = f.px(i as f64);
-        let sd = if st.std.is_finite() { st.std } else { 0.0 };
+        let sd = if std.is_finite() { *std } else { 0.0 };
         let _ = writeln!(
             s,
             r##"<line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{:.1}" stroke="#1f77b4"/><circle cx="{x:.1}" cy="{:.1}" r="4" fill="#1f77b4"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
-            f.py(st.mean - sd),
-            f.py(st.mean + sd),
-            f.py(st.mean),
+            f.py(mean - sd),
+            f.py(mean + sd),
+            f.py(*mean),
             f.h - f.mb + 16.0,
             v.trim_matches('"')
         );
@@ -370,17 +355,13 @@ pub fn deflection_history(x: &[f64], dynamic: &[f64], stat: &[f64]) -> String {
 }
 
 /// Mode shapes of a deck model: one panel per mode, the vertical component
-/// along every girder line (normalised to the largest |w| of the mode),
+/// along every deck line (normalised to the largest |w| of the mode),
 /// titled with its frequency and type.
 #[must_use]
-pub fn mode_shapes(
-    deck: &bridge_proc::imported::ModalDeck,
-    types: &[String],
-    count: usize,
-) -> String {
-    let g = &deck.grid;
-    let ns = g.stations_m.len();
-    let count = count.min(deck.shapes.len());
+pub fn mode_shapes(m: &ModeShapes, types: &[String], count: usize) -> String {
+    let count = count.min(m.shapes.len());
+    let length =
+        m.stations_m.last().copied().unwrap_or(1.0) - m.stations_m.first().copied().unwrap_or(0.0);
     let (pw, ph) = (720.0, 200.0);
     let mut s = format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{pw}" height="{}" font-family="sans-serif" font-size="12">"#,
@@ -388,9 +369,11 @@ pub fn mode_shapes(
     );
     s.push('\n');
     for j in 0..count {
-        let shape = &deck.shapes[j];
-        let wmax = (0..g.nodes())
-            .map(|n| shape[3 * n].abs())
+        let shape = &m.shapes[j];
+        let wmax = shape
+            .iter()
+            .flatten()
+            .map(|w| w.abs())
             .fold(1e-300, f64::max);
         let f = Frame {
             w: pw,
@@ -400,28 +383,31 @@ pub fn mode_shapes(
             mt: 28.0,
             mb: 40.0,
             x0: 0.0,
-            x1: g.length_m(),
+            x1: length,
             y0: -1.1,
             y1: 1.1,
         };
         let title = format!(
             "mode {}: {:.3} Hz, {}",
             j + 1,
-            deck.frequencies_hz[j],
+            m.frequencies_hz[j],
             types.get(j).map_or("", String::as_str)
         );
         let panel = f.open(&title, "station along the reference line (m)", "w / max|w|");
         s.push_str(&panel.replacen("<svg ", &format!(r#"<svg y="{}" "#, ph * j as f64), 1));
-        for (line, &y) in g.offsets_m.iter().enumerate() {
+        for (line, &y) in m.line_offsets_m.iter().enumerate() {
             let col = COLORS[line % COLORS.len()];
-            let path: String = (0..ns)
-                .map(|k| {
-                    let w = shape[3 * (line * ns + k)] / wmax;
+            let path: String = m
+                .stations_m
+                .iter()
+                .zip(&shape[line])
+                .enumerate()
+                .map(|(k, (&x, &w))| {
                     format!(
                         "{}{:.1},{:.1} ",
                         if k == 0 { "M" } else { "L" },
-                        f.px(g.stations_m[k]),
-                        f.py(w)
+                        f.px(x),
+                        f.py(w / wmax)
                     )
                 })
                 .collect();

@@ -4,8 +4,8 @@
 use std::time::Instant;
 
 use interfaces::{
-    BridgeConfig, BridgeInfo, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, SlaveError,
-    Ticks, VehicleConfig, VehicleInfo, GRAVITY_MPS2,
+    BridgeConfig, BridgeDescription, ContactLoads, DeckResponse, SlaveError, Ticks, VehicleConfig,
+    VehicleDescription, GRAVITY_MPS2,
 };
 use serde::Serialize;
 
@@ -59,19 +59,20 @@ impl RunPlan {
         let wheelbase = s.vehicle_length_m();
         Self {
             vehicle: VehicleConfig {
-                model: s.resolved_vehicle(),
+                tables: s.vehicle_tables.clone(),
+                base_dir: s.base_dir_text(),
                 speed_mps: s.run.speed_mps(),
                 front_axle_start_m: start,
                 gravity_mps2: GRAVITY_MPS2,
-                road: s.resolved_road(),
                 path_m: [start - wheelbase - 0.5, start + travelled + 0.5],
-                contact: s.contact.clone(),
                 lane_offset_m: s.run.lane_offset_m,
             },
             bridge: BridgeConfig {
-                params: s.resolved_bridge(),
+                tables: s.bridge_tables.clone(),
+                base_dir: s.base_dir_text(),
                 monitors_m: vec![s.output_point_m()],
                 lane_offset_m: s.run.lane_offset_m,
+                quasi_static: false,
             },
             step,
             steps,
@@ -117,9 +118,9 @@ pub struct RunOutcome {
     /// Coupling statistics.
     pub coupling: CouplingStats,
     /// The vehicle's description.
-    pub vehicle: VehicleInfo,
+    pub vehicle: VehicleDescription,
     /// The bridge's description.
-    pub bridge: BridgeInfo,
+    pub bridge: BridgeDescription,
     /// Why the run stopped early, if it did.
     pub failure: Option<CouplingError>,
     /// Wall time of the time loop, s.
@@ -235,6 +236,63 @@ fn advance(
         }
         other => other,
     }
+}
+
+/// A finished crossing: the dynamic run, its quasi-static reference and the
+/// impact factors at the headline monitor — the one post-processing every
+/// caller (`vbi run`, sweeps, reports) shares.
+#[derive(Debug)]
+pub struct Crossing {
+    /// The plan it ran.
+    pub plan: RunPlan,
+    /// The dynamic run (its `failure` says if it stopped early).
+    pub outcome: RunOutcome,
+    /// The static reference at every record.
+    pub stat: Vec<MonitorSample>,
+    /// Peaks and impact factors at the headline monitor.
+    pub impact: ImpactFactor,
+    /// The headline monitor (the governing girder of a 3-D bridge unless
+    /// `output.girder` is given).
+    pub headline: usize,
+}
+
+/// Static reference and impact factors of a dynamic run of `s`.
+pub fn postprocess(s: &Scenario, outcome: RunOutcome) -> Result<Crossing, RunError> {
+    let plan = RunPlan::new(s);
+    let stat = static_reference(&plan, &outcome.vehicle, &outcome.history.records)?;
+    let impact = ImpactFactor::compute(&outcome.history.records, &stat, &plan);
+    let headline = headline_monitor(&plan, &stat);
+    Ok(Crossing {
+        plan,
+        outcome,
+        stat,
+        impact,
+        headline,
+    })
+}
+
+/// Runs the crossing over `transport` and post-processes it ([`postprocess`]).
+pub fn cross(
+    s: &Scenario,
+    transport: TransportKind,
+    opts: &ShmOptions,
+) -> Result<Crossing, RunError> {
+    postprocess(s, run(s, transport, opts)?)
+}
+
+/// The descriptions of the instantiated slaves (in this process): the
+/// vehicle's static loads and the bridge's frequencies included.
+pub fn describe_instantiated(
+    s: &Scenario,
+) -> Result<(VehicleDescription, BridgeDescription), RunError> {
+    let plan = RunPlan::new(s);
+    let slaves = transport::connect(
+        TransportKind::Inproc,
+        &plan.vehicle,
+        &plan.bridge,
+        &ShmOptions::default(),
+    )?;
+    Ok((slaves.vehicle.info().clone(), slaves.bridge.info().clone()))
 }
 
 /// Connects the slaves over `transport` and runs the crossing.
@@ -429,19 +487,20 @@ pub fn simulate(
 /// loads at each recorded position, solved statically (the crawl-speed limit).
 /// Returns every monitored response per record.
 ///
-/// An imported modal model has no stiffness matrix; its static reference is
-/// the modal static response `Σ φⱼ φⱼᵀ F / ωⱼ²` of the imported modes (the
-/// modal solver's own quasi-static limit).
+/// The bridge partition answers a `quasi_static` configuration with its
+/// model's quasi-static response (see [`interfaces::BridgeConfig`]).
 pub fn static_reference(
     plan: &RunPlan,
-    vehicle: &VehicleInfo,
+    vehicle: &VehicleDescription,
     records: &[StepRecord],
 ) -> Result<Vec<MonitorSample>, RunError> {
     let mut cfg = plan.bridge.clone();
-    if cfg.params.model != interfaces::BridgeKind::ImportedModes {
-        cfg.params.solver = BridgeSolver::Static;
-    }
-    let mut bridge = bridge_proc::Bridge::new(&cfg).map_err(TransportError::from)?;
+    cfg.quasi_static = true;
+    let mut bridge =
+        crate::partitions::bridge_slave(&cfg).map_err(|failure| TransportError::Build {
+            role: "bridge",
+            failure,
+        })?;
     let mut loads = ContactLoads {
         count: vehicle.contacts.len() as u32,
         ..ContactLoads::default()

@@ -1,16 +1,28 @@
 //! Scenario files: raw TOML → validated [`Scenario`].
 //!
-//! Parsing is strict (unknown keys are errors) and every range error names the
-//! file, the dotted key and the allowed range. `--set key=value` overrides are
-//! applied to the TOML tree before validation, so they are checked the same way.
+//! The orchestrator owns and parses `[run]`, `[coupling]` and `[output]`. The
+//! partition tables — `[vehicle]`, `[road]`, `[contact]` for the vehicle,
+//! `[bridge]` for the bridge — are passed to the partitions raw (TOML
+//! converted to JSON values): each partition parses and validates its own and
+//! returns its model's description ([`partitions::describe_vehicle`],
+//! [`partitions::describe_bridge`]), from which the orchestrator learns what
+//! it needs (vehicle length, bridge length, deck width, lines, state
+//! support). Parsing is strict (unknown keys are errors) and every error names
+//! the file, the dotted key and the allowed range. `--set key=value`
+//! overrides are applied to the TOML tree first, so they are checked the same
+//! way.
 
 use std::path::{Path, PathBuf};
 
-use interfaces::params::Checker;
-use interfaces::{BridgeKind, BridgeParams, ContactParams, ParamError, RoadParams, VehicleModel};
+use interfaces::validation::parse_table;
+use interfaces::{
+    BridgeConfig, BridgeDescription, BuildFailure, Checker, ParamError, Tables, VehicleConfig,
+    VehicleDescription, GRAVITY_MPS2,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::CouplingParams;
+use crate::partitions::{self, Describer};
 
 /// Why a scenario could not be loaded.
 #[derive(thiserror::Error, Debug)]
@@ -23,7 +35,7 @@ pub enum ScenarioError {
         /// The I/O error.
         source: std::io::Error,
     },
-    /// TOML syntax error, unknown key or wrong type.
+    /// TOML syntax error, unknown table or a missing one.
     #[error("{path}: {message}")]
     Parse {
         /// The file.
@@ -34,13 +46,23 @@ pub enum ScenarioError {
     /// A `--set` override is malformed.
     #[error("--set `{0}`: expected KEY=VALUE with a dotted KEY such as run.speed=20")]
     BadOverride(String),
-    /// One or more values are out of range.
+    /// One or more values are out of range (or a key is unknown or of the wrong type).
     #[error("{path}: {}", .errors.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  "))]
     Invalid {
         /// The file.
         path: PathBuf,
-        /// Every range error found.
+        /// Every error found.
         errors: Vec<ParamError>,
+    },
+    /// A partition could not describe its model (not a parameter error).
+    #[error("{path}: {role}: {message}")]
+    Partition {
+        /// The file.
+        path: PathBuf,
+        /// `vehicle` or `bridge`.
+        role: &'static str,
+        /// The partition's message.
+        message: String,
     },
 }
 
@@ -93,109 +115,217 @@ pub struct OutputParams {
     pub girder: Option<usize>,
 }
 
-/// A whole scenario file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The tables a scenario file may have.
+const TABLES: [&str; 8] = [
+    "description",
+    "bridge",
+    "vehicle",
+    "road",
+    "contact",
+    "run",
+    "coupling",
+    "output",
+];
+/// The tables the vehicle partition owns.
+const VEHICLE_TABLES: [&str; 3] = ["vehicle", "road", "contact"];
+
+/// How the partitions are asked about their models while loading.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Describers {
+    /// The vehicle partition.
+    pub vehicle: Describer,
+    /// The bridge partition.
+    pub bridge: Describer,
+}
+
+/// A whole scenario: the orchestrator's tables typed and validated, the
+/// partitions' tables raw, and the partitions' descriptions of their models.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
     /// Free text describing the case.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
-    /// The bridge.
-    pub bridge: BridgeParams,
-    /// The vehicle.
-    pub vehicle: VehicleModel,
-    /// The road (deck and approach) profile.
-    #[serde(default)]
-    pub road: RoadParams,
-    /// Wheel–deck contact (single- or multi-point, separation).
-    #[serde(default)]
-    pub contact: ContactParams,
+    /// Raw tables of the vehicle partition (`vehicle`, and `road`, `contact` if given).
+    pub vehicle_tables: Tables,
+    /// Raw tables of the bridge partition (`bridge`).
+    pub bridge_tables: Tables,
     /// Time stepping and kinematics.
     pub run: RunParams,
     /// Coupling scheme and convergence control.
-    #[serde(default)]
     pub coupling: CouplingParams,
     /// What is reported.
-    #[serde(default)]
     pub output: OutputParams,
     /// Directory of the scenario file (relative paths in it are relative to this).
-    #[serde(skip)]
     pub base_dir: Option<PathBuf>,
-    /// Imported modal model: the lateral offsets of its deck lines, m (read at load).
-    #[serde(skip)]
-    pub imported_lines_m: Vec<f64>,
-    /// FMU vehicle: front-to-rear contact distance, m (read at load).
-    #[serde(skip)]
-    pub fmu_length_m: f64,
+    /// The vehicle partition's description of its model (before instantiation).
+    pub vehicle: VehicleDescription,
+    /// The bridge partition's description of its model (before instantiation:
+    /// no frequencies yet).
+    pub bridge: BridgeDescription,
+}
+
+fn to_json(v: &toml::Value) -> serde_json::Value {
+    serde_json::to_value(v).expect("TOML values are JSON values")
 }
 
 impl Scenario {
     /// Reads, overrides and validates a scenario file.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ScenarioError> {
+        Self::load_with(path, overrides, &Describers::default())
+    }
+
+    /// [`Scenario::load`], asking the given describers about the models.
+    pub fn load_with(
+        path: &Path,
+        overrides: &[String],
+        describers: &Describers,
+    ) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
             path: path.to_owned(),
             source,
         })?;
-        Self::from_toml(&text, path, overrides)
+        Self::from_toml_with(&text, path, overrides, describers)
     }
 
-    /// Parses scenario text; `path` is used in messages only.
+    /// Parses scenario text; `path` is used in messages and for relative paths.
     pub fn from_toml(text: &str, path: &Path, overrides: &[String]) -> Result<Self, ScenarioError> {
+        Self::from_toml_with(text, path, overrides, &Describers::default())
+    }
+
+    /// [`Scenario::from_toml`], asking the given describers about the models.
+    pub fn from_toml_with(
+        text: &str,
+        path: &Path,
+        overrides: &[String],
+        describers: &Describers,
+    ) -> Result<Self, ScenarioError> {
         let parse_err = |message: String| ScenarioError::Parse {
             path: path.to_owned(),
             message,
         };
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+        let serde_json::Value::Object(mut table) = to_json(&toml::Value::Table(table)) else {
+            unreachable!("a TOML table is a JSON object")
+        };
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let mut scenario: Scenario = table
-            .try_into()
-            .map_err(|e: toml::de::Error| parse_err(e.to_string()))?;
-        scenario.base_dir = path.parent().map(|p| {
-            if p.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                p
-            }
-            .to_owned()
-        });
-        let mut errors = scenario.validate();
-        if errors.is_empty() && scenario.bridge.model == BridgeKind::ImportedModes {
-            let file = scenario.resolved_bridge().modal_file.unwrap_or_default();
-            match bridge_proc::imported::ModalDeck::read(Path::new(&file)) {
-                Ok(deck) => scenario.imported_lines_m = deck.grid.offsets_m,
-                Err(e) => errors.push(ParamError {
-                    key: "bridge.modal_file".into(),
-                    value: format!("{file:?}"),
-                    allowed: e.to_string(),
-                }),
-            }
-            errors.extend(scenario.check_lane());
+        if let Some(k) = table.keys().find(|k| !TABLES.contains(&k.as_str())) {
+            return Err(parse_err(format!(
+                "unknown field `{k}`, expected one of {}",
+                TABLES.map(|t| format!("`{t}`")).join(", ")
+            )));
         }
-        if errors.is_empty() {
-            if let VehicleModel::Fmu(p) = &scenario.resolved_vehicle() {
-                match vehicle_proc::fmu::fmu_contacts(p) {
-                    Ok((contacts, can_state)) => {
-                        scenario.fmu_length_m = contacts.iter().map(|c| -c.0).fold(0.0, f64::max);
-                        if !can_state && scenario.coupling.scheme.name() != "explicit" {
-                            errors.push(ParamError {
-                                key: "coupling.scheme".into(),
-                                value: format!("\"{}\"", scenario.coupling.scheme.name()),
-                                allowed: format!(
-                                    "the FMU `{}` cannot save and restore its state (canGetAndSetFMUState is not true), which iterative coupling needs for its rollbacks; use \"explicit\"",
-                                    p.fmu
-                                ),
-                            });
-                        }
-                    }
-                    Err(e) => errors.push(ParamError {
-                        key: "vehicle.fmu".into(),
-                        value: format!("{:?}", p.fmu),
-                        allowed: e.to_string(),
-                    }),
-                }
+        for required in ["bridge", "vehicle", "run"] {
+            if !table.contains_key(required) {
+                return Err(parse_err(format!("missing field `{required}`")));
             }
+        }
+        let description = match table.get("description") {
+            None => None,
+            Some(serde_json::Value::String(s)) => Some(s.clone()),
+            Some(other) => {
+                return Err(parse_err(format!(
+                    "key `description`: a string, not `{other}`"
+                )))
+            }
+        };
+        let json = |k: &str| table.get(k).cloned();
+        let mut errors = Vec::new();
+        let run = parse_table::<RunParams>("run", json("run").as_ref());
+        let coupling = parse_table::<CouplingParams>("coupling", json("coupling").as_ref());
+        let output = parse_table::<OutputParams>("output", json("output").as_ref());
+        let (run, coupling, output) = match (run, coupling, output) {
+            (Ok(r), Ok(c), Ok(o)) => (r, c, o),
+            (r, c, o) => {
+                errors.extend([r.err(), c.err(), o.err()].into_iter().flatten());
+                return Err(ScenarioError::Invalid {
+                    path: path.to_owned(),
+                    errors,
+                });
+            }
+        };
+        let base_dir = Some(
+            path.parent()
+                .map(|p| {
+                    if p.as_os_str().is_empty() {
+                        Path::new(".")
+                    } else {
+                        p
+                    }
+                    .to_owned()
+                })
+                .unwrap_or_else(|| PathBuf::from(".")),
+        );
+        let vehicle_tables: Tables = VEHICLE_TABLES
+            .iter()
+            .filter_map(|k| json(k).map(|v| ((*k).to_owned(), v)))
+            .collect();
+        let bridge_tables: Tables = json("bridge")
+            .map(|v| ("bridge".to_owned(), v))
+            .into_iter()
+            .collect();
+        errors.extend(validate_run(&run));
+        errors.extend(coupling.validate());
+        let base = base_dir.as_ref().map(|b| b.to_string_lossy().into_owned());
+        let vehicle_config = VehicleConfig {
+            tables: vehicle_tables.clone(),
+            base_dir: base.clone(),
+            speed_mps: run.speed_mps(),
+            front_axle_start_m: -run.approach_length,
+            gravity_mps2: GRAVITY_MPS2,
+            path_m: [0.0, 0.0],
+            lane_offset_m: run.lane_offset_m,
+        };
+        let bridge_config = BridgeConfig {
+            tables: bridge_tables.clone(),
+            base_dir: base,
+            monitors_m: Vec::new(),
+            lane_offset_m: run.lane_offset_m,
+            quasi_static: false,
+        };
+        let mut partition_error = None;
+        let mut take = |role: &'static str, f: BuildFailure, errors: &mut Vec<ParamError>| {
+            if f.errors.is_empty() {
+                partition_error.get_or_insert((role, f.message));
+            } else {
+                errors.extend(f.errors);
+            }
+        };
+        let vehicle = partitions::describe_vehicle(&vehicle_config, &describers.vehicle)
+            .map_err(|f| take("vehicle", f, &mut errors))
+            .ok();
+        let bridge = partitions::describe_bridge(&bridge_config, &describers.bridge)
+            .map_err(|f| take("bridge", f, &mut errors))
+            .ok();
+        if let Some((role, message)) = partition_error {
+            if errors.is_empty() {
+                return Err(ScenarioError::Partition {
+                    path: path.to_owned(),
+                    role,
+                    message,
+                });
+            }
+        }
+        let (Some(vehicle), Some(bridge)) = (vehicle, bridge) else {
+            return Err(ScenarioError::Invalid {
+                path: path.to_owned(),
+                errors,
+            });
+        };
+        let scenario = Scenario {
+            description,
+            vehicle_tables,
+            bridge_tables,
+            run,
+            coupling,
+            output,
+            base_dir,
+            vehicle,
+            bridge,
+        };
+        errors.extend(scenario.cross_checks());
+        if errors.is_empty() {
+            errors.extend(scenario.step_count_check());
         }
         if errors.is_empty() {
             Ok(scenario)
@@ -207,230 +337,186 @@ impl Scenario {
         }
     }
 
-    /// The response point, m.
-    #[must_use]
-    pub fn output_point_m(&self) -> f64 {
-        self.output
-            .point
-            .unwrap_or_else(|| self.bridge.spans.first().copied().unwrap_or(0.0) / 2.0)
-    }
-
-    /// Every range error of the scenario.
-    #[must_use]
-    pub fn validate(&self) -> Vec<ParamError> {
-        let mut errors = self.bridge.validate();
-        errors.extend(self.vehicle.validate());
-        errors.extend(self.road.validate());
-        errors.extend(self.contact.validate());
-        let mut c = Checker::new("run");
-        match (self.run.speed, self.run.speed_kmh) {
-            (Some(v), None) => c.range("speed", v, 0.01, 150.0, false, "m/s"),
-            (None, Some(v)) => c.range("speed_kmh", v, 0.036, 540.0, false, "km/h"),
-            (Some(_), Some(_)) => c.fail(
-                "speed",
-                "both `speed` and `speed_kmh`".into(),
-                "give exactly one of `speed` (m/s) or `speed_kmh` (km/h)".into(),
-            ),
-            (None, None) => c.fail(
-                "speed",
-                "missing".into(),
-                "give `speed` (m/s) or `speed_kmh` (km/h)".into(),
-            ),
-        }
-        c.range("time_step", self.run.time_step, 1e-6, 0.1, false, "s");
-        c.range(
-            "approach_length",
-            self.run.approach_length,
-            0.0,
-            10_000.0,
-            false,
-            "m",
-        );
-        c.range(
-            "free_vibration",
-            self.run.free_vibration,
-            0.0,
-            600.0,
-            false,
-            "s",
-        );
-        c.range(
-            "lane_offset_m",
-            self.run.lane_offset_m,
-            -50.0,
-            50.0,
-            false,
-            "m",
-        );
-        errors.extend(c.finish());
-        if self.bridge.model == BridgeKind::Grillage {
-            errors.extend(self.check_lane());
-        }
-        errors.extend(self.coupling.validate());
-        let mut c = Checker::new("output");
+    /// Checks between the tables and the partitions' descriptions.
+    fn cross_checks(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("");
         if let Some(p) = self.output.point {
             c.range(
-                "point",
+                "output.point",
                 p,
                 0.0,
-                self.bridge.length_m(),
+                self.bridge.length_m,
                 false,
                 "m from the left end, on the bridge",
             );
         }
-        errors.extend(c.finish());
-        // Step count bound (keeps a typo from asking for 10⁹ steps).
-        if errors.is_empty() {
-            let steps = self.duration_s() / self.run.time_step;
-            if steps > 5.0e7 {
-                let mut c = Checker::new("run");
-                c.fail(
-                    "time_step",
-                    format!("{}", self.run.time_step),
-                    format!("the run would take {steps:.3e} steps; at most 5e7"),
-                );
-                errors.extend(c.finish());
-            }
+        if let Some(w) = self.bridge.deck_width_m {
+            c.range(
+                "run.lane_offset_m",
+                self.run.lane_offset_m,
+                -w / 2.0,
+                w / 2.0,
+                false,
+                "m, within ±deck_width_m/2 of the reference line",
+            );
         }
-        errors
+        if let Some(g) = self.output.girder {
+            c.count(
+                "output.girder",
+                g,
+                0,
+                self.bridge.line_offsets_m.len().saturating_sub(1),
+            );
+        }
+        if !self.vehicle.can_save_state && self.coupling.scheme.name() != "explicit" {
+            c.fail(
+                "coupling.scheme",
+                format!("\"{}\"", self.coupling.scheme.name()),
+                format!(
+                    "the vehicle `{}` cannot save and restore its state (for an FMU: canGetAndSetFMUState is not true), which iterative coupling needs for its rollbacks; use \"explicit\"",
+                    self.vehicle.model
+                ),
+            );
+        }
+        c.finish()
     }
 
-    /// Girder line offsets of a 3-D bridge, m, right to left (empty for the beam).
+    /// Keeps a typo from asking for 10⁹ steps.
+    fn step_count_check(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("run");
+        let steps = self.duration_s() / self.run.time_step;
+        if steps > 5.0e7 {
+            c.fail(
+                "time_step",
+                interfaces::validation::number(self.run.time_step),
+                format!("the run would take {steps:.3e} steps; at most 5e7"),
+            );
+        }
+        c.finish()
+    }
+
+    /// The response point, m.
+    #[must_use]
+    pub fn output_point_m(&self) -> f64 {
+        self.output.point.unwrap_or_else(|| {
+            let s = &self.bridge.supports_m;
+            if s.len() >= 2 {
+                (s[1] - s[0]) / 2.0
+            } else {
+                self.bridge.length_m / 2.0
+            }
+        })
+    }
+
+    /// Lateral offsets of the bridge's deck lines, m, right to left (empty for
+    /// a planar model).
     #[must_use]
     pub fn girder_offsets_m(&self) -> Vec<f64> {
-        match (&self.bridge.model, &self.bridge.grillage) {
-            (BridgeKind::Grillage, Some(g)) => g.sorted_offsets(),
-            (BridgeKind::ImportedModes, _) => self.imported_lines_m.clone(),
-            _ => Vec::new(),
-        }
+        self.bridge.line_offsets_m.clone()
     }
 
-    /// Index of the headline monitor: `output.girder`; `None` for a 3-D
-    /// bridge without it (the governing girder is chosen after the static
-    /// reference); 0 for the beam.
+    /// Index of the headline monitor: `output.girder`; `None` for a bridge
+    /// with deck lines without it (the governing girder is chosen after the
+    /// static reference); 0 for a planar bridge.
     #[must_use]
     pub fn output_girder(&self) -> Option<usize> {
-        if self.girder_offsets_m().is_empty() {
+        if self.bridge.line_offsets_m.is_empty() {
             return Some(0);
         }
         self.output.girder
     }
 
-    /// Lane and output-girder checks of a 3-D bridge.
-    fn check_lane(&self) -> Vec<ParamError> {
-        let mut c = Checker::new("run");
-        let half = match &self.bridge.grillage {
-            Some(g) if self.bridge.model == BridgeKind::Grillage => g.deck_width_m / 2.0,
-            _ => f64::INFINITY,
-        };
-        if half.is_finite() {
-            c.range(
-                "lane_offset_m",
-                self.run.lane_offset_m,
-                -half,
-                half,
-                false,
-                "m, within ±deck_width_m/2 of the reference line",
-            );
-        }
-        let mut errors = c.finish();
-        let n = self.girder_offsets_m().len();
-        if let Some(g) = self.output.girder {
-            let mut c = Checker::new("output");
-            c.count("girder", g, 0, n.saturating_sub(1));
-            errors.extend(c.finish());
-        }
-        errors
-    }
-
-    /// The bridge with a relative `modal_file` resolved against the scenario's directory.
-    #[must_use]
-    pub fn resolved_bridge(&self) -> BridgeParams {
-        let mut b = self.bridge.clone();
-        if let (Some(f), Some(base)) = (&b.modal_file, &self.base_dir) {
-            let p = Path::new(f);
-            if p.is_relative() {
-                b.modal_file = Some(base.join(p).to_string_lossy().into_owned());
-            }
-        }
-        b
-    }
-
-    /// The vehicle with a relative `fmu` path resolved against the scenario's directory.
-    #[must_use]
-    pub fn resolved_vehicle(&self) -> VehicleModel {
-        let mut v = self.vehicle.clone();
-        if let (VehicleModel::Fmu(p), Some(base)) = (&mut v, &self.base_dir) {
-            if Path::new(&p.fmu).is_relative() {
-                p.fmu = base.join(&p.fmu).to_string_lossy().into_owned();
-            }
-        }
-        v
-    }
-
-    /// Front-to-rear axle distance, m.
+    /// Front-to-rear contact distance of the vehicle, m.
     #[must_use]
     pub fn vehicle_length_m(&self) -> f64 {
-        match self.vehicle {
-            VehicleModel::Fmu(_) => self.fmu_length_m,
-            ref v => vehicle_length_m(v),
-        }
-    }
-
-    /// The road with a relative `file` resolved against the scenario's directory.
-    #[must_use]
-    pub fn resolved_road(&self) -> RoadParams {
-        let mut r = self.road.clone();
-        if let (Some(f), Some(base)) = (&r.file, &self.base_dir) {
-            let p = Path::new(f);
-            if p.is_relative() {
-                r.file = Some(base.join(p).to_string_lossy().into_owned());
-            }
-        }
-        r
+        self.vehicle.wheelbase_m
     }
 
     /// Simulated duration, s: approach + bridge + vehicle length, then free vibration.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        let wheelbase = self.vehicle_length_m();
-        (self.run.approach_length + self.bridge.length_m() + wheelbase) / self.run.speed_mps()
+        (self.run.approach_length + self.bridge.length_m + self.vehicle_length_m())
+            / self.run.speed_mps()
             + self.run.free_vibration
     }
-}
 
-/// Distance from the front to the rear axle, m.
-#[must_use]
-pub fn vehicle_length_m(v: &VehicleModel) -> f64 {
-    match v {
-        VehicleModel::MovingForce(p) => p.axle_spacings.iter().sum(),
-        VehicleModel::PlanarTruck(p) => {
-            p.axle_positions.first().copied().unwrap_or(0.0)
-                - p.axle_positions.last().copied().unwrap_or(0.0)
+    /// The directory relative paths are resolved against, as text.
+    #[must_use]
+    pub fn base_dir_text(&self) -> Option<String> {
+        self.base_dir
+            .as_ref()
+            .map(|b| b.to_string_lossy().into_owned())
+    }
+
+    /// The scenario as run, for the record (summary.json): the orchestrator's
+    /// tables and the partitions' tables as they understood them (defaults
+    /// filled in).
+    #[must_use]
+    pub fn record(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        if let Some(d) = &self.description {
+            m.insert("description".into(), d.clone().into());
         }
-        VehicleModel::SprungMass(_) | VehicleModel::QuarterCar(_) => 0.0,
-        VehicleModel::HalfCar(p) => p.front_distance + p.rear_distance,
-        other => other.truck_3d().map_or(0.0, |t| truck_3d_length(&t)),
+        let pick = |name: &str, understood: &Tables, raw: &Tables| {
+            understood.get(name).or_else(|| raw.get(name)).cloned()
+        };
+        if let Some(b) = pick("bridge", &self.bridge.tables, &self.bridge_tables) {
+            m.insert("bridge".into(), b);
+        }
+        for t in VEHICLE_TABLES {
+            if let Some(v) = pick(t, &self.vehicle.tables, &self.vehicle_tables) {
+                m.insert(t.into(), v);
+            }
+        }
+        let json = |v: Result<serde_json::Value, serde_json::Error>| v.expect("serialises");
+        m.insert("run".into(), json(serde_json::to_value(&self.run)));
+        m.insert(
+            "coupling".into(),
+            json(serde_json::to_value(&self.coupling)),
+        );
+        m.insert("output".into(), json(serde_json::to_value(&self.output)));
+        serde_json::Value::Object(m)
     }
 }
 
-fn truck_3d_length(p: &interfaces::params::Truck3dParams) -> f64 {
-    let pos = p.body_positions();
-    let x: Vec<f64> = p
-        .axles
-        .iter()
-        .filter(|a| a.body < pos.len())
-        .map(|a| pos[a.body] + a.x)
-        .collect();
-    match (x.first(), x.last()) {
-        (Some(f), Some(r)) => f - r,
-        _ => 0.0,
+fn validate_run(run: &RunParams) -> Vec<ParamError> {
+    let mut c = Checker::new("run");
+    match (run.speed, run.speed_kmh) {
+        (Some(v), None) => c.range("speed", v, 0.01, 150.0, false, "m/s"),
+        (None, Some(v)) => c.range("speed_kmh", v, 0.036, 540.0, false, "km/h"),
+        (Some(_), Some(_)) => c.fail(
+            "speed",
+            "both `speed` and `speed_kmh`".into(),
+            "give exactly one of `speed` (m/s) or `speed_kmh` (km/h)".into(),
+        ),
+        (None, None) => c.fail(
+            "speed",
+            "missing".into(),
+            "give `speed` (m/s) or `speed_kmh` (km/h)".into(),
+        ),
     }
+    c.range("time_step", run.time_step, 1e-6, 0.1, false, "s");
+    c.range(
+        "approach_length",
+        run.approach_length,
+        0.0,
+        10_000.0,
+        false,
+        "m",
+    );
+    c.range("free_vibration", run.free_vibration, 0.0, 600.0, false, "s");
+    c.range("lane_offset_m", run.lane_offset_m, -50.0, 50.0, false, "m");
+    c.finish()
 }
 
-/// Applies `a.b.c=value` to the TOML tree. The value is parsed as TOML
-/// (numbers, booleans, arrays, quoted strings); anything else is a bare string.
-fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ScenarioError> {
+/// Applies `a.b.c=value` to the scenario tree. The value is parsed as TOML
+/// (numbers, booleans, arrays, inline tables, quoted strings); an unsigned
+/// integer beyond TOML's 64-bit signed range (a derived seed) stays an
+/// integer; anything else is a bare string.
+fn apply_override(
+    table: &mut serde_json::Map<String, serde_json::Value>,
+    spec: &str,
+) -> Result<(), ScenarioError> {
     let (key, raw) = spec
         .split_once('=')
         .ok_or_else(|| ScenarioError::BadOverride(spec.into()))?;
@@ -438,16 +524,19 @@ fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ScenarioErr
     if parts.iter().any(|p| p.is_empty()) {
         return Err(ScenarioError::BadOverride(spec.into()));
     }
-    let value = toml::from_str::<toml::Table>(&format!("v = {}", raw.trim()))
+    let raw = raw.trim();
+    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
         .ok()
         .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.trim().to_owned()));
+        .map(|v| to_json(&v))
+        .or_else(|| raw.parse::<u64>().ok().map(serde_json::Value::from))
+        .unwrap_or_else(|| serde_json::Value::String(raw.to_owned()));
     let mut node = table;
     for p in &parts[..parts.len() - 1] {
         node = node
             .entry((*p).to_owned())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-            .as_table_mut()
+            .or_insert_with(|| serde_json::Value::Object(serde_json::Map::new()))
+            .as_object_mut()
             .ok_or_else(|| ScenarioError::BadOverride(spec.into()))?;
     }
     node.insert(parts[parts.len() - 1].to_owned(), value);
@@ -476,7 +565,10 @@ time_step = 0.001
     fn parses_with_defaults() {
         let s = Scenario::from_toml(BASE, Path::new("x.toml"), &[]).unwrap();
         assert_eq!(s.output_point_m(), 15.0);
-        assert_eq!(s.bridge.elements_per_span, 40);
+        assert_eq!(
+            s.record()["bridge"]["elements_per_span"],
+            serde_json::json!(40)
+        );
         assert!((s.duration_s() - 1.5).abs() < 1e-12);
     }
 
@@ -499,6 +591,13 @@ time_step = 0.001
             .unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains("y.toml") && msg.contains("speeed"), "{msg}");
+        let e = Scenario::from_toml(BASE, Path::new("z.toml"), &["vehicle.stifness=3".into()])
+            .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("z.toml") && msg.contains("vehicle") && msg.contains("stifness"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -4,25 +4,20 @@
 
 use std::process::Command;
 
-use interfaces::CoSimSlave;
 use orchestrator::observer::MonitorSample;
 use orchestrator::run::{self, ImpactFactor, RunPlan};
 use vbi_tests::{bin, run_inproc, scenario_path, shipped};
 
-fn bridge_info(name: &str, set: &[&str]) -> interfaces::BridgeInfo {
+fn bridge_info(name: &str, set: &[&str]) -> interfaces::BridgeDescription {
     let s = shipped(name, set);
-    let plan = RunPlan::new(&s);
-    bridge_proc::Bridge::new(&plan.bridge)
-        .unwrap()
-        .info()
-        .clone()
+    run::describe_instantiated(&s).unwrap().1
 }
 
 #[test]
 fn shipped_grillages_have_the_specified_frequencies_and_mode_types() {
     // 25 m T-beam: f1 ≈ 5.3 Hz, vertical bending.
     let t = bridge_info("t-beam-25m.toml", &[]);
-    assert_eq!(t.girder_offsets_m.len(), 5);
+    assert_eq!(t.line_offsets_m.len(), 5);
     assert!(
         (t.frequencies_hz[0] - 5.3).abs() < 0.1,
         "T-beam f1 = {}",
@@ -31,7 +26,7 @@ fn shipped_grillages_have_the_specified_frequencies_and_mode_types() {
     assert_eq!(t.mode_types[0], "vertical bending");
     // 50 m twin I-girder: torsionally soft — a torsion mode among the first two.
     let w = bridge_info("twin-girder-50m.toml", &[]);
-    assert_eq!(w.girder_offsets_m, vec![-3.0, 3.0]);
+    assert_eq!(w.line_offsets_m, vec![-3.0, 3.0]);
     assert!(
         w.mode_types[..2].iter().any(|m| m == "torsion"),
         "{:?}",

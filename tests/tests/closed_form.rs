@@ -3,10 +3,9 @@
 
 use std::f64::consts::PI;
 
+use bridge_proc::params::{BridgeParams, BridgeSolver};
 use bridge_proc::BeamBridge;
-use interfaces::{
-    BridgeConfig, BridgeParams, BridgeSolver, CoSimSlave, ContactLoads, DeckResponse, Ticks,
-};
+use interfaces::{CoSimSlave, ContactLoads, DeckResponse, Ticks};
 use vbi_tests::{run_inproc, scenario};
 
 const L: f64 = 30.0;
@@ -29,12 +28,7 @@ fn beam(spans: Vec<f64>, solver: BridgeSolver) -> BridgeParams {
 
 /// Static response at `monitors` under point loads, through the slave contract.
 fn static_response(params: BridgeParams, loads: &[(f64, f64)], monitors: Vec<f64>) -> DeckResponse {
-    let mut b = BeamBridge::new(&BridgeConfig {
-        params,
-        monitors_m: monitors,
-        lane_offset_m: 0.0,
-    })
-    .unwrap();
+    let mut b = BeamBridge::new(&params.config(monitors, 0.0)).unwrap();
     let mut l = ContactLoads {
         count: loads.len() as u32,
         ..ContactLoads::default()
@@ -107,12 +101,7 @@ fn two_span_continuous_beam_matches_closed_form() {
 
 #[test]
 fn simply_supported_frequencies_match_closed_form() {
-    let b = BeamBridge::new(&BridgeConfig {
-        params: beam(vec![L], BridgeSolver::Modal),
-        monitors_m: vec![],
-        lane_offset_m: 0.0,
-    })
-    .unwrap();
+    let b = BeamBridge::new(&beam(vec![L], BridgeSolver::Modal).config(vec![], 0.0)).unwrap();
     let f = b.modes().frequencies_hz();
     for n in 1..=3 {
         let exact = (n as f64 * PI / L).powi(2) * (EI / MU).sqrt() / (2.0 * PI);

@@ -152,11 +152,18 @@ fn exported_3d_truck_and_its_parameters() {
         "hs20-param.toml",
     );
     let a = run_inproc(&load(&path, &set));
-    let mut t = interfaces::params::Truck3dParams::hs20_44();
+    let mut t = vehicle_proc::params::Truck3dParams::hs20_44();
     t.bodies[0].mass = 6000.0;
-    let mut s = vbi_tests::shipped("box-girder-40m.toml", &set);
-    s.vehicle = interfaces::VehicleModel::Truck3d(t);
-    let b = run_inproc(&s);
+    #[derive(serde::Serialize)]
+    struct Wrap {
+        vehicle: vehicle_proc::params::VehicleModel,
+    }
+    let table = toml::to_string(&Wrap {
+        vehicle: vehicle_proc::params::VehicleModel::Truck3d(t),
+    })
+    .unwrap();
+    let path = with_vehicle("box-girder-40m.toml", &table, &dir, "hs20-builtin.toml");
+    let b = run_inproc(&load(&path, &set));
     let (dw, df) = compare(&a, &b);
     assert!(dw <= 1e-9 && df <= 1e-9, "parameter: {dw:e} {df:e}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -2,11 +2,11 @@
 //! asked for; tracks have the target coherence; rougher decks give larger
 //! impact factors.
 
-use interfaces::params::{iso_class_gd, ISO_CLASSES};
-use interfaces::{ProfileKind, RoadParams, TrackCorrelation};
-use orchestrator::road::{classify, welch};
 use vbi_tests::{run_inproc, shipped};
+use vehicle_proc::road::analysis::{classify, welch};
 use vehicle_proc::road::HarmonicProfile;
+use vehicle_proc::road::{iso_class_gd, ISO_CLASSES};
+use vehicle_proc::road::{ProfileKind, RoadParams, TrackCorrelation};
 
 const LENGTH: f64 = 1000.0;
 const DX: f64 = 0.1;

@@ -97,3 +97,42 @@ fn half_car_is_the_two_axle_planar_truck() {
     assert_eq!(a.vehicle.dof_names.len(), 4);
     assert_eq!(a.history.records, b.history.records);
 }
+
+#[test]
+fn five_axle_40t_tractor_semitrailer_carries_its_weight_and_converges_to_monolithic() {
+    // The preset added in vehicle-proc alone (its scenario and this test aside).
+    let s = shipped("five-axle-40t-50m.toml", &["coupling.tolerance=1e-12"]);
+    let v = &s.vehicle;
+    assert_eq!(v.model, "five-axle-40t");
+    assert_eq!(v.static_axle_loads_n.len(), 5);
+    assert_eq!(v.contacts.len(), 10, "two wheels per axle");
+    assert!((v.total_mass_kg - 40_000.0).abs() < 1e-6);
+    let total: f64 = v.static_axle_loads_n.iter().sum();
+    assert!(
+        (total - 40_000.0 * 9.81).abs() < 1e-6 * total,
+        "axle loads carry the weight: {total}"
+    );
+    // Steer and drive axles as documented; the tridem carries 210 kN.
+    let l = &v.static_axle_loads_n;
+    assert!(
+        (l[0] - 65.5e3).abs() < 0.5e3 && (l[1] - 116.3e3).abs() < 0.5e3,
+        "{l:?}"
+    );
+    assert!((l[2] + l[3] + l[4] - 210.6e3).abs() < 1.0e3, "{l:?}");
+    assert!((v.wheelbase_m - 12.11).abs() < 1e-9, "{}", v.wheelbase_m);
+    // Body modes in the usual 1–3 Hz band, wheel hop near 10 Hz.
+    let f = &v.frequencies_hz;
+    assert!(f[0] > 1.0 && f[4] < 3.0, "{f:?}");
+    assert!(f[5] > 8.0 && f[f.len() - 1] < 14.0, "{f:?}");
+    // A linear vehicle in the coupled run: partitioned = monolithic.
+    let o = run_inproc(&s);
+    let m = orchestrator::monolithic::run_monolithic(&s).unwrap();
+    let w = deflections;
+    let peak = w(&m).iter().cloned().fold(0.0, f64::max);
+    let d = vbi_tests::max_abs_diff(&w(&o), &w(&m)) / peak;
+    println!(
+        "five-axle 40 t: axle loads {l:?} N, f {:?} Hz, |w − w_mono| / peak = {d:.2e}",
+        &f[..6]
+    );
+    assert!(d <= 1e-8, "{d:e}");
+}

@@ -4,8 +4,8 @@
 
 use std::time::Instant;
 
-use interfaces::{ProfileKind, RoadParams};
 use vehicle_proc::road::{GriddedProfile, HarmonicProfile, Road};
+use vehicle_proc::road::{ProfileKind, RoadParams};
 
 fn main() {
     let p = RoadParams {

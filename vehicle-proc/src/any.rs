@@ -1,7 +1,9 @@
 //! [`Vehicle`]: a built-in vehicle or a hosted FMU behind one slave.
 
-use interfaces::{ContactLoads, DeckResponse, VehicleConfig, VehicleInfo, VehicleModel};
+use interfaces::{ContactLoads, DeckResponse, VehicleConfig, VehicleDescription};
 
+use crate::params::VehicleModel;
+use crate::setup::VehicleSetup;
 use crate::{BuildError, BuiltinVehicle, FmuVehicle};
 
 /// The vehicle slave of any `[vehicle] model`.
@@ -14,13 +16,17 @@ pub enum Vehicle {
 }
 
 impl Vehicle {
-    /// Instantiates the model `config.model` names.
+    /// Instantiates the model the `[vehicle]` table of `config` names.
     pub fn new(config: &VehicleConfig) -> Result<Self, BuildError> {
-        Ok(match config.model {
-            VehicleModel::Fmu(_) => Self::Fmu(Box::new(FmuVehicle::new(config)?)),
-            _ => Self::Builtin(Box::new(BuiltinVehicle::new(config)?)),
+        let setup = VehicleSetup::parse(config)?;
+        Ok(match setup.model {
+            VehicleModel::Fmu(_) => Self::Fmu(Box::new(FmuVehicle::with_setup(config, &setup)?)),
+            _ => {
+                let road = crate::road::build_road(&setup.road, config.path_m)?;
+                Self::Builtin(Box::new(BuiltinVehicle::with_setup(config, &setup, road)?))
+            }
         })
     }
 }
 
-interfaces::delegate_slave!(Vehicle { Builtin, Fmu }: DeckResponse => ContactLoads, VehicleInfo);
+interfaces::delegate_slave!(Vehicle { Builtin, Fmu }: DeckResponse => ContactLoads, VehicleDescription);

@@ -5,10 +5,17 @@
 //! its total time derivative under each tyre) and returns
 //! [`interfaces::ContactLoads`] (contact positions and forces, gravity
 //! included). It depends on `interfaces` only (and the `fmi` crate for FMUs).
+//! The partition owns its models' parameters, presets and validation: the
+//! orchestrator passes the raw `[vehicle]`, `[road]` and `[contact]` tables
+//! and learns about the vehicle from its [`interfaces::VehicleDescription`].
 //!
+//! * [`params`] — the `[vehicle]` table: model parameters and presets;
+//! * [`contact`] — the `[contact]` table: single point or tyre patch, separation;
+//! * [`road`] — the `[road]` table and road profiles under the wheels
+//!   (ISO 8608 random, measured), spectra and classification;
+//! * [`setup`] — the tables parsed and validated; [`describe`];
 //! * [`model`] — linear vehicles assembled from parameters: moving force,
 //!   sprung mass, quarter car, planar and 3-D trucks;
-//! * [`road`] — road profiles under the wheels;
 //! * [`slave`] — [`BuiltinVehicle`], the slave (Newmark average acceleration,
 //!   the same family as the bridge);
 //! * [`fmu`] — FMI 3.0: vbi vehicles exported as FMUs, third-party FMUs hosted
@@ -16,11 +23,15 @@
 //! * [`any`] — [`Vehicle`], either one behind one slave.
 
 pub mod any;
+pub mod contact;
 pub mod fmu;
 pub mod model;
+pub mod params;
 pub mod road;
+pub mod setup;
 pub mod slave;
 
 pub use any::Vehicle;
 pub use fmu::FmuVehicle;
+pub use setup::{describe, VehicleSetup};
 pub use slave::{BuildError, BuiltinVehicle, VehicleSnapshot};

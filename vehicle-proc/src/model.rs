@@ -7,11 +7,11 @@
 //! `Fᵢ = F_static,ᵢ + k_t (s − z_w) + c_t (ṡ − ż_w)` with `s = r(x) − w(x)` the
 //! surface elevation (road profile minus downward deck deflection).
 
-use interfaces::params::Truck3dParams;
-use interfaces::params::{
-    MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
+use crate::contact::ContactParams;
+use crate::params::{
+    HingeSpec, MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
+    Truck3dParams, VehicleModel,
 };
-use interfaces::{ContactParams, VehicleModel};
 use nalgebra::{DMatrix, DVector};
 
 /// One contact point of a tyre (a whole tyre for single-point contact).
@@ -414,7 +414,7 @@ fn truck_3d(p: &Truck3dParams, name: &'static str) -> LinearVehicle {
     let nb = p.bodies.len();
     let nw = 2 * p.axles.len();
     let nfull = 3 * nb + nw;
-    let tied: Vec<Option<&interfaces::params::HingeSpec>> = (0..nb)
+    let tied: Vec<Option<&HingeSpec>> = (0..nb)
         .map(|b| p.hinges.iter().find(|h| h.rear_body == b))
         .collect();
     // Reduced DOF numbering and names.

@@ -2,13 +2,16 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    Checkpoint, CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData, Lifecycle,
-    SlaveError, SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo, MAX_CONTACTS,
+    BuildFailure, Checkpoint, CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData,
+    Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleDescription,
+    VehicleMode, MAX_CONTACTS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use crate::model::LinearVehicle;
+use crate::params::VehicleModel;
 use crate::road::{build_road, Road};
+use crate::setup::VehicleSetup;
 
 /// Failure to build a vehicle from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -28,6 +31,21 @@ pub enum BuildError {
     /// An FMU vehicle could not be loaded (names what is wrong).
     #[error("{0}")]
     Fmu(String),
+}
+
+impl From<BuildError> for BuildFailure {
+    fn from(e: BuildError) -> Self {
+        match e {
+            BuildError::Invalid(errors) => BuildFailure {
+                message: "invalid vehicle parameters".into(),
+                errors,
+            },
+            other => BuildFailure {
+                message: other.to_string(),
+                errors: Vec::new(),
+            },
+        }
+    }
 }
 
 /// A complete copy of a [`BuiltinVehicle`]'s dynamic state, for any number of
@@ -119,10 +137,12 @@ struct State {
 /// A built-in linear vehicle driving at constant speed.
 #[derive(Debug)]
 pub struct BuiltinVehicle {
-    info: VehicleInfo,
+    info: VehicleDescription,
     lifecycle: Lifecycle,
     vehicle: LinearVehicle,
     config: VehicleConfig,
+    /// Tyres carry no tension (`contact.separation`).
+    separation: bool,
     road: Box<dyn Road>,
     k_tot: DMatrix<f64>,
     c_tot: DMatrix<f64>,
@@ -140,30 +160,67 @@ pub struct BuiltinVehicle {
 impl BuiltinVehicle {
     /// Instantiates the vehicle (FMI `instantiate`) on the road of its configuration.
     pub fn new(config: &VehicleConfig) -> Result<Self, BuildError> {
-        let road = build_road(&config.road, config.path_m)?;
-        Self::with_road(config, road)
+        let setup = VehicleSetup::parse(config)?;
+        let road = build_road(&setup.road, config.path_m)?;
+        Self::with_setup(config, &setup, road)
     }
 
-    /// Instantiates the vehicle on a given road profile.
-    pub fn with_road(config: &VehicleConfig, road: Box<dyn Road>) -> Result<Self, BuildError> {
-        let errors = config.model.validate();
-        if !errors.is_empty() {
-            return Err(BuildError::Invalid(errors));
-        }
-        if matches!(config.model, interfaces::VehicleModel::Fmu(_)) {
+    /// The description of a built-in vehicle and its assembled model.
+    pub fn description_of(
+        setup: &VehicleSetup,
+        config: &VehicleConfig,
+    ) -> Result<(VehicleDescription, LinearVehicle), BuildError> {
+        if matches!(setup.model, VehicleModel::Fmu(_)) {
             return Err(BuildError::Fmu(
                 "model = \"fmu\" is hosted by vehicle_proc::FmuVehicle, not BuiltinVehicle".into(),
             ));
         }
-        let errors = config.contact.validate();
-        if !errors.is_empty() {
-            return Err(BuildError::Invalid(errors));
-        }
         let vehicle =
-            LinearVehicle::with_contact(&config.model, config.gravity_mps2, &config.contact);
+            LinearVehicle::with_contact(&setup.model, config.gravity_mps2, &setup.contact);
         if vehicle.wheels.len() > MAX_CONTACTS {
             return Err(BuildError::TooManyContacts(vehicle.wheels.len()));
         }
+        let contacts = vehicle
+            .wheels
+            .iter()
+            .map(|w| ContactLayout {
+                wheel_id: w.tyre as u32,
+                axle: w.axle as u32,
+                offset_x_m: w.offset_x_m,
+                y_m: w.y_m + config.lane_offset_m,
+                static_load_n: w.static_load_n,
+            })
+            .collect::<Vec<_>>();
+        let modes = vehicle.modes();
+        let info = VehicleDescription {
+            model: vehicle.name.to_string(),
+            dof_names: vehicle.dof_names.clone(),
+            total_mass_kg: vehicle.total_mass_kg,
+            static_axle_loads_n: vehicle.static_axle_loads(),
+            wheelbase_m: contacts.iter().map(|c| -c.offset_x_m).fold(0.0, f64::max),
+            contacts,
+            frequencies_hz: vehicle.frequencies_hz(),
+            modes: modes
+                .into_iter()
+                .map(|(frequency_hz, description)| VehicleMode {
+                    frequency_hz,
+                    description,
+                })
+                .collect(),
+            can_save_state: true,
+            tables: setup.tables.clone(),
+        };
+        Ok((info, vehicle))
+    }
+
+    /// Instantiates the vehicle of `setup` on a given road profile, with the
+    /// kinematics (speed, start, lane) of `config`.
+    pub fn with_setup(
+        config: &VehicleConfig,
+        setup: &VehicleSetup,
+        road: Box<dyn Road>,
+    ) -> Result<Self, BuildError> {
+        let (info, vehicle) = Self::description_of(setup, config)?;
         let (k_tot, c_tot) = vehicle.with_tyres();
         let m_chol = if vehicle.dofs() > 0 {
             Some(
@@ -176,27 +233,6 @@ impl BuiltinVehicle {
         } else {
             None
         };
-        let contacts = vehicle
-            .wheels
-            .iter()
-            .map(|w| ContactLayout {
-                wheel_id: w.tyre as u32,
-                axle: w.axle as u32,
-                offset_x_m: w.offset_x_m,
-                y_m: w.y_m + config.lane_offset_m,
-                static_load_n: w.static_load_n,
-            })
-            .collect::<Vec<_>>();
-        let info = VehicleInfo {
-            model: vehicle.name.to_string(),
-            dof_names: vehicle.dof_names.clone(),
-            total_mass_kg: vehicle.total_mass_kg,
-            static_axle_loads_n: vehicle.static_axle_loads(),
-            wheelbase_m: contacts.iter().map(|c| -c.offset_x_m).fold(0.0, f64::max),
-            contacts,
-            frequencies_hz: vehicle.frequencies_hz(),
-            can_save_state: true,
-        };
         let n = vehicle.dofs();
         let zero = DVector::zeros(n);
         let deck = DeckResponse {
@@ -207,6 +243,7 @@ impl BuiltinVehicle {
             info,
             lifecycle: Lifecycle::default(),
             config: config.clone(),
+            separation: setup.contact.separation,
             road,
             k_tot,
             c_tot,
@@ -225,6 +262,18 @@ impl BuiltinVehicle {
             initial_deflection: vec![0.0; vehicle.wheels.len()],
             vehicle,
         })
+    }
+
+    /// Whether tyres may leave the deck (`contact.separation`).
+    #[must_use]
+    pub fn separation(&self) -> bool {
+        self.separation
+    }
+
+    /// The road profile under the wheels.
+    #[must_use]
+    pub fn road(&self) -> &dyn Road {
+        self.road.as_ref()
     }
 
     /// Sets the deck deflection under each contact at the start (m, downward
@@ -354,9 +403,9 @@ impl BuiltinVehicle {
 impl CoSimSlave for BuiltinVehicle {
     type Input = DeckResponse;
     type Output = ContactLoads;
-    type Info = VehicleInfo;
+    type Info = VehicleDescription;
 
-    fn info(&self) -> &VehicleInfo {
+    fn info(&self) -> &VehicleDescription {
         &self.info
     }
 
@@ -445,7 +494,7 @@ impl CoSimSlave for BuiltinVehicle {
                         + w.stiffness * (s - self.state.z[d])
                         + w.damping * (sd - self.state.zd[d]);
                     // A tyre carries no tension.
-                    if self.config.contact.separation {
+                    if self.separation {
                         f.max(0.0)
                     } else {
                         f
@@ -495,7 +544,7 @@ impl CoSimSlave for BuiltinVehicle {
                         z_new[i],
                     );
                 }
-                if !self.config.contact.separation {
+                if !self.separation {
                     break (z_new, zd_new, zdd_new);
                 }
                 let trial: Vec<bool> = self
@@ -559,13 +608,16 @@ mod tests {
     #[test]
     fn snapshots_round_trip_through_bytes_and_restore_the_state() {
         let cfg = VehicleConfig {
-            model: interfaces::VehicleModel::Hs2044(Default::default()),
+            tables: [(
+                "vehicle".to_string(),
+                serde_json::json!({"model": "hs20-44"}),
+            )]
+            .into(),
+            base_dir: None,
             speed_mps: 20.0,
             front_axle_start_m: 0.0,
             gravity_mps2: 9.81,
-            road: interfaces::RoadParams::default(),
             path_m: [-20.0, 50.0],
-            contact: interfaces::ContactParams::default(),
             lane_offset_m: 0.0,
         };
         let mut v = BuiltinVehicle::new(&cfg).unwrap();

@@ -1,6 +1,6 @@
 //! Acceleration of the coupling fixed-point iteration `x ← H(x)`.
 
-use interfaces::params::Checker;
+use interfaces::Checker;
 use serde::{Deserialize, Serialize};
 
 /// Chooses the next input from the last input and the partitions' output.

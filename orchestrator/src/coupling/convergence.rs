@@ -6,7 +6,7 @@
 //! measures combine: a step converges when every measure is satisfied, or when
 //! one marked `suffices` is; `min_iterations` is always honoured.
 
-use interfaces::params::Checker;
+use interfaces::Checker;
 use serde::{Deserialize, Serialize};
 
 /// Result of measuring one iteration.

@@ -17,7 +17,7 @@ pub use acceleration::{Acceleration, AccelerationParams};
 pub use convergence::{ConvergenceMeasure, MeasureData, MeasureKind, MeasureSpec, RelativeMeasure};
 pub use scheme::{Coupler, CouplingError, Partition, StepReport};
 
-use interfaces::params::Checker;
+use interfaces::Checker;
 use interfaces::ParamError;
 use serde::{Deserialize, Serialize};
 

@@ -2,7 +2,7 @@
 //!
 //! The coupling code sees only `dyn VehicleSlave` / `dyn BridgeSlave`; a
 //! transport decides what stands behind them. `inproc` calls the partition
-//! libraries directly in this process; `shm` starts `vehicle-proc` and
+//! libraries directly in this process (through [`crate::partitions`]); `shm` starts `vehicle-proc` and
 //! `bridge-proc` as child processes and talks to them through iceoryx2 shared
 //! memory ([`shm`]). Both run the same slave code, so results are bit-identical.
 
@@ -38,12 +38,15 @@ impl TransportKind {
 /// Failure to create or reach a slave.
 #[derive(thiserror::Error, Debug)]
 pub enum TransportError {
-    /// The vehicle model could not be built.
-    #[error("vehicle: {0}")]
-    Vehicle(#[from] vehicle_proc::BuildError),
-    /// The bridge model could not be built.
-    #[error("bridge: {0}")]
-    Bridge(#[from] bridge_proc::BuildError),
+    /// A slave could not be instantiated (its partition's message and keyed
+    /// parameter errors).
+    #[error("{role}: {failure}")]
+    Build {
+        /// `vehicle` or `bridge`.
+        role: &'static str,
+        /// What the partition said.
+        failure: interfaces::BuildFailure,
+    },
     /// A slave process could not be started or reached.
     #[error(transparent)]
     Spawn(#[from] shm::SpawnError),
@@ -77,8 +80,18 @@ pub fn connect(
 ) -> Result<Slaves, TransportError> {
     match kind {
         TransportKind::Inproc => Ok(Slaves {
-            vehicle: Box::new(vehicle_proc::Vehicle::new(vehicle)?),
-            bridge: Box::new(bridge_proc::Bridge::new(bridge)?),
+            vehicle: crate::partitions::vehicle_slave(vehicle).map_err(|failure| {
+                TransportError::Build {
+                    role: "vehicle",
+                    failure,
+                }
+            })?,
+            bridge: crate::partitions::bridge_slave(bridge).map_err(|failure| {
+                TransportError::Build {
+                    role: "bridge",
+                    failure,
+                }
+            })?,
             run_id: None,
         }),
         TransportKind::Shm => {

@@ -24,8 +24,8 @@ use interfaces::shm::{
     FLAG_RESTORE, FLAG_SAVE,
 };
 use interfaces::{
-    BridgeConfig, BridgeInfo, CoSimSlave, ContactLoads, DeckResponse, InterfaceData, SlaveError,
-    SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleInfo,
+    BridgeConfig, BridgeDescription, BuildFailure, CoSimSlave, ContactLoads, DeckResponse,
+    InterfaceData, SlaveError, SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleDescription,
 };
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -67,6 +67,15 @@ pub enum SpawnError {
         name: &'static str,
         /// Where it was looked for.
         path: PathBuf,
+    },
+    /// The process could not build its model (its message and keyed
+    /// parameter errors).
+    #[error("{name}: {failure}")]
+    Build {
+        /// Which process.
+        name: &'static str,
+        /// What it said.
+        failure: BuildFailure,
     },
     /// Starting or talking to the process failed.
     #[error("{name}: {message}")]
@@ -335,6 +344,9 @@ where
         } else {
             let msg = ready.strip_prefix("FAILED ").unwrap_or(ready).to_owned();
             proc.kill();
+            if let Ok(failure) = serde_json::from_str::<BuildFailure>(&msg) {
+                return Err(SpawnError::Build { name, failure });
+            }
             return Err(failed(if msg.is_empty() {
                 "exited before it was ready".into()
             } else {
@@ -563,9 +575,9 @@ where
 }
 
 /// The vehicle behind shared memory.
-pub type ShmVehicle = ShmSlave<DeckResponse, ContactLoads, VehicleInfo>;
+pub type ShmVehicle = ShmSlave<DeckResponse, ContactLoads, VehicleDescription>;
 /// The bridge behind shared memory.
-pub type ShmBridge = ShmSlave<ContactLoads, DeckResponse, BridgeInfo>;
+pub type ShmBridge = ShmSlave<ContactLoads, DeckResponse, BridgeDescription>;
 
 /// Starts both slave processes for a new run and connects to them.
 pub fn connect(

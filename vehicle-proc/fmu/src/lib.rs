@@ -1,4 +1,4 @@
-//! # vbi-vehicle-fmu — vbi's vehicles as an FMI 3.0 Co-Simulation FMU
+//! # vbi-vehicle — vbi's vehicles as an FMI 3.0 Co-Simulation FMU
 //!
 //! The shared library inside the archives `vbi fmu export` writes. It reads
 //! `resources/vehicle.json` (an [`FmuSpec`]: the vehicle model, contact model

@@ -6,7 +6,12 @@
 //! the layout from the same `resources/vehicle.json`, so they agree on every
 //! value reference; the instantiation token is a hash of that file.
 
-use interfaces::{ContactLayout, ContactParams, RoadParams, VehicleConfig, VehicleModel};
+use interfaces::{ContactLayout, VehicleConfig};
+
+use crate::contact::ContactParams;
+use crate::params::VehicleModel;
+use crate::road::{RoadParams, Smooth};
+use crate::setup::VehicleSetup;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -381,16 +386,26 @@ impl Layout {
 
 /// The vehicle of a spec on a smooth road (the FMU's inputs carry the road).
 pub fn build_vehicle(spec: &FmuSpec) -> Result<BuiltinVehicle, BuildError> {
-    BuiltinVehicle::new(&VehicleConfig {
+    let errors = spec.model.validate();
+    if !errors.is_empty() {
+        return Err(BuildError::Invalid(errors));
+    }
+    let setup = VehicleSetup {
         model: spec.model.clone(),
+        road: RoadParams::default(),
+        contact: spec.contact.clone(),
+        tables: Default::default(),
+    };
+    let kinematics = VehicleConfig {
+        tables: Default::default(),
+        base_dir: None,
         speed_mps: 1.0,
         front_axle_start_m: 0.0,
         gravity_mps2: spec.gravity_mps2,
-        road: RoadParams::default(),
         path_m: [-1.0, 1.0],
-        contact: spec.contact.clone(),
         lane_offset_m: 0.0,
-    })
+    };
+    BuiltinVehicle::with_setup(&kinematics, &setup, Box::new(Smooth))
 }
 
 fn flatten(v: &Value, path: &mut Vec<Seg>, out: &mut Vec<Parameter>) {
@@ -452,7 +467,7 @@ mod tests {
 
     #[test]
     fn value_references_are_unambiguous_and_parameters_skip_geometry() {
-        let t = interfaces::params::Truck3dParams::hs20_44();
+        let t = crate::params::Truck3dParams::hs20_44();
         let l = Layout::new(&spec(VehicleModel::Truck3d(t))).unwrap();
         assert_eq!(l.contacts.len(), 6);
         for i in 0..6 {

@@ -3,13 +3,20 @@
 //!
 //! * [`layout`] — the variables of a vbi vehicle FMU and its
 //!   `modelDescription.xml` (shared with the FMU's shared library, crate
-//!   `vbi-vehicle-fmu`);
+//!   `vbi-vehicle`);
 //! * [`package`] — writes the `.fmu` archive;
-//! * [`host`] — [`FmuVehicle`]: any FMI 3.0 CS FMU (vbi's or a third party's)
-//!   served through the vehicle contract, with FMU-state rollbacks.
+//! * [`description`] — unpacks an FMU, reads its model description, maps
+//!   the contacts onto its variables;
+//! * [`binding`] — the FMU's library and one instance (raw FMI 3.0 calls);
+//! * [`slave`] — [`FmuVehicle`]: any FMI 3.0 CS FMU (vbi's or a third
+//!   party's) served through the vehicle contract, with FMU-state rollbacks;
+//! * [`standalone`] — an FMU run on a table of inputs, and its summary.
 
-pub mod host;
+pub mod binding;
+pub mod description;
 pub mod layout;
 pub mod package;
+pub mod slave;
+pub mod standalone;
 
-pub use host::{fmu_contacts, FmuVehicle};
+pub use slave::{describe, FmuVehicle};

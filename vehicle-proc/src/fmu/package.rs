@@ -14,7 +14,7 @@ pub enum ExportError {
     #[error(transparent)]
     Vehicle(#[from] BuildError),
     /// The FMU's shared library was not found.
-    #[error("the FMU library `{0}` does not exist: build it with `cargo build --release -p vbi-vehicle-fmu` (or set VBI_FMU_LIBRARY)")]
+    #[error("the FMU library `{0}` does not exist: build it with `cargo build --release -p vbi-vehicle` (or set VBI_FMU_LIBRARY)")]
     MissingLibrary(PathBuf),
     /// Writing the archive failed.
     #[error("writing `{path}`: {message}")]
@@ -60,4 +60,58 @@ pub fn export(spec: &FmuSpec, library: &Path, out: &Path) -> Result<Layout, Expo
     }
     zip.finish().map_err(|e| w(&e))?;
     Ok(layout)
+}
+
+/// What an export wrote.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ExportSummary {
+    /// The `.fmu` file.
+    pub fmu: String,
+    /// The exported model's name.
+    pub model: String,
+    /// Contact points.
+    pub contacts: usize,
+    /// Parameter names.
+    pub parameters: Vec<String>,
+    /// `instantiationToken`.
+    pub instantiation_token: String,
+    /// Whether the FMU offers FMU-state get/set/serialize.
+    pub can_get_and_set_state: bool,
+}
+
+/// Exports the vehicle of a configuration (`[vehicle]` and `[contact]`; any
+/// built-in model) as an FMU. Built-in 3-D trucks are exported from their
+/// `truck-3d` description, so that every body, axle and wheel parameter is an
+/// FMU parameter.
+pub fn export_config(
+    config: &interfaces::VehicleConfig,
+    library: &Path,
+    out: &Path,
+    can_get_and_set_state: bool,
+) -> Result<ExportSummary, ExportError> {
+    let setup = crate::setup::VehicleSetup::parse(config)?;
+    if matches!(setup.model, crate::params::VehicleModel::Fmu(_)) {
+        return Err(ExportError::Vehicle(BuildError::Fmu(
+            "the scenario's vehicle is already an FMU".into(),
+        )));
+    }
+    let model = setup
+        .model
+        .truck_3d()
+        .map_or_else(|| setup.model.clone(), crate::params::VehicleModel::Truck3d);
+    let spec = FmuSpec {
+        model,
+        contact: setup.contact.clone(),
+        gravity_mps2: config.gravity_mps2,
+        can_get_and_set_state,
+    };
+    let layout = export(&spec, library, out)?;
+    Ok(ExportSummary {
+        fmu: out.display().to_string(),
+        model: spec.model.name().to_owned(),
+        contacts: layout.contacts.len(),
+        parameters: layout.parameters.iter().map(|p| p.name.clone()).collect(),
+        instantiation_token: layout.token,
+        can_get_and_set_state,
+    })
 }

@@ -13,16 +13,19 @@
 //! * cross-beams — a member between neighbouring lines at each cross-beam
 //!   station (mass as given);
 //! * bearings — at every support line and girder, vertical fixed and the
-//!   other directions as [`interfaces::BearingParams`] says, in the node's
+//!   other directions as [`params::BearingParams`] says, in the node's
 //!   tangent/normal frame (skew supports on a curved deck).
 //!
 //! Node frames (rows = tangent, left normal, up) are used for every node, so
 //! the nodal DOFs are `u_t, u_n, u_z, θ_t, θ_n, θ_z` and the deck quantities of
 //! [`crate::deck`] are plain DOFs: `w = u_z`, `θt = θ_t`, `θn = θ_n`.
 
+pub mod params;
+
+use crate::params::BridgeParams;
 use faer::sparse::{SparseColMat, Triplet};
-use interfaces::{BridgeParams, Restraint};
 use nalgebra::{DMatrix, Matrix3, Vector3};
+use params::Restraint;
 
 use crate::deck::{DeckGrid, ROT_N, TWIST, W};
 use crate::frame::{MemberProperties, PlacedMember};

@@ -1,327 +1,13 @@
-//! Model parameters a slave is instantiated from.
+//! Vehicle model parameters: the `[vehicle]` table of a scenario.
 //!
-//! These types are also the scenario file's `[bridge]` and `[vehicle]` tables
-//! (`serde`, unknown keys rejected), so the keys a user writes are the keys a
-//! third-party slave receives. Every quantity is SI; the unit is stated on
-//! each field. [`BridgeParams::validate`] and [`VehicleModel::validate`] name the
-//! offending key and its allowed range.
+//! The vehicle partition owns these types, their presets (with the published
+//! or assumed numbers documented on each) and their validation; the
+//! orchestrator passes the raw `[vehicle]` table and shows the errors, which
+//! name the dotted key and the allowed range. Every quantity is SI; the unit
+//! is stated on each field.
 
+use interfaces::{Checker, ParamError};
 use serde::{Deserialize, Serialize};
-
-pub use crate::grillage::{
-    BearingParams, BridgeKind, CrossBeamParams, GirderParams, GrillageParams, Restraint,
-    SectionParams, SlabParams,
-};
-
-/// Standard gravity, m/s².
-pub const GRAVITY_MPS2: f64 = 9.81;
-
-/// A parameter outside its allowed range.
-#[derive(thiserror::Error, Clone, Debug, PartialEq)]
-#[error("key `{key}` = {value}: {allowed}")]
-pub struct ParamError {
-    /// Dotted key path, e.g. `vehicle.sprung_mass`.
-    pub key: String,
-    /// The offending value as written.
-    pub value: String,
-    /// The allowed range, with units.
-    pub allowed: String,
-}
-
-/// Collects range errors with their key paths.
-#[derive(Debug)]
-pub struct Checker {
-    prefix: String,
-    errors: Vec<ParamError>,
-}
-
-impl Checker {
-    /// A checker whose keys start with `prefix` (e.g. `"vehicle"`).
-    #[must_use]
-    pub fn new(prefix: &str) -> Self {
-        Self {
-            prefix: prefix.to_owned(),
-            errors: Vec::new(),
-        }
-    }
-
-    fn push(&mut self, key: &str, value: String, allowed: String) {
-        self.errors.push(ParamError {
-            key: format!("{}.{}", self.prefix, key),
-            value,
-            allowed,
-        });
-    }
-
-    /// `value` must be finite and `> 0`.
-    pub fn positive(&mut self, key: &str, value: f64, unit: &str) {
-        if !(value.is_finite() && value > 0.0) {
-            self.push(
-                key,
-                format!("{value}"),
-                format!("must be a finite number > 0 ({unit})"),
-            );
-        }
-    }
-
-    /// `value` must be finite and `≥ 0`.
-    pub fn non_negative(&mut self, key: &str, value: f64, unit: &str) {
-        if !(value.is_finite() && value >= 0.0) {
-            self.push(
-                key,
-                format!("{value}"),
-                format!("must be a finite number ≥ 0 ({unit})"),
-            );
-        }
-    }
-
-    /// `value` must be finite and within `[lo, hi]` (or `[lo, hi)` if `open_hi`).
-    pub fn range(&mut self, key: &str, value: f64, lo: f64, hi: f64, open_hi: bool, unit: &str) {
-        let ok = value.is_finite() && value >= lo && if open_hi { value < hi } else { value <= hi };
-        if !ok {
-            let close = if open_hi { ")" } else { "]" };
-            self.push(
-                key,
-                format!("{value}"),
-                format!("must be in [{lo}, {hi}{close} ({unit})"),
-            );
-        }
-    }
-
-    /// Integer `value` within `[lo, hi]`.
-    pub fn count(&mut self, key: &str, value: usize, lo: usize, hi: usize) {
-        if value < lo || value > hi {
-            self.push(
-                key,
-                format!("{value}"),
-                format!("must be an integer in [{lo}, {hi}]"),
-            );
-        }
-    }
-
-    /// A list whose length must be `expected`.
-    pub fn length(&mut self, key: &str, len: usize, expected: usize, why: &str) {
-        if len != expected {
-            self.push(
-                key,
-                format!("a list of {len}"),
-                format!("must have {expected} entries ({why})"),
-            );
-        }
-    }
-
-    /// Every entry positive.
-    pub fn all_positive(&mut self, key: &str, values: &[f64], unit: &str) {
-        for (i, &v) in values.iter().enumerate() {
-            self.positive(&format!("{key}[{i}]"), v, unit);
-        }
-    }
-
-    /// Every entry non-negative.
-    pub fn all_non_negative(&mut self, key: &str, values: &[f64], unit: &str) {
-        for (i, &v) in values.iter().enumerate() {
-            self.non_negative(&format!("{key}[{i}]"), v, unit);
-        }
-    }
-
-    /// Records a free-form error.
-    pub fn fail(&mut self, key: &str, value: String, allowed: String) {
-        self.push(key, value, allowed);
-    }
-
-    /// Adds errors found elsewhere.
-    pub fn extend(&mut self, errors: Vec<ParamError>) {
-        self.errors.extend(errors);
-    }
-
-    /// The collected errors.
-    #[must_use]
-    pub fn finish(self) -> Vec<ParamError> {
-        self.errors
-    }
-}
-
-/// Time integration of the bridge.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BridgeSolver {
-    /// Modal superposition with `modes` modes (modal damping = damping ratio).
-    #[default]
-    Modal,
-    /// Newmark average acceleration on the full FE system, Rayleigh damping on modes 1–2.
-    Direct,
-    /// Quasi-static: a static solve at every step (the crawl-speed reference).
-    Static,
-}
-
-fn default_elements_per_span() -> usize {
-    40
-}
-fn default_modes() -> usize {
-    20
-}
-
-/// `[bridge]`: an Euler–Bernoulli beam, one span (simply supported) or several
-/// (continuous: pinned at the first support, rollers at the others).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BridgeParams {
-    /// `beam` (default) | `grillage` | `imported-modes`.
-    #[serde(default)]
-    pub model: BridgeKind,
-    /// Span lengths, m, left to right.
-    pub spans: Vec<f64>,
-    /// Beam: flexural rigidity EI, N·m².
-    #[serde(default)]
-    pub flexural_rigidity: f64,
-    /// Beam: mass per unit length, kg/m.
-    #[serde(default)]
-    pub mass_per_length: f64,
-    /// Grillage: girders, slab, cross-beams, curvature, bearings.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub grillage: Option<GrillageParams>,
-    /// Imported modes: the modal model file (`.json` or `.csv`, layout in
-    /// bridge-proc's `imported` module), relative to the scenario file.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub modal_file: Option<String>,
-    /// Damping ratio (fraction of critical), e.g. 0.02.
-    #[serde(default)]
-    pub damping_ratio: f64,
-    /// Beam elements per span.
-    #[serde(default = "default_elements_per_span")]
-    pub elements_per_span: usize,
-    /// `modal` | `direct` | `static`.
-    #[serde(default)]
-    pub solver: BridgeSolver,
-    /// Number of modes for the modal solver.
-    #[serde(default = "default_modes")]
-    pub modes: usize,
-    /// Modal solver: add the quasi-static response of the truncated modes
-    /// (mode-acceleration / residual-flexibility correction). Makes bending
-    /// moments under concentrated wheel loads converge with few modes.
-    #[serde(default = "default_true")]
-    pub static_correction: bool,
-}
-
-fn default_true() -> bool {
-    true
-}
-
-impl Default for BridgeParams {
-    /// No spans; the serde defaults of every optional key (a base for struct
-    /// update syntax, not a valid bridge).
-    fn default() -> Self {
-        Self {
-            model: BridgeKind::Beam,
-            spans: Vec::new(),
-            flexural_rigidity: 0.0,
-            mass_per_length: 0.0,
-            grillage: None,
-            modal_file: None,
-            damping_ratio: 0.0,
-            elements_per_span: default_elements_per_span(),
-            solver: BridgeSolver::Modal,
-            modes: default_modes(),
-            static_correction: true,
-        }
-    }
-}
-
-impl BridgeParams {
-    /// Total length, m.
-    #[must_use]
-    pub fn length_m(&self) -> f64 {
-        self.spans.iter().sum()
-    }
-
-    /// Range checks; empty when valid.
-    #[must_use]
-    pub fn validate(&self) -> Vec<ParamError> {
-        let mut c = Checker::new("bridge");
-        c.count("spans", self.spans.len(), 1, 50);
-        for (i, &s) in self.spans.iter().enumerate() {
-            c.range(&format!("spans[{i}]"), s, 0.5, 5000.0, false, "m");
-        }
-        match self.model {
-            BridgeKind::Beam => {
-                c.positive("flexural_rigidity", self.flexural_rigidity, "N·m²");
-                c.positive("mass_per_length", self.mass_per_length, "kg/m");
-            }
-            BridgeKind::Grillage => match &self.grillage {
-                Some(g) => c.extend(g.validate(self.spans.len(), self.length_m())),
-                None => c.fail(
-                    "grillage",
-                    "missing".into(),
-                    "model = \"grillage\" needs a [bridge.grillage] table".into(),
-                ),
-            },
-            BridgeKind::ImportedModes => {
-                if self.modal_file.is_none() {
-                    c.fail(
-                        "modal_file",
-                        "missing".into(),
-                        "model = \"imported-modes\" needs `modal_file` (a .json or .csv modal model)".into(),
-                    );
-                }
-                if self.solver != BridgeSolver::Modal {
-                    c.fail(
-                        "solver",
-                        format!("{:?}", self.solver).to_lowercase(),
-                        "an imported modal model can only be integrated by `modal`".into(),
-                    );
-                }
-            }
-        }
-        if self.model != BridgeKind::Grillage && self.grillage.is_some() {
-            c.fail(
-                "grillage",
-                "given".into(),
-                "[bridge.grillage] is only read with model = \"grillage\"".into(),
-            );
-        }
-        c.range(
-            "damping_ratio",
-            self.damping_ratio,
-            0.0,
-            1.0,
-            true,
-            "fraction of critical",
-        );
-        c.count("elements_per_span", self.elements_per_span, 1, 2000);
-        let nodes = self.spans.len() * self.elements_per_span + 1;
-        let dofs = match (&self.model, &self.grillage) {
-            (BridgeKind::Grillage, Some(g)) => 6 * nodes * g.girders.len().max(1),
-            _ => 2 * nodes,
-        };
-        if dofs > 8000 {
-            c.fail(
-                "elements_per_span",
-                format!("{}", self.elements_per_span),
-                format!("the model would have {dofs} DOFs; at most 8000 (dense solver)"),
-            );
-        }
-        let free = dofs.saturating_sub(self.spans.len() + 1);
-        if self.model != BridgeKind::ImportedModes {
-            c.count("modes", self.modes, 1, free.max(1));
-        }
-        c.finish()
-    }
-}
-
-/// What the bridge slave is built from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BridgeConfig {
-    /// The bridge model.
-    pub params: BridgeParams,
-    /// Monitor stations, m from the left end along the reference line.
-    /// Deflection, moment and torque are reported there — for a 3-D model once
-    /// per girder (monitor `station · girders + girder`, girders right to left).
-    pub monitors_m: Vec<f64>,
-    /// Lateral offset of the vehicle's lane centreline, m (positive left). On a
-    /// curved deck the vehicle's path coordinate runs along this lane.
-    #[serde(default)]
-    pub lane_offset_m: f64,
-}
 
 /// `moving-force`: constant axle loads, no dynamics.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -704,7 +390,7 @@ fn single_body_axle(x: f64, m: f64, ks: f64, cs: f64, kt: f64) -> AxleSpec {
     }
 }
 
-/// `hs20-44`, `three-axle-34t`, `two-axle-20t`: built-in `truck-3d`s (no parameters).
+/// `hs20-44`, `three-axle-34t`, `two-axle-20t`, `five-axle-40t`: built-in `truck-3d`s (no parameters).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Hs2044Params {}
@@ -735,6 +421,10 @@ pub enum VehicleModel {
     /// A 20 t two-axle truck as a `truck-3d`.
     #[serde(rename = "two-axle-20t")]
     TwoAxle20t(Hs2044Params),
+    /// A 40 t five-axle tractor–semitrailer (two-axle tractor, tridem
+    /// semitrailer) as a `truck-3d`.
+    #[serde(rename = "five-axle-40t")]
+    FiveAxle40t(Hs2044Params),
     /// A third-party (or vbi-exported) FMI 3.0 Co-Simulation FMU, hosted by vehicle-proc.
     Fmu(FmuParams),
 }
@@ -797,6 +487,7 @@ impl VehicleModel {
             VehicleModel::Hs2044(_) => Some(Truck3dParams::hs20_44()),
             VehicleModel::ThreeAxle34t(_) => Some(Truck3dParams::three_axle_34t()),
             VehicleModel::TwoAxle20t(_) => Some(Truck3dParams::two_axle_20t()),
+            VehicleModel::FiveAxle40t(_) => Some(Truck3dParams::five_axle_40t()),
             _ => None,
         }
     }
@@ -816,6 +507,7 @@ impl VehicleModel {
             VehicleModel::HalfCar(_) => "half-car",
             VehicleModel::ThreeAxle34t(_) => "three-axle-34t",
             VehicleModel::TwoAxle20t(_) => "two-axle-20t",
+            VehicleModel::FiveAxle40t(_) => "five-axle-40t",
             VehicleModel::Fmu(_) => "fmu",
         }
     }
@@ -888,7 +580,8 @@ impl VehicleModel {
             VehicleModel::Truck3d(p) => p.check(&mut c),
             VehicleModel::Hs2044(_)
             | VehicleModel::ThreeAxle34t(_)
-            | VehicleModel::TwoAxle20t(_) => {}
+            | VehicleModel::TwoAxle20t(_)
+            | VehicleModel::FiveAxle40t(_) => {}
             VehicleModel::HalfCar(p) => {
                 let mut inner = VehicleModel::PlanarTruck(p.planar()).validate();
                 for e in &mut inner {
@@ -933,353 +626,122 @@ impl VehicleModel {
     }
 }
 
-/// Kind of road profile.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ProfileKind {
-    /// r(x) = 0.
-    #[default]
-    Smooth,
-    /// Random profile from the ISO 8608 / GB/T 7031 displacement PSD.
-    Iso8608,
-    /// Measured profile read from a CSV file.
-    File,
-}
-
-/// How the right wheel track relates to the left one.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TrackCorrelation {
-    /// Both tracks carry the same profile.
-    #[default]
-    Identical,
-    /// Independent random phases.
-    Independent,
-    /// Partially correlated with the exponential coherence γ(n) = exp(−p n D).
-    Coherent,
-}
-
-fn default_n0() -> Option<f64> {
-    None
-}
-fn default_waviness() -> f64 {
-    2.0
-}
-fn default_band() -> [f64; 2] {
-    [0.011, 2.83]
-}
-fn default_harmonics() -> usize {
-    2000
-}
-fn default_coherence_p() -> f64 {
-    1.0
-}
-fn default_grid() -> f64 {
-    0.02
-}
-
-/// `[road]`: the deck (and approach) surface profile.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RoadParams {
-    /// `smooth` | `iso8608` | `file`.
-    #[serde(default)]
-    pub profile: ProfileKind,
-    /// ISO 8608 class `A`…`H` (Gd(n₀) = 16·4^k ×10⁻⁶ m³ at n₀ = 0.1 cycle/m), or
-    /// `very-good` | `good` | `average` | `poor` (5, 20, 80, 256 ×10⁻⁶ m³/cycle at
-    /// n₀ = 1/(2π) cycle/m, Wang & Huang 1992).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub class: Option<String>,
-    /// Explicit Gd(n₀), m³ (overrides the class value).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gd_n0: Option<f64>,
-    /// Reference spatial frequency n₀, cycle/m (default 0.1, or 1/(2π) for the
-    /// Wang & Huang classes).
-    #[serde(default = "default_n0", skip_serializing_if = "Option::is_none")]
-    pub n0: Option<f64>,
-    /// Waviness w of Gd(n) = Gd(n₀)(n/n₀)^−w.
-    #[serde(default = "default_waviness")]
-    pub waviness: f64,
-    /// Spatial frequency band [n₁, n₂], cycle/m.
-    #[serde(default = "default_band")]
-    pub band: [f64; 2],
-    /// Number of harmonics of the superposition.
-    #[serde(default = "default_harmonics")]
-    pub harmonics: usize,
-    /// Seed of the random phases (ChaCha8; the same seed gives the same profile everywhere).
-    #[serde(default)]
-    pub seed: u64,
-    /// Relation of the right wheel track to the left one.
-    #[serde(default)]
-    pub tracks: TrackCorrelation,
-    /// Decay constant p of the exponential coherence, 1 (dimensionless).
-    #[serde(default = "default_coherence_p")]
-    pub coherence_p: f64,
-    /// Distance between the wheel tracks for the coherence, m (default 1.8).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub track_distance: Option<f64>,
-    /// Measured profile: CSV `x_m,left_m[,right_m]` (relative paths are relative to the scenario file).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub file: Option<String>,
-    /// Moving-average tyre-envelope filter length for measured profiles, m (0 = off).
-    #[serde(default)]
-    pub envelope_length: f64,
-    /// Spacing of the precomputed evaluation grid of random profiles, m.
-    #[serde(default = "default_grid")]
-    pub grid_spacing: f64,
-}
-
-impl Default for RoadParams {
-    fn default() -> Self {
-        Self {
-            profile: ProfileKind::Smooth,
-            class: None,
-            gd_n0: None,
-            n0: None,
-            waviness: default_waviness(),
-            band: default_band(),
-            harmonics: default_harmonics(),
-            seed: 0,
-            tracks: TrackCorrelation::Identical,
-            coherence_p: default_coherence_p(),
-            track_distance: None,
-            file: None,
-            envelope_length: 0.0,
-            grid_spacing: default_grid(),
-        }
-    }
-}
-
-/// ISO 8608 class letters, A (best) to H.
-pub const ISO_CLASSES: [&str; 8] = ["A", "B", "C", "D", "E", "F", "G", "H"];
-
-/// Gd(n₀) of ISO 8608 class `k` (0 = A), m³, at n₀ = 0.1 cycle/m.
-#[must_use]
-pub fn iso_class_gd(k: usize) -> f64 {
-    16e-6 * 4f64.powi(k as i32)
-}
-
-impl RoadParams {
-    /// `(Gd(n₀) m³, n₀ cycle/m)` of a random profile, from `gd_n0`/`n0` or the class.
+impl Truck3dParams {
+    /// A 40 t five-axle tractor–semitrailer: a two-axle tractor and a
+    /// three-axle (tridem) semitrailer, the common heavy articulated truck on
+    /// European roads (EU 96/53/EC: 40 t on five axles) and a usual
+    /// configuration of Chinese GB 1589 heavy trucks. No single published
+    /// parameter set exists; the values are assumed, each from a stated rule:
+    ///
+    /// * geometry: tractor wheelbase 3.70 m, fifth wheel 0.60 m ahead of the
+    ///   drive axle, kingpin to tridem centre 7.70 m, tridem spacing 1.31 m,
+    ///   half tracks 1.00 m (steer), 0.90 m (drive duals, centre of the pair),
+    ///   1.02 m (trailer); steer to last axle 12.11 m;
+    /// * masses: tractor sprung 6.1 t with its centre of mass 1.12 m behind
+    ///   the steer axle (a cab-over tractor carries about 70 % of its unladen
+    ///   weight on the steer axle), laden trailer sprung 30.0 t with its
+    ///   centre 4.955 m behind the kingpin — the position that puts 210 kN
+    ///   on the tridem; unsprung 350 kg per steer and trailer wheel, 550 kg
+    ///   per drive wheel (dual tyres, drive axle); total 40.0 t. Static axle
+    ///   loads on a flat road: 65.5 / 116.3 / 72.2 / 70.2 / 68.3 kN (6.7 /
+    ///   11.9 / 3 × 7.2 t; the rigid trailer's pitch shares the tridem
+    ///   unevenly — a load-equalising tridem would carry 70.2 kN per axle);
+    /// * inertias: `m (L² + H²)/12`-type box estimates — tractor pitch 1.54e4
+    ///   (L ≈ 5.5 m), roll 4.3e3 kg·m² (B = 2.5 m, H = 1.5 m); trailer pitch
+    ///   3.7e5 (0.8 of a uniform 13.6 m box, the payload sits between kingpin
+    ///   and tridem), roll 3.45e4 kg·m² (B = 2.55 m, H = 2.7 m);
+    /// * suspensions per wheel: steer leaf 0.30 MN/m, 10 kN·s/m; drive air
+    ///   0.60 MN/m, 15 kN·s/m; trailer air 0.45 MN/m, 10 kN·s/m;
+    /// * tyres per wheel: steer 385/65 R22.5 single 0.90 MN/m, drive duals
+    ///   2 × 0.85 = 1.70 MN/m, trailer single 1.00 MN/m; damping 1.5 kN·s/m
+    ///   per tyre (3.0 for the duals).
+    ///
+    /// `vbi vehicle info` lists the modes (body bounce ≈ 1.3–2 Hz, wheel hop
+    /// ≈ 10–13 Hz).
     #[must_use]
-    pub fn psd_reference(&self) -> Option<(f64, f64)> {
-        let (class_gd, class_n0) = match self.class.as_deref() {
-            Some(c) => {
-                if let Some(k) = ISO_CLASSES.iter().position(|x| x.eq_ignore_ascii_case(c)) {
-                    (Some(iso_class_gd(k)), 0.1)
-                } else {
-                    let wh = match c {
-                        "very-good" => 5e-6,
-                        "good" => 20e-6,
-                        "average" => 80e-6,
-                        "poor" => 256e-6,
-                        _ => return None,
-                    };
-                    (Some(wh), 1.0 / (2.0 * std::f64::consts::PI))
-                }
-            }
-            None => (None, 0.1),
+    pub fn five_axle_40t() -> Self {
+        let axle = |body, x, half_track, m, ks, cs, kt, ct| AxleSpec {
+            body,
+            x,
+            half_track,
+            unsprung_mass: m,
+            suspension_stiffness: ks,
+            suspension_damping: cs,
+            tyre_stiffness: kt,
+            tyre_damping: ct,
         };
-        let gd = self.gd_n0.or(class_gd)?;
-        Some((gd, self.n0.unwrap_or(class_n0)))
-    }
-
-    /// Range checks; empty when valid.
-    #[must_use]
-    pub fn validate(&self) -> Vec<ParamError> {
-        let mut c = Checker::new("road");
-        if let Some(cl) = &self.class {
-            let ok = ISO_CLASSES.iter().any(|x| x.eq_ignore_ascii_case(cl))
-                || ["very-good", "good", "average", "poor"].contains(&cl.as_str());
-            if !ok {
-                c.fail(
-                    "class",
-                    cl.clone(),
-                    "must be A…H (ISO 8608) or very-good | good | average | poor".into(),
-                );
-            }
-        }
-        match self.profile {
-            ProfileKind::Smooth => {}
-            ProfileKind::Iso8608 => {
-                if self.gd_n0.is_none() && self.class.is_none() {
-                    c.fail(
-                        "class",
-                        "missing".into(),
-                        "an iso8608 profile needs `class` or `gd_n0`".into(),
-                    );
-                }
-                if let Some(g) = self.gd_n0 {
-                    c.range("gd_n0", g, 1e-9, 1.0, false, "m³");
-                }
-                if let Some(n0) = self.n0 {
-                    c.range("n0", n0, 1e-3, 10.0, false, "cycle/m");
-                }
-                c.range("waviness", self.waviness, 0.5, 4.0, false, "1");
-                c.range("band[0]", self.band[0], 1e-4, 100.0, false, "cycle/m");
-                c.range("band[1]", self.band[1], 1e-4, 100.0, false, "cycle/m");
-                if self.band[1] <= self.band[0] {
-                    c.fail(
-                        "band",
-                        format!("{:?}", self.band),
-                        "must be [n₁, n₂] with n₁ < n₂ (cycle/m)".into(),
-                    );
-                }
-                c.count("harmonics", self.harmonics, 1, 100_000);
-                c.range("coherence_p", self.coherence_p, 0.0, 100.0, false, "1");
-                if let Some(d) = self.track_distance {
-                    c.range("track_distance", d, 0.0, 10.0, false, "m");
-                }
-                c.range("grid_spacing", self.grid_spacing, 1e-4, 1.0, false, "m");
-            }
-            ProfileKind::File => {
-                if self.file.is_none() {
-                    c.fail(
-                        "file",
-                        "missing".into(),
-                        "a file profile needs `file` (CSV x_m,left_m[,right_m])".into(),
-                    );
-                }
-                c.range(
-                    "envelope_length",
-                    self.envelope_length,
-                    0.0,
-                    5.0,
-                    false,
-                    "m",
-                );
-            }
-        }
-        c.finish()
-    }
-}
-
-/// Wheel–deck contact model.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ContactModel {
-    /// One contact point per wheel.
-    #[default]
-    SinglePoint,
-    /// A rectangular tyre patch carried by a grid of points, each with k/N and c/N.
-    MultiPoint,
-}
-
-fn default_patch_length() -> f64 {
-    0.20
-}
-fn default_patch_width() -> f64 {
-    0.30
-}
-fn default_patch_grid() -> f64 {
-    0.10
-}
-
-/// `[contact]`: how each tyre touches the deck.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ContactParams {
-    /// `single-point` (default) | `multi-point`.
-    #[serde(default)]
-    pub model: ContactModel,
-    /// Patch length along the road, m (multi-point; default 0.20, JTG D60-2015).
-    #[serde(default = "default_patch_length")]
-    pub patch_length: f64,
-    /// Patch width, m (multi-point; default 0.30).
-    #[serde(default = "default_patch_width")]
-    pub patch_width: f64,
-    /// Grid spacing of the patch points, m (default 0.10: 3 × 4 = 12 points).
-    #[serde(default = "default_patch_grid")]
-    pub grid_spacing: f64,
-    /// Tyres carry no tension: a contact force that would be negative is zero
-    /// and the wheel leaves the deck (default true).
-    #[serde(default = "default_true")]
-    pub separation: bool,
-}
-
-impl Default for ContactParams {
-    fn default() -> Self {
         Self {
-            model: ContactModel::SinglePoint,
-            patch_length: default_patch_length(),
-            patch_width: default_patch_width(),
-            grid_spacing: default_patch_grid(),
-            separation: true,
+            bodies: vec![
+                BodySpec {
+                    name: "tractor".into(),
+                    mass: 6100.0,
+                    pitch_inertia: 1.54e4,
+                    roll_inertia: 4.3e3,
+                },
+                BodySpec {
+                    name: "semitrailer".into(),
+                    mass: 30000.0,
+                    pitch_inertia: 3.7e5,
+                    roll_inertia: 3.45e4,
+                },
+            ],
+            axles: vec![
+                axle(0, 1.12, 1.0, 350.0, 3.0e5, 1.0e4, 9.0e5, 1500.0),
+                axle(0, -2.58, 0.9, 550.0, 6.0e5, 1.5e4, 1.7e6, 3000.0),
+                axle(1, -1.435, 1.02, 350.0, 4.5e5, 1.0e4, 1.0e6, 1500.0),
+                axle(1, -2.745, 1.02, 350.0, 4.5e5, 1.0e4, 1.0e6, 1500.0),
+                axle(1, -4.055, 1.02, 350.0, 4.5e5, 1.0e4, 1.0e6, 1500.0),
+            ],
+            hinges: vec![HingeSpec {
+                front_body: 0,
+                front_x: -1.98,
+                rear_body: 1,
+                rear_x: 4.955,
+            }],
         }
     }
 }
 
-impl ContactParams {
-    /// Offsets `(dx, dy)` of the points of one tyre patch, m (one point for single-point).
+impl VehicleModel {
+    /// The same vehicle with every mass-like parameter multiplied by `k`
+    /// (`[vehicle] mass_scale`): masses, inertias, unsprung masses, and the
+    /// axle loads of a moving force. Built-in 3-D trucks become their
+    /// `truck-3d` description. An FMU's masses are its own parameters: `None`.
     #[must_use]
-    pub fn patch_points(&self) -> Vec<(f64, f64)> {
-        match self.model {
-            ContactModel::SinglePoint => vec![(0.0, 0.0)],
-            ContactModel::MultiPoint => {
-                let nx = (self.patch_length / self.grid_spacing).round().max(0.0) as usize + 1;
-                let ny = (self.patch_width / self.grid_spacing).round().max(0.0) as usize + 1;
-                let at = |n: usize, len: f64, i: usize| {
-                    if n == 1 {
-                        0.0
-                    } else {
-                        -len / 2.0 + len * i as f64 / (n - 1) as f64
-                    }
-                };
-                (0..nx)
-                    .flat_map(|i| {
-                        (0..ny).map(move |j| {
-                            (at(nx, self.patch_length, i), at(ny, self.patch_width, j))
-                        })
-                    })
-                    .collect()
+    pub fn with_mass_scale(&self, k: f64) -> Option<VehicleModel> {
+        use VehicleModel as V;
+        let mut v = self.clone();
+        match &mut v {
+            V::MovingForce(p) => p.axle_loads.iter_mut().for_each(|l| *l *= k),
+            V::SprungMass(p) => p.mass *= k,
+            V::QuarterCar(p) => {
+                p.sprung_mass *= k;
+                p.unsprung_mass *= k;
+            }
+            V::PlanarTruck(p) => {
+                p.body_mass *= k;
+                p.pitch_inertia *= k;
+                p.unsprung_masses.iter_mut().for_each(|m| *m *= k);
+            }
+            V::HalfCar(p) => {
+                p.body_mass *= k;
+                p.pitch_inertia *= k;
+                p.unsprung_masses.iter_mut().for_each(|m| *m *= k);
+            }
+            V::Fmu(_) => return None,
+            other => {
+                let mut t = other.truck_3d().expect("3-D model");
+                for b in &mut t.bodies {
+                    b.mass *= k;
+                    b.pitch_inertia *= k;
+                    b.roll_inertia *= k;
+                }
+                t.axles.iter_mut().for_each(|a| a.unsprung_mass *= k);
+                v = V::Truck3d(t);
             }
         }
+        Some(v)
     }
-
-    /// Range checks.
-    #[must_use]
-    pub fn validate(&self) -> Vec<ParamError> {
-        let mut c = Checker::new("contact");
-        c.range("patch_length", self.patch_length, 0.0, 2.0, false, "m");
-        c.range("patch_width", self.patch_width, 0.0, 2.0, false, "m");
-        c.range("grid_spacing", self.grid_spacing, 0.005, 2.0, false, "m");
-        let n = self.patch_points().len();
-        if n > 64 {
-            c.fail(
-                "grid_spacing",
-                format!("{}", self.grid_spacing),
-                format!("gives {n} points per tyre; at most 64"),
-            );
-        }
-        c.finish()
-    }
-}
-
-/// What the vehicle slave is built from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct VehicleConfig {
-    /// The model.
-    pub model: VehicleModel,
-    /// Constant forward speed, m/s.
-    pub speed_mps: f64,
-    /// Front-axle position at tick 0, m from the left bridge end (negative on the approach).
-    pub front_axle_start_m: f64,
-    /// Gravity, m/s².
-    pub gravity_mps2: f64,
-    /// The road under the wheels.
-    #[serde(default)]
-    pub road: RoadParams,
-    /// Range of x the wheels will cover, m (for precomputing the road).
-    #[serde(default)]
-    pub path_m: [f64; 2],
-    /// Wheel–deck contact.
-    #[serde(default)]
-    pub contact: ContactParams,
-    /// Lateral offset of the lane centreline from the deck reference line, m
-    /// (positive left): added to every contact's `y_m`. The road profile is
-    /// looked up in vehicle coordinates (its tracks move with the lane).
-    #[serde(default)]
-    pub lane_offset_m: f64,
 }
 
 #[cfg(test)]
@@ -1310,5 +772,19 @@ mod tests {
         assert_eq!(e.len(), 1);
         assert_eq!(e[0].key, "vehicle.mass");
         assert!(e[0].to_string().contains("> 0 (kg)"), "{}", e[0]);
+    }
+
+    #[test]
+    fn presets_are_valid_truck_3d_descriptions() {
+        for m in [
+            VehicleModel::Hs2044(Hs2044Params {}),
+            VehicleModel::ThreeAxle34t(Hs2044Params {}),
+            VehicleModel::TwoAxle20t(Hs2044Params {}),
+            VehicleModel::FiveAxle40t(Hs2044Params {}),
+        ] {
+            let t = m.truck_3d().unwrap();
+            let e = VehicleModel::Truck3d(t).validate();
+            assert!(e.is_empty(), "{}: {e:?}", m.name());
+        }
     }
 }

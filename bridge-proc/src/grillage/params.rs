@@ -1,5 +1,5 @@
-//! Parameters of 3-D girder–deck bridges (`[bridge] model = "grillage"`) and of
-//! imported modal models (`[bridge] model = "imported-modes"`).
+//! The `[bridge.grillage]` table: parameters of 3-D girder–deck bridges
+//! (`[bridge] model = "grillage"`).
 //!
 //! A grillage is N longitudinal girders (each a 3-D frame member with its own
 //! section), transverse slab members at every station, cross-beams
@@ -11,21 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::params::{Checker, ParamError};
-
-/// Which bridge model `[bridge]` describes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum BridgeKind {
-    /// The planar Euler–Bernoulli beam (`flexural_rigidity`, `mass_per_length`).
-    #[default]
-    Beam,
-    /// A 3-D grillage of frame members (`[bridge.grillage]`).
-    Grillage,
-    /// Modes computed elsewhere (ANSYS, ABAQUS, SAP2000, OpenSees, or `vbi modes --export`),
-    /// read from `modal_file`.
-    ImportedModes,
-}
+use interfaces::{Checker, ParamError};
 
 /// Properties of a 3-D frame member's cross-section (all SI).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

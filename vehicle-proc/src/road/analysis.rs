@@ -4,11 +4,12 @@
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 
-use interfaces::params::{iso_class_gd, ISO_CLASSES};
 use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 use serde::Serialize;
-use vehicle_proc::road::{HarmonicProfile, MeasuredProfile};
+
+use super::params::{iso_class_gd, ISO_CLASSES};
+use super::{HarmonicProfile, MeasuredProfile};
 
 /// A one-sided spectral estimate on frequencies `n` (cycle/m).
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -191,7 +192,7 @@ pub fn classify(
 /// Resamples a measured profile on a uniform grid (linear interpolation).
 #[must_use]
 pub fn resample(m: &MeasuredProfile, track: usize, dx: f64) -> Vec<f64> {
-    use vehicle_proc::road::Road;
+    use super::Road;
     let (x0, x1) = (m.x[0], m.x[m.x.len() - 1]);
     let n = ((x1 - x0) / dx).floor() as usize + 1;
     let y = if track == 0 { 1.0 } else { -1.0 };
@@ -314,4 +315,95 @@ pub fn psd_svg(spec: &Spectrum, c: &Classification) -> String {
     );
     s.push_str("</svg>\n");
     s
+}
+
+/// A generated random profile, written as CSV.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GeneratedProfile {
+    /// CSV `x_m,left_m[,right_m]`.
+    #[serde(skip)]
+    pub csv: String,
+    /// Gd(n₀) of the spectrum, m³.
+    pub gd_n0: f64,
+    /// Reference spatial frequency n₀, cycle/m.
+    pub n0: f64,
+    /// RMS of the spectrum over its band, m.
+    pub rms_m: f64,
+    /// Points written.
+    pub points: u64,
+}
+
+/// Generates the random profile of a `[road]` table (`profile = "iso8608"`)
+/// over `[0, length]` at spacing `dx`, one or two tracks.
+pub fn generate_profile(
+    table: &serde_json::Value,
+    length: f64,
+    dx: f64,
+    tracks: usize,
+) -> Result<GeneratedProfile, super::RoadError> {
+    let p: super::RoadParams = interfaces::validation::parse_table("road", Some(table))
+        .map_err(|e| super::RoadError::Invalid(e.to_string()))?;
+    let errors = p.validate();
+    if !errors.is_empty() {
+        return Err(super::RoadError::Invalid(
+            errors
+                .iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join("; "),
+        ));
+    }
+    let h = HarmonicProfile::new(&p)?;
+    let (gd_n0, n0) = p.psd_reference().ok_or_else(|| {
+        super::RoadError::Invalid("a random profile needs a class or gd_n0".into())
+    })?;
+    Ok(GeneratedProfile {
+        csv: profile_csv(&h, length, dx, tracks),
+        gd_n0,
+        n0,
+        rms_m: h.variance().sqrt(),
+        points: (length / dx).round() as u64 + 1,
+    })
+}
+
+/// Classifies track `track` (0 left, 1 right) of a measured profile CSV:
+/// resampled at its median spacing, Welch PSD with segments of
+/// `segment_length` m, fitted on `band`; with the PSD plot if `plot`.
+pub fn classify_file(
+    path: &std::path::Path,
+    track: usize,
+    segment_length: f64,
+    band: [f64; 2],
+    plot: bool,
+) -> Result<(Classification, Option<String>), super::RoadError> {
+    let m = MeasuredProfile::read(path)?;
+    let mut gaps: Vec<f64> = m.x.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_by(f64::total_cmp);
+    let dx = gaps[gaps.len() / 2];
+    let y = resample(&m, track, dx);
+    let seg = ((segment_length / dx).round() as usize).clamp(16, y.len());
+    let spec = welch(&y, None, dx, seg);
+    let c = classify(&spec, &y, band, 0.1, 2.0);
+    let svg = plot.then(|| psd_svg(&spec, &c));
+    Ok((c, svg))
+}
+
+/// The PSD plot of the road a vehicle configuration drives on (a random
+/// profile sampled over the wheels' path at 5 cm, fitted on its band), or
+/// `None` for roads that are not random.
+#[must_use]
+pub fn road_psd_svg(config: &interfaces::VehicleConfig) -> Option<String> {
+    let setup = crate::setup::VehicleSetup::parse(config).ok()?;
+    let road = &setup.road;
+    if road.profile != super::ProfileKind::Iso8608 {
+        return None;
+    }
+    let h = HarmonicProfile::new(road).ok()?;
+    let dx = 0.05;
+    let len = ((config.path_m[1] - config.path_m[0]).max(50.0) / dx) as usize;
+    let y = h.sample(config.path_m[0], dx, len)[0].0.clone();
+    let spec = welch(&y, None, dx, ((50.0 / dx) as usize).min(len));
+    let (_, n0) = road.psd_reference()?;
+    let c = classify(&spec, &y, road.band, n0, road.waviness);
+    Some(psd_svg(&spec, &c))
 }

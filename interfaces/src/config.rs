@@ -1,0 +1,109 @@
+//! What a slave is instantiated from.
+//!
+//! A partition receives the scenario tables it owns **raw**, as the user wrote
+//! them (TOML converted to JSON values, `--set` overrides applied): the
+//! vehicle partition `vehicle`, `road` and `contact`, the bridge partition
+//! `bridge`. The contract does not know what is in them — each partition
+//! parses and validates its own tables (reporting errors with dotted keys,
+//! see [`crate::validation`]) — so a new model, or a third-party slave
+//! process, needs no change here. Beside the tables, the configuration
+//! carries what the orchestrator decides for the run (speed, start position,
+//! monitor stations …), in SI units.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity, m/s².
+pub const GRAVITY_MPS2: f64 = 9.81;
+
+/// Raw scenario tables by name (e.g. `"vehicle"` → the `[vehicle]` table).
+pub type Tables = BTreeMap<String, serde_json::Value>;
+
+/// Resolves `path` against `base_dir` when it is relative.
+#[must_use]
+pub fn resolve_path(base_dir: Option<&str>, path: &str) -> PathBuf {
+    let p = Path::new(path);
+    match base_dir {
+        Some(b) if p.is_relative() => Path::new(b).join(p),
+        _ => p.to_owned(),
+    }
+}
+
+/// What the vehicle slave is built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VehicleConfig {
+    /// The partition's raw tables: `vehicle`, and, if the scenario has them,
+    /// `road` and `contact`.
+    pub tables: Tables,
+    /// Directory that relative file paths in the tables are relative to (the
+    /// scenario file's directory).
+    #[serde(default)]
+    pub base_dir: Option<String>,
+    /// Constant forward speed, m/s.
+    pub speed_mps: f64,
+    /// Front-axle position at tick 0, m from the left bridge end (negative on the approach).
+    pub front_axle_start_m: f64,
+    /// Gravity, m/s².
+    pub gravity_mps2: f64,
+    /// Range of x the wheels will cover, m (for precomputing the road).
+    #[serde(default)]
+    pub path_m: [f64; 2],
+    /// Lateral offset of the lane centreline from the deck reference line, m
+    /// (positive left): added to every contact's `y_m`.
+    #[serde(default)]
+    pub lane_offset_m: f64,
+}
+
+/// What the bridge slave is built from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BridgeConfig {
+    /// The partition's raw tables: `bridge`.
+    pub tables: Tables,
+    /// Directory that relative file paths in the tables are relative to.
+    #[serde(default)]
+    pub base_dir: Option<String>,
+    /// Monitor stations, m from the left end along the reference line.
+    /// Deflection, moment and torque are reported there — for a model with
+    /// several longitudinal deck lines once per line (monitor
+    /// `station · lines + line`, lines right to left).
+    pub monitors_m: Vec<f64>,
+    /// Lateral offset of the vehicle's lane centreline, m (positive left). On a
+    /// curved deck the vehicle's path coordinate runs along this lane.
+    #[serde(default)]
+    pub lane_offset_m: f64,
+    /// Answer every step with the quasi-static response to the step's loads
+    /// (the crawl-speed limit, used for the static reference of the impact
+    /// factor) instead of integrating the dynamics.
+    #[serde(default)]
+    pub quasi_static: bool,
+}
+
+impl VehicleConfig {
+    /// The raw table `name`, if the scenario has it.
+    #[must_use]
+    pub fn table(&self, name: &str) -> Option<&serde_json::Value> {
+        self.tables.get(name)
+    }
+
+    /// `path` resolved against [`VehicleConfig::base_dir`].
+    #[must_use]
+    pub fn resolve(&self, path: &str) -> PathBuf {
+        resolve_path(self.base_dir.as_deref(), path)
+    }
+}
+
+impl BridgeConfig {
+    /// The raw table `name`, if the scenario has it.
+    #[must_use]
+    pub fn table(&self, name: &str) -> Option<&serde_json::Value> {
+        self.tables.get(name)
+    }
+
+    /// `path` resolved against [`BridgeConfig::base_dir`].
+    #[must_use]
+    pub fn resolve(&self, path: &str) -> PathBuf {
+        resolve_path(self.base_dir.as_deref(), path)
+    }
+}

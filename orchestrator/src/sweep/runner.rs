@@ -1,0 +1,279 @@
+//! Running a sweep: jobs in parallel (`--jobs`), every finished row appended
+//! at once, resumption of what is already in `results.csv`, shards and their
+//! merge; then statistics and the report.
+
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::spec::{job_scenario, jobs, Job, SweepFile};
+use super::store::{display_value, header, read_results, row_line, ResultRow, METRICS};
+use super::{io, report, SweepError};
+use crate::codes::jtg_test_impact;
+use crate::run;
+use crate::transport::ShmOptions;
+
+/// Runs one job; failures become a row with their status.
+#[must_use]
+pub fn run_job(s: &SweepFile, base: &Path, job: &Job) -> ResultRow {
+    let started = Instant::now();
+    let mut row = ResultRow {
+        key: job.key.clone(),
+        cell: job.cell,
+        sample: job.sample,
+        seed: job.seed,
+        values: job.values.iter().map(|v| display_value(v)).collect(),
+        metrics: vec![f64::NAN; METRICS.len()],
+        converged: false,
+        status: String::new(),
+    };
+    let result = (|| -> Result<(), String> {
+        let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
+        let c = run::cross(&sc, s.transport, &ShmOptions::default()).map_err(|e| e.to_string())?;
+        let (out, im) = (c.outcome, c.impact);
+        let t: Vec<f64> = out.history.records.iter().map(|r| r.t).collect();
+        let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
+        let f1 = out
+            .bridge
+            .frequencies_hz
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN);
+        row.metrics = vec![
+            im.impact_factor,
+            im.impact_factor_moment,
+            jtg_test_impact(&t, &w, f1),
+            im.max_dynamic_deflection_m,
+            im.max_static_deflection_m,
+            im.max_dynamic_moment_nm,
+            im.max_static_moment_nm,
+            out.coupling.iterations_mean,
+            out.coupling.iterations_max as f64,
+            0.0,
+        ];
+        row.converged = out.failure.is_none();
+        if let Some(f) = out.failure {
+            return Err(f.to_string());
+        }
+        Ok(())
+    })();
+    row.status = match result {
+        Ok(()) => "ok".into(),
+        Err(e) => e.replace([',', '\n', '"'], ";"),
+    };
+    row.metrics[METRICS.len() - 1] = started.elapsed().as_secs_f64();
+    row
+}
+
+/// How a sweep is run.
+#[derive(Clone, Copy, Debug)]
+pub struct SweepOptions {
+    /// Parallel workers.
+    pub jobs: usize,
+    /// `(i, n)`: run only jobs with `index % n == i − 1`.
+    pub shard: Option<(usize, usize)>,
+    /// Stop after this many new runs (testing an interrupted sweep).
+    pub limit: Option<usize>,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// What a sweep did.
+#[derive(Clone, Debug, Serialize)]
+pub struct SweepSummary {
+    /// Jobs of this shard.
+    pub jobs: usize,
+    /// Already in results.csv before.
+    pub skipped: usize,
+    /// Run now.
+    pub ran: usize,
+    /// Of those, failed.
+    pub failed: usize,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+}
+
+/// Runs (or resumes) a sweep into `out`, then writes statistics and the report.
+pub fn run_sweep(
+    sweep_path: &Path,
+    out: &Path,
+    opts: SweepOptions,
+) -> Result<SweepSummary, SweepError> {
+    let started = Instant::now();
+    let s = SweepFile::load(sweep_path)?;
+    let base = sweep_path.parent().unwrap_or(Path::new(".")).join(&s.base);
+    // Validate every cell up front: a bad axis value fails before any run.
+    let all = jobs(&s);
+    let mut seen_cells = HashSet::new();
+    for j in &all {
+        if seen_cells.insert(j.cell) {
+            job_scenario(&s, &base, j)?;
+        }
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    // A copy with the base scenario as an absolute path, so that `merge` can
+    // find the bridge and vehicle for the code comparison.
+    let mut copy = s.clone();
+    copy.base = std::fs::canonicalize(&base)
+        .unwrap_or_else(|_| base.clone())
+        .to_string_lossy()
+        .into_owned();
+    let copy_path = out.join("sweep.toml");
+    std::fs::write(
+        &copy_path,
+        toml::to_string(&copy).expect("sweep serialises"),
+    )
+    .map_err(io(&copy_path))?;
+    let axes: Vec<String> = s.axes.iter().map(|a| a.key.clone()).collect();
+    let results = out.join("results.csv");
+    let mut done: HashSet<String> = HashSet::new();
+    if results.exists() {
+        let (have_axes, rows) = read_results(&results)?;
+        if have_axes != axes {
+            return Err(SweepError::Results {
+                path: results.clone(),
+                message: format!("written by a sweep with axes {have_axes:?}, this sweep has {axes:?}; use another --out"),
+            });
+        }
+        // Rewrite without a partial last line before appending.
+        let mut text = header(&axes) + "\n";
+        for r in &rows {
+            text.push_str(&row_line(r));
+            text.push('\n');
+            done.insert(r.key.clone());
+        }
+        let tmp = out.join("results.csv.tmp");
+        std::fs::write(&tmp, text).map_err(io(&tmp))?;
+        std::fs::rename(&tmp, &results).map_err(io(&results))?;
+    } else {
+        std::fs::write(&results, header(&axes) + "\n").map_err(io(&results))?;
+    }
+    let mine: Vec<Job> = all
+        .into_iter()
+        .filter(|j| opts.shard.is_none_or(|(i, n)| j.index % n == i - 1))
+        .collect();
+    let total = mine.len();
+    let mut todo: Vec<Job> = mine
+        .into_iter()
+        .filter(|j| !done.contains(&j.key))
+        .collect();
+    let skipped = total - todo.len();
+    if let Some(l) = opts.limit {
+        todo.truncate(l);
+    }
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&results)
+        .map_err(io(&results))?;
+    let bar = if opts.progress {
+        let b = indicatif::ProgressBar::new(todo.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs  {elapsed_precise} elapsed, ETA {eta_precise}  {msg}",
+            )
+            .expect("valid template"),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<ResultRow>();
+    let mut failed = 0;
+    let mut ran = 0;
+    std::thread::scope(|scope| -> Result<(), SweepError> {
+        for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
+            let tx = tx.clone();
+            let (todo, next, s, base) = (&todo, &next, &s, &base);
+            scope.spawn(move || loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = todo.get(i) else { break };
+                if tx.send(run_job(s, base, job)).is_err() {
+                    break;
+                }
+            });
+        }
+        drop(tx);
+        for row in rx {
+            // One complete line per finished run, flushed at once: nothing
+            // finished is lost if the sweep is killed.
+            writeln!(file, "{}", row_line(&row))
+                .and_then(|()| file.flush())
+                .map_err(io(&results))?;
+            ran += 1;
+            if row.status != "ok" {
+                failed += 1;
+                tracing::warn!("run {} failed: {}", row.key, row.status);
+            }
+            if let Some(b) = &bar {
+                b.set_message(format!("{failed} failed"));
+                b.inc(1);
+            }
+        }
+        Ok(())
+    })?;
+    if let Some(b) = bar {
+        b.finish();
+    }
+    report::analyse_and_report(out, Some(&s), &base)?;
+    Ok(SweepSummary {
+        jobs: total,
+        skipped,
+        ran,
+        failed,
+        wall_time_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Merges the results of several sweep directories (shards) into `out`.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
+    let mut axes: Option<Vec<String>> = None;
+    let mut rows: BTreeMap<String, ResultRow> = BTreeMap::new();
+    for d in dirs {
+        let p = d.join("results.csv");
+        let (a, r) = read_results(&p)?;
+        if let Some(prev) = &axes {
+            if *prev != a {
+                return Err(SweepError::Results {
+                    path: p,
+                    message: format!("axes {a:?} differ from {prev:?}"),
+                });
+            }
+        }
+        axes = Some(a);
+        for row in r {
+            rows.entry(row.key.clone()).or_insert(row);
+        }
+    }
+    let axes = axes.unwrap_or_default();
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut text = header(&axes) + "\n";
+    for r in rows.values() {
+        text.push_str(&row_line(r));
+        text.push('\n');
+    }
+    let p = out.join("results.csv");
+    std::fs::write(&p, text).map_err(io(&p))?;
+    let sweep = dirs
+        .first()
+        .map(|d| d.join("sweep.toml"))
+        .filter(|p| p.exists());
+    let s = match &sweep {
+        Some(p) => {
+            std::fs::copy(p, out.join("sweep.toml")).map_err(io(p))?;
+            Some(SweepFile::load(p)?)
+        }
+        None => None,
+    };
+    let base = match (&sweep, &s) {
+        (Some(p), Some(s)) => p.parent().unwrap_or(Path::new(".")).join(&s.base),
+        _ => PathBuf::new(),
+    };
+    report::analyse_and_report(out, s.as_ref(), &base)?;
+    Ok(rows.len())
+}
