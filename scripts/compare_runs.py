@@ -14,7 +14,10 @@ Keys only AFTER are listed as additions (not failures). `wall_time_s` and
 (dotted paths, `*` matches any list index or key).
 
 history.csv is compared column by column, by header name: every column of
-BEFORE must exist AFTER with the same number of rows and equal values.
+BEFORE must exist AFTER with the same number of rows and equal values (with
+--rtol, |a-b| <= rtol * the column's peak |value|, so that values near zero
+are judged against the signal, not against themselves); each differing column
+is listed with max |a-b| / peak.
 
 Exit status 0 when everything matches, 1 otherwise; a table of the largest
 differences is printed either way.
@@ -139,17 +142,27 @@ def compare_run(before, after, rtol, ignore):
                 bad_cols.append(f"{h} (length {len(x)} vs {len(y)})")
                 ok = False
                 continue
-            w = 0.0
-            for u, v in zip(x, y):
-                u, v = num(u), num(v)
-                if not close(u, v, rtol):
-                    w = max(w, rel(u, v) if isinstance(u, float) and isinstance(v, float) else float("inf"))
-            if w > 0:
-                bad_cols.append(f"{h} (max rel {w:.3e})")
-                ok = False
+            xs, ys = [num(u) for u in x], [num(v) for v in y]
+            floats = all(isinstance(u, float) for u in xs + ys)
+            if floats:
+                finite = [abs(u) for u in xs if math.isfinite(u)]
+                peak = max(finite, default=0.0)
+                d = max((abs(u - v) for u, v in zip(xs, ys) if math.isfinite(u) and math.isfinite(v)), default=0.0)
+                nan_mismatch = any(math.isnan(u) != math.isnan(v) for u, v in zip(xs, ys))
+                w = d / peak if peak > 0 else d
+                if nan_mismatch or (d > 0 and w > rtol):
+                    bad_cols.append(f"{h} (max |Δ|/peak {w:.3e})")
+                    ok = False
+                elif d > 0:
+                    bad_cols.append(f"{h} (max |Δ|/peak {w:.3e}, within)")
+            else:
+                if xs != ys:
+                    bad_cols.append(f"{h} (text differs)")
+                    ok = False
+                w = 0.0
             worst = max(worst, w)
         if bad_cols:
-            report.append("    differing columns: " + ", ".join(bad_cols[:12]))
+            report.append("    differing columns: " + ", ".join(bad_cols[:14]))
         added = [h for h in head_a if h not in cb]
         if added:
             report.append(f"    added columns: {', '.join(added)}")

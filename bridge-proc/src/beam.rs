@@ -6,7 +6,7 @@
 //! DOFs; the models of this crate are small (hundreds of DOFs).
 
 use crate::params::BridgeParams;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 /// Value, slope and curvature of a field at a point.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -215,7 +215,7 @@ impl BeamModel {
 
     /// Adds the consistent nodal loads of a downward point force `f` (N) at `x`
     /// to `rhs`; ignored off the bridge.
-    pub fn add_point_load(&self, rhs: &mut DVector<f64>, x: f64, f: f64) {
+    pub fn add_point_load(&self, rhs: &mut [f64], x: f64, f: f64) {
         if let Some(loc) = self.locate(x) {
             for k in 0..4 {
                 if loc.dofs[k] != FIXED {

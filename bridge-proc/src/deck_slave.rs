@@ -9,14 +9,9 @@
 //! `s = x R / (R − y_lane)` and the station rate `ṡ = ẋ R / (R − y_lane)`;
 //! the total derivative of the deflection along the path is `∂w/∂t + ṡ ∂w/∂s`.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::SparseColMat;
-use faer::{MatMut, Side};
-use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeDescription, Checkpoint, CoSimSlave, ContactLoads, DeckResponse,
-    InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
+    BridgeConfig, BridgeDescription, CoSimSlave, ContactLoads, DeckResponse, InterfaceData,
+    Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
 };
 use nalgebra::DMatrix;
 
@@ -27,75 +22,7 @@ use crate::modal::Modes;
 use crate::params::{BridgeKind, BridgeSolver};
 use crate::setup::BridgeSetup;
 use crate::slave::BuildError;
-
-/// A sparse symmetric matrix with a fast product.
-#[derive(Debug)]
-struct Sparse(SparseColMat<usize, f64>);
-
-impl Sparse {
-    /// `y += a · A x`.
-    fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
-        let m = self.0.as_ref();
-        let (cp, ri, v) = (m.symbolic().col_ptr(), m.symbolic().row_idx(), m.val());
-        for j in 0..x.len() {
-            let xj = a * x[j];
-            if xj == 0.0 {
-                continue;
-            }
-            for p in cp[j]..cp[j + 1] {
-                y[ri[p]] += v[p] * xj;
-            }
-        }
-    }
-}
-
-fn factor(a: &SparseColMat<usize, f64>, what: &str) -> Result<Llt<usize, f64>, String> {
-    a.sp_cholesky(Side::Lower)
-        .map_err(|e| format!("{what} is not positive definite ({e:?}); check the bearings"))
-}
-
-fn solve(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
-    let n = rhs.len();
-    llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, n, 1));
-}
-
-#[derive(Debug)]
-enum Core {
-    /// Modal superposition over deck shapes (vbi-built or imported).
-    Modal {
-        omega: Vec<f64>,
-        zeta: Vec<f64>,
-        /// FE part (vbi-built): shapes over free DOFs and the static correction.
-        fe: Option<ModalFe>,
-    },
-    /// Newmark on the full sparse FE system, Rayleigh damping.
-    Direct {
-        k: Sparse,
-        m: Sparse,
-        alpha: f64,
-        beta: f64,
-        factor: Option<(Ticks, Llt<usize, f64>)>,
-    },
-    /// `K u = F` each step.
-    Static { llt: Llt<usize, f64> },
-}
-
-#[derive(Debug)]
-struct ModalFe {
-    phi: DMatrix<f64>,
-    /// Factor of K, if the static (residual-flexibility) correction is on.
-    correction: Option<Llt<usize, f64>>,
-}
-
-#[derive(Clone, Debug, PartialEq)]
-struct State {
-    tick: Ticks,
-    x: Vec<f64>,
-    xd: Vec<f64>,
-    xdd: Vec<f64>,
-    corr: Vec<f64>,
-    corr_rate: Vec<f64>,
-}
+use crate::solver::{rayleigh, Integrator};
 
 /// A 3-D deck bridge slave (grillage or imported modes).
 #[derive(Debug)]
@@ -103,28 +30,21 @@ pub struct DeckBridge {
     info: BridgeDescription,
     lifecycle: Lifecycle,
     grid: DeckGrid,
-    /// Mode shapes on the deck grid (modal core; empty otherwise).
+    /// Mode shapes on the deck grid (modal integrator; empty otherwise).
     deck_shapes: Vec<Vec<f64>>,
     model: Option<FrameModel>,
-    core: Core,
+    integrator: Integrator,
     monitors: Vec<(f64, usize)>,
     lane_factor: f64,
     loads: ContactLoads,
-    state: State,
-    checkpoint: Checkpoint<State>,
-    /// Free-DOF displacement and velocity (FE models).
-    u: Vec<f64>,
-    v: Vec<f64>,
     /// Deck nodal quantities (displacement, velocity).
     d: Vec<f64>,
     dv: Vec<f64>,
     /// Free-DOF load vector (FE) / nodal deck loads (imported).
     rhs: Vec<f64>,
     deck_rhs: Vec<f64>,
-    /// Per-step scratch (no allocation on the step path): modal forces, and
-    /// three free-DOF work vectors.
+    /// Modal forces (modal integrator), reused every step.
     modal_f: Vec<f64>,
-    work: [Vec<f64>; 3],
 }
 
 impl DeckBridge {
@@ -299,47 +219,27 @@ impl DeckBridge {
             }
             _ => unreachable!("a model or a modal deck"),
         };
-        let core = match (p.solver, &model) {
+        let integrator = match (p.solver, &model) {
             (BridgeSolver::Modal, m) => {
+                let system = m
+                    .as_ref()
+                    .filter(|_| p.static_correction)
+                    .map(FrameModel::system);
                 let fe = match (m, fe_modes) {
-                    (Some(m), Some(modes)) => Some(ModalFe {
-                        phi: modes.shapes,
-                        correction: if p.static_correction && omega.len() < m.n_free {
-                            Some(
-                                factor(&m.sparse_combination(1.0, 0.0), "K")
-                                    .map_err(BuildError::Model)?,
-                            )
-                        } else {
-                            None
-                        },
-                    }),
+                    (Some(_), Some(modes)) => Some((modes.shapes, system.as_ref())),
                     _ => None,
                 };
-                Core::Modal {
-                    omega: omega.clone(),
-                    zeta: zeta.clone(),
-                    fe,
-                }
+                Integrator::modal(omega.clone(), zeta.clone(), fe, false)
+                    .map_err(BuildError::Model)?
             }
             (BridgeSolver::Direct, Some(m)) => {
-                let (w1, w2) = (omega[0], omega[1.min(omega.len() - 1)]);
-                let z = p.damping_ratio;
-                let (alpha, beta) = if w1 == w2 {
-                    (z * w1, z / w1)
-                } else {
-                    (2.0 * z * w1 * w2 / (w1 + w2), 2.0 * z / (w1 + w2))
-                };
-                Core::Direct {
-                    k: Sparse(m.sparse_combination(1.0, 0.0)),
-                    m: Sparse(m.sparse_combination(0.0, 1.0)),
-                    alpha,
-                    beta,
-                    factor: None,
-                }
+                let (alpha, beta) =
+                    rayleigh(omega[0], omega[1.min(omega.len() - 1)], p.damping_ratio);
+                Integrator::direct(m.system(), alpha, beta)
             }
-            (BridgeSolver::Static, Some(m)) => Core::Static {
-                llt: factor(&m.sparse_combination(1.0, 0.0), "K").map_err(BuildError::Model)?,
-            },
+            (BridgeSolver::Static, Some(m)) => {
+                Integrator::quasi_static(&m.system()).map_err(BuildError::Model)?
+            }
             (_, None) => {
                 return Err(BuildError::Model(
                     "an imported modal model can only be integrated by `modal`".into(),
@@ -350,63 +250,27 @@ impl DeckBridge {
             .radius_m
             .map_or(1.0, |r| r / (r - config.lane_offset_m));
         let n_free = model.as_ref().map_or(0, |m| m.n_free);
-        let dim = match core {
-            Core::Modal { ref omega, .. } => omega.len(),
-            _ => n_free,
-        };
-        let n_corr = match &core {
-            Core::Modal {
-                fe:
-                    Some(ModalFe {
-                        correction: Some(_),
-                        ..
-                    }),
-                ..
-            } => n_free,
-            _ => 0,
-        };
         info.dofs = dofs;
         info.frequencies_hz = omega
             .iter()
             .map(|w| w / (2.0 * std::f64::consts::PI))
             .collect();
         info.mode_types = mode_types;
-        let zero = vec![0.0; dim];
-        let dim_modal = if matches!(core, Core::Modal { .. }) {
-            dim
-        } else {
-            0
-        };
+        let modal = integrator.is_modal();
         let nq = 3 * grid.nodes();
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
-            deck_shapes: if matches!(core, Core::Modal { .. }) {
-                deck_shapes
-            } else {
-                Vec::new()
-            },
-            core,
+            modal_f: vec![0.0; if modal { omega.len() } else { 0 }],
+            deck_shapes: if modal { deck_shapes } else { Vec::new() },
+            integrator,
             monitors,
             lane_factor,
             loads: ContactLoads::default(),
-            state: State {
-                tick: Ticks::ZERO,
-                x: zero.clone(),
-                xd: zero.clone(),
-                xdd: zero,
-                corr: vec![0.0; n_corr],
-                corr_rate: vec![0.0; n_corr],
-            },
-            checkpoint: Checkpoint::default(),
-            u: vec![0.0; n_free],
-            v: vec![0.0; n_free],
             d: vec![0.0; nq],
             dv: vec![0.0; nq],
             rhs: vec![0.0; n_free],
             deck_rhs: vec![0.0; nq],
-            modal_f: vec![0.0; dim_modal],
-            work: [vec![0.0; n_free], vec![0.0; n_free], vec![0.0; n_free]],
             grid,
             model,
         })
@@ -427,9 +291,7 @@ impl DeckBridge {
     /// The modal deck of this bridge (modal solver): what `vbi modes --export` writes.
     #[must_use]
     pub fn modal_deck(&self) -> Option<ModalDeck> {
-        let Core::Modal { omega, zeta, .. } = &self.core else {
-            return None;
-        };
+        let (omega, zeta) = self.integrator.modal_parameters()?;
         Some(ModalDeck {
             grid: self.grid.clone(),
             supports_m: self.info.supports_m.clone(),
@@ -446,7 +308,7 @@ impl DeckBridge {
     /// Current free-DOF displacement (FE models), m / rad, up positive.
     #[must_use]
     pub fn displacement(&self) -> &[f64] {
-        &self.u
+        self.integrator.u()
     }
 
     /// Locates the contacts and assembles their loads.
@@ -474,57 +336,31 @@ impl DeckBridge {
         }
     }
 
+    /// The deck nodal fields from the integrator's state: an FE model's
+    /// deck DOFs, or an imported model's shapes times its modal coordinates.
     fn update_physical(&mut self) {
-        match &self.core {
-            Core::Modal { fe, .. } => {
-                self.d.iter_mut().for_each(|x| *x = 0.0);
-                self.dv.iter_mut().for_each(|x| *x = 0.0);
-                for (j, shape) in self.deck_shapes.iter().enumerate() {
-                    let (q, qd) = (self.state.x[j], self.state.xd[j]);
-                    for (i, &s) in shape.iter().enumerate() {
-                        self.d[i] += s * q;
-                        self.dv[i] += s * qd;
-                    }
-                }
-                if let Some(fe) = fe {
-                    let n = self.u.len();
-                    for i in 0..n {
-                        let row = fe.phi.row(i);
-                        let (mut a, mut b) = (0.0, 0.0);
-                        for j in 0..self.state.x.len() {
-                            a += row[j] * self.state.x[j];
-                            b += row[j] * self.state.xd[j];
-                        }
-                        self.u[i] = a;
-                        self.v[i] = b;
-                    }
-                    if !self.state.corr.is_empty() {
-                        let m = self.model.as_ref().expect("FE modal has a model");
-                        for i in 0..n {
-                            self.u[i] += self.state.corr[i];
-                            self.v[i] += self.state.corr_rate[i];
-                        }
-                        for q in 0..self.d.len() {
-                            let f = m.deck_dof(q);
-                            if f != crate::grillage::FIXED {
-                                self.d[q] += self.state.corr[f];
-                                self.dv[q] += self.state.corr_rate[f];
-                            }
-                        }
-                    }
-                }
-            }
-            _ => {
-                self.u.copy_from_slice(&self.state.x);
-                self.v.copy_from_slice(&self.state.xd);
-                let m = self.model.as_ref().expect("direct/static have a model");
+        match &self.model {
+            Some(m) => {
+                let (u, v) = (self.integrator.u(), self.integrator.v());
                 for q in 0..self.d.len() {
                     let f = m.deck_dof(q);
                     (self.d[q], self.dv[q]) = if f == crate::grillage::FIXED {
                         (0.0, 0.0)
                     } else {
-                        (self.u[f], self.v[f])
+                        (u[f], v[f])
                     };
+                }
+            }
+            None => {
+                self.d.iter_mut().for_each(|x| *x = 0.0);
+                self.dv.iter_mut().for_each(|x| *x = 0.0);
+                let (x, xd) = (self.integrator.q(), self.integrator.qd());
+                for (j, shape) in self.deck_shapes.iter().enumerate() {
+                    let (q, qd) = (x[j], xd[j]);
+                    for (i, &s) in shape.iter().enumerate() {
+                        self.d[i] += s * q;
+                        self.dv[i] += s * qd;
+                    }
                 }
             }
         }
@@ -534,26 +370,6 @@ impl DeckBridge {
     fn modal_forces(&mut self) {
         for (f, s) in self.modal_f.iter_mut().zip(&self.deck_shapes) {
             *f = s.iter().zip(&self.deck_rhs).map(|(a, b)| a * b).sum();
-        }
-    }
-
-    /// `K⁻¹F − Φ Ω⁻² Φᵀ F` over the free DOFs into `out` (modal forces
-    /// already in `self.modal_f`).
-    fn residual_static(
-        &self,
-        llt: &Llt<usize, f64>,
-        phi: &DMatrix<f64>,
-        omega: &[f64],
-        out: &mut [f64],
-    ) {
-        out.copy_from_slice(&self.rhs);
-        solve(llt, out);
-        for (j, w) in omega.iter().enumerate() {
-            let c = self.modal_f[j] / (w * w);
-            let col = phi.column(j);
-            for i in 0..out.len() {
-                out[i] -= col[i] * c;
-            }
         }
     }
 }
@@ -609,17 +425,7 @@ impl CoSimSlave for DeckBridge {
 
     fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.enter_initialization()?;
-        let s = &mut self.state;
-        s.tick = start;
-        for v in [
-            &mut s.x,
-            &mut s.xd,
-            &mut s.xdd,
-            &mut s.corr,
-            &mut s.corr_rate,
-        ] {
-            v.iter_mut().for_each(|x| *x = 0.0);
-        }
+        self.integrator.reset(start);
         self.update_physical();
         Ok(StepOutcome::Ok)
     }
@@ -628,34 +434,10 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle.exit_initialization()?;
         // At rest, unloaded history: M ẍ₀ = F₀.
         self.assemble_loads();
-        if matches!(self.core, Core::Modal { .. }) {
+        if self.integrator.is_modal() {
             self.modal_forces();
         }
-        match &self.core {
-            Core::Modal { omega, fe, .. } => {
-                self.state.xdd.copy_from_slice(&self.modal_f);
-                if let Some(ModalFe {
-                    phi,
-                    correction: Some(llt),
-                }) = fe
-                {
-                    let mut corr = std::mem::take(&mut self.state.corr);
-                    self.residual_static(llt, phi, omega, &mut corr);
-                    self.state.corr = corr;
-                }
-            }
-            Core::Direct { m, .. } => {
-                let llt = factor(&m.0, "M").map_err(SlaveError::Fatal)?;
-                let mut a = self.rhs.clone();
-                solve(&llt, &mut a);
-                self.state.xdd = a;
-            }
-            Core::Static { llt } => {
-                let mut x = self.rhs.clone();
-                solve(llt, &mut x);
-                self.state.x = x;
-            }
-        }
+        self.integrator.begin(&self.rhs, &self.modal_f)?;
         self.update_physical();
         Ok(StepOutcome::Ok)
     }
@@ -668,7 +450,7 @@ impl CoSimSlave for DeckBridge {
 
     fn get_outputs(&mut self, out: &mut DeckResponse) -> Result<(), SlaveError> {
         self.lifecycle.require_io("get_outputs")?;
-        out.tick = self.state.tick.0;
+        out.tick = self.integrator.tick().0;
         out.count = self.loads.count;
         for (i, p) in self.loads.points().iter().enumerate() {
             match self.grid.locate(p.x_m * self.lane_factor, p.y_m) {
@@ -691,16 +473,15 @@ impl CoSimSlave for DeckBridge {
                 .grid
                 .locate(s, y)
                 .map_or(0.0, |l| -l.sample(|q| self.d[q]).0);
-            let (m, t) = self
-                .model
-                .as_ref()
-                .map_or((0.0, 0.0), |model| model.girder_forces(&self.u, g, s));
+            let (m, t) = self.model.as_ref().map_or((0.0, 0.0), |model| {
+                model.girder_forces(self.integrator.u(), g, s)
+            });
             out.monitor_moment_nm[j] = m;
             out.monitor_torque_nm[j] = t;
         }
         match &self.model {
             Some(model) => {
-                let r = model.reactions(&self.u);
+                let r = model.reactions(self.integrator.u());
                 out.reaction_count = r.len() as u32;
                 out.reaction_n[..r.len()].copy_from_slice(&r);
             }
@@ -710,93 +491,26 @@ impl CoSimSlave for DeckBridge {
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
-        self.lifecycle.begin_step(current, self.state.tick, step)?;
-        let nm = Newmark::average_acceleration(step.as_seconds());
+        self.lifecycle
+            .begin_step(current, self.integrator.tick(), step)?;
         self.assemble_loads();
-        if matches!(self.core, Core::Modal { .. }) {
+        if self.integrator.is_modal() {
             self.modal_forces();
         }
-        match &self.core {
-            Core::Modal { omega, zeta, fe } => {
-                if let Some(ModalFe {
-                    phi,
-                    correction: Some(llt),
-                }) = fe
-                {
-                    let mut corr = std::mem::take(&mut self.work[0]);
-                    self.residual_static(llt, phi, omega, &mut corr);
-                    let s = &mut self.state;
-                    for i in 0..corr.len() {
-                        s.corr_rate[i] = (corr[i] - s.corr[i]) / nm.dt;
-                    }
-                    // The old correction becomes the next step's scratch.
-                    self.work[0] = std::mem::replace(&mut s.corr, corr);
-                }
-                let (s, f) = (&mut self.state, &self.modal_f);
-                for j in 0..omega.len() {
-                    let w = omega[j];
-                    let (q, qd, qdd) =
-                        nm.step_scalar(2.0 * zeta[j] * w, w * w, s.x[j], s.xd[j], s.xdd[j], f[j]);
-                    (s.x[j], s.xd[j], s.xdd[j]) = (q, qd, qdd);
-                }
-            }
-            Core::Direct { .. } => {
-                let Core::Direct {
-                    k,
-                    m,
-                    alpha,
-                    beta,
-                    factor: fac,
-                } = &mut self.core
-                else {
-                    unreachable!()
-                };
-                if fac.as_ref().map(|(t, _)| *t) != Some(step) {
-                    let model = self.model.as_ref().expect("direct has a model");
-                    let a = model.sparse_combination(1.0 + nm.a1 * *beta, nm.a0 + nm.a1 * *alpha);
-                    let llt = factor(&a, "K_eff").map_err(SlaveError::Fatal)?;
-                    *fac = Some((step, llt));
-                }
-                let s = &mut self.state;
-                let n = s.x.len();
-                // rhs = F + M (h_m + α h_c) + β K h_c, C = αM + βK; the new
-                // displacement is solved in place of rhs.
-                let [mh, hc, rhs] = &mut self.work;
-                for i in 0..n {
-                    let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
-                    (mh[i], hc[i]) = (a + *alpha * c, c);
-                }
-                rhs.copy_from_slice(&self.rhs);
-                m.mul_add(1.0, mh, rhs);
-                k.mul_add(*beta, hc, rhs);
-                solve(&fac.as_ref().expect("factored above").1, rhs);
-                for i in 0..n {
-                    let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], rhs[i]);
-                    s.xd[i] = vn;
-                    s.xdd[i] = an;
-                }
-                std::mem::swap(&mut s.x, rhs);
-            }
-            Core::Static { llt } => {
-                self.state.x.copy_from_slice(&self.rhs);
-                solve(llt, &mut self.state.x);
-                self.state.xd.iter_mut().for_each(|v| *v = 0.0);
-            }
-        }
-        self.state.tick = current.plus(step);
+        self.integrator.step(&self.rhs, &self.modal_f, step)?;
         self.update_physical();
         Ok(StepOutcome::Ok)
     }
 
     fn save_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("save_state")?;
-        self.checkpoint.save(&self.state);
+        self.integrator.save();
         Ok(())
     }
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        self.checkpoint.restore(&mut self.state)?;
+        self.integrator.restore()?;
         self.update_physical();
         Ok(())
     }

@@ -21,6 +21,8 @@
 //! * [`deck`] — the deck surface grid: wheel position → nodal weights;
 //! * [`imported`] — modal deck models read from / written to JSON or CSV;
 //! * [`modal`] — generalised symmetric eigenproblem (faer), mass-normalised modes;
+//! * [`solver`] — the structural dynamics every slave shares: modal (with the
+//!   static correction), direct Newmark on the sparse system, quasi-static;
 //! * [`slave`] — [`BeamBridge`]; [`deck_slave`] — [`DeckBridge`] (3-D and
 //!   imported); [`any`] — [`Bridge`], either one behind one slave.
 
@@ -35,6 +37,7 @@ pub mod modal;
 pub mod params;
 pub mod setup;
 pub mod slave;
+pub mod solver;
 
 pub use any::Bridge;
 pub use deck_slave::DeckBridge;

@@ -1,17 +1,16 @@
 //! The bridge as a co-simulation slave ([`interfaces::BridgeSlave`]).
 
-use interfaces::newmark::Newmark;
 use interfaces::{
-    BridgeConfig, BridgeDescription, BuildFailure, Checkpoint, CoSimSlave, ContactLoads,
-    DeckResponse, InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks,
-    MAX_MONITORS,
+    BridgeConfig, BridgeDescription, BuildFailure, CoSimSlave, ContactLoads, DeckResponse,
+    InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, MAX_MONITORS,
 };
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::DMatrix;
 
 use crate::beam::BeamModel;
 use crate::modal::{ModalError, Modes};
 use crate::params::{BridgeKind, BridgeSolver};
 use crate::setup::BridgeSetup;
+use crate::solver::{rayleigh, Integrator, SparseSystem};
 
 /// Failure to build a bridge model from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -49,7 +48,7 @@ impl From<BuildError> for BuildFailure {
 }
 
 /// The equations a [`BeamBridge`] integrates (see [`BeamBridge::formulation`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub enum Formulation<'a> {
     /// `q̈ⱼ + 2ζωⱼ q̇ⱼ + ωⱼ² qⱼ = φⱼᵀ F` for the first `count` modes; physical
     /// displacement `u = Φ q + R F` with `R` the residual flexibility (if any),
@@ -61,47 +60,16 @@ pub enum Formulation<'a> {
         count: usize,
         /// ζ of every mode.
         damping_ratio: f64,
-        /// `K⁻¹ − Φ Ω⁻² Φᵀ`, if the static correction is on.
-        residual_flexibility: Option<&'a DMatrix<f64>>,
+        /// `K⁻¹ − Φ Ω⁻² Φᵀ` (dense), if the static correction is on.
+        residual_flexibility: Option<DMatrix<f64>>,
     },
-    /// `M ü + C u̇ + K u = F` over the free DOFs with this Rayleigh `C`.
+    /// `M ü + C u̇ + K u = F` over the free DOFs with this Rayleigh `C` (dense).
     Direct {
         /// Damping matrix.
-        damping: &'a DMatrix<f64>,
+        damping: DMatrix<f64>,
     },
     /// Quasi-static `K u = F`.
     Static,
-}
-
-/// Dynamic state: modal coordinates (modal solver) or free DOFs (direct/static).
-#[derive(Clone, Debug, PartialEq)]
-struct State {
-    tick: Ticks,
-    x: DVector<f64>,
-    xd: DVector<f64>,
-    xdd: DVector<f64>,
-    /// Modal solver with static correction: `R F` of this step (free DOFs) and
-    /// its rate, by backward difference (zero-length otherwise).
-    corr: DVector<f64>,
-    corr_rate: DVector<f64>,
-}
-
-#[derive(Debug)]
-enum Solver {
-    Modal {
-        zeta: f64,
-        count: usize,
-        /// Residual flexibility `K⁻¹ − Φ Ω⁻² Φᵀ` of the truncated modes, if corrected.
-        residual_flexibility: Option<DMatrix<f64>>,
-    },
-    Direct {
-        c: DMatrix<f64>,
-        m_chol: Cholesky<f64, Dyn>,
-        factor: Option<(Ticks, Cholesky<f64, Dyn>)>,
-    },
-    Static {
-        k_chol: Cholesky<f64, Dyn>,
-    },
 }
 
 /// A Euler–Bernoulli beam bridge, integrated by modal superposition, direct
@@ -112,15 +80,14 @@ pub struct BeamBridge {
     lifecycle: Lifecycle,
     beam: BeamModel,
     modes: Modes,
-    solver: Solver,
+    /// Modal damping ratio (modal solver).
+    zeta: f64,
+    integrator: Integrator,
     monitors_m: Vec<f64>,
     loads: ContactLoads,
-    state: State,
-    checkpoint: Checkpoint<State>,
-    /// Physical displacement/velocity over free DOFs at the current state.
-    u: DVector<f64>,
-    v: DVector<f64>,
-    rhs: DVector<f64>,
+    /// Free-DOF load vector and modal forces of the current inputs.
+    rhs: Vec<f64>,
+    modal_f: Vec<f64>,
 }
 
 impl BeamBridge {
@@ -181,91 +148,49 @@ impl BeamBridge {
         let p = &setup.params;
         let beam = BeamModel::new(p);
         let n = beam.n_free;
+        // The quasi-static slave (the static reference of every run) needs
+        // no modes: no eigen-solve.
         let n_modes = match p.solver {
             BridgeSolver::Modal => p.modes.min(n),
-            _ => 10.min(n).max(2.min(n)),
+            BridgeSolver::Direct => 10.min(n).max(2.min(n)),
+            BridgeSolver::Static => 0,
         };
-        let modes = Modes::solve(&beam.k, &beam.m, n_modes)?;
-        let solver = match p.solver {
-            BridgeSolver::Modal => {
-                let residual_flexibility = if p.static_correction && n_modes < n {
-                    let k_inv = beam
-                        .k
-                        .clone()
-                        .cholesky()
-                        .ok_or(BuildError::Singular)?
-                        .inverse();
-                    let mut r = k_inv;
-                    for (j, w) in modes.omega.iter().enumerate() {
-                        let phi = modes.shapes.column(j);
-                        r.ger(-1.0 / (w * w), &phi, &phi, 1.0);
-                    }
-                    Some(r)
-                } else {
-                    None
-                };
-                Solver::Modal {
-                    zeta: p.damping_ratio,
-                    count: n_modes,
-                    residual_flexibility,
-                }
+        let modes = if n_modes == 0 {
+            Modes {
+                omega: Vec::new(),
+                shapes: DMatrix::zeros(n, 0),
             }
+        } else {
+            Modes::solve(&beam.k, &beam.m, n_modes)?
+        };
+        let system = SparseSystem::from_dense(&beam.k, &beam.m);
+        let singular = |_| BuildError::Singular;
+        let integrator = match p.solver {
+            BridgeSolver::Modal => Integrator::modal(
+                modes.omega.clone(),
+                vec![p.damping_ratio; n_modes],
+                Some((modes.shapes.clone(), p.static_correction.then_some(&system))),
+                false,
+            )
+            .map_err(singular)?,
             BridgeSolver::Direct => {
                 // Rayleigh damping C = α M + β K with ζ on modes 1 and 2.
                 let (w1, w2) = (modes.omega[0], modes.omega[1.min(modes.omega.len() - 1)]);
-                let zeta = p.damping_ratio;
-                let (alpha, beta) = if w1 == w2 {
-                    (zeta * w1, zeta / w1)
-                } else {
-                    (2.0 * zeta * w1 * w2 / (w1 + w2), 2.0 * zeta / (w1 + w2))
-                };
-                let c = &beam.m * alpha + &beam.k * beta;
-                let m_chol = beam
-                    .m
-                    .clone()
-                    .cholesky()
-                    .ok_or(BuildError::Modal(ModalError::MassNotPositiveDefinite))?;
-                Solver::Direct {
-                    c,
-                    m_chol,
-                    factor: None,
-                }
+                let (alpha, beta) = rayleigh(w1, w2, p.damping_ratio);
+                Integrator::direct(system, alpha, beta)
             }
-            BridgeSolver::Static => Solver::Static {
-                k_chol: beam.k.clone().cholesky().ok_or(BuildError::Singular)?,
-            },
-        };
-        let dim = match solver {
-            Solver::Modal { count, .. } => count,
-            _ => n,
+            BridgeSolver::Static => Integrator::quasi_static(&system).map_err(singular)?,
         };
         let info = Self::description(&beam, setup, config, modes.frequencies_hz());
-        let zero = DVector::zeros(dim);
-        let n_corr = match &solver {
-            Solver::Modal {
-                residual_flexibility: Some(_),
-                ..
-            } => n,
-            _ => 0,
-        };
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
-            solver,
+            zeta: p.damping_ratio,
+            modal_f: vec![0.0; if integrator.is_modal() { n_modes } else { 0 }],
+            integrator,
             monitors_m: config.monitors_m.clone(),
             loads: ContactLoads::default(),
-            state: State {
-                tick: Ticks::ZERO,
-                x: zero.clone(),
-                xd: zero.clone(),
-                xdd: zero,
-                corr: DVector::zeros(n_corr),
-                corr_rate: DVector::zeros(n_corr),
-            },
-            checkpoint: Checkpoint::default(),
-            u: DVector::zeros(n),
-            v: DVector::zeros(n),
-            rhs: DVector::zeros(n),
+            rhs: vec![0.0; n],
             beam,
             modes,
         })
@@ -289,9 +214,10 @@ impl BeamBridge {
     pub fn modal_deck(&self) -> crate::imported::ModalDeck {
         let b = &self.beam;
         let nn = b.nodes_x.len();
-        let zeta = match &self.solver {
-            Solver::Modal { zeta, .. } => *zeta,
-            _ => 0.0,
+        let zeta = if self.integrator.is_modal() {
+            self.zeta
+        } else {
+            0.0
         };
         let at = |col: &nalgebra::DVectorView<'_, f64>, g: usize| match b.free_index[g] {
             crate::beam::FIXED => 0.0,
@@ -324,48 +250,55 @@ impl BeamBridge {
     }
 
     /// How the bridge is integrated, with the matrices a monolithic solver
-    /// needs to reproduce it exactly.
+    /// needs to reproduce it (dense; computed on each call).
     #[must_use]
     pub fn formulation(&self) -> Formulation<'_> {
-        match &self.solver {
-            Solver::Modal {
-                zeta,
-                count,
-                residual_flexibility,
-            } => Formulation::Modal {
-                modes: &self.modes,
-                count: *count,
-                damping_ratio: *zeta,
-                residual_flexibility: residual_flexibility.as_ref(),
-            },
-            Solver::Direct { c, .. } => Formulation::Direct { damping: c },
-            Solver::Static { .. } => Formulation::Static,
+        if let Some((alpha, beta)) = self.integrator.rayleigh_coefficients() {
+            return Formulation::Direct {
+                damping: &self.beam.m * alpha + &self.beam.k * beta,
+            };
+        }
+        if !self.integrator.is_modal() {
+            return Formulation::Static;
+        }
+        let residual_flexibility = self.integrator.has_correction().then(|| {
+            let mut r = self
+                .beam
+                .k
+                .clone()
+                .cholesky()
+                .expect("K factorised at instantiation")
+                .inverse();
+            for (j, w) in self.modes.omega.iter().enumerate() {
+                let phi = self.modes.shapes.column(j);
+                r.ger(-1.0 / (w * w), &phi, &phi, 1.0);
+            }
+            r
+        });
+        Formulation::Modal {
+            modes: &self.modes,
+            count: self.modes.omega.len(),
+            damping_ratio: self.zeta,
+            residual_flexibility,
         }
     }
 
-    /// Consistent nodal load vector of the current inputs, into `self.rhs`.
+    /// Consistent nodal load vector of the current inputs into `self.rhs`,
+    /// and the modal forces `φⱼᵀ F` of a modal integrator.
     fn assemble_loads(&mut self) {
-        self.rhs.fill(0.0);
+        self.rhs.iter_mut().for_each(|x| *x = 0.0);
         for (p, &f) in self.loads.points().iter().zip(self.loads.forces()) {
             self.beam.add_point_load(&mut self.rhs, p.x_m, f);
         }
-    }
-
-    /// Recomputes the physical fields `u`, `v` from the state.
-    fn update_physical(&mut self) {
-        match self.solver {
-            Solver::Modal { .. } => {
-                self.u.gemv(1.0, &self.modes.shapes, &self.state.x, 0.0);
-                self.v.gemv(1.0, &self.modes.shapes, &self.state.xd, 0.0);
-                if !self.state.corr.is_empty() {
-                    self.u += &self.state.corr;
-                    self.v += &self.state.corr_rate;
-                }
-            }
-            _ => {
-                self.u.copy_from(&self.state.x);
-                self.v.copy_from(&self.state.xd);
-            }
+        for (j, f) in self.modal_f.iter_mut().enumerate() {
+            *f = self
+                .modes
+                .shapes
+                .column(j)
+                .iter()
+                .zip(&self.rhs)
+                .map(|(a, b)| a * b)
+                .sum();
         }
     }
 }
@@ -386,35 +319,16 @@ impl CoSimSlave for BeamBridge {
     fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.enter_initialization()?;
         // The bridge starts at rest and unloaded.
-        self.state.tick = start;
-        self.state.x.fill(0.0);
-        self.state.xd.fill(0.0);
-        self.state.xdd.fill(0.0);
-        self.state.corr.fill(0.0);
-        self.state.corr_rate.fill(0.0);
-        self.update_physical();
+        self.integrator.reset(start);
         Ok(StepOutcome::Ok)
     }
 
     fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.exit_initialization()?;
-        // Consistent initial acceleration M ẍ₀ = F₀ (at rest: no K, C terms).
+        // Consistent initial acceleration M ẍ₀ = F₀ (at rest: no K, C terms);
+        // the truncated modes respond quasi-statically from the start.
         self.assemble_loads();
-        match &self.solver {
-            Solver::Modal {
-                residual_flexibility,
-                ..
-            } => {
-                self.state.xdd = self.modes.shapes.tr_mul(&self.rhs);
-                // The truncated modes respond quasi-statically from the start.
-                if let Some(r) = residual_flexibility {
-                    self.state.corr = r * &self.rhs;
-                }
-            }
-            Solver::Direct { m_chol, .. } => self.state.xdd = m_chol.solve(&self.rhs),
-            Solver::Static { k_chol } => self.state.x = k_chol.solve(&self.rhs),
-        }
-        self.update_physical();
+        self.integrator.begin(&self.rhs, &self.modal_f)?;
         Ok(StepOutcome::Ok)
     }
 
@@ -426,9 +340,9 @@ impl CoSimSlave for BeamBridge {
 
     fn get_outputs(&mut self, out: &mut DeckResponse) -> Result<(), SlaveError> {
         self.lifecycle.require_io("get_outputs")?;
-        out.tick = self.state.tick.0;
+        out.tick = self.integrator.tick().0;
         out.count = self.loads.count;
-        let (u, v) = (self.u.as_slice(), self.v.as_slice());
+        let (u, v) = (self.integrator.u(), self.integrator.v());
         for (i, p) in self.loads.points().iter().enumerate() {
             match self.beam.locate(p.x_m) {
                 Some(loc) => {
@@ -456,78 +370,22 @@ impl CoSimSlave for BeamBridge {
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
-        self.lifecycle.begin_step(current, self.state.tick, step)?;
-        let nm = Newmark::average_acceleration(step.as_seconds());
+        self.lifecycle
+            .begin_step(current, self.integrator.tick(), step)?;
         self.assemble_loads();
-        match &mut self.solver {
-            Solver::Modal {
-                zeta,
-                count,
-                residual_flexibility,
-            } => {
-                let f = self.modes.shapes.tr_mul(&self.rhs);
-                let s = &mut self.state;
-                if let Some(r) = residual_flexibility {
-                    let corr = &*r * &self.rhs;
-                    s.corr_rate = (&corr - &s.corr) / nm.dt;
-                    s.corr = corr;
-                }
-                for j in 0..*count {
-                    let w = self.modes.omega[j];
-                    let (q, qd, qdd) =
-                        nm.step_scalar(2.0 * *zeta * w, w * w, s.x[j], s.xd[j], s.xdd[j], f[j]);
-                    s.x[j] = q;
-                    s.xd[j] = qd;
-                    s.xdd[j] = qdd;
-                }
-            }
-            Solver::Direct { c, factor, .. } => {
-                if factor.as_ref().map(|(t, _)| *t) != Some(step) {
-                    let k_eff = &self.beam.k + &self.beam.m * nm.a0 + &*c * nm.a1;
-                    let chol = k_eff.cholesky().ok_or_else(|| {
-                        SlaveError::Fatal("effective stiffness not positive definite".into())
-                    })?;
-                    *factor = Some((step, chol));
-                }
-                let s = &mut self.state;
-                let n = s.x.len();
-                let mut hm = DVector::zeros(n);
-                let mut hc = DVector::zeros(n);
-                for i in 0..n {
-                    (hm[i], hc[i]) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
-                }
-                let mut rhs = self.rhs.clone();
-                rhs.gemv(1.0, &self.beam.m, &hm, 1.0);
-                rhs.gemv(1.0, c, &hc, 1.0);
-                let x_new = factor.as_ref().expect("factor built above").1.solve(&rhs);
-                for i in 0..n {
-                    let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], x_new[i]);
-                    s.xd[i] = vn;
-                    s.xdd[i] = an;
-                }
-                s.x = x_new;
-            }
-            Solver::Static { k_chol } => {
-                self.state.x = k_chol.solve(&self.rhs);
-                self.state.xd.fill(0.0);
-            }
-        }
-        self.state.tick = current.plus(step);
-        self.update_physical();
+        self.integrator.step(&self.rhs, &self.modal_f, step)?;
         Ok(StepOutcome::Ok)
     }
 
     fn save_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("save_state")?;
-        self.checkpoint.save(&self.state);
+        self.integrator.save();
         Ok(())
     }
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        self.checkpoint.restore(&mut self.state)?;
-        self.update_physical();
-        Ok(())
+        self.integrator.restore()
     }
 
     fn terminate(&mut self) -> Result<(), SlaveError> {

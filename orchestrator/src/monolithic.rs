@@ -119,13 +119,13 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                     om.iter().map(|w| 2.0 * damping_ratio * w),
                 )),
                 k: DMatrix::from_diagonal(&DVector::from_iterator(count, om.iter().map(|w| w * w))),
-                residual: residual_flexibility.cloned(),
+                residual: residual_flexibility,
             }
         }
         Formulation::Direct { damping } => BridgeBlock {
             t: DMatrix::identity(nf, nf),
             m: beam.m.clone(),
-            c: damping.clone(),
+            c: damping,
             k: beam.k.clone(),
             residual: None,
         },
@@ -216,7 +216,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
     }
     let mut load = DVector::zeros(nf);
     for (i, p) in pts.iter().enumerate() {
-        beam.add_point_load(&mut load, p.0, f[i]);
+        beam.add_point_load(load.as_mut_slice(), p.0, f[i]);
     }
     let mut xidd = block
         .m

@@ -130,12 +130,7 @@ fn fmt(v: f64) -> String {
 
 /// Series of (x, mean, std) points with error bars, one line per series.
 #[must_use]
-pub fn mean_std_series(
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    series: Vec<Series>,
-) -> String {
+pub fn mean_std_series(title: &str, xlabel: &str, ylabel: &str, series: Vec<Series>) -> String {
     let pts: Vec<&(f64, f64, f64)> = series.iter().flat_map(|s| &s.1).collect();
     let (x0, x1) = pts
         .iter()

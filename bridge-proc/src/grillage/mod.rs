@@ -23,7 +23,7 @@
 pub mod params;
 
 use crate::params::BridgeParams;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::SparseColMat;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use params::Restraint;
 
@@ -308,18 +308,17 @@ impl FrameModel {
     /// Sparse `a·K + b·M` over the free DOFs.
     #[must_use]
     pub fn sparse_combination(&self, a: f64, b: f64) -> SparseColMat<usize, f64> {
-        let mut t: Vec<Triplet<usize, usize, f64>> = self
-            .k_triplets
-            .iter()
-            .map(|&(i, j, v)| Triplet::new(i, j, a * v))
-            .collect();
-        t.extend(
-            self.m_triplets
-                .iter()
-                .map(|&(i, j, v)| Triplet::new(i, j, b * v)),
-        );
-        SparseColMat::try_new_from_triplets(self.n_free, self.n_free, &t)
-            .expect("triplets are in range")
+        self.system().combination(a, b)
+    }
+
+    /// The sparse stiffness and mass (element triplets over the free DOFs).
+    #[must_use]
+    pub fn system(&self) -> crate::solver::SparseSystem {
+        crate::solver::SparseSystem {
+            n: self.n_free,
+            k: self.k_triplets.clone(),
+            m: self.m_triplets.clone(),
+        }
     }
 
     /// Local end DOFs of member `i` from a free-DOF field.
