@@ -229,7 +229,9 @@ impl DeckBridge {
                     (Some(_), Some(modes)) => Some((modes.shapes, system.as_ref())),
                     _ => None,
                 };
-                Integrator::modal(omega.clone(), zeta.clone(), fe, false)
+                // Only an imported model stays modal when quasi-static (FE
+                // models get the static solver from the setup).
+                Integrator::modal(omega.clone(), zeta.clone(), fe, setup.quasi_static)
                     .map_err(BuildError::Model)?
             }
             (BridgeSolver::Direct, Some(m)) => {
@@ -379,9 +381,12 @@ impl DeckBridge {
 fn deck_mode_label(grid: &DeckGrid, shape: &[f64]) -> String {
     let ns = grid.stations_m.len();
     let ng = grid.offsets_m.len();
+    // The file has no masses to weigh twists against translations: girder
+    // roll is not told apart here (a vbi-built grillage labels it).
     let (mut bend, mut tors, mut rest) = (0.0, 0.0, 0.0);
     for k in 0..ns {
-        let w: Vec<f64> = (0..ng).map(|g| shape[3 * (g * ns + k)]).collect();
+        let node = |g: usize| g * ns + k;
+        let w: Vec<f64> = (0..ng).map(|g| shape[3 * node(g)]).collect();
         let mean = w.iter().sum::<f64>() / ng as f64;
         let ybar = grid.offsets_m.iter().sum::<f64>() / ng as f64;
         let syy: f64 = grid.offsets_m.iter().map(|y| (y - ybar).powi(2)).sum();
@@ -403,6 +408,7 @@ fn deck_mode_label(grid: &DeckGrid, shape: &[f64]) -> String {
     let mix = ModeMix {
         bending: bend,
         torsion: tors,
+        girder_roll: 0.0,
         transverse: rest,
         lateral: 0.0,
         longitudinal: 0.0,

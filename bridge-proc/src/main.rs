@@ -11,6 +11,17 @@ use bridge_proc::Bridge;
 use interfaces::BridgeConfig;
 
 fn main() -> ExitCode {
+    // Log lines `LEVEL target: message` on stderr, which the orchestrator
+    // forwards into its own log (interfaces/PROTOCOL.md); the same filter
+    // as the orchestrator's (`RUST_LOG`, default `warn`).
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .without_time()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .init();
     interfaces::shm::slave_main::<BridgeConfig, _, _, _>(
         "bridge",
         Bridge::new,

@@ -21,6 +21,8 @@ pub struct BridgeSetup {
     pub params: BridgeParams,
     /// The table as understood (defaults filled in, paths as written).
     pub tables: Tables,
+    /// The configuration asks for the quasi-static response.
+    pub quasi_static: bool,
 }
 
 impl BridgeSetup {
@@ -41,11 +43,15 @@ impl BridgeSetup {
             params.modal_file = Some(config.resolve(f).to_string_lossy().into_owned());
         }
         // An imported modal model has no stiffness matrix: its quasi-static
-        // reference stays with the modal solver.
+        // response is the modal one, qⱼ = φⱼᵀF/ωⱼ² (the modal integrator's).
         if config.quasi_static && params.model != BridgeKind::ImportedModes {
             params.solver = BridgeSolver::Static;
         }
-        Ok(Self { params, tables })
+        Ok(Self {
+            params,
+            tables,
+            quasi_static: config.quasi_static,
+        })
     }
 }
 

@@ -13,7 +13,7 @@ fn section(ei: f64, gj: f64, mu: f64) -> SectionParams {
     SectionParams {
         e_pa: 2.0e11,
         g_pa: Some(gj),
-        poisson: 0.3,
+        poisson: Some(0.3),
         area_m2: 0.5,
         i_vertical_m4: ei / 2.0e11,
         i_lateral_m4: 4.0 * ei / 2.0e11,
@@ -44,6 +44,7 @@ fn single_girder(
                 offset_m: 0.0,
                 section: section(EI, gj, MU),
                 centroid_below_deck_m: 0.0,
+                bearing_below_deck_m: None,
             }],
             slab: None,
             cross_beams: None,
@@ -383,4 +384,63 @@ fn timoshenko_girder_adds_the_shear_deflection() {
         (exact - bending_only) / exact > 0.1,
         "shear matters in this case"
     );
+}
+
+#[test]
+fn bearing_level_below_or_at_the_girder_axis() {
+    use bridge_proc::grillage::params::{BearingParams, Restraint};
+    // A single girder (EA = 1e11 N, EI = 2e10 N·m²) hung c = 1.2 m below the
+    // deck nodes, central load P at the deck, 20 m span.
+    let (l, c, p) = (20.0, 1.2, 1.0e5);
+    let sec = section(EI, 1e9, MU);
+    let (ea, ei) = (sec.e_pa * sec.area_m2, EI);
+    let run = |bearing: Option<f64>, both_fixed: bool, centroid: f64| {
+        let mut params = single_girder(vec![l], 20, BridgeSolver::Static, None, 1e9);
+        let g = params.grillage.as_mut().unwrap();
+        g.girders[0].centroid_below_deck_m = centroid;
+        g.girders[0].bearing_below_deck_m = bearing;
+        let fixed = Restraint::Fixed;
+        g.bearings = vec![
+            BearingParams {
+                longitudinal: fixed,
+                lateral: fixed,
+                torsion: fixed,
+            },
+            BearingParams {
+                longitudinal: if both_fixed { fixed } else { Restraint::Free },
+                lateral: fixed,
+                torsion: fixed,
+            },
+        ];
+        let mut b = Bridge::new(&config(params, vec![l / 2.0])).unwrap();
+        static_response(&mut b, &[(l / 2.0, 0.0, p)]).monitor_deflection_m[0]
+    };
+    let simple = p * l.powi(3) / (48.0 * ei);
+    // Default: bearings on the girder's axis — the same as a girder in the
+    // node plane, whatever the longitudinal restraint (a rigid translation
+    // of the whole model).
+    for both in [false, true] {
+        let a = run(None, both, c);
+        let b = run(None, both, 0.0);
+        assert!((a - b).abs() <= 1e-12 * simple, "{a} vs {b}");
+        assert!(
+            (a - simple).abs() <= 1e-9 * simple,
+            "{a} vs PL³/48EI {simple}"
+        );
+    }
+    // Bearings at the deck plane, c above the axis: statically determinate
+    // with one longitudinal restraint (PL³/48EI) …
+    let free = run(Some(0.0), false, c);
+    assert!((free - simple).abs() <= 1e-9 * simple, "{free} vs {simple}");
+    // … and with both ends fixed longitudinally the eccentric restraint
+    // develops H = cPL / 8(r² + c²), r² = I/A, whose end moments Hc reduce
+    // the deflection by Hc L²/8EI.
+    let r2 = ei / ea;
+    let h = c * p * l / (8.0 * (r2 + c * c));
+    let arched = simple - h * c * l * l / (8.0 * ei);
+    let both = run(Some(0.0), true, c);
+    println!(
+        "bearing level: PL³/48EI = {simple:.6e} m; deck-plane bearings fixed at both ends {both:.6e} m (closed form {arched:.6e}, H = {h:.1} N)"
+    );
+    assert!((both - arched).abs() <= 1e-9 * simple, "{both} vs {arched}");
 }

@@ -46,7 +46,10 @@ pub struct ContactPoint {
     pub reserved: u32,
 }
 
-/// Vehicle-side monitored quantities sent along with the loads (for output only).
+/// Vehicle-side monitored quantities sent along with the loads (for output
+/// only). Which of them a vehicle reports is in its description
+/// ([`crate::VehicleDescription::monitors`], by the field names without the
+/// unit suffix); the others are meaningless.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct VehicleMonitor {

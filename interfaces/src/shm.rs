@@ -467,6 +467,9 @@ fn write_result<O: ZeroCopySend>(r: &mut Reply<O>, res: Result<StepOutcome, Slav
         Ok(StepOutcome::Ok) => r.status = Status::Ok as u32,
         Ok(StepOutcome::Warning(w)) => write_status(r, Status::Warning, &w),
         Err(SlaveError::Discard(m)) => write_status(r, Status::Discard, &m),
+        // The receiver rebuilds `SlaveError::Fatal(message)`: its own text
+        // ("fatal: …") is not repeated in the message.
+        Err(SlaveError::Fatal(m)) => write_status(r, Status::Fatal, &m),
         Err(e) => write_status(r, Status::Fatal, &e.to_string()),
     }
 }

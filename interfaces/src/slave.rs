@@ -201,6 +201,16 @@ pub struct VehicleDescription {
     /// `restore_state`): needed for implicit (iterative) coupling.
     #[serde(default = "yes")]
     pub can_save_state: bool,
+    /// Whether the vehicle accepts steps of different sizes (the
+    /// orchestrator's `retry-smaller-step` halves a window).
+    #[serde(default = "yes")]
+    pub can_vary_step: bool,
+    /// The monitored quantities the vehicle reports in
+    /// [`crate::VehicleMonitor`]: any of `body_displacement`,
+    /// `body_acceleration`, `body_pitch`, `body_roll`. The others are absent
+    /// (not zero) and are not written.
+    #[serde(default)]
+    pub monitors: Vec<String>,
     /// The partition's tables as it understood them (defaults filled in), for
     /// the record of the run.
     #[serde(default, skip_serializing_if = "Tables::is_empty")]

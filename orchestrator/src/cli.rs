@@ -1,5 +1,26 @@
 //! The `vbi` command line: raw arguments → validated configuration → library calls.
 
+/// `println!` to stdout that ends the program quietly (status 0) when the
+/// reader has closed the pipe (`vbi modes … | head`), as ripgrep does, and
+/// with a message on any other write error.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            $crate::cli::stdout_failed(&e);
+        }
+    }};
+}
+
+/// The end of the program after a failed write to stdout.
+pub fn stdout_failed(e: &std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(0);
+    }
+    eprintln!("error: writing to stdout: {e}");
+    std::process::exit(1);
+}
+
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
@@ -73,8 +94,12 @@ pub struct FmuExportArgs {
 /// `vbi fmu info`.
 #[derive(Debug, Args)]
 pub struct FmuInfoArgs {
-    /// The `.fmu` file.
+    /// The `.fmu` file (any FMI 3.0 Co-Simulation FMU).
     pub fmu: PathBuf,
+    /// Check the mapping of this scenario's `[vehicle] model = "fmu"` table
+    /// (contacts, monitors, parameters, input timing) against the FMU.
+    #[arg(long, value_name = "SCENARIO.toml")]
+    pub scenario: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -88,9 +113,16 @@ pub struct FmuSimulateArgs {
     /// CSV with a `time` column and one column per FMU input (header = variable names).
     #[arg(long)]
     pub inputs: PathBuf,
-    /// Output variables to record (default: every `force_<i>` of the naming convention).
+    /// Output variables to record (default: the contact forces of the
+    /// mapping — the scenario's, or the naming convention's).
     #[arg(long = "output", value_name = "NAME")]
     pub outputs: Vec<String>,
+    /// Set a parameter, `NAME=VALUE` (repeatable; after the scenario's).
+    #[arg(long = "parameter", value_name = "NAME=VALUE")]
+    pub parameters: Vec<String>,
+    /// Take the mapping and parameters of this scenario's `[vehicle] model = "fmu"` table.
+    #[arg(long, value_name = "SCENARIO.toml")]
+    pub scenario: Option<PathBuf>,
     /// The CSV to write (`time` then the outputs, at every input row time).
     #[arg(long)]
     pub out: PathBuf,
@@ -332,12 +364,12 @@ pub enum CliError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// The run failed; partial results were written to `out`.
-    #[error("{source}\n(partial results written to {})", out.display())]
+    #[error("{error}\n(partial results written to {})", out.display())]
     Run {
         /// Where partial results are.
         out: PathBuf,
-        /// Why.
-        source: run::RunError,
+        /// Why (printed once: not the error's `source`, which would repeat it).
+        error: run::RunError,
     },
     /// The run could not start.
     #[error(transparent)]
@@ -424,9 +456,9 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
             "radius_m": info.radius_m,
             "dofs": info.dofs,
         });
-        println!("{j}");
+        out!("{j}");
     } else {
-        println!(
+        out!(
             "{}: {}, {} DOFs, {} modes",
             a.scenario.scenario.display(),
             info.model,
@@ -434,7 +466,7 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
             f.len()
         );
         for (i, fi) in f.iter().enumerate() {
-            println!(
+            out!(
                 "  mode {:>3}: {:>10.4} Hz  {}",
                 i + 1,
                 fi,
@@ -442,10 +474,10 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
             );
         }
         if let Some(p) = &a.export {
-            println!("modal model written to {}", p.display());
+            out!("modal model written to {}", p.display());
         }
         if let Some(p) = &a.plot {
-            println!("mode shapes plotted in {}", p.display());
+            out!("mode shapes plotted in {}", p.display());
         }
     }
     Ok(())
@@ -464,14 +496,16 @@ fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
             "bridge": b,
             "vehicle": v,
         });
-        println!("{j}");
+        out!("{j}");
     } else {
-        println!("{}: valid", a.scenario.display());
-        println!(
+        out!("{}: valid", a.scenario.display());
+        out!(
             "  bridge : {} m, {} DOFs, f1 = {:.3} Hz",
-            b.length_m, b.dofs, b.frequencies_hz[0]
+            b.length_m,
+            b.dofs,
+            b.frequencies_hz[0]
         );
-        println!(
+        out!(
             "  vehicle: {} ({:.1} kg), static axle loads {:?} N",
             v.model,
             v.total_mass_kg,
@@ -480,7 +514,7 @@ fn cmd_check(a: &ScenarioArgs) -> Result<(), CliError> {
                 .map(|l| (l * 10.0).round() / 10.0)
                 .collect::<Vec<_>>()
         );
-        println!(
+        out!(
             "  run    : {} steps of {} s ({:.3} s simulated)",
             plan.steps,
             s.run.time_step,
@@ -541,7 +575,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     output::write_run(&out, &c, &summary, a.diagnostics)
         .map_err(|(path, source)| CliError::Io { path, source })?;
     if a.scenario.json {
-        println!(
+        out!(
             "{}",
             serde_json::to_string(&summary).expect("summary serialises")
         );
@@ -552,39 +586,55 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         None => Ok(()),
         Some(e) => Err(CliError::Run {
             out,
-            source: e.into(),
+            error: e.into(),
         }),
     }
 }
 
 fn print_summary(s: &Summary, out: &Path) {
     let c = &s.coupling;
-    println!("vbi {} — {}", s.vbi_version, s.scenario_file);
-    println!(
+    out!("vbi {} — {}", s.vbi_version, s.scenario_file);
+    out!(
         "  bridge : {:.2} m, f1 = {:.3} Hz; vehicle: {} ({:.0} kg)",
         s.bridge.length_m,
         s.bridge.frequencies_hz.first().copied().unwrap_or(f64::NAN),
         s.vehicle.model,
         s.vehicle.total_mass_kg
     );
-    println!(
-        "  run    : {} steps of {} s, {} coupling ({}), {:.2} iterations/step (max {}), max residual {:.2e}",
-        s.steps, s.time_step_s, c.scheme, c.acceleration, c.iterations_mean, c.iterations_max, c.max_residual
+    out!(
+        "  run    : {} steps of {} s, {} coupling ({}), {:.2} iterations/step (max {})",
+        s.steps,
+        s.time_step_s,
+        c.scheme,
+        c.acceleration,
+        c.iterations_mean,
+        c.iterations_max
     );
-    println!(
+    for m in &c.measures {
+        out!(
+            "           {}: met its limit in {} steps (worst {:.2} of it), its floor in {} (worst {:.2}), unmet in {}",
+            m.measure,
+            m.accepted_by_limit,
+            m.worst_ratio_to_limit,
+            m.accepted_by_floor,
+            m.worst_ratio_to_floor,
+            m.unmet
+        );
+    }
+    out!(
         "  at x = {} m: max deflection dynamic {:.4} mm, static {:.4} mm → IM = {:.4}",
         s.output_point_m,
         s.impact.max_dynamic_deflection_m * 1e3,
         s.impact.max_static_deflection_m * 1e3,
         s.impact.impact_factor
     );
-    println!(
+    out!(
         "               max moment dynamic {:.1} kN·m, static {:.1} kN·m → IM = {:.4}",
         s.impact.max_dynamic_moment_nm * 1e-3,
         s.impact.max_static_moment_nm * 1e-3,
         s.impact.impact_factor_moment
     );
-    println!(
+    out!(
         "  status : {}; wall time {:.3} s; results in {}",
         s.status,
         s.wall_time_s,
@@ -598,28 +648,29 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
     s.run.free_vibration = (a.simulated_time - base).max(0.0);
     let r = crate::bench::bench(&s, &ShmOptions::default(), a.exchanges, a.repeats)?;
     if a.scenario.json {
-        println!("{}", serde_json::to_string(&r).expect("report serialises"));
+        out!("{}", serde_json::to_string(&r).expect("report serialises"));
     } else {
-        println!(
+        out!(
             "vbi bench — {} ({} steps, {:.1} s simulated, {:.2} iterations/step)",
             a.scenario.scenario.display(),
             r.steps,
             r.simulated_time_s,
             r.iterations_mean
         );
-        println!(
+        out!(
             "  one interface exchange (deck response out, contact loads back), {} samples:",
             r.exchanges
         );
-        println!(
+        out!(
             "    shm    median {:>8.2} µs   p99 {:>8.2} µs",
-            r.exchange_median_us, r.exchange_p99_us
+            r.exchange_median_us,
+            r.exchange_p99_us
         );
-        println!("    inproc median {:>8.2} µs", r.exchange_inproc_median_us);
-        println!("  coupled crossing wall time (median of {}):", r.repeats);
-        println!("    shm    {:>8.4} s", r.shm_wall_time_s);
-        println!("    inproc {:>8.4} s", r.inproc_wall_time_s);
-        println!("    ratio shm/inproc {:.2}", r.ratio);
+        out!("    inproc median {:>8.2} µs", r.exchange_inproc_median_us);
+        out!("  coupled crossing wall time (median of {}):", r.repeats);
+        out!("    shm    {:>8.4} s", r.shm_wall_time_s);
+        out!("    inproc {:>8.4} s", r.inproc_wall_time_s);
+        out!("    ratio shm/inproc {:.2}", r.ratio);
     }
     Ok(())
 }
@@ -667,9 +718,9 @@ fn cmd_road_generate(a: &RoadGenerateArgs) -> Result<(), CliError> {
     })?;
     if a.json {
         let j = serde_json::json!({"file": a.out, "gd_n0": g.gd_n0, "n0": g.n0, "rms_m": g.rms_m, "seed": a.seed, "points": g.points});
-        println!("{j}");
+        out!("{j}");
     } else {
-        println!(
+        out!(
             "wrote {} ({} m at {} m, Gd(n₀) = {:.3e} m³ at n₀ = {:.4} cycle/m, target RMS {:.3} mm)",
             a.out.display(),
             a.length,
@@ -703,9 +754,9 @@ fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
         })?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&c).expect("serialises"));
+        out!("{}", serde_json::to_string(&c).expect("serialises"));
     } else {
-        println!(
+        out!(
             "{}: Gd(n₀ = 0.1) = {:.3e} m³ → ISO 8608 class {}; RMS {:.3} mm; free fit w = {:.2} ({} bins, {:.3}–{:.3} cycle/m)",
             a.file.display(),
             c.gd_n0,
@@ -728,19 +779,23 @@ fn cmd_code(a: &CodeArgs) -> Result<(), CliError> {
     }
     let p = crate::codes::Provisions::new(a.frequency, a.span, a.axles);
     if a.json {
-        println!("{}", serde_json::to_string(&p).expect("serialises"));
+        out!("{}", serde_json::to_string(&p).expect("serialises"));
     } else {
-        println!(
+        out!(
             "f1 = {} Hz, span = {} m, {} axles:",
-            a.frequency, a.span, a.axles
+            a.frequency,
+            a.span,
+            a.axles
         );
-        println!("  JTG D60-2015          {:.4}", p.jtg_d60_2015);
-        println!(
+        out!("  JTG D60-2015          {:.4}", p.jtg_d60_2015);
+        out!(
             "  AASHTO LRFD           {:.2} (fatigue {:.2}, deck joints {:.2})",
-            p.aashto_lrfd, p.aashto_lrfd_fatigue, p.aashto_lrfd_deck_joints
+            p.aashto_lrfd,
+            p.aashto_lrfd_fatigue,
+            p.aashto_lrfd_deck_joints
         );
-        println!("  AASHTO Standard       {:.4}", p.aashto_standard);
-        println!("  CSA S6                {:.2}", p.csa_s6);
+        out!("  AASHTO Standard       {:.4}", p.aashto_standard);
+        out!("  CSA S6                {:.2}", p.csa_s6);
     }
     Ok(())
 }
@@ -748,7 +803,7 @@ fn cmd_code(a: &CodeArgs) -> Result<(), CliError> {
 fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
     if let Some(SweepCommand::Merge { dirs, out }) = &a.merge {
         let n = crate::sweep::merge(dirs, out)?;
-        println!("merged {n} runs into {}", out.display());
+        out!("merged {n} runs into {}", out.display());
         return Ok(());
     }
     let sweep = a.sweep.as_ref().ok_or_else(|| {
@@ -791,9 +846,9 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
         },
     )?;
     if a.json {
-        println!("{}", serde_json::to_string(&r).expect("serialises"));
+        out!("{}", serde_json::to_string(&r).expect("serialises"));
     } else {
-        println!(
+        out!(
             "{}: {} runs in this share, {} already done, {} run now ({} failed) in {:.1} s; results in {}",
             sweep.display(),
             r.jobs,
@@ -827,9 +882,9 @@ fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
             "contact_points": info.contacts.len(),
             "wheelbase_m": info.wheelbase_m,
         });
-        println!("{j}");
+        out!("{j}");
     } else {
-        println!(
+        out!(
             "{}: {} ({} DOFs, {:.1} kg, {} contact points)",
             a.scenario.display(),
             info.model,
@@ -837,8 +892,8 @@ fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
             info.total_mass_kg,
             info.contacts.len()
         );
-        println!("  DOFs: {}", info.dof_names.join(", "));
-        println!(
+        out!("  DOFs: {}", info.dof_names.join(", "));
+        out!(
             "  static axle loads (front to rear): {} kN",
             info.static_axle_loads_n
                 .iter()
@@ -847,7 +902,7 @@ fn cmd_vehicle_info(a: &ScenarioArgs) -> Result<(), CliError> {
                 .join(" / ")
         );
         for (f, d) in &modes {
-            println!("  {f:>9.4} Hz  {d}");
+            out!("  {f:>9.4} Hz  {d}");
         }
     }
     Ok(())
@@ -886,7 +941,7 @@ fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
     let e = crate::partitions::fmu_export(&plan.vehicle, &fmu_library(), &a.out, !a.without_state)
         .map_err(fmu_error)?;
     if a.scenario.json {
-        println!(
+        out!(
             "{}",
             serde_json::json!({
                 "fmu": e.fmu,
@@ -897,7 +952,7 @@ fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
             })
         );
     } else {
-        println!(
+        out!(
             "wrote {} (FMI 3.0 Co-Simulation, {} vehicle, {} contacts, {} parameters, FMU state {})",
             a.out.display(),
             e.model,
@@ -909,29 +964,73 @@ fn cmd_fmu_export(a: &FmuExportArgs) -> Result<(), CliError> {
     Ok(())
 }
 
+/// The raw `[vehicle]` table of a scenario file (for FMU mappings).
+fn vehicle_table(scenario: Option<&PathBuf>) -> Result<Option<serde_json::Value>, CliError> {
+    let Some(path) = scenario else {
+        return Ok(None);
+    };
+    Ok(crate::scenario::raw_table(path, "vehicle")?)
+}
+
 fn cmd_fmu_info(a: &FmuInfoArgs) -> Result<(), CliError> {
-    let s = crate::partitions::fmu_info(&a.fmu).map_err(fmu_error)?;
+    let vehicle = vehicle_table(a.scenario.as_ref())?;
+    let s = crate::partitions::fmu_info(&a.fmu, vehicle.as_ref()).map_err(fmu_error)?;
     if a.json {
-        println!("{}", serde_json::to_string(&s).expect("serialisable"));
-    } else {
-        println!(
-            "{}: {}, FMU state {}, {} contacts, {} parameters",
-            a.fmu.display(),
-            s.model_name,
-            if s.can_get_and_set_fmu_state {
-                "supported"
-            } else {
-                "NOT supported (explicit coupling only)"
-            },
-            s.contacts.len(),
-            s.parameters.len()
+        out!("{}", serde_json::to_string(&s).expect("serialisable"));
+        return Ok(());
+    }
+    let d = &s.description;
+    let c = &d.capabilities;
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    out!(
+        "{}: `{}` (FMI {}, {}), {} variables, {} parameters",
+        a.fmu.display(),
+        d.model_name,
+        d.fmi_version,
+        d.generation_tool
+            .as_deref()
+            .unwrap_or("generation tool not given"),
+        d.variables.len(),
+        s.parameters.len()
+    );
+    out!(
+        "  capabilities: get/set FMU state {} (implicit coupling needs it), serialize {}, variable step size {} (retry-smaller-step needs it), only one instance per process {}",
+        yes(c.can_get_and_set_fmu_state),
+        yes(c.can_serialize_fmu_state),
+        yes(c.can_handle_variable_communication_step_size),
+        yes(c.can_be_instantiated_only_once_per_process)
+    );
+    for v in &d.variables {
+        out!(
+            "  {:<12} {:<8} {:<10} {} = {}{}",
+            format!("{:?}", v.causality),
+            v.kind,
+            v.variability,
+            v.name,
+            v.start.as_deref().unwrap_or("—"),
+            v.unit
+                .as_deref()
+                .map(|u| format!(" {u}"))
+                .unwrap_or_default()
         );
-        for (i, (x, y)) in s.contacts.iter().enumerate() {
-            println!("  contact {i}: x = {x:+.3} m, y = {y:+.3} m");
-        }
-        for p in &s.parameters {
-            println!("  parameter {p}");
-        }
+    }
+    let m = &s.mapping;
+    out!(
+        "  vbi mapping ({}): {} contacts, monitors [{}], inputs at the {} ({})",
+        m.source,
+        m.contacts.len(),
+        m.monitors.join(", "),
+        match m.input_timing {
+            crate::partitions::InputTiming::StartOfStep => "start of the step",
+            crate::partitions::InputTiming::EndOfStep => "end of the step",
+        },
+        m.input_timing_source
+    );
+    for (i, (x, y, axle)) in m.contacts.iter().enumerate() {
+        out!("    contact {i}: x = {x:+.3} m, y = {y:+.3} m, axle {axle}");
+    }
+    for p in &m.problems {
+        out!("    problem: {p}");
     }
     Ok(())
 }
@@ -977,17 +1076,28 @@ fn cmd_fmu_simulate(a: &FmuSimulateArgs) -> Result<(), CliError> {
         }
         table.push(row);
     }
+    let vehicle = vehicle_table(a.scenario.as_ref())?;
     let outputs = if a.outputs.is_empty() {
-        let s = crate::partitions::fmu_info(&a.fmu).map_err(fmu_error)?;
-        (0..s.contacts.len())
-            .map(|i| format!("force_{i}"))
-            .collect()
+        crate::partitions::fmu_forces(&a.fmu, vehicle.as_ref()).map_err(fmu_error)?
     } else {
         a.outputs.clone()
     };
+    let mut parameters = std::collections::BTreeMap::new();
+    for p in &a.parameters {
+        let (k, v) = p
+            .split_once('=')
+            .and_then(|(k, v)| Some((k.trim(), v.trim().parse::<f64>().ok()?)))
+            .ok_or_else(|| {
+                CliError::Usage(format!(
+                    "--parameter `{p}`: expected NAME=VALUE with a number"
+                ))
+            })?;
+        parameters.insert(k.to_owned(), v);
+    }
     let rows = crate::partitions::fmu_simulate(
         &a.fmu,
-        &Default::default(),
+        vehicle.as_ref(),
+        &parameters,
         &header[1..],
         &outputs,
         &table,

@@ -409,7 +409,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
             iterations_total: steps,
             iterations_max: 1,
             iterations_mean: 1.0,
-            max_residual: 0.0,
+            max_ratio_to_limit: 0.0,
             converged: true,
             warnings: Vec::new(),
             ..CouplingStats::default()

@@ -160,6 +160,7 @@ pub fn write_run(
         c.headline,
         c.outcome.bridge.line_offsets_m.len(),
         &c.outcome.tyre_forces,
+        &c.outcome.vehicle.monitors,
     )
     .map_err(|e| (hp.clone(), e))?;
     if diagnostics {
@@ -228,10 +229,30 @@ pub fn max_reactions(records: &[StepRecord], stat: &[MonitorSample]) -> Vec<(f64
         .collect()
 }
 
+/// One body monitor: (description name, history column, its value in a record).
+type BodyColumn = (&'static str, &'static str, fn(&StepRecord) -> f64);
+
+/// The body monitors a vehicle may report.
+const BODY_COLUMNS: [BodyColumn; 4] = [
+    ("body_acceleration", "body_acceleration_mps2", |r| {
+        r.body_acceleration_mps2
+    }),
+    ("body_displacement", "body_displacement_m", |r| {
+        r.body_displacement_m
+    }),
+    ("body_pitch", "body_pitch_rad", |r| r.body_pitch_rad),
+    ("body_roll", "body_roll_rad", |r| r.body_roll_rad),
+];
+
 /// Writes `history.csv`: one row per accepted step (headline response first),
-/// one contact-force column per tyre (`tyre<k>_force_N`, sum over its patch
-/// points), and for 3-D bridges the deflection, moment and torque of every
-/// girder (`g<k>_…`, dynamic and static), then the support reactions.
+/// the body monitors the vehicle reports (`vehicle_monitors`, names as in
+/// [`interfaces::VehicleDescription::monitors`]; absent ones are not
+/// written), one contact-force column per tyre (`tyre<k>_force_N`, sum over
+/// its patch points), and for 3-D bridges the deflection, moment and torque
+/// of every girder (`g<k>_…`, dynamic and static), then the support
+/// reactions. Every row has as many fields as the header; a value that is
+/// not known for a row (the static reference of a record it did not reach)
+/// is empty.
 pub fn write_history(
     path: &Path,
     records: &[StepRecord],
@@ -239,70 +260,84 @@ pub fn write_history(
     output: usize,
     girders: usize,
     tyres: &[Vec<f64>],
+    vehicle_monitors: &[String],
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(
-        w,
-        "t,vehicle_x,deflection_m,moment_Nm,contact_force_N,body_acceleration_mps2,body_displacement_m,body_pitch_rad,body_roll_rad,static_deflection_m,static_moment_Nm,iterations,residual"
-    )?;
-    let n_tyres = tyres.first().map_or(0, Vec::len);
-    for k in 0..n_tyres {
-        write!(w, ",tyre{}_force_N", k + 1)?;
-    }
-    for g in 0..girders {
-        write!(
-            w,
-            ",g{g}_deflection_m,g{g}_moment_Nm,g{g}_torque_Nm,g{g}_static_deflection_m,g{g}_static_moment_Nm"
-        )?;
-    }
+    let body: Vec<_> = BODY_COLUMNS
+        .iter()
+        .filter(|(name, _, _)| vehicle_monitors.iter().any(|m| m == name))
+        .collect();
+    let n_tyres = tyres.iter().map(Vec::len).max().unwrap_or(0);
     let n_react = records.first().map_or(0, |r| r.monitors.reactions);
-    for j in 0..n_react {
-        write!(w, ",reaction{j}_N")?;
+    let mut header: Vec<String> = [
+        "t",
+        "vehicle_x",
+        "deflection_m",
+        "moment_Nm",
+        "contact_force_N",
+    ]
+    .iter()
+    .map(|s| (*s).to_owned())
+    .collect();
+    header.extend(body.iter().map(|(_, col, _)| (*col).to_owned()));
+    header.extend(
+        [
+            "static_deflection_m",
+            "static_moment_Nm",
+            "iterations",
+            "residual",
+        ]
+        .iter()
+        .map(|s| (*s).to_owned()),
+    );
+    header.extend((0..n_tyres).map(|k| format!("tyre{}_force_N", k + 1)));
+    for g in 0..girders {
+        for q in [
+            "deflection_m",
+            "moment_Nm",
+            "torque_Nm",
+            "static_deflection_m",
+            "static_moment_Nm",
+        ] {
+            header.push(format!("g{g}_{q}"));
+        }
     }
-    writeln!(w)?;
+    header.extend((0..n_react).map(|j| format!("reaction{j}_N")));
+    writeln!(w, "{}", header.join(","))?;
+    // `{}` on f64 prints the shortest text that reads back to the same bits.
+    let num = |v: f64| format!("{v}");
+    let opt = |v: Option<f64>| v.map_or_else(String::new, num);
+    let mut row: Vec<String> = Vec::with_capacity(header.len());
     for (i, r) in records.iter().enumerate() {
+        row.clear();
         let st = stat.get(i);
-        let (sd, sm) = st.map_or((f64::NAN, f64::NAN), |s| {
-            (s.deflection_m[output], s.moment_nm[output])
-        });
-        // `{}` on f64 prints the shortest text that reads back to the same bits.
-        write!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.t,
-            r.vehicle_x,
-            r.monitors.deflection_m[output],
-            r.monitors.moment_nm[output],
-            r.contact_force_n,
-            r.body_acceleration_mps2,
-            r.body_displacement_m,
-            r.body_pitch_rad,
-            r.body_roll_rad,
-            sd,
-            sm,
-            r.iterations,
-            r.residual
-        )?;
-        if let Some(t) = tyres.get(i) {
-            for f in t {
-                write!(w, ",{f}")?;
-            }
-        }
         let m = &r.monitors;
+        row.extend([
+            num(r.t),
+            num(r.vehicle_x),
+            num(m.deflection_m[output]),
+            num(m.moment_nm[output]),
+            num(r.contact_force_n),
+        ]);
+        row.extend(body.iter().map(|(_, _, f)| num(f(r))));
+        row.push(opt(st.map(|s| s.deflection_m[output])));
+        row.push(opt(st.map(|s| s.moment_nm[output])));
+        row.push(format!("{}", r.iterations));
+        row.push(num(r.residual));
+        let t = tyres.get(i);
+        row.extend((0..n_tyres).map(|k| opt(t.and_then(|t| t.get(k).copied()))));
         for g in 0..girders {
-            let (a, b) = st.map_or((f64::NAN, f64::NAN), |s| {
-                (s.deflection_m[g], s.moment_nm[g])
-            });
-            write!(
-                w,
-                ",{},{},{},{a},{b}",
-                m.deflection_m[g], m.moment_nm[g], m.torque_nm[g]
-            )?;
+            row.extend([
+                num(m.deflection_m[g]),
+                num(m.moment_nm[g]),
+                num(m.torque_nm[g]),
+                opt(st.map(|s| s.deflection_m[g])),
+                opt(st.map(|s| s.moment_nm[g])),
+            ]);
         }
-        for j in 0..n_react {
-            write!(w, ",{}", m.reaction_n[j])?;
-        }
-        writeln!(w)?;
+        row.extend((0..n_react).map(|j| num(m.reaction_n[j])));
+        debug_assert_eq!(row.len(), header.len(), "history.csv row {i} is ragged");
+        writeln!(w, "{}", row.join(","))?;
     }
     w.flush()
 }

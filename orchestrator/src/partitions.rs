@@ -23,6 +23,7 @@ use interfaces::{
 
 pub use vehicle_proc::fmu::package::ExportSummary as FmuExport;
 pub use vehicle_proc::fmu::standalone::FmuSummary;
+pub use vehicle_proc::params::InputTiming;
 pub use vehicle_proc::road::analysis::{Classification, GeneratedProfile};
 
 /// Who describes a partition's model before a run.
@@ -199,19 +200,28 @@ pub fn fmu_export(
         .map_err(|e| e.to_string())
 }
 
-/// What an FMU offers (`vbi fmu info`).
-pub fn fmu_info(path: &Path) -> Result<FmuSummary, String> {
-    vehicle_proc::fmu::standalone::summary(path).map_err(|e| e.to_string())
+/// What any FMI 3.0 FMU offers and how vbi would map it (`vbi fmu info`),
+/// with the mapping of a scenario's raw `[vehicle]` table if given.
+pub fn fmu_info(path: &Path, vehicle: Option<&serde_json::Value>) -> Result<FmuSummary, String> {
+    vehicle_proc::fmu::standalone::summary(path, vehicle).map_err(|e| e.to_string())
+}
+
+/// The contact-force outputs of an FMU's mapping (default outputs of `vbi fmu simulate`).
+pub fn fmu_forces(path: &Path, vehicle: Option<&serde_json::Value>) -> Result<Vec<String>, String> {
+    vehicle_proc::fmu::standalone::mapped_forces(path, vehicle).map_err(|e| e.to_string())
 }
 
 /// Runs an FMU standalone on a table of inputs (`vbi fmu simulate`).
 pub fn fmu_simulate(
     path: &Path,
+    vehicle: Option<&serde_json::Value>,
     parameters: &std::collections::BTreeMap<String, f64>,
     inputs: &[String],
     outputs: &[String],
     table: &[Vec<f64>],
 ) -> Result<Vec<Vec<f64>>, String> {
-    vehicle_proc::fmu::standalone::simulate_standalone(path, parameters, inputs, outputs, table)
-        .map_err(|e| e.to_string())
+    vehicle_proc::fmu::standalone::simulate_standalone(
+        path, vehicle, parameters, inputs, outputs, table,
+    )
+    .map_err(|e| e.to_string())
 }

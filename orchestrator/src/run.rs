@@ -96,8 +96,16 @@ pub struct CouplingStats {
     pub iterations_max: usize,
     /// Mean iterations per step.
     pub iterations_mean: f64,
-    /// Largest final residual of any accepted step.
-    pub max_residual: f64,
+    /// Per convergence measure: which criterion accepted each step and the
+    /// worst measured quantity relative to that criterion's bound — a proof
+    /// of convergence a reader can check (every ratio ≤ 1).
+    pub measures: Vec<MeasureStats>,
+    /// The largest measured quantity relative to the bound of the criterion
+    /// that accepted it, over every measure and accepted step (≤ 1 when every
+    /// step converged by its criteria; an unmet measure counts with its value
+    /// relative to its limit). Explicit coupling does not iterate: there it
+    /// measures the one-pass mismatch.
+    pub max_ratio_to_limit: f64,
     /// Steps accepted without convergence (`accept-with-warning`).
     pub unconverged_steps: u64,
     /// Window halvings by `retry-smaller-step`.
@@ -108,6 +116,24 @@ pub struct CouplingStats {
     pub converged: bool,
     /// Warnings raised by the slaves (first 20).
     pub warnings: Vec<String>,
+}
+
+/// The record of one convergence measure over a run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct MeasureStats {
+    /// The measure (kind, data, limit, floor).
+    pub measure: String,
+    /// Accepted steps at which its value met its limit.
+    pub accepted_by_limit: u64,
+    /// … at which its absolute update met the floor instead (the data ≈ 0).
+    pub accepted_by_floor: u64,
+    /// … at which it was not met (the step was accepted by a measure that
+    /// `suffices`, by `accept-with-warning`, or is explicit).
+    pub unmet: u64,
+    /// Worst value / limit over the steps it met its limit.
+    pub worst_ratio_to_limit: f64,
+    /// Worst absolute update / floor over the steps it met its floor.
+    pub worst_ratio_to_floor: f64,
 }
 
 /// What a dynamic run produced (also when it failed part-way).
@@ -347,6 +373,14 @@ pub fn simulate(
         acceleration: coupler.acceleration_name().into(),
         measure: coupler.measure_description(),
         converged: true,
+        measures: coupler
+            .measure_descriptions()
+            .into_iter()
+            .map(|measure| MeasureStats {
+                measure,
+                ..MeasureStats::default()
+            })
+            .collect(),
         ..CouplingStats::default()
     };
     let vehicle = slaves.vehicle.info().clone();
@@ -431,9 +465,24 @@ pub fn simulate(
                         &mut airborne_steps,
                         &mut min_contact_force_n,
                     );
+                    tyre_force_log.push(tyre_forces(coupler.loads(), tyres));
                     stats.iterations_total += rep.iterations as u64;
                     stats.iterations_max = stats.iterations_max.max(rep.iterations);
-                    stats.max_residual = stats.max_residual.max(rep.residual);
+                    for (m, &(criterion, ratio)) in stats.measures.iter_mut().zip(&rep.criteria) {
+                        use crate::coupling::convergence::Criterion;
+                        match criterion {
+                            Criterion::Limit => {
+                                m.accepted_by_limit += 1;
+                                m.worst_ratio_to_limit = m.worst_ratio_to_limit.max(ratio);
+                            }
+                            Criterion::Floor => {
+                                m.accepted_by_floor += 1;
+                                m.worst_ratio_to_floor = m.worst_ratio_to_floor.max(ratio);
+                            }
+                            Criterion::Unmet => m.unmet += 1,
+                        }
+                        stats.max_ratio_to_limit = stats.max_ratio_to_limit.max(ratio);
+                    }
                     for w in rep.warnings {
                         if stats.warnings.len() < 20 {
                             stats.warnings.push(format!("step {}: {w}", n + 1));

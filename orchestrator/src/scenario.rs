@@ -378,6 +378,18 @@ impl Scenario {
                 ),
             );
         }
+        if !self.vehicle.can_vary_step
+            && self.coupling.on_nonconvergence == crate::coupling::NonConvergence::RetrySmallerStep
+        {
+            c.fail(
+                "coupling.on_nonconvergence",
+                "\"retry-smaller-step\"".into(),
+                format!(
+                    "the vehicle `{}` cannot change its step size (for an FMU: canHandleVariableCommunicationStepSize is not true), so a window cannot be halved; use \"fail\" or \"accept-with-warning\", or a smaller run.time_step",
+                    self.vehicle.model
+                ),
+            );
+        }
         c.finish()
     }
 
@@ -432,10 +444,12 @@ impl Scenario {
         self.vehicle.wheelbase_m
     }
 
-    /// Simulated duration, s: approach + bridge + vehicle length, then free vibration.
+    /// Simulated duration, s: approach + the lane's path over the deck +
+    /// vehicle length, then free vibration. On a curved deck the path is the
+    /// lane's arc (`L (R − y)/R` at offset `y`), not the reference line.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        (self.run.approach_length + self.bridge.length_m + self.vehicle_length_m())
+        (self.run.approach_length + self.bridge.path_length_m + self.vehicle_length_m())
             / self.run.speed_mps()
             + self.run.free_vibration
     }
@@ -477,6 +491,20 @@ impl Scenario {
         m.insert("output".into(), json(serde_json::to_value(&self.output)));
         serde_json::Value::Object(m)
     }
+}
+
+/// One raw table of a scenario file (TOML as JSON), without validating the
+/// scenario (e.g. the `[vehicle]` mapping of an FMU for `vbi fmu info`).
+pub fn raw_table(path: &Path, name: &str) -> Result<Option<serde_json::Value>, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    let table: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+        path: path.to_owned(),
+        message: e.to_string(),
+    })?;
+    Ok(table.get(name).map(to_json))
 }
 
 fn validate_run(run: &RunParams) -> Vec<ParamError> {

@@ -270,3 +270,91 @@ fn a_vbi_built_model_round_trips_through_the_import_path() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_imported_modal_model_has_a_quasi_static_reference() {
+    // The static reference of a model with no stiffness matrix is its modal
+    // quasi-static response Σ φⱼ φⱼᵀ F / ωⱼ²: independent of the speed at
+    // which the static loads are placed, and close to the FE static response
+    // (the truncation of the 30 imported modes).
+    let dir = std::env::temp_dir().join(format!("vbi-imported-static-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("twin.json");
+    let st = Command::new(bin("vbi"))
+        .arg("modes")
+        .arg(scenario_path("twin-girder-50m.toml"))
+        .args(["--set", "bridge.modes=30", "--export"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    let text = std::fs::read_to_string(scenario_path("twin-girder-50m.toml")).unwrap();
+    let head = text.split("[bridge]").next().unwrap();
+    let tail = &text[text.find("[vehicle]").unwrap()..];
+    let path = dir.join("imported.toml");
+    std::fs::write(
+        &path,
+        format!("{head}[bridge]\nmodel = \"imported-modes\"\nspans = [50.0]\nmodal_file = \"twin.json\"\nmodes = 30\n\n{tail}"),
+    )
+    .unwrap();
+    // Two speeds with the same distance per step: the records sit at the
+    // same positions.
+    let stat = |speed: f64, dt: f64| {
+        let s = orchestrator::scenario::Scenario::load(
+            &path,
+            &[
+                format!("run.speed_kmh={speed}"),
+                format!("run.time_step={dt}"),
+                "run.free_vibration=0".into(),
+            ],
+        )
+        .unwrap();
+        let c = run::cross(
+            &s,
+            orchestrator::transport::TransportKind::Inproc,
+            &Default::default(),
+        )
+        .unwrap();
+        c.stat
+            .iter()
+            .map(|m| m.deflection_m[0])
+            .collect::<Vec<f64>>()
+    };
+    let slow = stat(36.0, 0.004);
+    let fast = stat(72.0, 0.002);
+    let n = slow.len().min(fast.len());
+    let peak = slow.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let d = (0..n)
+        .map(|k| (slow[k] - fast[k]).abs())
+        .fold(0.0, f64::max);
+    // The FE model's own static reference (K⁻¹F) at the same speed.
+    let native = run::cross(
+        &shipped(
+            "twin-girder-50m.toml",
+            &[
+                "run.speed_kmh=36",
+                "run.time_step=0.004",
+                "run.free_vibration=0",
+            ],
+        ),
+        orchestrator::transport::TransportKind::Inproc,
+        &Default::default(),
+    )
+    .unwrap();
+    let fe_peak = native
+        .stat
+        .iter()
+        .fold(0.0f64, |a, m| a.max(m.deflection_m[0].abs()));
+    println!(
+        "imported 30 modes: static reference at 36 vs 72 km/h differs by {:.1e} of its peak; peak {peak:.6e} m vs FE static {fe_peak:.6e} m ({:+.2} %)",
+        d / peak,
+        100.0 * (peak / fe_peak - 1.0)
+    );
+    assert!(d <= 1e-12 * peak, "speed-dependent static reference: {d:e}");
+    assert!((peak / fe_peak - 1.0).abs() < 0.02, "{peak} vs {fe_peak}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -52,7 +52,7 @@ fn run_writes_summary_and_history() {
         "iterations_total",
         "iterations_max",
         "iterations_mean",
-        "max_residual",
+        "max_ratio_to_limit",
         "converged",
     ] {
         assert!(
@@ -61,6 +61,22 @@ fn run_writes_summary_and_history() {
         );
     }
     assert_eq!(file["coupling"]["converged"], true);
+    // The proof of convergence: every measure met its limit or its floor at
+    // every accepted step, and no ratio to its bound exceeds 1.
+    let steps = file["steps"].as_u64().unwrap();
+    let ratio = file["coupling"]["max_ratio_to_limit"].as_f64().unwrap();
+    assert!(ratio <= 1.0, "max ratio to limit {ratio}");
+    for m in file["coupling"]["measures"].as_array().unwrap() {
+        let n = |k: &str| m[k].as_u64().unwrap();
+        assert_eq!(
+            n("accepted_by_limit") + n("accepted_by_floor"),
+            steps,
+            "{m}"
+        );
+        assert_eq!(n("unmet"), 0, "{m}");
+        assert!(m["worst_ratio_to_limit"].as_f64().unwrap() <= 1.0, "{m}");
+        assert!(m["worst_ratio_to_floor"].as_f64().unwrap() <= 1.0, "{m}");
+    }
     assert!(file["bridge"]["frequencies_hz"][0].as_f64().unwrap() > 3.0);
     assert_eq!(file["scenario"]["run"]["speed"], 25.0);
     // IM is consistent with the reported maxima.
@@ -262,4 +278,40 @@ fn vehicle_info_lists_modes_and_loads() {
     );
     assert_eq!(j["modes"][0], "bounce");
     assert_eq!(j["modes"][1], "wheel hop");
+}
+
+#[test]
+fn a_closed_pipe_ends_the_cli_quietly() {
+    // `vbi modes … | head`: the reader is gone before vbi writes.
+    let mut child = Command::new(bin("vbi"))
+        .arg("modes")
+        .arg(scenario_path("t-beam-25m.toml"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "status {:?}: {stderr}", o.status);
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("Broken pipe"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn tiny_numbers_in_errors_read_as_written() {
+    let o = vbi(&[
+        "check",
+        scenario_path("quickstart.toml").to_str().unwrap(),
+        "--set",
+        "run.time_step=1e-9",
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("run.time_step` = 1e-9") && e.contains("[1e-6, 0.1]"),
+        "{e}"
+    );
 }

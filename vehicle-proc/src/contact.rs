@@ -101,7 +101,7 @@ impl ContactParams {
         if n > 64 {
             c.fail(
                 "grid_spacing",
-                format!("{}", self.grid_spacing),
+                interfaces::validation::number(self.grid_spacing),
                 format!("gives {n} points per tyre; at most 64"),
             );
         }

@@ -11,6 +11,17 @@ use interfaces::VehicleConfig;
 use vehicle_proc::Vehicle;
 
 fn main() -> ExitCode {
+    // Log lines `LEVEL target: message` on stderr, which the orchestrator
+    // forwards into its own log (interfaces/PROTOCOL.md); the same filter
+    // as the orchestrator's (`RUST_LOG`, default `warn`).
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .without_time()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .init();
     interfaces::shm::slave_main::<VehicleConfig, _, _, _>(
         "vehicle",
         Vehicle::new,

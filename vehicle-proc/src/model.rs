@@ -59,6 +59,25 @@ pub struct LinearVehicle {
 }
 
 impl LinearVehicle {
+    /// The monitored quantities this model reports (see
+    /// [`interfaces::VehicleDescription::monitors`]): bounce and acceleration
+    /// of the first body if it has one, its pitch and roll if it has them.
+    #[must_use]
+    pub fn monitors(&self) -> Vec<String> {
+        let mut m = Vec::new();
+        if let Some((_, pitch)) = self.body {
+            m.push("body_displacement".to_owned());
+            m.push("body_acceleration".to_owned());
+            if pitch.is_some() {
+                m.push("body_pitch".to_owned());
+            }
+            if self.body_roll_dof().is_some() {
+                m.push("body_roll".to_owned());
+            }
+        }
+        m
+    }
+
     /// The first body's roll DOF, if the model has one (3-D trucks).
     #[must_use]
     pub fn body_roll_dof(&self) -> Option<usize> {

@@ -296,7 +296,7 @@ impl Truck3dParams {
             if x >= last {
                 c.fail(
                     &format!("axles[{i}].x"),
-                    format!("{}", a.x),
+                    interfaces::validation::number(a.x),
                     "axles must be listed front to rear".into(),
                 );
             }
@@ -434,16 +434,24 @@ pub enum VehicleModel {
 /// The FMU sees the **surface** under each contact point — road profile
 /// plus deck, `elevation = r − w` (m, up positive) and its total time
 /// derivative along the path (m/s) — and returns the contact force (N,
-/// downward positive, gravity included). Inputs set before `fmi3DoStep(t, h)`
-/// are the surface at `t + h` (the end of the step: implicit coupling), and
-/// inputs set before `fmi3EnterInitializationMode` are the surface the vehicle
-/// starts in equilibrium on.
+/// downward positive, gravity included). Inputs set before
+/// `fmi3EnterInitializationMode` are the surface the vehicle starts in
+/// equilibrium on; outputs are read with the inputs of the time they belong
+/// to set.
+///
+/// Input timing ([`InputTiming`]): by the FMI standard, inputs set before
+/// `fmi3DoStep(t, h)` are the values at the start of the step, `t` (the FMU
+/// may extrapolate them with the rates); vbi-exported FMUs declare (vendor
+/// annotation `org.vbi.co-simulation`) that they take the end of the step,
+/// `t + h`, which is what makes them reproduce the built-in vehicles exactly.
+/// `input_timing` overrides the declaration.
 ///
 /// Naming convention (used when `contacts` is empty), contact `i = 0, 1, …`:
 /// inputs `elevation_<i>`, `elevation_rate_<i>`; output `force_<i>`;
 /// constant outputs `x_offset_<i>` (m from the front axle, negative rearward),
 /// `y_<i>` (m from the vehicle centreline, positive left) and Int32
-/// constants `axle_<i>`, `wheel_<i>`.
+/// constants `axle_<i>`, `wheel_<i>`; optional outputs `body_displacement`,
+/// `body_acceleration`, `body_pitch`, `body_roll` (see `monitors`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FmuParams {
@@ -455,7 +463,47 @@ pub struct FmuParams {
     /// Explicit mapping of FMU variables to contact points (instead of the naming convention).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub contacts: Vec<FmuContact>,
+    /// Body monitors: `body_displacement` (m, up), `body_acceleration`
+    /// (m/s², up), `body_pitch` (rad, nose up), `body_roll` (rad, left side
+    /// up) → the FMU output variable that carries each. Each is optional; a
+    /// monitor neither mapped here nor found under its own name is absent
+    /// (not written), never zero.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub monitors: std::collections::BTreeMap<String, String>,
+    /// When the inputs set before `fmi3DoStep(t, h)` belong (default: what
+    /// the FMU declares, else the FMI standard's `start-of-step`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_timing: Option<InputTiming>,
+    /// The FMU's `loggingOn` (default true): its log messages go to vbi's
+    /// log (`RUST_LOG=info` shows all of them; errors always show).
+    #[serde(default = "yes")]
+    pub logging: bool,
 }
+
+fn yes() -> bool {
+    true
+}
+
+/// The time the inputs set before `fmi3DoStep(t, h)` belong to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InputTiming {
+    /// `t`: the FMI 3.0 convention; the step's inputs are the surface at its
+    /// start, and their rates (the FMU may extrapolate with them).
+    StartOfStep,
+    /// `t + h`: the surface at the end of the step (implicit coupling; vbi's
+    /// own FMUs declare it).
+    EndOfStep,
+}
+
+/// The body monitors a vehicle may report (the names of
+/// `interfaces::VehicleDescription::monitors`).
+pub const BODY_MONITORS: [&str; 4] = [
+    "body_displacement",
+    "body_acceleration",
+    "body_pitch",
+    "body_roll",
+];
 
 /// One contact point of an FMU vehicle, mapped by variable names.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -550,7 +598,7 @@ impl VehicleModel {
                     if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Less) {
                         c.fail(
                             &format!("axle_positions[{}]", i + 1),
-                            format!("{}", w[1]),
+                            interfaces::validation::number(w[1]),
                             "axles must be listed front to rear (strictly decreasing, m from the body centre, + forward)".into(),
                         );
                     }
@@ -605,7 +653,7 @@ impl VehicleModel {
                     if !v.is_finite() {
                         c.fail(
                             &format!("parameters.{k}"),
-                            format!("{v}"),
+                            interfaces::validation::number(*v),
                             "a finite number".into(),
                         );
                     }
@@ -619,6 +667,18 @@ impl VehicleModel {
                         false,
                         "m behind the front axle",
                     );
+                }
+                for k in p.monitors.keys() {
+                    if !BODY_MONITORS.contains(&k.as_str()) {
+                        c.fail(
+                            &format!("monitors.{k}"),
+                            String::new(),
+                            format!(
+                                "unknown monitor; expected one of {}",
+                                BODY_MONITORS.join(", ")
+                            ),
+                        );
+                    }
                 }
             }
         }

@@ -97,7 +97,7 @@ impl VehicleSetup {
                 Some(_) => {}
                 None => errors.push(ParamError {
                     key: "vehicle.mass_scale".into(),
-                    value: format!("{k}"),
+                    value: interfaces::validation::number(k),
                     allowed: format!(
                         "not available for model = \"{}\": its masses are its own parameters (set them in vehicle.parameters)",
                         model.name()

@@ -208,6 +208,8 @@ impl BuiltinVehicle {
                 })
                 .collect(),
             can_save_state: true,
+            can_vary_step: true,
+            monitors: vehicle.monitors(),
             tables: setup.tables.clone(),
         };
         Ok((info, vehicle))

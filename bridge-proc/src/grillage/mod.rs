@@ -107,21 +107,40 @@ impl FrameModel {
         };
         let n_nodes = grid.nodes();
         let ns = stations.len();
-        // Node positions and frames.
+        // Node positions and frames. The nodes of a support station sit at
+        // their girder's bearing level (their members reach the deck plane
+        // and the girder axis by rigid links), so the bearing restraints are
+        // plain DOF restraints at that level; the deck quantities (w and the
+        // rotations) are the same at every point of a rigid link.
         let mut pos = Vec::with_capacity(n_nodes);
         let mut frame = Vec::with_capacity(n_nodes);
-        for &y in &grid.offsets_m {
-            for &s in &stations {
+        for (gi, &y) in grid.offsets_m.iter().enumerate() {
+            for (k, &s) in stations.iter().enumerate() {
                 let (x, yy) = grid.plan(s, y);
                 let (tx, ty) = grid.tangent(s);
-                pos.push(Vector3::new(x, yy, 0.0));
+                let z = if support_k.contains(&k) {
+                    -girders[gi].bearing_level_m()
+                } else {
+                    0.0
+                };
+                pos.push(Vector3::new(x, yy, z));
                 frame.push(Matrix3::new(tx, ty, 0.0, -ty, tx, 0.0, 0.0, 0.0, 1.0));
             }
         }
         let mut members = Vec::new();
         let mut girder_members = vec![Vec::new(); girders.len()];
+        // Offsets are given from the deck plane; from a node below it, a
+        // member end is that much higher.
         let place = |a: usize, b: usize, ea: Vector3<f64>, eb: Vector3<f64>| {
-            PlacedMember::new(&pos[a], &pos[b], &ea, &eb, &frame[a], &frame[b])
+            let lift = |n: usize, e: Vector3<f64>| e - Vector3::new(0.0, 0.0, pos[n].z);
+            PlacedMember::new(
+                &pos[a],
+                &pos[b],
+                &lift(a, ea),
+                &lift(b, eb),
+                &frame[a],
+                &frame[b],
+            )
         };
         for (gi, gd) in girders.iter().enumerate() {
             let props = MemberProperties::from_section(&gd.section);
@@ -384,14 +403,19 @@ impl FrameModel {
 /// Energy fractions of a mode shape (free-DOF vector) by motion type, from the
 /// diagonal of the mass matrix: vertical bending (the cross-section's mean
 /// vertical motion), torsion (its rotation: the linear part of the girders'
-/// vertical motion across the deck plus the girders' twist), transverse
-/// distortion (the rest of the vertical motion), lateral and longitudinal.
+/// vertical motion across the deck, and the girders' twist as far as it
+/// follows that rotation), girder roll (the girders' twist beyond the
+/// cross-section's rotation — local modes of girders rolling about the deck
+/// plane, held only by the slab), transverse distortion (the rest of the
+/// vertical motion), lateral and longitudinal.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ModeMix {
     /// Vertical bending fraction.
     pub bending: f64,
-    /// Torsion fraction.
+    /// Torsion fraction (of the whole cross-section).
     pub torsion: f64,
+    /// Girder roll fraction (girders twisting on their own).
+    pub girder_roll: f64,
     /// Transverse deck distortion fraction.
     pub transverse: f64,
     /// Lateral (horizontal, across) fraction.
@@ -401,8 +425,9 @@ pub struct ModeMix {
 }
 
 impl ModeMix {
-    /// The dominant type: `vertical bending`, `torsion`, `lateral`,
-    /// `longitudinal`, `transverse`, or `bending-torsion` when both exceed 30 %.
+    /// The dominant type: `vertical bending`, `torsion`, `girder roll`,
+    /// `lateral`, `longitudinal`, `transverse`, or `bending-torsion` when
+    /// both exceed 30 %.
     #[must_use]
     pub fn label(&self) -> &'static str {
         if self.bending > 0.3 && self.torsion > 0.3 {
@@ -411,6 +436,7 @@ impl ModeMix {
         let c = [
             (self.bending, "vertical bending"),
             (self.torsion, "torsion"),
+            (self.girder_roll, "girder roll"),
             (self.transverse, "transverse"),
             (self.lateral, "lateral"),
             (self.longitudinal, "longitudinal"),
@@ -439,6 +465,9 @@ impl ModeMix {
                 .collect();
             let msum: f64 = pts.iter().map(|p| p.1).sum();
             let vert: f64 = pts.iter().map(|p| p.1 * p.2 * p.2).sum();
+            // The cross-section's rotation about the tangent (left side up
+            // positive): the slope b of w across the lines (0 for a spine).
+            let mut rotation = 0.0;
             if msum > 0.0 {
                 let ybar = pts.iter().map(|p| p.1 * p.0).sum::<f64>() / msum;
                 let a = pts.iter().map(|p| p.1 * p.2).sum::<f64>() / msum;
@@ -453,21 +482,36 @@ impl ModeMix {
                 mix.bending += eb;
                 mix.torsion += et;
                 mix.transverse += (vert - eb - et).max(0.0);
+                rotation = b;
             }
-            for g in 0..grid.offsets_m.len() {
+            let lines = grid.offsets_m.len();
+            for g in 0..lines {
                 let n = grid.node(g, k);
                 let (mt, ut) = md(6 * n);
                 let (mn, un) = md(6 * n + 1);
                 let (mr, rt) = md(6 * n + 3);
                 mix.longitudinal += mt * ut * ut;
                 mix.lateral += mn * un * un;
-                mix.torsion += mr * rt * rt;
+                if lines > 1 {
+                    // Twist with the cross-section is torsion; beyond it, roll.
+                    let own = mr * (rt - rotation) * (rt - rotation);
+                    mix.girder_roll += own;
+                    mix.torsion += (mr * rt * rt - own).max(0.0);
+                } else {
+                    mix.torsion += mr * rt * rt;
+                }
             }
         }
-        total += mix.bending + mix.torsion + mix.transverse + mix.lateral + mix.longitudinal;
+        total += mix.bending
+            + mix.torsion
+            + mix.girder_roll
+            + mix.transverse
+            + mix.lateral
+            + mix.longitudinal;
         if total > 0.0 {
             mix.bending /= total;
             mix.torsion /= total;
+            mix.girder_roll /= total;
             mix.transverse /= total;
             mix.lateral /= total;
             mix.longitudinal /= total;

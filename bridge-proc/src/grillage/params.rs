@@ -19,12 +19,13 @@ use interfaces::{Checker, ParamError};
 pub struct SectionParams {
     /// Young's modulus, Pa.
     pub e_pa: f64,
-    /// Shear modulus, Pa (default E / 2(1 + ν) with `poisson`).
+    /// Shear modulus, Pa (give this or `poisson`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub g_pa: Option<f64>,
-    /// Poisson's ratio used when `g_pa` is not given.
-    #[serde(default = "default_poisson")]
-    pub poisson: f64,
+    /// Poisson's ratio, for `G = E / 2(1 + ν)` when `g_pa` is not given
+    /// (give one of them: 0.3 for steel, 0.2 for concrete).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub poisson: Option<f64>,
     /// Area, m² (axial stiffness).
     pub area_m2: f64,
     /// Second moment of area for vertical bending, m⁴.
@@ -58,7 +59,7 @@ impl SectionParams {
     #[must_use]
     pub fn shear_modulus(&self) -> f64 {
         self.g_pa
-            .unwrap_or(self.e_pa / (2.0 * (1.0 + self.poisson)))
+            .unwrap_or_else(|| self.e_pa / (2.0 * (1.0 + self.poisson.unwrap_or(0.0))))
     }
 
     /// Polar mass moment per length, kg·m²/m.
@@ -71,10 +72,18 @@ impl SectionParams {
 
     fn check(&self, c: &mut Checker, key: &str, massless_ok: bool) {
         c.positive(&format!("{key}.e_pa"), self.e_pa, "Pa");
-        if let Some(g) = self.g_pa {
-            c.positive(&format!("{key}.g_pa"), g, "Pa");
+        match (self.g_pa, self.poisson) {
+            (Some(g), _) => c.positive(&format!("{key}.g_pa"), g, "Pa"),
+            (None, Some(nu)) => c.range(&format!("{key}.poisson"), nu, 0.0, 0.5, true, "-"),
+            (None, None) => c.fail(
+                &format!("{key}.poisson"),
+                "missing".into(),
+                "give `g_pa` (Pa) or `poisson` (e.g. 0.3 for steel, 0.2 for concrete): the torsional stiffness GJ needs G".into(),
+            ),
         }
-        c.range(&format!("{key}.poisson"), self.poisson, 0.0, 0.5, true, "-");
+        if let (Some(_), Some(nu)) = (self.g_pa, self.poisson) {
+            c.range(&format!("{key}.poisson"), nu, 0.0, 0.5, true, "-");
+        }
         c.positive(&format!("{key}.area_m2"), self.area_m2, "m²");
         c.positive(&format!("{key}.i_vertical_m4"), self.i_vertical_m4, "m⁴");
         c.positive(&format!("{key}.i_lateral_m4"), self.i_lateral_m4, "m⁴");
@@ -126,6 +135,23 @@ pub struct GirderParams {
     /// is attached by rigid links (default 0: centroid in the node plane).
     #[serde(default)]
     pub centroid_below_deck_m: f64,
+    /// Depth of the bearing below the deck node plane, m: where the girder's
+    /// bearings restrain it (longitudinally, laterally; vertical and torsion
+    /// do not depend on the level). Default: the girder's centroid
+    /// (`centroid_below_deck_m`), i.e. the bearings act on the girder's axis.
+    /// Give the bearing level (about the girder soffit) to restrain the
+    /// girders below their axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bearing_below_deck_m: Option<f64>,
+}
+
+impl GirderParams {
+    /// The bearing level below the deck node plane, m.
+    #[must_use]
+    pub fn bearing_level_m(&self) -> f64 {
+        self.bearing_below_deck_m
+            .unwrap_or(self.centroid_below_deck_m)
+    }
 }
 
 /// Transverse slab members joining neighbouring girders at every station.
@@ -260,6 +286,16 @@ impl GrillageParams {
                 false,
                 "m",
             );
+            if let Some(b) = g.bearing_below_deck_m {
+                c.range(
+                    &format!("girders[{i}].bearing_below_deck_m"),
+                    b,
+                    -10.0,
+                    20.0,
+                    false,
+                    "m below the deck node plane",
+                );
+            }
         }
         let o = self.sorted_offsets();
         for w in o.windows(2) {
@@ -325,13 +361,13 @@ impl GrillageParams {
             if min_r <= 0.0 {
                 c.fail(
                     "radius_m",
-                    format!("{r}"),
+                    interfaces::validation::number(r),
                     "must exceed the largest offset to the left (the inner edge)".into(),
                 );
             } else if length_m / r > 1.5 * std::f64::consts::PI {
                 c.fail(
                     "radius_m",
-                    format!("{r}"),
+                    interfaces::validation::number(r),
                     format!(
                         "the deck would turn through {:.0}°; at most 270°",
                         (length_m / r).to_degrees()

@@ -16,6 +16,24 @@ pub struct Measurement {
     pub value: f64,
     /// Whether the measure is satisfied.
     pub converged: bool,
+    /// Which criterion holds (if any).
+    pub criterion: Criterion,
+    /// The measured quantity relative to that criterion's bound (≤ 1 when it
+    /// holds; for an unmet measure, the value relative to its limit).
+    pub ratio: f64,
+}
+
+/// The criterion that satisfied a measure.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Criterion {
+    /// The measure's own limit.
+    Limit,
+    /// The absolute floor of a relative measure (the data are ≈ 0).
+    Floor,
+    /// Not met.
+    #[default]
+    Unmet,
 }
 
 /// Decides whether a coupling iteration has converged.
@@ -61,9 +79,19 @@ impl ConvergenceMeasure for RelativeMeasure {
         let (d, o) = norms(previous, new);
         // With a zero output (no wheel on the deck) the value is the absolute update.
         let value = if o > 0.0 { d / o } else { d };
+        let ratio = |d: f64, bound: f64| if d == 0.0 { 0.0 } else { d / bound };
+        let (criterion, r) = if d <= self.limit * o {
+            (Criterion::Limit, ratio(d, self.limit * o))
+        } else if d <= self.floor {
+            (Criterion::Floor, ratio(d, self.floor))
+        } else {
+            (Criterion::Unmet, value / self.limit)
+        };
         Measurement {
             value,
-            converged: d <= self.limit * o || d <= self.floor,
+            converged: criterion != Criterion::Unmet,
+            criterion,
+            ratio: r,
         }
     }
 }
@@ -84,9 +112,16 @@ impl ConvergenceMeasure for AbsoluteMeasure {
 
     fn measure(&mut self, _iteration: usize, previous: &[f64], new: &[f64]) -> Measurement {
         let (d, _) = norms(previous, new);
+        let converged = d <= self.limit;
         Measurement {
             value: d,
-            converged: d <= self.limit,
+            converged,
+            criterion: if converged {
+                Criterion::Limit
+            } else {
+                Criterion::Unmet
+            },
+            ratio: if d == 0.0 { 0.0 } else { d / self.limit },
         }
     }
 }
@@ -121,9 +156,20 @@ impl ConvergenceMeasure for ResidualRelativeMeasure {
         } else {
             0.0
         };
+        let converged = self.first == 0.0 || (iteration > 1 && value <= self.limit);
         Measurement {
             value,
-            converged: self.first == 0.0 || (iteration > 1 && value <= self.limit),
+            converged,
+            criterion: if converged {
+                Criterion::Limit
+            } else {
+                Criterion::Unmet
+            },
+            ratio: if value == 0.0 {
+                0.0
+            } else {
+                value / self.limit
+            },
         }
     }
 }

@@ -100,6 +100,9 @@ pub struct StepReport {
     pub residual: f64,
     /// Final value of every measure.
     pub residuals: Vec<f64>,
+    /// Per measure: the criterion that held at acceptance and the measured
+    /// quantity relative to its bound.
+    pub criteria: Vec<(crate::coupling::convergence::Criterion, f64)>,
     /// Every iteration's measure values (for `convergence.csv`).
     pub history: Vec<Vec<f64>>,
     /// Accepted without convergence (`accept-with-warning`).
@@ -227,6 +230,12 @@ impl Coupler {
             .map(|m| m.describe())
             .collect::<Vec<_>>()
             .join(" and ")
+    }
+
+    /// Description of each convergence measure.
+    #[must_use]
+    pub fn measure_descriptions(&self) -> Vec<String> {
+        self.measures.iter().map(|m| m.describe()).collect()
     }
 
     /// Names of the measures (columns of `convergence.csv`).
@@ -441,6 +450,7 @@ impl Coupler {
             let mut any_sufficient = false;
             let mut values = Vec::with_capacity(self.measures.len());
             let mut flags = Vec::with_capacity(self.measures.len());
+            report.criteria.clear();
             for (spec, m) in self.specs.iter().zip(self.measures.iter_mut()) {
                 let r = match spec.data {
                     MeasureData::Displacement => m.measure(k, &self.x_in[..n], &self.x_out[..n]),
@@ -449,6 +459,7 @@ impl Coupler {
                 };
                 values.push(r.value);
                 flags.push(r.converged);
+                report.criteria.push((r.criterion, r.ratio));
                 all &= r.converged;
                 any_sufficient |= spec.suffices && r.converged;
             }

@@ -213,6 +213,29 @@ fn describe_exit(name: &str, pid: u32, status: std::process::ExitStatus) -> Stri
     }
 }
 
+/// Forwards a slave process's stderr into this process's log: lines
+/// `LEVEL message` (`ERROR`, `WARN`, `INFO`, `DEBUG`, `TRACE`; what vbi's
+/// slaves write, see interfaces/PROTOCOL.md) at that level, target `slave`,
+/// prefixed with the process; any other line (a panic, a foreign slave's
+/// output) as it is, to stderr.
+fn forward_stderr(name: &'static str, stderr: std::process::ChildStderr) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let t = line.trim_start();
+            let (level, rest) = t.split_once(' ').unwrap_or((t, ""));
+            let rest = rest.trim_start();
+            match level {
+                "ERROR" => tracing::error!(target: "slave", "{name}: {rest}"),
+                "WARN" => tracing::warn!(target: "slave", "{name}: {rest}"),
+                "INFO" => tracing::info!(target: "slave", "{name}: {rest}"),
+                "DEBUG" => tracing::debug!(target: "slave", "{name}: {rest}"),
+                "TRACE" => tracing::trace!(target: "slave", "{name}: {rest}"),
+                _ => eprintln!("{line}"),
+            }
+        }
+    });
+}
+
 fn locate(name: &'static str, explicit: Option<&Path>, env: &str) -> Result<PathBuf, SpawnError> {
     let path = explicit
         .map(Path::to_owned)
@@ -287,11 +310,12 @@ where
             .args(extra_args)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
+            .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
         let mut stdin = child.stdin.take().expect("piped stdin");
         let stdout = child.stdout.take().expect("piped stdout");
+        forward_stderr(name, child.stderr.take().expect("piped stderr"));
         let mut proc = ChildProc {
             name,
             child,

@@ -21,7 +21,10 @@ pub(crate) fn status(s: b::fmi3Status, call: &str) -> Result<StepOutcome, SlaveE
     }
 }
 
-/// Prints the FMU's log messages through `tracing`.
+/// Forwards the FMU's log messages to `tracing` (target `fmu`), at the level
+/// of their status: errors and fatal as errors, warnings and discards as
+/// warnings, the rest as information. In a `vehicle-proc` process they go to
+/// its stderr, which the orchestrator forwards into its own log.
 unsafe extern "C" fn log_message(
     _env: *mut c_void,
     status: b::fmi3Status,
@@ -38,10 +41,13 @@ unsafe extern "C" fn log_message(
                 .into_owned()
         }
     };
+    let (category, message) = (s(category), s(message));
     if status >= b::fmi3Status_fmi3Error {
-        tracing::error!("FMU [{}] {}", s(category), s(message));
+        tracing::error!(target: "fmu", "[{category}] {message}");
+    } else if status >= b::fmi3Status_fmi3Warning {
+        tracing::warn!(target: "fmu", "[{category}] {message}");
     } else {
-        tracing::info!("FMU [{}] {}", s(category), s(message));
+        tracing::info!(target: "fmu", "[{category}] {message}");
     }
 }
 
@@ -75,7 +81,11 @@ impl Drop for Loaded {
 }
 
 impl Loaded {
-    pub(crate) fn instantiate(fmu: &Opened, name: &str) -> Result<Self, BuildError> {
+    pub(crate) fn instantiate(
+        fmu: &Opened,
+        name: &str,
+        logging_on: bool,
+    ) -> Result<Self, BuildError> {
         let d = &fmu.description;
         // SAFETY: loading the FMU's library runs its initialisers; that is what hosting an FMU means.
         let binding = unsafe { Fmi3Binding::new(&fmu.library) }
@@ -102,7 +112,7 @@ impl Loaded {
                 return Err(BuildError::Fmu(format!("the FMU's library lacks {f}")));
             }
         }
-        if d.can_state
+        if d.capabilities.can_get_and_set_fmu_state
             && !(binding.fmi3GetFMUState.is_ok()
                 && binding.fmi3SetFMUState.is_ok()
                 && binding.fmi3FreeFMUState.is_ok())
@@ -123,7 +133,7 @@ impl Loaded {
                 token.as_ptr(),
                 resources.as_ptr(),
                 false,
-                false,
+                logging_on,
                 false,
                 false,
                 std::ptr::null(),
@@ -134,9 +144,11 @@ impl Loaded {
             )
         };
         if instance.is_null() {
-            return Err(BuildError::Fmu(
-                "fmi3InstantiateCoSimulation returned NULL (see the FMU's log above)".into(),
-            ));
+            return Err(BuildError::Fmu(if logging_on {
+                "fmi3InstantiateCoSimulation returned NULL (the FMU's log messages, if it wrote any, are above)".into()
+            } else {
+                "fmi3InstantiateCoSimulation returned NULL (set vehicle.logging = true to see the FMU's log)".into()
+            }));
         }
         Ok(Self {
             binding,
@@ -171,6 +183,17 @@ impl Loaded {
             )
         };
         status(s, "fmi3GetFloat64").map(drop)
+    }
+
+    /// `fmi3Reset`: back to the state right after instantiation (parameters at
+    /// their start values). `None` if the library does not export it.
+    pub(crate) fn reset(&self) -> Option<Result<StepOutcome, SlaveError>> {
+        if self.binding.fmi3Reset.is_err() {
+            return None;
+        }
+        // SAFETY: our instance.
+        let s = unsafe { self.binding.fmi3Reset(self.instance) };
+        Some(status(s, "fmi3Reset"))
     }
 
     pub(crate) fn enter_initialization(&self, start: f64) -> Result<StepOutcome, SlaveError> {

@@ -93,8 +93,9 @@ pub struct Layout {
     pub parameters: Vec<Parameter>,
     /// `instantiationToken`.
     pub token: String,
-    /// Whether the vehicle reports a body (bounce, acceleration, pitch).
-    pub has_body: bool,
+    /// The body monitors the vehicle reports (see
+    /// [`crate::params::BODY_MONITORS`]; the FMU declares only these).
+    pub monitors: Vec<String>,
 }
 
 /// Value reference of contact `i`'s surface elevation input.
@@ -162,7 +163,7 @@ impl Layout {
             token: format!("{{vbi-vehicle-{:016x}}}", fnv1a(text.as_bytes())),
             contacts: info.contacts.clone(),
             parameters,
-            has_body: v.model().body.is_some(),
+            monitors: info.monitors.clone(),
             spec: spec.clone(),
         })
     }
@@ -201,7 +202,9 @@ impl Layout {
         let ok = match q {
             Quantity::Time => true,
             Quantity::Parameter(k) => k < self.parameters.len(),
-            Quantity::Body(k) => self.has_body && k < 4,
+            Quantity::Body(k) => crate::params::BODY_MONITORS
+                .get(k)
+                .is_some_and(|m| self.monitors.iter().any(|x| x == m)),
             Quantity::Elevation(i)
             | Quantity::ElevationRate(i)
             | Quantity::Force(i)
@@ -342,16 +345,16 @@ impl Layout {
                 VR_WHEEL + i as u32,
             ]);
         }
-        if self.has_body {
-            for (k, (name, unit)) in [
-                ("body_displacement", "m"),
-                ("body_acceleration", "m/s2"),
-                ("body_pitch", "rad"),
-                ("body_roll", "rad"),
-            ]
-            .iter()
-            .enumerate()
-            {
+        for (k, (name, unit)) in [
+            ("body_displacement", "m"),
+            ("body_acceleration", "m/s2"),
+            ("body_pitch", "rad"),
+            ("body_roll", "rad"),
+        ]
+        .iter()
+        .enumerate()
+        {
+            if self.monitors.iter().any(|m| m == name) {
                 let vr = VR_BODY + k as u32;
                 let _ = writeln!(
                     x,
@@ -379,6 +382,16 @@ impl Layout {
             let _ = writeln!(x, r#"    <InitialUnknown valueReference="{vr}"/>"#);
         }
         let _ = writeln!(x, "  </ModelStructure>");
+        // vbi's FMUs integrate with the surface of the step's end (implicit
+        // coupling), unlike the FMI default: said in a vendor annotation,
+        // which vbi's host honours and other importers may ignore.
+        let _ = writeln!(x, "  <Annotations>");
+        let _ = writeln!(
+            x,
+            r#"    <Annotation type="{}"><InputTiming>end-of-step</InputTiming></Annotation>"#,
+            super::description::VBI_ANNOTATION
+        );
+        let _ = writeln!(x, "  </Annotations>");
         let _ = writeln!(x, "</fmiModelDescription>");
         x
     }
