@@ -20,9 +20,13 @@ use crate::grillage::{FrameModel, ModeMix};
 use crate::imported::ModalDeck;
 use crate::modal::Modes;
 use crate::params::{BridgeKind, BridgeSolver};
+use crate::points::Probe;
 use crate::setup::BridgeSetup;
 use crate::slave::BuildError;
 use crate::solver::{rayleigh, Integrator};
+
+/// Monitors (station, line), output points and the description of a deck model.
+type Geometry = (Vec<(f64, usize)>, Vec<Probe>, BridgeDescription);
 
 /// A 3-D deck bridge slave (grillage or imported modes).
 #[derive(Debug)]
@@ -37,9 +41,13 @@ pub struct DeckBridge {
     monitors: Vec<(f64, usize)>,
     lane_factor: f64,
     loads: ContactLoads,
-    /// Deck nodal quantities (displacement, velocity).
+    /// Deck nodal quantities (displacement, velocity, acceleration if a
+    /// point needs it), up positive.
     d: Vec<f64>,
     dv: Vec<f64>,
+    da: Vec<f64>,
+    /// The named output points.
+    probes: Vec<Probe>,
     /// Free-DOF load vector (FE) / nodal deck loads (imported).
     rhs: Vec<f64>,
     deck_rhs: Vec<f64>,
@@ -87,8 +95,15 @@ impl DeckBridge {
         config: &BridgeConfig,
         model: Option<&FrameModel>,
         modal_deck: Option<&ModalDeck>,
-    ) -> Result<(Vec<(f64, usize)>, BridgeDescription), BuildError> {
+    ) -> Result<Geometry, BuildError> {
         let grid = model.map_or_else(|| &modal_deck.expect("one of them").grid, |m| &m.grid);
+        let (probes, points) = crate::points::deck(
+            &config.points,
+            grid,
+            setup.params.grillage.as_ref().map(|g| g.deck_width_m),
+            model.is_some(),
+        )
+        .map_err(BuildError::Invalid)?;
         let girders = grid.offsets_m.len();
         let monitors: Vec<(f64, usize)> = config
             .monitors_m
@@ -111,6 +126,7 @@ impl DeckBridge {
         let p = &setup.params;
         let length_m = grid.length_m();
         let info = BridgeDescription {
+            points,
             model: match p.model {
                 BridgeKind::Grillage => "grillage-3d".into(),
                 _ => "imported-modes".into(),
@@ -134,7 +150,7 @@ impl DeckBridge {
                 .map_or(length_m, |r| length_m * (r - config.lane_offset_m) / r),
             tables: setup.tables.clone(),
         };
-        Ok((monitors, info))
+        Ok((monitors, probes, info))
     }
 
     /// The description of the bridge of `setup`, without the eigen-solve.
@@ -143,15 +159,16 @@ impl DeckBridge {
         config: &BridgeConfig,
     ) -> Result<BridgeDescription, BuildError> {
         let (model, modal_deck) = Self::load(setup)?;
-        Ok(Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?.1)
+        Ok(Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?.2)
     }
 
     /// Instantiates the bridge of `setup` with the monitors and lane of `config`.
     pub fn with_setup(setup: &BridgeSetup, config: &BridgeConfig) -> Result<Self, BuildError> {
         let p = &setup.params;
         let (model, modal_deck) = Self::load(setup)?;
-        let (monitors, mut info) =
+        let (monitors, probes, mut info) =
             Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?;
+        let accelerations = probes.iter().any(Probe::needs_acceleration);
         let grid = model.as_ref().map_or_else(
             || modal_deck.as_ref().expect("one of them").grid.clone(),
             |m| m.grid.clone(),
@@ -247,7 +264,8 @@ impl DeckBridge {
                     "an imported modal model can only be integrated by `modal`".into(),
                 ))
             }
-        };
+        }
+        .with_accelerations(accelerations && model.is_some());
         let lane_factor = grid
             .radius_m
             .map_or(1.0, |r| r / (r - config.lane_offset_m));
@@ -271,6 +289,8 @@ impl DeckBridge {
             loads: ContactLoads::default(),
             d: vec![0.0; nq],
             dv: vec![0.0; nq],
+            da: vec![0.0; if accelerations { nq } else { 0 }],
+            probes,
             rhs: vec![0.0; n_free],
             deck_rhs: vec![0.0; nq],
             grid,
@@ -341,9 +361,14 @@ impl DeckBridge {
     /// The deck nodal fields from the integrator's state: an FE model's
     /// deck DOFs, or an imported model's shapes times its modal coordinates.
     fn update_physical(&mut self) {
+        let acc = !self.da.is_empty();
         match &self.model {
             Some(m) => {
-                let (u, v) = (self.integrator.u(), self.integrator.v());
+                let (u, v, a) = (
+                    self.integrator.u(),
+                    self.integrator.v(),
+                    self.integrator.a(),
+                );
                 for q in 0..self.d.len() {
                     let f = m.deck_dof(q);
                     (self.d[q], self.dv[q]) = if f == crate::grillage::FIXED {
@@ -351,20 +376,69 @@ impl DeckBridge {
                     } else {
                         (u[f], v[f])
                     };
+                    if acc {
+                        self.da[q] = if f == crate::grillage::FIXED {
+                            0.0
+                        } else {
+                            a[f]
+                        };
+                    }
                 }
             }
             None => {
                 self.d.iter_mut().for_each(|x| *x = 0.0);
                 self.dv.iter_mut().for_each(|x| *x = 0.0);
-                let (x, xd) = (self.integrator.q(), self.integrator.qd());
+                self.da.iter_mut().for_each(|x| *x = 0.0);
+                let (x, xd, xdd) = (
+                    self.integrator.q(),
+                    self.integrator.qd(),
+                    self.integrator.qdd(),
+                );
                 for (j, shape) in self.deck_shapes.iter().enumerate() {
-                    let (q, qd) = (x[j], xd[j]);
+                    let (q, qd, qdd) = (x[j], xd[j], xdd[j]);
                     for (i, &s) in shape.iter().enumerate() {
                         self.d[i] += s * q;
                         self.dv[i] += s * qd;
                     }
+                    if acc {
+                        for (i, &s) in shape.iter().enumerate() {
+                            self.da[i] += s * qdd;
+                        }
+                    }
                 }
             }
+        }
+    }
+
+    /// The value of output point `probe` in the current state.
+    fn probe(&self, probe: &Probe) -> f64 {
+        match *probe {
+            Probe::Deck { ref at, what } => {
+                let field = match what {
+                    0 => &self.d,
+                    1 => &self.dv,
+                    _ => &self.da,
+                };
+                // Up-positive nodal fields; points are downward positive.
+                -at.sample(|q| field[q]).0
+            }
+            Probe::Girder { line, s, what } => {
+                let model = self.model.as_ref().expect("girder points need a grillage");
+                let u = self.integrator.u();
+                match what {
+                    0 => model.girder_forces(u, line, s).0,
+                    1 => model.girder_forces(u, line, s).1,
+                    _ => {
+                        // u_n of the line's nodes, linear between stations.
+                        let st = &self.grid.stations_m;
+                        let k = st.partition_point(|&x| x <= s).clamp(1, st.len() - 1) - 1;
+                        let xi = ((s - st[k]) / (st[k + 1] - st[k])).clamp(0.0, 1.0);
+                        let un = |k: usize| model.at(u, 6 * self.grid.node(line, k) + 1);
+                        (1.0 - xi) * un(k) + xi * un(k + 1)
+                    }
+                }
+            }
+            Probe::Beam { .. } => unreachable!("deck models have no beam points"),
         }
     }
 
@@ -484,6 +558,10 @@ impl CoSimSlave for DeckBridge {
             });
             out.monitor_moment_nm[j] = m;
             out.monitor_torque_nm[j] = t;
+        }
+        out.point_count = self.probes.len() as u32;
+        for (k, p) in self.probes.iter().enumerate() {
+            out.point_value[k] = self.probe(p);
         }
         match &self.model {
             Some(model) => {

@@ -12,6 +12,7 @@
 //!
 //! * [`params`] — the `[bridge]` table: model, spans, solver;
 //! * [`setup`] — the table parsed and validated; [`describe`];
+//! * [`points`] — the named output points each model reports;
 //! * [`beam`] — planar Euler–Bernoulli beam elements (Hermite cubics,
 //!   consistent mass), simply supported or continuous;
 //! * [`frame`] — the 3-D frame element (6 DOF per node, torsion, rigid offsets);
@@ -35,6 +36,7 @@ pub mod grillage;
 pub mod imported;
 pub mod modal;
 pub mod params;
+pub mod points;
 pub mod setup;
 pub mod slave;
 pub mod solver;

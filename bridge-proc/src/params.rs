@@ -124,6 +124,7 @@ impl BridgeParams {
             monitors_m,
             lane_offset_m,
             quasi_static: false,
+            points: Vec::new(),
         }
     }
 

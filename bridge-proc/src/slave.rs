@@ -88,6 +88,8 @@ pub struct BeamBridge {
     /// Free-DOF load vector and modal forces of the current inputs.
     rhs: Vec<f64>,
     modal_f: Vec<f64>,
+    /// The named output points.
+    probes: Vec<crate::points::Probe>,
 }
 
 impl BeamBridge {
@@ -114,8 +116,10 @@ impl BeamBridge {
         setup: &BridgeSetup,
         config: &BridgeConfig,
         frequencies_hz: Vec<f64>,
+        points: Vec<interfaces::PointDescription>,
     ) -> BridgeDescription {
         BridgeDescription {
+            points,
             model: "euler-bernoulli-beam".into(),
             length_m: beam.length(),
             supports_m: beam.supports_x.clone(),
@@ -139,7 +143,9 @@ impl BeamBridge {
     ) -> Result<BridgeDescription, BuildError> {
         Self::check(setup, config)?;
         let beam = BeamModel::new(&setup.params);
-        Ok(Self::description(&beam, setup, config, Vec::new()))
+        let (_, points) =
+            crate::points::beam(&config.points, beam.length()).map_err(BuildError::Invalid)?;
+        Ok(Self::description(&beam, setup, config, Vec::new(), points))
     }
 
     /// Instantiates the beam of `setup` with the monitors of `config`.
@@ -147,6 +153,9 @@ impl BeamBridge {
         Self::check(setup, config)?;
         let p = &setup.params;
         let beam = BeamModel::new(p);
+        let (probes, point_info) =
+            crate::points::beam(&config.points, beam.length()).map_err(BuildError::Invalid)?;
+        let accelerations = probes.iter().any(crate::points::Probe::needs_acceleration);
         let n = beam.n_free;
         // The quasi-static slave (the static reference of every run) needs
         // no modes: no eigen-solve.
@@ -180,8 +189,9 @@ impl BeamBridge {
                 Integrator::direct(system, alpha, beta)
             }
             BridgeSolver::Static => Integrator::quasi_static(&system).map_err(singular)?,
-        };
-        let info = Self::description(&beam, setup, config, modes.frequencies_hz());
+        }
+        .with_accelerations(accelerations);
+        let info = Self::description(&beam, setup, config, modes.frequencies_hz(), point_info);
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
@@ -191,6 +201,7 @@ impl BeamBridge {
             monitors_m: config.monitors_m.clone(),
             loads: ContactLoads::default(),
             rhs: vec![0.0; n],
+            probes,
             beam,
             modes,
         })
@@ -366,6 +377,20 @@ impl CoSimSlave for BeamBridge {
         let nr = r.len().min(MAX_MONITORS);
         out.reaction_count = nr as u32;
         out.reaction_n[..nr].copy_from_slice(&r[..nr]);
+        out.point_count = self.probes.len() as u32;
+        let a = self.integrator.a();
+        for (k, probe) in self.probes.iter().enumerate() {
+            let crate::points::Probe::Beam { x, what } = *probe else {
+                unreachable!("beam probes")
+            };
+            let field = |f: &[f64]| self.beam.locate(x).map_or(0.0, |l| l.field(f).value);
+            out.point_value[k] = match what {
+                0 => field(u),
+                1 => field(v),
+                2 => field(a),
+                _ => self.beam.moment_at(u, x),
+            };
+        }
         Ok(())
     }
 

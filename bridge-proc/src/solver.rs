@@ -195,6 +195,8 @@ pub struct Integrator {
     /// Free-DOF displacement and velocity (FE models).
     u: Vec<f64>,
     v: Vec<f64>,
+    /// Free-DOF acceleration (FE models, when asked for).
+    a: Vec<f64>,
     /// Per-step scratch: three free-DOF work vectors.
     work: [Vec<f64>; 3],
 }
@@ -215,6 +217,7 @@ impl Integrator {
             checkpoint: Checkpoint::default(),
             u: vec![0.0; n_free],
             v: vec![0.0; n_free],
+            a: Vec::new(),
             work: [vec![0.0; n_free], vec![0.0; n_free], vec![0.0; n_free]],
         }
     }
@@ -293,6 +296,18 @@ impl Integrator {
         Ok(Self::with_core(Core::Static { llt }, system.n, system.n, 0))
     }
 
+    /// Also keeps the free-DOF accelerations ([`Integrator::a`]) of an FE
+    /// model (modal: `Φ q̈`; the quasi-static correction carries none).
+    #[must_use]
+    pub fn with_accelerations(mut self, on: bool) -> Self {
+        self.a = if on {
+            vec![0.0; self.u.len()]
+        } else {
+            Vec::new()
+        };
+        self
+    }
+
     /// Whether the state is modal coordinates.
     #[must_use]
     pub fn is_modal(&self) -> bool {
@@ -351,6 +366,19 @@ impl Integrator {
     #[must_use]
     pub fn v(&self) -> &[f64] {
         &self.v
+    }
+
+    /// Free-DOF acceleration of an FE model (empty unless
+    /// [`Integrator::with_accelerations`]).
+    #[must_use]
+    pub fn a(&self) -> &[f64] {
+        &self.a
+    }
+
+    /// Modal accelerations (modal) or free-DOF accelerations (direct).
+    #[must_use]
+    pub fn qdd(&self) -> &[f64] {
+        &self.state.xdd
     }
 
     /// At rest at `start` (enter initialization mode).
@@ -535,10 +563,21 @@ impl Integrator {
                         self.v[i] += self.state.corr_rate[i];
                     }
                 }
+                if !self.a.is_empty() {
+                    for i in 0..n {
+                        let row = fe.phi.row(i);
+                        self.a[i] = (0..self.state.xdd.len())
+                            .map(|j| row[j] * self.state.xdd[j])
+                            .sum();
+                    }
+                }
             }
             _ => {
                 self.u.copy_from_slice(&self.state.x);
                 self.v.copy_from_slice(&self.state.xd);
+                if !self.a.is_empty() {
+                    self.a.copy_from_slice(&self.state.xdd);
+                }
             }
         }
     }

@@ -56,6 +56,29 @@ pub struct VehicleConfig {
     pub lane_offset_m: f64,
 }
 
+/// A named response point the bridge reports every step (`[[output.points]]`).
+///
+/// Which `quantity` names a bridge model supports, with their units and
+/// signs, is the bridge partition's to say (its description lists the points
+/// it accepted, [`crate::BridgeDescription::points`]); errors about a point
+/// name the key `output.points[i].<field>`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputPoint {
+    /// Name (a column of history.csv, e.g. `L1`).
+    pub name: String,
+    /// Station along the reference line, m from the left end.
+    pub station_m: f64,
+    /// Lateral offset from the reference line, m (positive left).
+    #[serde(default)]
+    pub offset_m: f64,
+    /// Surface of a plate or shell model: `top`, `bottom` or `mid` (default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub surface: Option<String>,
+    /// The response, e.g. `deflection`, `moment`, `acceleration`.
+    pub quantity: String,
+}
+
 /// What the bridge slave is built from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BridgeConfig {
@@ -78,6 +101,10 @@ pub struct BridgeConfig {
     /// factor) instead of integrating the dynamics.
     #[serde(default)]
     pub quasi_static: bool,
+    /// Named response points reported every step, in the order of
+    /// [`crate::DeckResponse::point_value`] (at most [`crate::MAX_POINTS`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<OutputPoint>,
 }
 
 impl VehicleConfig {

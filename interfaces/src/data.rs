@@ -22,6 +22,8 @@ const _: () = assert!(
 );
 /// Capacity of monitored bridge response points (and of support-line reactions).
 pub const MAX_MONITORS: usize = 16;
+/// Capacity of named output points ([`crate::config::OutputPoint`]).
+pub const MAX_POINTS: usize = 32;
 
 /// Interface data with a fixed capacity and a valid prefix.
 pub trait InterfaceData: Copy {
@@ -153,11 +155,14 @@ pub struct DeckResponse {
     pub monitor_torque_nm: [f64; MAX_MONITORS],
     /// Number of valid entries in `reaction_n`.
     pub reaction_count: u32,
-    /// Padding; always zero.
-    pub reserved: u32,
+    /// Number of valid entries in `point_value`.
+    pub point_count: u32,
     /// Vertical reaction of each support line (sum over its bearings), N,
     /// upward positive: the elastic bearing forces `K_rf u`.
     pub reaction_n: [f64; MAX_MONITORS],
+    /// The value of each named output point, in the configuration's order
+    /// (units and signs in the bridge's description).
+    pub point_value: [f64; MAX_POINTS],
 }
 
 impl Default for DeckResponse {
@@ -172,8 +177,9 @@ impl Default for DeckResponse {
             monitor_moment_nm: [0.0; MAX_MONITORS],
             monitor_torque_nm: [0.0; MAX_MONITORS],
             reaction_count: 0,
-            reserved: 0,
+            point_count: 0,
             reaction_n: [0.0; MAX_MONITORS],
+            point_value: [0.0; MAX_POINTS],
         }
     }
 }
@@ -192,8 +198,10 @@ impl InterfaceData for DeckResponse {
         self.monitor_torque_nm[..m].copy_from_slice(&src.monitor_torque_nm[..m]);
         let r = (src.reaction_count as usize).min(MAX_MONITORS);
         self.reaction_count = src.reaction_count;
-        self.reserved = 0;
         self.reaction_n[..r].copy_from_slice(&src.reaction_n[..r]);
+        let p = (src.point_count as usize).min(MAX_POINTS);
+        self.point_count = src.point_count;
+        self.point_value[..p].copy_from_slice(&src.point_value[..p]);
     }
 }
 
@@ -227,7 +235,11 @@ mod tests {
         );
         assert_eq!(
             std::mem::size_of::<DeckResponse>(),
-            16 + 2 * MAX_CONTACTS * 8 + 3 * MAX_MONITORS * 8 + 8 + MAX_MONITORS * 8
+            16 + 2 * MAX_CONTACTS * 8
+                + 3 * MAX_MONITORS * 8
+                + 8
+                + MAX_MONITORS * 8
+                + MAX_POINTS * 8
         );
     }
 

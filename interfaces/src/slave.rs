@@ -257,6 +257,11 @@ pub struct BridgeDescription {
     /// (`None`: the model has no width, e.g. a planar beam).
     #[serde(default)]
     pub deck_width_m: Option<f64>,
+    /// The named output points the bridge reports (those of its
+    /// configuration, with their units), in the order of
+    /// [`DeckResponse::point_value`].
+    #[serde(default)]
+    pub points: Vec<PointDescription>,
     /// Length of the vehicle's path on the deck along the configured lane, m
     /// (`length_m` on a straight deck; `length_m (R − y)/R` on a lane at
     /// offset `y` of a deck with radius `R`).
@@ -265,6 +270,20 @@ pub struct BridgeDescription {
     /// The partition's tables as it understood them (defaults filled in).
     #[serde(default, skip_serializing_if = "Tables::is_empty")]
     pub tables: Tables,
+}
+
+/// One named output point as the bridge reports it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PointDescription {
+    /// Name.
+    pub name: String,
+    /// Quantity.
+    pub quantity: String,
+    /// Unit suffix of its history.csv column (e.g. `m`, `Nm`, `mps2`; empty
+    /// for a strain).
+    pub unit: String,
+    /// The sign convention, in words (e.g. `downward positive`).
+    pub sign: String,
 }
 
 /// Why a slave could not be instantiated, as it crosses a process boundary:

@@ -68,6 +68,15 @@ fn dense_shape(
 pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
     let started = Instant::now();
     let plan = RunPlan::new(s);
+    if !s.output.points.is_empty() {
+        return Err(RunError::Transport(TransportError::Build {
+            role: "bridge",
+            failure: BuildFailure {
+                message: "--monolithic reports the headline monitor only; remove [[output.points]] (run partitioned for them)".into(),
+                errors: Vec::new(),
+            },
+        }));
+    }
     // The partitions decide whether their model exposes the equations: the
     // planar beam and the built-in (linear) vehicles do.
     let bridge = BeamBridge::new(&plan.bridge).map_err(|e| {

@@ -1,6 +1,6 @@
 //! Observers receive every accepted step (libcosim style); the history is one.
 
-use interfaces::{DeckResponse, MAX_MONITORS};
+use interfaces::{DeckResponse, MAX_MONITORS, MAX_POINTS};
 use serde::Serialize;
 
 /// Every monitored bridge response of one step (all girders of a 3-D model).
@@ -22,6 +22,11 @@ pub struct MonitorSample {
     /// Upward reaction per support line, N.
     #[serde(skip)]
     pub reaction_n: [f64; MAX_MONITORS],
+    /// Valid named output points.
+    pub points: usize,
+    /// Value per named output point (units in the bridge's description).
+    #[serde(skip)]
+    pub point_value: [f64; MAX_POINTS],
 }
 
 impl Default for MonitorSample {
@@ -33,6 +38,8 @@ impl Default for MonitorSample {
             torque_nm: [0.0; MAX_MONITORS],
             reactions: 0,
             reaction_n: [0.0; MAX_MONITORS],
+            points: 0,
+            point_value: [0.0; MAX_POINTS],
         }
     }
 }
@@ -52,6 +59,9 @@ impl MonitorSample {
         s.moment_nm[..n].copy_from_slice(&deck.monitor_moment_nm[..n]);
         s.torque_nm[..n].copy_from_slice(&deck.monitor_torque_nm[..n]);
         s.reaction_n[..r].copy_from_slice(&deck.reaction_n[..r]);
+        let p = (deck.point_count as usize).min(MAX_POINTS);
+        s.points = p;
+        s.point_value[..p].copy_from_slice(&deck.point_value[..p]);
         s
     }
 }

@@ -84,6 +84,9 @@ pub struct Summary {
     pub girders: Vec<GirderResult>,
     /// Peak upward reaction of each support line: (dynamic, static), N.
     pub max_reactions_n: Vec<(f64, f64)>,
+    /// Named output points: extremes and impact factors.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<PointResult>,
     /// Accepted steps.
     pub steps: u64,
     /// Time step, s.
@@ -129,6 +132,7 @@ impl Summary {
             output_girder: (!offsets.is_empty()).then_some(c.headline),
             girders: girder_results(records, &c.stat, &offsets),
             max_reactions_n: max_reactions(records, &c.stat),
+            points: point_results(records, &c.stat, &c.outcome.bridge.points),
             steps: records.len().saturating_sub(1) as u64,
             time_step_s: c.plan.step.as_seconds(),
             simulated_time_s: records.last().map_or(0.0, |r| r.t),
@@ -161,6 +165,7 @@ pub fn write_run(
         c.outcome.bridge.line_offsets_m.len(),
         &c.outcome.tyre_forces,
         &c.outcome.vehicle.monitors,
+        &c.outcome.bridge.points,
     )
     .map_err(|e| (hp.clone(), e))?;
     if diagnostics {
@@ -171,6 +176,91 @@ pub fn write_run(
     let sp = out.join("summary.json");
     write_summary(&sp, summary).map_err(|e| (sp.clone(), e))?;
     Ok(())
+}
+
+/// One named output point's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointResult {
+    /// Point name.
+    pub name: String,
+    /// Quantity.
+    pub quantity: String,
+    /// Unit (history.csv suffix; empty for a strain).
+    pub unit: String,
+    /// Sign convention.
+    pub sign: String,
+    /// The dynamic extreme in the direction of the static one (signed).
+    pub max_dynamic: f64,
+    /// The static extreme (signed; the largest |value| of the static reference).
+    pub max_static: f64,
+    /// `max_dynamic / max_static − 1` (NaN → null where the static response is 0,
+    /// e.g. accelerations).
+    pub impact_factor: f64,
+    /// The largest |dynamic value|.
+    pub max_abs_dynamic: f64,
+}
+
+/// Per named point: dynamic and static extremes and the impact factor. The
+/// extremes are taken in the direction of the static response's extreme, so
+/// that a hogging or compressive response gets its IM like a sagging one.
+#[must_use]
+pub fn point_results(
+    records: &[StepRecord],
+    stat: &[MonitorSample],
+    points: &[interfaces::PointDescription],
+) -> Vec<PointResult> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let st = stat.iter().map(|s| s.point_value[k]).fold(0.0f64, |a, b| {
+                if b.abs() > a.abs() {
+                    b
+                } else {
+                    a
+                }
+            });
+            let sign = if st < 0.0 { -1.0 } else { 1.0 };
+            let dyn_ext = records
+                .iter()
+                .map(|r| sign * r.monitors.point_value[k])
+                .fold(f64::NEG_INFINITY, f64::max)
+                * sign;
+            PointResult {
+                name: p.name.clone(),
+                quantity: p.quantity.clone(),
+                unit: p.unit.clone(),
+                sign: p.sign.clone(),
+                max_dynamic: dyn_ext,
+                max_static: st,
+                impact_factor: if st != 0.0 {
+                    dyn_ext / st - 1.0
+                } else {
+                    f64::NAN
+                },
+                max_abs_dynamic: records
+                    .iter()
+                    .fold(0.0f64, |a, r| a.max(r.monitors.point_value[k].abs())),
+            }
+        })
+        .collect()
+}
+
+/// The history.csv column of a point: `<name>_<quantity>[_<unit>]`, and
+/// with `static_` before the quantity for the static reference.
+#[must_use]
+pub fn point_column(p: &interfaces::PointDescription, static_ref: bool) -> String {
+    let unit = if p.unit.is_empty() {
+        String::new()
+    } else {
+        format!("_{}", p.unit)
+    };
+    format!(
+        "{}_{}{}{unit}",
+        p.name,
+        if static_ref { "static_" } else { "" },
+        p.quantity
+    )
 }
 
 /// One girder's result (3-D bridges).
@@ -261,6 +351,7 @@ pub fn write_history(
     girders: usize,
     tyres: &[Vec<f64>],
     vehicle_monitors: &[String],
+    points: &[interfaces::PointDescription],
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     let body: Vec<_> = BODY_COLUMNS
@@ -303,6 +394,10 @@ pub fn write_history(
         }
     }
     header.extend((0..n_react).map(|j| format!("reaction{j}_N")));
+    for p in points {
+        header.push(point_column(p, false));
+        header.push(point_column(p, true));
+    }
     writeln!(w, "{}", header.join(","))?;
     // `{}` on f64 prints the shortest text that reads back to the same bits.
     let num = |v: f64| format!("{v}");
@@ -336,6 +431,10 @@ pub fn write_history(
             ]);
         }
         row.extend((0..n_react).map(|j| num(m.reaction_n[j])));
+        for k in 0..points.len() {
+            row.push(num(m.point_value[k]));
+            row.push(opt(st.map(|s| s.point_value[k])));
+        }
         debug_assert_eq!(row.len(), header.len(), "history.csv row {i} is ragged");
         writeln!(w, "{}", row.join(","))?;
     }

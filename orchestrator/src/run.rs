@@ -73,6 +73,7 @@ impl RunPlan {
                 monitors_m: vec![s.output_point_m()],
                 lane_offset_m: s.run.lane_offset_m,
                 quasi_static: false,
+                points: s.output.points.clone(),
             },
             step,
             steps,

@@ -113,6 +113,12 @@ pub struct OutputParams {
     /// and history.csv anyway.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub girder: Option<usize>,
+    /// Named response points (`[[output.points]]`: `name`, `station_m`,
+    /// `offset_m`, `surface`, `quantity`), reported every step with their
+    /// dynamic and static peaks and impact factors; the quantities a bridge
+    /// model offers are listed in `bridge_proc::points`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<interfaces::OutputPoint>,
 }
 
 /// The tables a scenario file may have.
@@ -282,6 +288,7 @@ impl Scenario {
             monitors_m: Vec::new(),
             lane_offset_m: run.lane_offset_m,
             quasi_static: false,
+            points: output.points.clone(),
         };
         let mut partition_error = None;
         let mut take = |role: &'static str, f: BuildFailure, errors: &mut Vec<ParamError>| {

@@ -276,3 +276,93 @@ fn on_a_curved_deck_the_run_lasts_until_the_vehicle_has_left_its_lane() {
         );
     }
 }
+
+#[test]
+fn named_output_points_report_what_their_names_say() {
+    // Quickstart beam (EI = 5e10 N·m², L = 30 m) under the quarter car,
+    // without the static correction so that the Newmark identity below holds
+    // for the whole response.
+    let dir = std::env::temp_dir().join(format!("vbi-points-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(vbi_tests::scenario_path("quickstart.toml")).unwrap();
+    let path = dir.join("points.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "{text}\n[[output.points]]\nname = \"mid\"\nstation_m = 15.0\nquantity = \"deflection\"\n\
+             [[output.points]]\nname = \"mid\"\nstation_m = 15.0\nquantity = \"moment\"\n\
+             [[output.points]]\nname = \"mid\"\nstation_m = 15.0\nquantity = \"acceleration\"\n\
+             [[output.points]]\nname = \"quarter\"\nstation_m = 7.5\nquantity = \"deflection\"\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = Command::new(bin("vbi"))
+        .arg("run")
+        .arg(&path)
+        .args([
+            "--transport",
+            "inproc",
+            "--set",
+            "bridge.static_correction=false",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let h = Csv::read(&out.join("history.csv"));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let get = |k: &str| {
+        h.col(k)
+            .unwrap_or_else(|| panic!("no column {k}: {:?}", h.header))
+    };
+    // The midspan points are the headline monitor.
+    assert_eq!(get("mid_deflection_m"), get("deflection_m"));
+    assert_eq!(get("mid_moment_Nm"), get("moment_Nm"));
+    assert_eq!(get("mid_static_deflection_m"), get("static_deflection_m"));
+    let pts = s["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 4);
+    assert_eq!(pts[0]["impact_factor"], s["impact_factor"]);
+    // The quarter-point static peak: the maximum of the deflection influence
+    // line at x = L/4, w = P x b (L² − x² − b²) / 6 L EI for a load at b from
+    // the far support, largest at b² = (L² − x²)/3 (Hermite elements are
+    // exact at the nodes; the load positions are 2.5 cm apart).
+    let (p, l, ei) = (20_000.0 * 9.81, 30.0f64, 5.0e10);
+    let x = l / 4.0;
+    let b = ((l * l - x * x) / 3.0).sqrt();
+    let exact = p * x * b * (l * l - x * x - b * b) / (6.0 * l * ei);
+    let quarter = pts[3]["max_static"].as_f64().unwrap();
+    assert!((quarter / exact - 1.0).abs() < 1e-6, "{quarter} vs {exact}");
+    // Acceleration: Newmark's identity (u⁺ − 2u + u⁻)/Δt² = (a⁺ + 2a + a⁻)/4.
+    let (w, acc) = (get("mid_deflection_m"), get("mid_acceleration_mps2"));
+    let dt = s["time_step_s"].as_f64().unwrap();
+    let peak = acc.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut worst = 0.0f64;
+    for k in 2..w.len() - 1 {
+        let lhs = (w[k + 1] - 2.0 * w[k] + w[k - 1]) / (dt * dt);
+        let rhs = (acc[k + 1] + 2.0 * acc[k] + acc[k - 1]) / 4.0;
+        worst = worst.max((lhs - rhs).abs());
+    }
+    println!("points: quarter-point static peak {quarter:.6e} m (closed form {exact:.6e}); Newmark acceleration identity {:.1e} of the peak {peak:.3} m/s²", worst / peak);
+    assert!(worst <= 1e-6 * peak, "{worst:e} vs {peak:e}");
+    assert!(pts[2]["impact_factor"].is_null(), "no static acceleration");
+    // Bad points are refused naming the key.
+    let o = Command::new(bin("vbi"))
+        .arg("check")
+        .arg(&path)
+        .args([
+            "--set",
+            "output.points=[{ name = \"x\", station_m = 40.0, quantity = \"torque\" }]",
+        ])
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        e.contains("output.points[0].station_m") && e.contains("output.points[0].quantity"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,0 +1,265 @@
+//! Named output points (`[[output.points]]`, [`interfaces::OutputPoint`]) of
+//! the bridge models: what each model can report where, with units and
+//! signs, checked at instantiation (errors name `output.points[i].…`).
+//!
+//! | model | quantity | unit | sign |
+//! |---|---|---|---|
+//! | every model | `deflection` | m | downward positive |
+//! | | `velocity` | m/s | downward positive |
+//! | | `acceleration` | m/s² | downward positive (the modal part: the quasi-static correction of truncated modes carries none) |
+//! | beam | `moment` | N·m | sagging positive |
+//! | grillage (on a girder line) | `moment`, `torque` | N·m | sagging; right-hand about the direction of travel |
+//! | grillage (on a girder line) | `lateral_deflection` | m | positive left |
+
+use interfaces::{OutputPoint, ParamError, PointDescription, MAX_POINTS};
+
+use crate::deck::{DeckGrid, DeckPoint};
+
+/// What a point evaluates, resolved at instantiation.
+#[derive(Clone, Debug)]
+pub enum Probe {
+    /// A beam field at x: which (0 deflection, 1 velocity, 2 acceleration, 3 moment).
+    Beam {
+        /// Station, m.
+        x: f64,
+        /// Field.
+        what: u8,
+    },
+    /// A deck-grid field (0 deflection, 1 velocity, 2 acceleration) at a point.
+    Deck {
+        /// Interpolation weights (of the up-positive `w`).
+        at: Box<DeckPoint>,
+        /// Field.
+        what: u8,
+    },
+    /// A girder-line quantity (0 moment, 1 torque, 2 lateral deflection).
+    Girder {
+        /// Girder line.
+        line: usize,
+        /// Station, m.
+        s: f64,
+        /// Quantity.
+        what: u8,
+    },
+}
+
+impl Probe {
+    /// Whether the point needs accelerations.
+    #[must_use]
+    pub fn needs_acceleration(&self) -> bool {
+        matches!(
+            self,
+            Probe::Beam { what: 2, .. } | Probe::Deck { what: 2, .. }
+        )
+    }
+}
+
+fn describe(p: &OutputPoint, unit: &str, sign: &str) -> PointDescription {
+    PointDescription {
+        name: p.name.clone(),
+        quantity: p.quantity.clone(),
+        unit: unit.into(),
+        sign: sign.into(),
+    }
+}
+
+const FIELDS: [(&str, &str); 3] = [
+    ("deflection", "m"),
+    ("velocity", "mps"),
+    ("acceleration", "mps2"),
+];
+
+/// Common checks: count, names, surface, station. Returns the errors.
+fn common(points: &[OutputPoint], length_m: f64) -> Vec<ParamError> {
+    let mut e = Vec::new();
+    if points.len() > MAX_POINTS {
+        e.push(ParamError {
+            key: "output.points".into(),
+            value: format!("{} points", points.len()),
+            allowed: format!("at most {MAX_POINTS}"),
+        });
+    }
+    for (i, p) in points.iter().enumerate() {
+        let ok_name = !p.name.is_empty()
+            && p.name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok_name {
+            e.push(ParamError {
+                key: format!("output.points[{i}].name"),
+                value: format!("{:?}", p.name),
+                allowed: "letters, digits, `_` or `-` (it names history.csv columns)".into(),
+            });
+        }
+        if points[..i]
+            .iter()
+            .any(|q| q.name == p.name && q.quantity == p.quantity)
+        {
+            e.push(ParamError {
+                key: format!("output.points[{i}]"),
+                value: format!("{} {}", p.name, p.quantity),
+                allowed: "each name and quantity once".into(),
+            });
+        }
+        if p.surface.is_some() {
+            e.push(ParamError {
+                key: format!("output.points[{i}].surface"),
+                value: format!("{:?}", p.surface.as_deref().unwrap_or_default()),
+                allowed: "only plate and shell models have surfaces".into(),
+            });
+        }
+        if !(p.station_m.is_finite() && (0.0..=length_m).contains(&p.station_m)) {
+            e.push(ParamError {
+                key: format!("output.points[{i}].station_m"),
+                value: interfaces::validation::number(p.station_m),
+                allowed: format!(
+                    "must be in [0, {}] (m along the deck)",
+                    interfaces::validation::number(length_m)
+                ),
+            });
+        }
+    }
+    e
+}
+
+/// Resolves the points of a planar beam of length `length_m`.
+pub fn beam(
+    points: &[OutputPoint],
+    length_m: f64,
+) -> Result<(Vec<Probe>, Vec<PointDescription>), Vec<ParamError>> {
+    let mut e = common(points, length_m);
+    let mut probes = Vec::new();
+    let mut desc = Vec::new();
+    for (i, p) in points.iter().enumerate() {
+        if p.offset_m != 0.0 {
+            e.push(ParamError {
+                key: format!("output.points[{i}].offset_m"),
+                value: interfaces::validation::number(p.offset_m),
+                allowed: "a planar beam has no lateral offset: 0".into(),
+            });
+        }
+        let found = FIELDS
+            .iter()
+            .position(|(q, _)| *q == p.quantity)
+            .map(|k| (k as u8, FIELDS[k].1, "downward positive"))
+            .or((p.quantity == "moment").then_some((3, "Nm", "sagging positive")));
+        match found {
+            Some((what, unit, sign)) => {
+                probes.push(Probe::Beam {
+                    x: p.station_m,
+                    what,
+                });
+                desc.push(describe(p, unit, sign));
+            }
+            None => e.push(ParamError {
+                key: format!("output.points[{i}].quantity"),
+                value: format!("{:?}", p.quantity),
+                allowed: "a beam reports deflection, velocity, acceleration, moment".into(),
+            }),
+        }
+    }
+    if e.is_empty() {
+        Ok((probes, desc))
+    } else {
+        Err(e)
+    }
+}
+
+/// Resolves the points of a deck model: its grid, deck width (None: no
+/// limit) and whether it has girder members (a vbi-built grillage).
+pub fn deck(
+    points: &[OutputPoint],
+    grid: &DeckGrid,
+    deck_width_m: Option<f64>,
+    girders: bool,
+) -> Result<(Vec<Probe>, Vec<PointDescription>), Vec<ParamError>> {
+    let mut e = common(points, grid.length_m());
+    let mut probes = Vec::new();
+    let mut desc = Vec::new();
+    for (i, p) in points.iter().enumerate() {
+        if let Some(w) = deck_width_m {
+            if p.offset_m.abs() > w / 2.0 {
+                e.push(ParamError {
+                    key: format!("output.points[{i}].offset_m"),
+                    value: interfaces::validation::number(p.offset_m),
+                    allowed: format!("must be within ±{} (m, half the deck width)", w / 2.0),
+                });
+                continue;
+            }
+        }
+        if let Some(k) = FIELDS.iter().position(|(q, _)| *q == p.quantity) {
+            match grid.locate(p.station_m, p.offset_m) {
+                Some(at) => {
+                    probes.push(Probe::Deck {
+                        at: Box::new(at),
+                        what: k as u8,
+                    });
+                    desc.push(describe(p, FIELDS[k].1, "downward positive"));
+                }
+                None => e.push(ParamError {
+                    key: format!("output.points[{i}].station_m"),
+                    value: interfaces::validation::number(p.station_m),
+                    allowed: "off the deck".into(),
+                }),
+            }
+            continue;
+        }
+        let girder = [
+            ("moment", "Nm", "sagging positive"),
+            ("torque", "Nm", "right-hand about the direction of travel"),
+            ("lateral_deflection", "m", "positive left"),
+        ]
+        .iter()
+        .position(|(q, _, _)| *q == p.quantity);
+        match girder {
+            Some(k) if girders => {
+                match grid
+                    .offsets_m
+                    .iter()
+                    .position(|&y| (y - p.offset_m).abs() <= 1e-3)
+                {
+                    Some(line) => {
+                        probes.push(Probe::Girder {
+                            line,
+                            s: p.station_m,
+                            what: k as u8,
+                        });
+                        let (_, unit, sign) = [
+                            ("moment", "Nm", "sagging positive"),
+                            ("torque", "Nm", "right-hand about the direction of travel"),
+                            ("lateral_deflection", "m", "positive left"),
+                        ][k];
+                        desc.push(describe(p, unit, sign));
+                    }
+                    None => e.push(ParamError {
+                        key: format!("output.points[{i}].offset_m"),
+                        value: interfaces::validation::number(p.offset_m),
+                        allowed: format!(
+                            "`{}` is a girder quantity: the offset of a girder line ({})",
+                            p.quantity,
+                            grid.offsets_m
+                                .iter()
+                                .map(|y| format!("{y}"))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    }),
+                }
+            }
+            _ => e.push(ParamError {
+                key: format!("output.points[{i}].quantity"),
+                value: format!("{:?}", p.quantity),
+                allowed: if girders {
+                    "a grillage reports deflection, velocity, acceleration; on a girder line moment, torque, lateral_deflection".into()
+                } else {
+                    "an imported modal model reports deflection, velocity, acceleration".into()
+                },
+            }),
+        }
+    }
+    if e.is_empty() {
+        Ok((probes, desc))
+    } else {
+        Err(e)
+    }
+}
