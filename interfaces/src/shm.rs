@@ -14,7 +14,16 @@
 //! 3. serves [`Request`]s until [`Op::Terminate`], replying to each with one
 //!    [`Reply`];
 //! 4. keeps reading stdin: end-of-file means the orchestrator is gone, and the
-//!    process exits on its own (parent-death detection without signals).
+//!    process exits on its own (parent-death detection without signals);
+//! 5. after `Terminate`, waits for **another configuration line** on stdin
+//!    and repeats 2–4 on the same ports (*re-instantiation*: a sweep keeps one
+//!    process pair per worker and reuses it for every run instead of
+//!    spawning new processes). A failed re-instantiation prints `FAILED …`
+//!    and the process waits for the next line; end-of-file ends it.
+//!
+//! Started with `--echo`, it serves a raw `u64` ping-pong on the services
+//! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
+//! round trip `vbi bench` compares the coupling exchange with.
 //!
 //! Started with `--describe` instead, it reads the configuration, prints one
 //! line `DESCRIPTION <description-json>` (what it would say after
@@ -28,9 +37,13 @@
 //! `vbi/ID/R/request` (orchestrator → slave, payload [`Request<I>`]),
 //! `vbi/ID/R/reply` (slave → orchestrator, payload [`Reply<O>`]), and the event
 //! services `vbi/ID/R/request-event`, `vbi/ID/R/reply-event`, notified after each
-//! send. The receiver spins briefly on its subscriber (a coupling exchange is a
-//! few µs) and then blocks on the event listener, so idle processes do not burn
-//! a core. Each run uses its own iceoryx2 prefix and root directory
+//! send. The receiver first polls its subscriber for a bounded budget
+//! ([`WaitPolicy`]: by default up to 200 µs, yielding the core between polls,
+//! shortened after the peer was repeatedly slow and suspended for a while
+//! when a yield shows the core is contended), then blocks on the event
+//! listener (woken by the sender's notification), so idle processes do not
+//! burn a core and a loaded machine is not handed whole time slices by
+//! spinning waiters. Each run uses its own iceoryx2 prefix and root directory
 //! ([`iceoryx_config`]), so runs side by side never see each other.
 //!
 //! Payloads are fixed-size `#[repr(C)]` structs ([`Request`], [`Reply`]) written
@@ -65,7 +78,7 @@ use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -303,23 +316,152 @@ fn service_name(run_id: &str, role: &str, kind: &str) -> Result<ServiceName, Shm
     ServiceName::new(&format!("vbi/{run_id}/{role}/{kind}")).map_err(iox("service name"))
 }
 
-/// How a receiver waits: spin on the subscriber for `spin`, then block on the
-/// event listener in slices of `slice` (calling a liveness check between slices).
+/// How a receiver waits for a message.
+///
+/// It polls its subscriber for at most `spin_max`, then blocks on the
+/// iceoryx2 event listener in slices of `slice`, checking the peer's liveness
+/// between slices (the sender always notifies, so a blocked receiver wakes at
+/// once). Between polls it either yields the core ([`SpinKind::Yield`], the
+/// default) or spins in place ([`SpinKind::Pure`]).
+///
+/// The spin adapts. One yield that takes longer than `contention` (another
+/// program's task got the core: a loaded machine) switches the receiver to
+/// blocking at once for 200 ms — doubled, up to 3 s, while contention is found
+/// again at the next probe. Two spins in a row that end without a message (a
+/// peer slower than `spin_max`) switch it to blocking for the next 16, 32, …
+/// 1024 waits. So on a loaded machine the waiters block (being sleepers, they
+/// preempt the CPU-bound neighbours when woken), and on an idle one they spin.
+///
+/// Why yield on an idle machine: the orchestrator and its two slaves are three
+/// processes; on two cores a pure spin keeps one of them off the CPU until the
+/// scheduler's tick (shm/inproc 3–8× on `quickstart.toml`, measured), and a
+/// blocked wait costs 20–40 µs on a virtual machine whose idle vCPU halts
+/// (firecracker with guest halt-polling off: 4.6–8×); yielding rotates the
+/// three on two cores in about a microsecond (1.7×). Why not yield blindly:
+/// with a CPU-bound neighbour on each core a yielding waiter hands it a whole
+/// time slice per message (14.5× before this policy) — the contention test
+/// catches exactly that.
 #[derive(Clone, Copy, Debug)]
 pub struct WaitPolicy {
-    /// Busy-poll time before blocking.
-    pub spin: Duration,
+    /// Longest spin before blocking; zero: always block.
+    pub spin_max: Duration,
+    /// What the receiver does between polls.
+    pub spin: SpinKind,
+    /// A yield longer than this means another program ran: stop spinning.
+    pub contention: Duration,
     /// Blocking slice between liveness checks.
     pub slice: Duration,
+}
+
+/// What a spinning receiver does between polls ([`WaitPolicy`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SpinKind {
+    /// `sched_yield`: lets the other processes of the run use this core.
+    #[default]
+    Yield,
+    /// A pause instruction: for machines with a core for every process.
+    Pure,
+}
+
+impl WaitPolicy {
+    /// Never spin: block on the event at once (a receiver that should leave
+    /// its core to others).
+    #[must_use]
+    pub fn blocking() -> Self {
+        Self {
+            spin_max: Duration::ZERO,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for WaitPolicy {
     fn default() -> Self {
         Self {
-            spin: Duration::from_micros(200),
+            spin_max: Duration::from_micros(200),
+            spin: SpinKind::Yield,
+            contention: Duration::from_micros(100),
             slice: Duration::from_millis(20),
         }
     }
+}
+
+/// The adaptive spin of one receiver ([`WaitPolicy`]).
+#[derive(Clone, Copy, Debug, Default)]
+struct SpinBudget {
+    /// Consecutive waits whose spin ended without a message.
+    misses: u32,
+    /// Blocked waits left before the next probe (slow peer).
+    skip: u32,
+    /// Length of the current back-off, waits.
+    backoff: u32,
+    /// Another program held the core: block until then.
+    loaded_until: Option<Instant>,
+    /// Length of the current loaded window.
+    loaded_for: Duration,
+    /// Waits that ended in the spin / after blocking / spins ended by
+    /// contention (for `vbi bench`).
+    spun: u64,
+    blocked: u64,
+    contended: u64,
+}
+
+impl SpinBudget {
+    /// First loaded window; doubled while contention is found again right
+    /// after a window, up to [`SpinBudget::LOADED_MAX`].
+    const LOADED_MIN: Duration = Duration::from_millis(200);
+    const LOADED_MAX: Duration = Duration::from_secs(3);
+
+    fn budget(&mut self, cap: Duration, now: Instant) -> Duration {
+        if let Some(until) = self.loaded_until {
+            if now < until {
+                return Duration::ZERO;
+            }
+            self.loaded_until = None;
+        }
+        if self.skip > 0 {
+            self.skip -= 1;
+            Duration::ZERO
+        } else {
+            cap
+        }
+    }
+
+    fn record(&mut self, spun: bool, spin_for: Duration, contended: bool) {
+        if spun {
+            self.spun += 1;
+            self.misses = 0;
+            self.backoff = 0;
+            self.loaded_for = Duration::ZERO;
+            return;
+        }
+        self.blocked += 1;
+        if contended {
+            // Sticky: a successful spin between two contended ones would
+            // otherwise hand a neighbour a time slice every few messages.
+            self.contended += 1;
+            self.loaded_for = (self.loaded_for * 2).clamp(Self::LOADED_MIN, Self::LOADED_MAX);
+            self.loaded_until = Some(Instant::now() + self.loaded_for);
+        } else if !spin_for.is_zero() {
+            self.misses += 1;
+            if self.misses >= 2 {
+                self.backoff = (self.backoff * 2).clamp(16, 1024);
+                self.skip = self.backoff;
+                self.misses = 0;
+            }
+        }
+    }
+}
+
+/// How the waits of an endpoint ended, since it was opened.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WaitCounts {
+    /// Messages found while spinning.
+    pub spun: u64,
+    /// Messages that needed a blocking wait (a wake-up through the event).
+    pub blocked: u64,
+    /// Spins ended because another program held the core.
+    pub contended: u64,
 }
 
 /// One direction pair of ports: publish `S`, subscribe `R`, with their events.
@@ -332,6 +474,7 @@ pub struct Endpoint<
     notifier: Notifier<ipc::Service>,
     listener: Listener<ipc::Service>,
     policy: WaitPolicy,
+    spin: std::cell::Cell<SpinBudget>,
 }
 
 impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::Debug + 'static>
@@ -394,6 +537,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
             notifier: tx_ev.notifier_builder().create().map_err(iox("notifier"))?,
             listener: rx_ev.listener_builder().create().map_err(iox("listener"))?,
             policy,
+            spin: std::cell::Cell::new(SpinBudget::default()),
         })
     }
 
@@ -412,9 +556,32 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         Ok(())
     }
 
+    /// Sets the wait policy (e.g. [`WaitPolicy::blocking`] for a receiver
+    /// whose core another process needs).
+    pub fn set_policy(&mut self, policy: WaitPolicy) {
+        self.policy = policy;
+    }
+
+    /// The wait policy.
+    #[must_use]
+    pub fn policy(&self) -> WaitPolicy {
+        self.policy
+    }
+
+    /// How the waits of this endpoint ended so far.
+    #[must_use]
+    pub fn wait_counts(&self) -> WaitCounts {
+        let s = self.spin.get();
+        WaitCounts {
+            spun: s.spun,
+            blocked: s.blocked,
+            contended: s.contended,
+        }
+    }
+
     /// Waits for the next message and hands it to `read` in place. `alive` is
     /// called between blocking slices and may abort the wait; `timeout` bounds
-    /// the whole wait.
+    /// the whole wait. See [`WaitPolicy`] for how it waits.
     pub fn receive_with<T>(
         &self,
         timeout: Option<Duration>,
@@ -422,19 +589,47 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         read: impl FnOnce(&R) -> T,
     ) -> Result<T, ShmError> {
         let start = Instant::now();
+        let mut budget = self.spin.get();
+        let spin_for = budget.budget(self.policy.spin_max, start);
+        self.spin.set(budget);
+        let mut spinning = !spin_for.is_zero();
+        let mut contended = false;
+        let mut polls: u32 = 0;
         loop {
             if let Some(sample) = self.subscriber.receive().map_err(iox("receive"))? {
+                budget.record(spinning, spin_for, contended);
+                self.spin.set(budget);
                 return Ok(read(sample.payload()));
             }
-            let waited = start.elapsed();
-            if waited < self.policy.spin {
-                // Yield rather than spin: three processes share two cores, and
-                // the peer we wait for may need this one.
-                std::thread::yield_now();
-                continue;
+            if spinning {
+                match self.policy.spin {
+                    SpinKind::Yield => {
+                        let t = Instant::now();
+                        std::thread::yield_now();
+                        if t.elapsed() > self.policy.contention {
+                            contended = true;
+                            spinning = false;
+                        }
+                    }
+                    SpinKind::Pure => std::hint::spin_loop(),
+                }
+                // The clock is read every 16 polls (pure) or every poll (yield).
+                polls = polls.wrapping_add(1);
+                if spinning
+                    && (self.policy.spin == SpinKind::Yield || polls % 16 == 0)
+                    && start.elapsed() >= spin_for
+                {
+                    spinning = false;
+                }
+                if spinning {
+                    continue;
+                }
             }
+            let waited = start.elapsed();
             if let Some(t) = timeout {
                 if waited >= t {
+                    budget.record(false, spin_for, contended);
+                    self.spin.set(budget);
                     return Err(ShmError::Timeout(t));
                 }
             }
@@ -578,39 +773,55 @@ where
     }
 }
 
-/// Watches stdin on a thread: clears the returned flag at end-of-file (the
-/// orchestrator died or closed the pipe). Returns the first line (the config).
-pub fn read_config_and_watch_parent() -> std::io::Result<(String, Arc<AtomicBool>)> {
-    use std::io::BufRead;
-    let mut line = String::new();
-    let stdin = std::io::stdin();
-    stdin.lock().read_line(&mut line)?;
-    if line.trim().is_empty() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::UnexpectedEof,
-            "no configuration line on stdin",
-        ));
-    }
-    let alive = Arc::new(AtomicBool::new(true));
-    let flag = alive.clone();
-    std::thread::spawn(move || {
-        let mut sink = String::new();
-        let stdin = std::io::stdin();
-        let mut lock = stdin.lock();
-        loop {
-            sink.clear();
-            match lock.read_line(&mut sink) {
-                Ok(0) | Err(_) => break,
-                Ok(_) => {}
+/// The slave's control pipe (its stdin): configuration lines from the
+/// orchestrator, and end-of-file when the orchestrator is gone or done.
+#[derive(Debug)]
+pub struct ControlPipe {
+    /// Cleared at end-of-file (the orchestrator died or closed the pipe).
+    pub alive: Arc<AtomicBool>,
+    lines: std::sync::mpsc::Receiver<String>,
+}
+
+impl ControlPipe {
+    /// Starts the watcher thread on stdin.
+    #[must_use]
+    pub fn watch_stdin() -> Self {
+        use std::io::BufRead;
+        let alive = Arc::new(AtomicBool::new(true));
+        let flag = alive.clone();
+        let (tx, lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let stdin = std::io::stdin();
+            let mut lock = stdin.lock();
+            loop {
+                let mut line = String::new();
+                match lock.read_line(&mut line) {
+                    Ok(0) | Err(_) => break,
+                    Ok(_) if line.trim().is_empty() => {}
+                    Ok(_) => {
+                        if tx.send(line).is_err() {
+                            break;
+                        }
+                    }
+                }
             }
-        }
-        flag.store(false, Ordering::Relaxed);
-        // A slave blocked in computation still notices via its wait slices; one
-        // that never waits again (stuck) is ended here after a grace period.
-        std::thread::sleep(Duration::from_secs(2));
-        std::process::exit(3);
-    });
-    Ok((line, alive))
+            flag.store(false, Ordering::Relaxed);
+            drop(tx);
+            // A slave blocked in computation still notices via its wait
+            // slices, and an idle one waiting for a configuration sees the
+            // closed channel; one that never waits again (stuck) is ended here
+            // after a grace period.
+            std::thread::sleep(Duration::from_secs(2));
+            std::process::exit(3);
+        });
+        Self { alive, lines }
+    }
+
+    /// The next configuration line; `None` at end-of-file.
+    #[must_use]
+    pub fn next_config(&self) -> Option<String> {
+        self.lines.recv().ok()
+    }
 }
 
 /// Command-line options every slave process accepts.
@@ -623,6 +834,14 @@ pub struct SlaveArgs {
     pub describe: bool,
     /// `--protocol-version N` (testing only: claim another protocol version).
     pub protocol_version: Option<u32>,
+    /// `--spin-us N`: the spin while waiting for requests
+    /// ([`WaitPolicy::spin_max`]); absent or 0: block at once.
+    pub spin_us: u64,
+    /// `--pure-spin`: spin in place instead of yielding ([`SpinKind::Pure`]).
+    pub pure_spin: bool,
+    /// `--echo`: no model; answer `u64` pings on `vbi/ID/echo/ping` with
+    /// pongs (the raw iceoryx2 round trip for `vbi bench`, see [`echo`]).
+    pub echo: bool,
 }
 
 impl SlaveArgs {
@@ -634,6 +853,12 @@ impl SlaveArgs {
             match a.as_str() {
                 "--run-id" => out.run_id = it.next().ok_or("--run-id needs a value")?,
                 "--describe" => out.describe = true,
+                "--pure-spin" => out.pure_spin = true,
+                "--echo" => out.echo = true,
+                "--spin-us" => {
+                    let v = it.next().ok_or("--spin-us needs a value")?;
+                    out.spin_us = v.parse().map_err(|_| format!("bad --spin-us `{v}`"))?;
+                }
                 "--protocol-version" => {
                     let v = it.next().ok_or("--protocol-version needs a value")?;
                     out.protocol_version = Some(
@@ -643,8 +868,8 @@ impl SlaveArgs {
                 }
                 "--help" | "-h" => {
                     return Err(
-                        "usage: <slave> --run-id ID | --describe   (started by `vbi`; \
-                                reads its JSON configuration from stdin, see interfaces::shm)"
+                        "usage: <slave> --run-id ID [--spin-us N] [--pure-spin] | --describe   (started by \
+                         `vbi`; reads its JSON configuration lines from stdin, see interfaces::shm)"
                             .into(),
                     )
                 }
@@ -658,15 +883,69 @@ impl SlaveArgs {
     }
 }
 
+/// The value that ends an [`echo`] process.
+pub const ECHO_STOP: u64 = u64::MAX;
+
+/// `--echo` mode: answers each `u64` ping with the same value as a pong,
+/// until [`ECHO_STOP`] or end-of-file on stdin. Prints `READY` once its ports
+/// exist. The same wait policy as a slave (`--spin-us`, `--pure-spin`), so
+/// the round trip it gives is the floor of a slave exchange.
+pub fn echo(args: &SlaveArgs) -> Result<(), ShmError> {
+    use std::io::Write;
+    let node = node(&args.run_id, "echo")?;
+    let endpoint = Endpoint::<u64, u64>::open(
+        &node,
+        &args.run_id,
+        "echo",
+        "pong",
+        "ping",
+        WaitPolicy {
+            spin_max: Duration::from_micros(args.spin_us),
+            spin: if args.pure_spin {
+                SpinKind::Pure
+            } else {
+                SpinKind::Yield
+            },
+            ..WaitPolicy::default()
+        },
+    )?;
+    let pipe = ControlPipe::watch_stdin();
+    println!("READY {{}}");
+    let _ = std::io::stdout().flush();
+    let alive = || {
+        if pipe.alive.load(Ordering::Relaxed) {
+            Ok(())
+        } else {
+            Err(ShmError::PeerGone("control pipe closed".into()))
+        }
+    };
+    loop {
+        let v = match endpoint.receive_with(None, alive, |v: &u64| *v) {
+            Ok(v) => v,
+            // The bench closed our stdin: a normal end.
+            Err(ShmError::PeerGone(_)) => return Ok(()),
+            Err(e) => return Err(e),
+        };
+        endpoint.send_with(|p: &mut u64| *p = v)?;
+        if v == ECHO_STOP {
+            return Ok(());
+        }
+    }
+}
+
 /// The whole life of a slave process (see the module docs): read the
 /// configuration from stdin, build the slave with `build`, open the ports,
-/// announce `READY <description>`, serve. With `--describe`, print
-/// `DESCRIPTION <json>` from `describe` instead and exit. Failures print
-/// `FAILED <json>` (a [`BuildFailure`]: message and keyed parameter errors).
+/// announce `READY <description>`, serve. After `Terminate` the process waits
+/// for another configuration line and serves the new model on the same ports
+/// (re-instantiation: a sweep's pool reuses its processes), until stdin
+/// closes. With `--describe`, print `DESCRIPTION <json>` from `describe`
+/// instead and exit. Failures print `FAILED <json>` (a [`BuildFailure`]:
+/// message and keyed parameter errors); a failed first instantiation ends the
+/// process, a failed re-instantiation leaves it waiting for the next one.
 /// `role` is `vehicle` or `bridge`.
 pub fn slave_main<C, S, E, D>(
     role: &str,
-    build: impl FnOnce(&C) -> Result<S, E>,
+    mut build: impl FnMut(&C) -> Result<S, E>,
     describe: impl FnOnce(&C) -> Result<D, E>,
 ) -> std::process::ExitCode
 where
@@ -681,13 +960,16 @@ where
     use std::io::Write;
     use std::process::ExitCode;
     quiet_iceoryx_logs();
-    let fail = |f: BuildFailure| {
+    let announce_failure = |f: &BuildFailure| {
         println!(
             "FAILED {}",
-            serde_json::to_string(&f).expect("failure serialises")
+            serde_json::to_string(f).expect("failure serialises")
         );
         let _ = std::io::stdout().flush();
         eprintln!("{role}-proc: {f}");
+    };
+    let fail = |f: BuildFailure| {
+        announce_failure(&f);
         ExitCode::FAILURE
     };
     let plain = |message: String| BuildFailure {
@@ -719,21 +1001,42 @@ where
             Err(e) => fail(e.into()),
         };
     }
-    let (line, parent_alive) = match read_config_and_watch_parent() {
-        Ok(v) => v,
-        Err(e) => return fail(plain(format!("reading configuration: {e}"))),
+    if args.echo {
+        return match echo(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("{role}-proc: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    let mut instantiate = |line: &str| -> Result<S, BuildFailure> {
+        let config: C =
+            serde_json::from_str(line).map_err(|e| plain(format!("configuration: {e}")))?;
+        build(&config).map_err(Into::into)
     };
-    let config: C = match serde_json::from_str(&line) {
-        Ok(c) => c,
-        Err(e) => return fail(plain(format!("configuration: {e}"))),
+    let pipe = ControlPipe::watch_stdin();
+    let Some(line) = pipe.next_config() else {
+        return fail(plain(
+            "reading configuration: no configuration line on stdin".into(),
+        ));
     };
-    let mut slave = match build(&config) {
+    let mut slave = match instantiate(&line) {
         Ok(s) => s,
-        Err(e) => return fail(e.into()),
+        Err(f) => return fail(f),
     };
     let node = match node(&args.run_id, &format!("{role}-proc")) {
         Ok(n) => n,
         Err(e) => return fail(plain(e.to_string())),
+    };
+    let policy = WaitPolicy {
+        spin_max: Duration::from_micros(args.spin_us),
+        spin: if args.pure_spin {
+            SpinKind::Pure
+        } else {
+            SpinKind::Yield
+        },
+        ..WaitPolicy::default()
     };
     let endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
         &node,
@@ -741,23 +1044,33 @@ where
         role,
         "reply",
         "request",
-        WaitPolicy::default(),
+        policy,
     ) {
         Ok(e) => e,
         Err(e) => return fail(plain(e.to_string())),
     };
-    let info = serde_json::to_string(slave.info()).expect("info serialises");
-    println!("READY {info}");
-    let _ = std::io::stdout().flush();
     let layout = args.protocol_version.map(|v| Layout {
         protocol_version: v,
         ..Layout::of::<S::Input, S::Output>()
     });
-    match serve(&mut slave, &endpoint, &parent_alive, layout) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
+    loop {
+        let info = serde_json::to_string(slave.info()).expect("info serialises");
+        println!("READY {info}");
+        let _ = std::io::stdout().flush();
+        if let Err(e) = serve(&mut slave, &endpoint, &pipe.alive, layout) {
             eprintln!("{role}-proc: {e}");
-            ExitCode::from(2)
+            return ExitCode::from(2);
         }
+        // Terminated: free the model, then wait for the next one.
+        drop(slave);
+        slave = loop {
+            let Some(line) = pipe.next_config() else {
+                return ExitCode::SUCCESS;
+            };
+            match instantiate(&line) {
+                Ok(s) => break s,
+                Err(f) => announce_failure(&f),
+            }
+        };
     }
 }

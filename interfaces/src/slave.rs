@@ -116,6 +116,26 @@ pub trait CoSimSlave {
     fn get_outputs(&mut self, output: &mut Self::Output) -> Result<(), SlaveError>;
     /// Advances from `current` to `current + step`.
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError>;
+    /// Starts `do_step(current, step)` without waiting for it, so that a
+    /// master can run several slaves at once (a parallel coupling scheme over
+    /// a transport whose slaves live elsewhere). `Ok(Some(outcome))`: the step
+    /// has already completed (the default: it simply runs `do_step`);
+    /// `Ok(None)`: it is running and [`CoSimSlave::finish_step`] waits for it.
+    /// No other call may come between the two.
+    fn start_step(
+        &mut self,
+        current: Ticks,
+        step: Ticks,
+    ) -> Result<Option<StepOutcome>, SlaveError> {
+        self.do_step(current, step).map(Some)
+    }
+    /// Waits for the step started by [`CoSimSlave::start_step`] that returned
+    /// `Ok(None)`.
+    fn finish_step(&mut self) -> Result<StepOutcome, SlaveError> {
+        Err(SlaveError::Fatal(
+            "finish_step without a running step".into(),
+        ))
+    }
     /// Saves the dynamic state (time included; the inputs are not part of it)
     /// into the slave's checkpoint slot.
     fn save_state(&mut self) -> Result<(), SlaveError>;

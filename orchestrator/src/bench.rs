@@ -1,40 +1,100 @@
-//! `vbi bench`: transport latency and shm-vs-inproc wall time, measured in one run.
+//! `vbi bench`: what the process split costs, measured in one run.
+//!
+//! * the raw iceoryx2 round trip between two processes (a `u64` ping-pong with
+//!   the same wait policy as the transport) — the floor of any exchange;
+//! * one interface exchange with a slave process (deck response out, contact
+//!   loads back) and the same call in-process;
+//! * hand-offs (messages between processes) per coupling iteration;
+//! * the per-step cost split: vehicle and bridge compute (timed around the
+//!   in-process slave calls), coupling (the rest of the in-process step) and
+//!   transport (shm minus in-process);
+//! * shm / in-process wall time of the coupled crossing, on the idle machine
+//!   and with one CPU-bound neighbour (a busy thread of this process) per core.
 
-use std::time::Instant;
+use std::cell::Cell;
+use std::rc::Rc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
-use interfaces::{ContactLoads, DeckResponse, Ticks};
+use interfaces::{
+    BridgeDescription, CoSimSlave, ContactLoads, DeckResponse, SlaveError, SlaveState, StepOutcome,
+    Ticks, VehicleDescription,
+};
 use serde::Serialize;
 
 use crate::coupling::Coupler;
 use crate::run::{self, RunError, RunPlan};
 use crate::scenario::Scenario;
-use crate::transport::{self, ShmOptions, TransportKind};
+use crate::transport::{self, ShmOptions, Slaves, TransportKind};
 
-/// Benchmark results.
+/// Wall times of one load condition.
 #[derive(Clone, Debug, Serialize)]
-pub struct BenchReport {
-    /// Round trips timed.
-    pub exchanges: usize,
-    /// Median round trip of one interface exchange with a slave process, µs.
-    pub exchange_median_us: f64,
-    /// 99th percentile, µs.
-    pub exchange_p99_us: f64,
-    /// Same exchange in-process (a direct call), median, µs.
-    pub exchange_inproc_median_us: f64,
-    /// Simulated time of the crossing, s.
-    pub simulated_time_s: f64,
-    /// Steps of the crossing.
-    pub steps: u64,
-    /// Mean coupling iterations per step.
-    pub iterations_mean: f64,
+pub struct WallTimes {
+    /// CPU-bound neighbours running (busy threads), one per core or none.
+    pub neighbours: usize,
     /// Wall time of the coupled time loop over shm (median of repeats), s.
     pub shm_wall_time_s: f64,
     /// Same in-process, s.
     pub inproc_wall_time_s: f64,
     /// shm / inproc.
     pub ratio: f64,
-    /// Repeats per transport.
+    /// Replies the orchestrator found while spinning / after blocking, and
+    /// spins it ended because another program held the core (shm runs).
+    pub replies_spun: u64,
+    /// See `replies_spun`.
+    pub replies_blocked: u64,
+}
+
+/// Per-step cost split, µs per step (means over the crossing).
+#[derive(Clone, Debug, Serialize)]
+pub struct StepSplit {
+    /// Vehicle slave calls (in-process).
+    pub vehicle_us: f64,
+    /// Bridge slave calls (in-process).
+    pub bridge_us: f64,
+    /// The rest of an in-process step: coupling (convergence, acceleration),
+    /// recording.
+    pub coupling_us: f64,
+    /// What shm adds: (shm − in-process) wall time per step, idle.
+    pub transport_us: f64,
+}
+
+/// Benchmark results.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    /// Round trips timed.
+    pub exchanges: usize,
+    /// Raw iceoryx2 round trip between two processes (`u64` ping-pong), median, µs.
+    pub iceoryx_round_trip_median_us: f64,
+    /// Its 99th percentile, µs.
+    pub iceoryx_round_trip_p99_us: f64,
+    /// Median round trip of one interface exchange with a slave process, µs.
+    pub exchange_median_us: f64,
+    /// 99th percentile, µs.
+    pub exchange_p99_us: f64,
+    /// Same exchange in-process (a direct call), median, µs.
+    pub exchange_inproc_median_us: f64,
+    /// exchange median / iceoryx2 round-trip median.
+    pub exchange_over_iceoryx: f64,
+    /// Simulated time of the crossing, s.
+    pub simulated_time_s: f64,
+    /// Steps of the crossing.
+    pub steps: u64,
+    /// Mean coupling iterations per step.
+    pub iterations_mean: f64,
+    /// Messages between processes per coupling iteration (shm).
+    pub handoffs_per_iteration: f64,
+    /// Per-step cost split.
+    pub split: StepSplit,
+    /// Idle machine.
+    pub idle: WallTimes,
+    /// One CPU-bound neighbour per core (absent with `--no-loaded`).
+    pub loaded: Option<WallTimes>,
+    /// Repeats per transport and condition.
     pub repeats: usize,
+    /// Cores of this machine.
+    pub cores: usize,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -78,51 +138,247 @@ fn time_exchanges(
     Ok(times)
 }
 
+/// A slave whose calls are timed (in-process split).
+struct Timed<S: ?Sized> {
+    inner: Box<S>,
+    spent: Rc<Cell<Duration>>,
+}
+
+impl<S: ?Sized> Timed<S> {
+    fn time<T>(&mut self, f: impl FnOnce(&mut S) -> T) -> T {
+        let t = Instant::now();
+        let r = f(&mut self.inner);
+        self.spent.set(self.spent.get() + t.elapsed());
+        r
+    }
+}
+
+macro_rules! timed_slave {
+    ($role:path, $input:ty, $output:ty, $info:ty) => {
+        impl CoSimSlave for Timed<dyn $role> {
+            type Input = $input;
+            type Output = $output;
+            type Info = $info;
+            fn info(&self) -> &$info {
+                self.inner.info()
+            }
+            fn state(&self) -> SlaveState {
+                self.inner.state()
+            }
+            fn enter_initialization_mode(
+                &mut self,
+                start: Ticks,
+            ) -> Result<StepOutcome, SlaveError> {
+                self.time(|s| s.enter_initialization_mode(start))
+            }
+            fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+                self.time(|s| s.exit_initialization_mode())
+            }
+            fn set_inputs(&mut self, input: &$input) -> Result<(), SlaveError> {
+                self.time(|s| s.set_inputs(input))
+            }
+            fn get_outputs(&mut self, output: &mut $output) -> Result<(), SlaveError> {
+                self.time(|s| s.get_outputs(output))
+            }
+            fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+                self.time(|s| s.do_step(current, step))
+            }
+            fn save_state(&mut self) -> Result<(), SlaveError> {
+                self.time(|s| s.save_state())
+            }
+            fn restore_state(&mut self) -> Result<(), SlaveError> {
+                self.time(|s| s.restore_state())
+            }
+            fn terminate(&mut self) -> Result<(), SlaveError> {
+                self.time(|s| s.terminate())
+            }
+        }
+    };
+}
+timed_slave!(
+    interfaces::VehicleSlave,
+    DeckResponse,
+    ContactLoads,
+    VehicleDescription
+);
+timed_slave!(
+    interfaces::BridgeSlave,
+    ContactLoads,
+    DeckResponse,
+    BridgeDescription
+);
+
+/// An in-process crossing with timed slave calls: (wall, vehicle, bridge) s.
+fn timed_inproc(s: &Scenario, plan: &RunPlan) -> Result<(f64, f64, f64), RunError> {
+    let inner = transport::connect(
+        TransportKind::Inproc,
+        &plan.vehicle,
+        &plan.bridge,
+        &ShmOptions::default(),
+    )?;
+    let v_spent = Rc::new(Cell::new(Duration::ZERO));
+    let b_spent = Rc::new(Cell::new(Duration::ZERO));
+    let mut slaves = Slaves {
+        vehicle: Box::new(Timed {
+            inner: inner.vehicle,
+            spent: v_spent.clone(),
+        }),
+        bridge: Box::new(Timed {
+            inner: inner.bridge,
+            spent: b_spent.clone(),
+        }),
+        run_id: None,
+    };
+    let o = run::simulate(s, plan, &mut slaves, &mut []);
+    if let Some(f) = o.failure {
+        return Err(f.into());
+    }
+    Ok((
+        o.wall_time_s,
+        v_spent.get().as_secs_f64(),
+        b_spent.get().as_secs_f64(),
+    ))
+}
+
+/// CPU-bound neighbours: `n` busy threads until dropped.
+struct Neighbours {
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Neighbours {
+    fn start(n: usize) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let threads = (0..n)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(Ordering::Relaxed) {
+                        for _ in 0..1000 {
+                            x = std::hint::black_box(x.wrapping_mul(6364136223846793005) + 1);
+                        }
+                    }
+                })
+            })
+            .collect();
+        // Let them get going.
+        std::thread::sleep(Duration::from_millis(50));
+        Self { stop, threads }
+    }
+}
+
+impl Drop for Neighbours {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+fn wall_times(
+    s: &Scenario,
+    opts: &ShmOptions,
+    repeats: usize,
+    neighbours: usize,
+) -> Result<(WallTimes, u64, f64), RunError> {
+    let _load = (neighbours > 0).then(|| Neighbours::start(neighbours));
+    let mut shm_wall = Vec::new();
+    let mut inproc_wall = Vec::new();
+    let mut handoffs = 0;
+    let mut iterations = 0.0;
+    let before = transport::shm::counters();
+    for _ in 0..repeats.max(1) {
+        // Alternate so that machine load affects both alike.
+        for kind in [TransportKind::Shm, TransportKind::Inproc] {
+            let c0 = transport::shm::counters();
+            let o = run::run(s, kind, opts)?;
+            if let Some(f) = o.failure {
+                return Err(f.into());
+            }
+            if kind == TransportKind::Shm {
+                handoffs = transport::shm::counters().handoffs - c0.handoffs;
+                iterations = o.coupling.iterations_total as f64;
+                shm_wall.push(o.wall_time_s);
+            } else {
+                inproc_wall.push(o.wall_time_s);
+            }
+        }
+    }
+    let after = transport::shm::counters();
+    shm_wall.sort_by(f64::total_cmp);
+    inproc_wall.sort_by(f64::total_cmp);
+    let shm_wall_time_s = percentile(&shm_wall, 0.5);
+    let inproc_wall_time_s = percentile(&inproc_wall, 0.5);
+    Ok((
+        WallTimes {
+            neighbours,
+            shm_wall_time_s,
+            inproc_wall_time_s,
+            ratio: shm_wall_time_s / inproc_wall_time_s,
+            replies_spun: after.replies_spun - before.replies_spun,
+            replies_blocked: after.replies_blocked - before.replies_blocked,
+        },
+        handoffs,
+        iterations,
+    ))
+}
+
 /// Runs the benchmark on scenario `s` (its `free_vibration` already set for the
-/// wanted simulated time).
+/// wanted simulated time). `loaded`: also with one CPU-bound neighbour per core.
 pub fn bench(
     s: &Scenario,
     opts: &ShmOptions,
     exchanges: usize,
     repeats: usize,
+    loaded: bool,
 ) -> Result<BenchReport, RunError> {
     let plan = RunPlan::new(s);
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let iox = crate::transport::shm::iceoryx_round_trips(exchanges, opts)
+        .map_err(|e| RunError::Transport(e.into()))?;
     let shm_times = time_exchanges(TransportKind::Shm, &plan, opts, exchanges)?;
     let inproc_times = time_exchanges(TransportKind::Inproc, &plan, opts, exchanges)?;
-    let mut shm_wall = Vec::new();
-    let mut inproc_wall = Vec::new();
-    let mut iterations_mean = 0.0;
-    let mut steps = 0;
+    let (idle, handoffs, iterations) = wall_times(s, opts, repeats, 0)?;
+    let loaded = if loaded {
+        Some(wall_times(s, opts, repeats, cores)?.0)
+    } else {
+        None
+    };
+    // The split, from the fastest of `repeats` timed in-process crossings.
+    let mut best = (f64::INFINITY, 0.0, 0.0);
     for _ in 0..repeats.max(1) {
-        // Alternate so that machine load affects both alike.
-        for (kind, out) in [
-            (TransportKind::Shm, &mut shm_wall),
-            (TransportKind::Inproc, &mut inproc_wall),
-        ] {
-            let o = run::run(s, kind, opts)?;
-            if let Some(f) = o.failure {
-                return Err(f.into());
-            }
-            iterations_mean = o.coupling.iterations_mean;
-            steps = o.history.records.len() as u64 - 1;
-            out.push(o.wall_time_s);
+        let t = timed_inproc(s, &plan)?;
+        if t.0 < best.0 {
+            best = t;
         }
     }
-    shm_wall.sort_by(f64::total_cmp);
-    inproc_wall.sort_by(f64::total_cmp);
-    let shm_wall_time_s = percentile(&shm_wall, 0.5);
-    let inproc_wall_time_s = percentile(&inproc_wall, 0.5);
+    let steps = plan.steps;
+    let per_step = |t: f64| t / steps.max(1) as f64 * 1e6;
+    let exchange_median_us = percentile(&shm_times, 0.5);
+    let iceoryx_round_trip_median_us = percentile(&iox, 0.5);
     Ok(BenchReport {
         exchanges: shm_times.len(),
-        exchange_median_us: percentile(&shm_times, 0.5),
+        iceoryx_round_trip_median_us,
+        iceoryx_round_trip_p99_us: percentile(&iox, 0.99),
+        exchange_median_us,
         exchange_p99_us: percentile(&shm_times, 0.99),
         exchange_inproc_median_us: percentile(&inproc_times, 0.5),
+        exchange_over_iceoryx: exchange_median_us / iceoryx_round_trip_median_us,
         simulated_time_s: s.duration_s(),
         steps,
-        iterations_mean,
-        shm_wall_time_s,
-        inproc_wall_time_s,
-        ratio: shm_wall_time_s / inproc_wall_time_s,
+        iterations_mean: iterations / steps.max(1) as f64,
+        handoffs_per_iteration: handoffs as f64 / iterations.max(1.0),
+        split: StepSplit {
+            vehicle_us: per_step(best.1),
+            bridge_us: per_step(best.2),
+            coupling_us: per_step(best.0 - best.1 - best.2),
+            transport_us: per_step(idle.shm_wall_time_s - idle.inproc_wall_time_s),
+        },
+        idle,
+        loaded,
         repeats: repeats.max(1),
+        cores,
     })
 }

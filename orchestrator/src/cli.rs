@@ -156,6 +156,9 @@ pub struct SweepArgs {
     /// Stop after this many new runs (the sweep can be resumed later).
     #[arg(long)]
     pub limit: Option<usize>,
+    /// Transport of every run (default: the sweep file's `transport`, `shm`).
+    #[arg(long, value_enum)]
+    pub transport: Option<TransportKind>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -276,6 +279,9 @@ pub struct BenchArgs {
     /// Timed crossings per transport (the median is reported).
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+    /// Skip the run with one CPU-bound neighbour per core.
+    #[arg(long)]
+    pub no_loaded: bool,
 }
 
 /// A scenario with overrides.
@@ -646,31 +652,65 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
     let mut s = load(&a.scenario)?;
     let base = s.duration_s() - s.run.free_vibration;
     s.run.free_vibration = (a.simulated_time - base).max(0.0);
-    let r = crate::bench::bench(&s, &ShmOptions::default(), a.exchanges, a.repeats)?;
+    let r = crate::bench::bench(
+        &s,
+        &ShmOptions::default(),
+        a.exchanges,
+        a.repeats,
+        !a.no_loaded,
+    )?;
     if a.scenario.json {
         out!("{}", serde_json::to_string(&r).expect("report serialises"));
-    } else {
+        return Ok(());
+    }
+    out!(
+        "vbi bench — {} ({} steps, {:.1} s simulated, {:.2} iterations/step, {} cores)",
+        a.scenario.scenario.display(),
+        r.steps,
+        r.simulated_time_s,
+        r.iterations_mean,
+        r.cores
+    );
+    out!("  round trips, {} samples:", r.exchanges);
+    out!(
+        "    iceoryx2 u64 ping-pong   median {:>8.2} µs   p99 {:>8.2} µs",
+        r.iceoryx_round_trip_median_us,
+        r.iceoryx_round_trip_p99_us
+    );
+    out!(
+        "    interface exchange, shm  median {:>8.2} µs   p99 {:>8.2} µs   ({:.2}× iceoryx2)",
+        r.exchange_median_us,
+        r.exchange_p99_us,
+        r.exchange_over_iceoryx
+    );
+    out!(
+        "    interface exchange, inproc median {:>6.2} µs",
+        r.exchange_inproc_median_us
+    );
+    out!(
+        "  hand-offs (messages between processes) per coupling iteration: {:.2}",
+        r.handoffs_per_iteration
+    );
+    out!(
+        "  per step: vehicle {:.2} µs, bridge {:.2} µs, coupling {:.2} µs, transport (shm − inproc) {:.2} µs",
+        r.split.vehicle_us,
+        r.split.bridge_us,
+        r.split.coupling_us,
+        r.split.transport_us
+    );
+    out!("  coupled crossing wall time (median of {}):", r.repeats);
+    for w in std::iter::once(&r.idle).chain(r.loaded.as_ref()) {
         out!(
-            "vbi bench — {} ({} steps, {:.1} s simulated, {:.2} iterations/step)",
-            a.scenario.scenario.display(),
-            r.steps,
-            r.simulated_time_s,
-            r.iterations_mean
+            "    {:<28} shm {:>8.4} s   inproc {:>8.4} s   ratio {:.2}",
+            if w.neighbours == 0 {
+                "idle".to_string()
+            } else {
+                format!("{} CPU-bound neighbours", w.neighbours)
+            },
+            w.shm_wall_time_s,
+            w.inproc_wall_time_s,
+            w.ratio
         );
-        out!(
-            "  one interface exchange (deck response out, contact loads back), {} samples:",
-            r.exchanges
-        );
-        out!(
-            "    shm    median {:>8.2} µs   p99 {:>8.2} µs",
-            r.exchange_median_us,
-            r.exchange_p99_us
-        );
-        out!("    inproc median {:>8.2} µs", r.exchange_inproc_median_us);
-        out!("  coupled crossing wall time (median of {}):", r.repeats);
-        out!("    shm    {:>8.4} s", r.shm_wall_time_s);
-        out!("    inproc {:>8.4} s", r.inproc_wall_time_s);
-        out!("    ratio shm/inproc {:.2}", r.ratio);
     }
     Ok(())
 }
@@ -843,6 +883,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             shard,
             limit: a.limit,
             progress,
+            transport: a.transport,
         },
     )?;
     if a.json {

@@ -4,9 +4,29 @@
 
 use vbi_tests::{run_inproc, shipped};
 use vehicle_proc::road::analysis::{classify, welch};
+use vehicle_proc::road::harmonic::TrackSamples;
 use vehicle_proc::road::HarmonicProfile;
 use vehicle_proc::road::{iso_class_gd, ISO_CLASSES};
-use vehicle_proc::road::{ProfileKind, RoadParams, TrackCorrelation};
+use vehicle_proc::road::{ProfileKind, RoadParams, Synthesis, TrackCorrelation};
+
+/// Both tracks of `h` over `LENGTH` m at spacing ≤ `DX`, by `synthesis`:
+/// `(dx, [(values, slopes); 2])`.
+fn synthesise(h: &HarmonicProfile, synthesis: Synthesis) -> (f64, TrackSamples) {
+    match synthesis {
+        Synthesis::Harmonic => (DX, h.sample(0.0, DX, (LENGTH / DX) as usize)),
+        Synthesis::Fft => {
+            let (dx, mut s) = h.sample_fft(0.0, DX, LENGTH);
+            let n = (LENGTH / dx) as usize;
+            for t in &mut s {
+                t.0.truncate(n);
+                t.1.truncate(n);
+            }
+            (dx, s)
+        }
+    }
+}
+
+const SYNTHESES: [Synthesis; 2] = [Synthesis::Harmonic, Synthesis::Fft];
 
 const LENGTH: f64 = 1000.0;
 const DX: f64 = 0.1;
@@ -26,8 +46,12 @@ fn params(class: &str, seed: u64) -> RoadParams {
 
 #[test]
 fn generated_profiles_have_their_class_psd_and_rms() {
-    let n = (LENGTH / DX) as usize;
-    let seg = (100.0 / DX) as usize;
+    for synthesis in SYNTHESES {
+        profiles_have_their_class_psd_and_rms(synthesis);
+    }
+}
+
+fn profiles_have_their_class_psd_and_rms(synthesis: Synthesis) {
     let [n1, n2] = RoadParams::default().band;
     for (k, class) in ISO_CLASSES.iter().enumerate() {
         let target = iso_class_gd(k);
@@ -35,8 +59,9 @@ fn generated_profiles_have_their_class_psd_and_rms() {
         let (mut gd_sum, mut rms_sum) = (0.0, 0.0);
         for seed in 0..20 {
             let h = HarmonicProfile::new(&params(class, seed)).unwrap();
-            let y = h.sample(0.0, DX, n)[0].0.clone();
-            let spec = welch(&y, None, DX, seg);
+            let (dx, s) = synthesise(&h, synthesis);
+            let y = s[0].0.clone();
+            let spec = welch(&y, None, dx, (100.0 / dx) as usize);
             let c = classify(&spec, &y, [n1, n2], 0.1, 2.0);
             assert_eq!(
                 c.class, *class,
@@ -48,7 +73,7 @@ fn generated_profiles_have_their_class_psd_and_rms() {
         }
         let (gd, rms) = (gd_sum / 20.0, rms_sum / 20.0);
         let (eg, er) = (gd / target - 1.0, rms / target_rms - 1.0);
-        println!("class {class}: mean Gd(n0) {gd:.4e} (target {target:.4e}, {:+.1} %), mean RMS {:.3} mm (target {:.3}, {:+.1} %)", eg * 100.0, rms * 1e3, target_rms * 1e3, er * 100.0);
+        println!("{synthesis:?} class {class}: mean Gd(n0) {gd:.4e} (target {target:.4e}, {:+.1} %), mean RMS {:.3} mm (target {:.3}, {:+.1} %)", eg * 100.0, rms * 1e3, target_rms * 1e3, er * 100.0);
         assert!(
             eg.abs() <= 0.10,
             "class {class}: Gd(n0) off by {:.1} %",
@@ -64,10 +89,15 @@ fn generated_profiles_have_their_class_psd_and_rms() {
 
 #[test]
 fn track_coherence_follows_the_exponential_target() {
+    for synthesis in SYNTHESES {
+        coherence_follows_the_exponential_target(synthesis);
+    }
+}
+
+fn coherence_follows_the_exponential_target(synthesis: Synthesis) {
     // γ(n) = exp(−p n D), p = 1, D = 1.8 m; estimated over 20 profiles of 1 km
     // in octave bands; tolerance 0.05 absolute on the amplitude coherence.
-    let n = (LENGTH / DX) as usize;
-    let seg = (50.0 / DX) as usize;
+    let mut dx = DX;
     // Spectra (complex cross spectrum included) are averaged over the profiles
     // before the coherence is formed, as in any Welch coherence estimate.
     let mut sums: Vec<(f64, f64, f64, f64)> = Vec::new();
@@ -75,8 +105,9 @@ fn track_coherence_follows_the_exponential_target() {
         let mut p = params("C", seed);
         p.tracks = TrackCorrelation::Coherent;
         let h = HarmonicProfile::new(&p).unwrap();
-        let s = h.sample(0.0, DX, n);
-        let spec = welch(&s[0].0, Some(&s[1].0), DX, seg);
+        let (d, s) = synthesise(&h, synthesis);
+        dx = d;
+        let spec = welch(&s[0].0, Some(&s[1].0), dx, (50.0 / dx) as usize);
         if sums.is_empty() {
             sums = vec![(0.0, 0.0, 0.0, 0.0); spec.n.len()];
         }
@@ -87,8 +118,9 @@ fn track_coherence_follows_the_exponential_target() {
             sums[k].3 += spec.g12_im[k];
         }
     }
+    let seg = (50.0 / dx) as usize;
     let nfreq: Vec<f64> = (0..sums.len())
-        .map(|k| k as f64 / (seg as f64 * DX))
+        .map(|k| k as f64 / (seg as f64 * dx))
         .collect();
     let mut worst: f64 = 0.0;
     let mut band = 0.04;
@@ -107,13 +139,16 @@ fn track_coherence_follows_the_exponential_target() {
             .sum::<f64>()
             / idx.len() as f64;
         println!(
-            "coherence {band:.3}–{:.3} cycle/m: estimated {est:.3}, target {target:.3}",
+            "{synthesis:?} coherence {band:.3}–{:.3} cycle/m: estimated {est:.3}, target {target:.3}",
             2.0 * band
         );
         worst = worst.max((est - target).abs());
         band *= 2.0;
     }
-    assert!(worst <= 0.05, "coherence deviates by {worst:.3}");
+    assert!(
+        worst <= 0.05,
+        "{synthesis:?}: coherence deviates by {worst:.3}"
+    );
 }
 
 #[test]

@@ -116,3 +116,176 @@ fn code_provisions_from_the_cli() {
     assert!((j["aashto_standard"].as_f64().unwrap() - 15.24 / 78.1).abs() < 1e-12);
     assert_eq!(j["csa_s6"], 0.25);
 }
+
+/// Rows of results.csv as maps from header name to field.
+fn table(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_owned))
+                .collect()
+        })
+        .collect()
+}
+
+fn sweep_json(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = Command::new(bin("vbi"))
+        .args([
+            "sweep",
+            scenario_path("sweep-quickstart.toml").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ])
+        .args(extra)
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn shm_sweep_reuses_one_process_pair_per_worker_and_equals_inproc() {
+    let shm = tmpdir("pool-shm");
+    let j = sweep_json(&shm, &["--jobs", "2"]);
+    assert_eq!(j["transport"], "shm", "sweeps default to shm: {j}");
+    assert_eq!(j["ran"], 8);
+    let started = j["processes_started"].as_u64().unwrap();
+    let reused = j["reinstantiations"].as_u64().unwrap();
+    // One vehicle-proc + bridge-proc pair per worker that got work, reused
+    // (re-instantiated over the protocol) for every later run.
+    assert!(
+        (2..=4).contains(&started) && started % 2 == 0,
+        "processes started: {started}"
+    );
+    assert_eq!(reused, 2 * (8 - started / 2), "{j}");
+    let inproc = tmpdir("pool-inproc");
+    let k = sweep_json(&inproc, &["--jobs", "2", "--transport", "inproc"]);
+    assert_eq!(k["processes_started"], 0);
+    assert_eq!(rows(&shm), rows(&inproc), "shm sweep differs from inproc");
+}
+
+#[test]
+fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
+    use vbi_tests::{children_of, process_alive, shm_entries_of_orchestrator};
+    let dir = tmpdir("crash");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Three runs on one worker; the first is long (300 s of free vibration),
+    // and its vehicle process is killed while it runs.
+    let study = dir.join("study.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "base = {:?}\n[[axis]]\nkey = \"run.free_vibration\"\nvalues = [300, 1, 2]\n",
+            scenario_path("quickstart.toml").to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let child = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--jobs", "1", "--json"])
+        .current_dir(repo_root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let t0 = std::time::Instant::now();
+    let victim = loop {
+        if let Some(v) = children_of(pid)
+            .into_iter()
+            .find(|(_, c)| c.starts_with("vehicle-proc"))
+        {
+            break v.0;
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "no vehicle-proc appeared"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let s = Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .status()
+        .unwrap();
+    assert!(s.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["ran"], 3, "{j}");
+    assert_eq!(j["failed"], 1, "{j}");
+    // The killed vehicle-proc was replaced by a new one; its healthy
+    // bridge-proc (terminated cleanly) and the new vehicle-proc were reused.
+    assert_eq!(j["processes_started"], 3, "{j}");
+    assert_eq!(j["reinstantiations"], 3, "{j}");
+    assert!(!process_alive(victim));
+    let rows = table(&out);
+    assert_eq!(rows.len(), 3);
+    for r in &rows {
+        let long = r["run.free_vibration"] == "300";
+        if long {
+            assert!(
+                r["status"].contains("vehicle-proc") && r["status"].contains("killed"),
+                "the crashed run names the process: {r:?}"
+            );
+        } else {
+            assert_eq!(r["status"], "ok", "{r:?}");
+            assert!(r["impact_factor"].parse::<f64>().unwrap().is_finite());
+        }
+    }
+    assert!(children_of(pid).is_empty());
+    let left = shm_entries_of_orchestrator(pid);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // The surviving runs equal their in-process twins (a study of those two).
+    let twins = dir.join("twins.toml");
+    std::fs::write(
+        &twins,
+        format!(
+            "base = {:?}\n[[axis]]\nkey = \"run.free_vibration\"\nvalues = [1, 2]\n",
+            scenario_path("quickstart.toml").to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let reference = dir.join("inproc");
+    let o = Command::new(bin("vbi"))
+        .args(["sweep", twins.to_str().unwrap(), "--out"])
+        .arg(&reference)
+        .args(["--jobs", "1", "--transport", "inproc"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = table(&reference);
+    assert_eq!(want.len(), 2);
+    for w in &want {
+        let got = rows
+            .iter()
+            .find(|r| r["run.free_vibration"] == w["run.free_vibration"])
+            .unwrap();
+        for m in [
+            "impact_factor",
+            "max_dynamic_deflection_m",
+            "max_static_deflection_m",
+            "iterations_mean",
+        ] {
+            assert_eq!(
+                got[m], w[m],
+                "{m} of free_vibration = {}",
+                w["run.free_vibration"]
+            );
+        }
+    }
+}

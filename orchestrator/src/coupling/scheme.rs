@@ -1,4 +1,6 @@
-//! The per-step coupling protocol: explicit or serial-implicit (Gauss–Seidel).
+//! The per-step coupling protocol: explicit, serial-implicit (Gauss–Seidel) or
+//! parallel-implicit (Jacobi: both slaves step at once, `start_step` /
+//! `finish_step`, so over shm they compute concurrently).
 //!
 //! ```text
 //! serial-implicit, step tₙ → tₙ₊₁:
@@ -413,23 +415,37 @@ impl Coupler {
         for k in 1..=self.max_iterations {
             ctx.wrap(V, "set_inputs", vehicle.set_inputs(&self.deck_in))?;
             if parallel {
-                // Jacobi: the bridge steps with the previous iterate's loads.
+                // Jacobi: the bridge steps with the previous iterate's loads,
+                // both slaves at once where the transport allows it.
                 ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads_in))?;
-            }
-            note(
-                ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
-                V,
-                &mut report.warnings,
-            );
-            ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
-            if !parallel {
+                let v_started = ctx.wrap(V, "do_step", vehicle.start_step(current, step))?;
+                let b_started = bridge.start_step(current, step);
+                let v_done = match v_started {
+                    Some(o) => Ok(o),
+                    None => vehicle.finish_step(),
+                };
+                let b_done = match b_started {
+                    Ok(Some(o)) => Ok(o),
+                    Ok(None) => bridge.finish_step(),
+                    Err(e) => Err(e),
+                };
+                note(ctx.wrap(V, "do_step", v_done)?, V, &mut report.warnings);
+                note(ctx.wrap(B, "do_step", b_done)?, B, &mut report.warnings);
+                ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
+            } else {
+                note(
+                    ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
+                    V,
+                    &mut report.warnings,
+                );
+                ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
                 ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
+                note(
+                    ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
+                    B,
+                    &mut report.warnings,
+                );
             }
-            note(
-                ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
-                B,
-                &mut report.warnings,
-            );
             ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck_out))?;
 
             pack(&self.deck_in, &mut self.x_in);

@@ -16,11 +16,14 @@ use super::store::{display_value, header, read_results, row_line, ResultRow, MET
 use super::{io, report, SweepError};
 use crate::codes::jtg_test_impact;
 use crate::run;
-use crate::transport::ShmOptions;
+use crate::transport::{ShmOptions, TransportKind};
 
-/// Runs one job; failures become a row with their status.
+/// Runs one job; failures become a row with their status. Over `shm` the
+/// calling thread's pooled slave processes are reused (see
+/// [`ShmOptions::reuse_processes`]); call [`crate::transport::shm::drain_pool`]
+/// when the thread is done.
 #[must_use]
-pub fn run_job(s: &SweepFile, base: &Path, job: &Job) -> ResultRow {
+pub fn run_job(s: &SweepFile, base: &Path, job: &Job, transport: TransportKind) -> ResultRow {
     let started = Instant::now();
     let mut row = ResultRow {
         key: job.key.clone(),
@@ -34,7 +37,17 @@ pub fn run_job(s: &SweepFile, base: &Path, job: &Job) -> ResultRow {
     };
     let result = (|| -> Result<(), String> {
         let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
-        let c = run::cross(&sc, s.transport, &ShmOptions::default()).map_err(|e| e.to_string())?;
+        let opts = ShmOptions {
+            reuse_processes: true,
+            ..ShmOptions::default()
+        };
+        let outcome = run::run(&sc, transport, &opts).map_err(|e| e.to_string())?;
+        if let Some(f) = &outcome.failure {
+            // A failed run gets no static reference (it would cost a whole
+            // quasi-static crossing for a row that only records the failure).
+            return Err(f.to_string());
+        }
+        let c = run::postprocess(&sc, outcome).map_err(|e| e.to_string())?;
         let (out, im) = (c.outcome, c.impact);
         let t: Vec<f64> = out.history.records.iter().map(|r| r.t).collect();
         let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
@@ -81,6 +94,8 @@ pub struct SweepOptions {
     pub limit: Option<usize>,
     /// Show a progress bar.
     pub progress: bool,
+    /// Transport for every run (default: the sweep file's `transport`).
+    pub transport: Option<TransportKind>,
 }
 
 /// What a sweep did.
@@ -96,6 +111,13 @@ pub struct SweepSummary {
     pub failed: usize,
     /// Wall time, s.
     pub wall_time_s: f64,
+    /// Transport of the runs.
+    pub transport: TransportKind,
+    /// Slave processes started by this sweep (over `shm`: one pair per
+    /// worker, plus one per crashed pair replaced).
+    pub processes_started: u64,
+    /// Runs served by re-instantiated (reused) process pairs.
+    pub reinstantiations: u64,
 }
 
 /// Runs (or resumes) a sweep into `out`, then writes statistics and the report.
@@ -182,6 +204,8 @@ pub fn run_sweep(
     } else {
         None
     };
+    let transport = opts.transport.unwrap_or(s.transport);
+    let counted = crate::transport::shm::counters();
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<ResultRow>();
     let mut failed = 0;
@@ -190,12 +214,16 @@ pub fn run_sweep(
         for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
             let tx = tx.clone();
             let (todo, next, s, base) = (&todo, &next, &s, &base);
-            scope.spawn(move || loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = todo.get(i) else { break };
-                if tx.send(run_job(s, base, job)).is_err() {
-                    break;
+            scope.spawn(move || {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = todo.get(i) else { break };
+                    if tx.send(run_job(s, base, job, transport)).is_err() {
+                        break;
+                    }
                 }
+                // This worker's process pair ends with it.
+                crate::transport::shm::drain_pool();
             });
         }
         drop(tx);
@@ -221,12 +249,16 @@ pub fn run_sweep(
         b.finish();
     }
     report::analyse_and_report(out, Some(&s), &base)?;
+    let now = crate::transport::shm::counters();
     Ok(SweepSummary {
         jobs: total,
         skipped,
         ran,
         failed,
         wall_time_s: started.elapsed().as_secs_f64(),
+        transport,
+        processes_started: now.processes_started - counted.processes_started,
+        reinstantiations: now.reinstantiations - counted.reinstantiations,
     })
 }
 

@@ -49,8 +49,11 @@ pub struct SweepFile {
     /// `road.seed`: samples are road realisations). Axes and `set` override it.
     #[serde(default = "road_seed")]
     pub sample_key: String,
-    /// `inproc` (default for sweeps) or `shm` (one process pair per run).
-    #[serde(default = "inproc")]
+    /// `shm` (default: each worker keeps one vehicle-proc / bridge-proc pair
+    /// alive and re-instantiates it for every run; a crashed pair is
+    /// replaced and its run recorded as failed) or `inproc` (both slaves in
+    /// the orchestrator's process). Results are bit-identical.
+    #[serde(default = "shm")]
     pub transport: TransportKind,
     /// Overrides applied to every run (`key=value`).
     #[serde(default)]
@@ -69,8 +72,8 @@ fn one() -> usize {
 fn road_seed() -> String {
     "road.seed".into()
 }
-fn inproc() -> TransportKind {
-    TransportKind::Inproc
+fn shm() -> TransportKind {
+    TransportKind::Shm
 }
 
 impl SweepFile {

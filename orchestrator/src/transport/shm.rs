@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{ipc, Node, ZeroCopySend};
 use interfaces::shm::{
-    self, Layout, MasterEndpoint, Op, Reply, Request, ShmError, WaitPolicy, FLAG_INPUT,
+    self, Layout, MasterEndpoint, Op, Reply, Request, ShmError, SpinKind, WaitPolicy, FLAG_INPUT,
     FLAG_RESTORE, FLAG_SAVE,
 };
 use interfaces::{
@@ -42,6 +42,20 @@ pub struct ShmOptions {
     pub reply_timeout: Duration,
     /// Longest wait for a process to build its model and announce `READY`.
     pub startup_timeout: Duration,
+    /// Keep the slave processes after the run, in a pool of this thread, and
+    /// re-instantiate them for the next run instead of starting new ones
+    /// (sweeps: one vehicle-proc / bridge-proc pair per worker).
+    pub reuse_processes: bool,
+    /// How long the slaves spin for a request before blocking, µs (`None`:
+    /// 200; `$VBI_SLAVE_SPIN_US` overrides; 0: block at once). See
+    /// [`interfaces::shm::WaitPolicy`] for the adaptive spin.
+    pub slave_spin_us: Option<u64>,
+    /// How long the orchestrator spins for a reply before blocking, µs
+    /// (`None`: 200; `$VBI_MASTER_SPIN_US` overrides).
+    pub master_spin_us: Option<u64>,
+    /// Spin in place instead of yielding between polls (for machines with a
+    /// core for every process; `$VBI_PURE_SPIN=1` sets it).
+    pub pure_spin: bool,
 }
 
 impl Default for ShmOptions {
@@ -51,7 +65,74 @@ impl Default for ShmOptions {
             bridge_proc: None,
             reply_timeout: Duration::from_secs(1),
             startup_timeout: Duration::from_secs(120),
+            reuse_processes: false,
+            slave_spin_us: None,
+            master_spin_us: None,
+            pure_spin: false,
         }
+    }
+}
+
+fn env_us(name: &str) -> Option<u64> {
+    std::env::var(name).ok().and_then(|v| v.trim().parse().ok())
+}
+
+const DEFAULT_SPIN_US: u64 = 200;
+
+impl ShmOptions {
+    /// The slaves' spin, µs (see [`ShmOptions::slave_spin_us`]).
+    #[must_use]
+    pub fn effective_slave_spin_us(&self) -> u64 {
+        env_us("VBI_SLAVE_SPIN_US")
+            .or(self.slave_spin_us)
+            .unwrap_or(DEFAULT_SPIN_US)
+    }
+
+    /// The orchestrator's spin, µs.
+    #[must_use]
+    pub fn effective_master_spin_us(&self) -> u64 {
+        env_us("VBI_MASTER_SPIN_US")
+            .or(self.master_spin_us)
+            .unwrap_or(DEFAULT_SPIN_US)
+    }
+
+    /// Whether waiters spin in place rather than yield.
+    #[must_use]
+    pub fn effective_pure_spin(&self) -> bool {
+        self.pure_spin || std::env::var("VBI_PURE_SPIN").is_ok_and(|v| v == "1")
+    }
+}
+
+/// Counters of the shm transport in this process (for `vbi bench`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TransportCounters {
+    /// Messages between processes: requests sent plus replies received.
+    pub handoffs: u64,
+    /// Replies found while the orchestrator was spinning.
+    pub replies_spun: u64,
+    /// Replies that needed a blocking wait (a wake-up).
+    pub replies_blocked: u64,
+    /// Runs served by a re-instantiated (pooled) process.
+    pub reinstantiations: u64,
+    /// Slave processes started.
+    pub processes_started: u64,
+}
+
+static HANDOFFS: AtomicU64 = AtomicU64::new(0);
+static REPLIES_SPUN: AtomicU64 = AtomicU64::new(0);
+static REPLIES_BLOCKED: AtomicU64 = AtomicU64::new(0);
+static REINSTANTIATIONS: AtomicU64 = AtomicU64::new(0);
+static PROCESSES_STARTED: AtomicU64 = AtomicU64::new(0);
+
+/// The transport counters of this process so far.
+#[must_use]
+pub fn counters() -> TransportCounters {
+    TransportCounters {
+        handoffs: HANDOFFS.load(Ordering::Relaxed),
+        replies_spun: REPLIES_SPUN.load(Ordering::Relaxed),
+        replies_blocked: REPLIES_BLOCKED.load(Ordering::Relaxed),
+        reinstantiations: REINSTANTIATIONS.load(Ordering::Relaxed),
+        processes_started: PROCESSES_STARTED.load(Ordering::Relaxed),
     }
 }
 
@@ -177,8 +258,12 @@ impl Drop for RunResources {
 struct ChildProc {
     name: &'static str,
     child: Child,
-    /// Held open: its end-of-file tells the child that the orchestrator is gone.
+    /// Configuration lines go here; closing it (end-of-file) tells the child
+    /// that no more runs come (or that the orchestrator is gone).
     stdin: Option<ChildStdin>,
+    /// Lines the child prints on stdout (`READY …` / `FAILED …`), read by a
+    /// helper thread so that every wait for them is bounded.
+    stdout_lines: std::sync::mpsc::Receiver<String>,
 }
 
 impl ChildProc {
@@ -200,6 +285,79 @@ impl ChildProc {
         }
         let _ = self.child.wait();
         self.stdin = None;
+    }
+
+    /// Ends the child politely: end-of-file on its stdin, a moment to exit by
+    /// itself, then kill.
+    fn close(&mut self) {
+        self.stdin = None;
+        let until = Instant::now() + Duration::from_millis(500);
+        while Instant::now() < until {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.kill();
+    }
+
+    /// Sends one configuration line and waits for the `READY <json>` answer.
+    fn instantiate<C: Serialize, N: DeserializeOwned>(
+        &mut self,
+        config: &C,
+        timeout: Duration,
+    ) -> Result<N, SpawnError> {
+        let name = self.name;
+        let failed = |message: String| SpawnError::Failed { name, message };
+        let line = serde_json::to_string(config).expect("config serialises");
+        let Some(stdin) = self.stdin.as_mut() else {
+            return Err(failed("its control pipe is closed".into()));
+        };
+        writeln!(stdin, "{line}")
+            .and_then(|()| stdin.flush())
+            .map_err(|e| failed(format!("sending configuration: {e}")))?;
+        let started = Instant::now();
+        let ready = loop {
+            match self.stdout_lines.recv_timeout(Duration::from_millis(20)) {
+                Ok(l) => break l,
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    if let Some(m) = self.exit_message() {
+                        return Err(failed(format!("{m} before it was ready")));
+                    }
+                    if started.elapsed() > timeout {
+                        return Err(failed(format!("not ready within {timeout:?}")));
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    // Closed stdout: the process is ending; say how if it has.
+                    std::thread::sleep(Duration::from_millis(20));
+                    let m = self
+                        .exit_message()
+                        .unwrap_or_else(|| "closed its output".into());
+                    return Err(failed(format!("{m} before it was ready")));
+                }
+            }
+        };
+        let ready = ready.trim_end();
+        if let Some(json) = ready.strip_prefix("READY ") {
+            return serde_json::from_str(json)
+                .map_err(|e| failed(format!("unreadable READY line: {e}")));
+        }
+        let msg = ready.strip_prefix("FAILED ").unwrap_or(ready).to_owned();
+        if let Ok(failure) = serde_json::from_str::<BuildFailure>(&msg) {
+            return Err(SpawnError::Build { name, failure });
+        }
+        Err(failed(if msg.is_empty() {
+            "exited before it was ready".into()
+        } else {
+            msg
+        }))
+    }
+}
+
+impl Drop for ChildProc {
+    fn drop(&mut self) {
+        self.kill();
     }
 }
 
@@ -253,25 +411,97 @@ fn locate(name: &'static str, explicit: Option<&Path>, env: &str) -> Result<Path
     }
 }
 
+/// A live slave process with its ports: what a pool keeps between runs
+/// (opaque).
+pub struct SlaveProcess<I, O>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    child: ChildProc,
+    endpoint: MasterEndpoint<I, O>,
+    binary: PathBuf,
+    resources: Rc<RefCell<RunResources>>,
+}
+
+impl<I, O> std::fmt::Debug for SlaveProcess<I, O>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SlaveProcess")
+            .field("process", &self.child.name)
+            .field("pid", &self.child.child.id())
+            .finish_non_exhaustive()
+    }
+}
+
+thread_local! {
+    /// Idle vehicle processes of this thread (see [`ShmOptions::reuse_processes`]).
+    static VEHICLE_POOL: RefCell<Vec<SlaveProcess<DeckResponse, ContactLoads>>> =
+        const { RefCell::new(Vec::new()) };
+    /// Idle bridge processes of this thread.
+    static BRIDGE_POOL: RefCell<Vec<SlaveProcess<ContactLoads, DeckResponse>>> =
+        const { RefCell::new(Vec::new()) };
+}
+
+/// The per-thread pool of idle processes of one role (implemented for the
+/// vehicle's and the bridge's process types only).
+pub trait Pooled: Sized {
+    /// The pool of this thread.
+    fn pool() -> &'static std::thread::LocalKey<RefCell<Vec<Self>>>;
+}
+
+impl Pooled for SlaveProcess<DeckResponse, ContactLoads> {
+    fn pool() -> &'static std::thread::LocalKey<RefCell<Vec<Self>>> {
+        &VEHICLE_POOL
+    }
+}
+
+impl Pooled for SlaveProcess<ContactLoads, DeckResponse> {
+    fn pool() -> &'static std::thread::LocalKey<RefCell<Vec<Self>>> {
+        &BRIDGE_POOL
+    }
+}
+
+/// Ends the idle pooled processes of this thread (they also end when the
+/// thread does, or when this process exits: their stdin closes).
+pub fn drain_pool() {
+    VEHICLE_POOL.with(|p| p.borrow_mut().clear());
+    BRIDGE_POOL.with(|p| p.borrow_mut().clear());
+}
+
+/// Idle pooled processes of this thread: (vehicle, bridge).
+#[must_use]
+pub fn pooled_processes() -> (usize, usize) {
+    (
+        VEHICLE_POOL.with(|p| p.borrow().len()),
+        BRIDGE_POOL.with(|p| p.borrow().len()),
+    )
+}
+
 /// Proxy implementing the slave contract over shared memory.
 pub struct ShmSlave<
     I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
     O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
     N,
 > {
-    endpoint: MasterEndpoint<I, O>,
-    child: ChildProc,
+    /// `None` once terminated (the process went back to the pool or ended).
+    process: Option<SlaveProcess<I, O>>,
     info: N,
     seq: u64,
     pending: Option<I>,
     /// `save_state` / `restore_state` not yet sent: they travel as flags on the
     /// next request (one round trip per coupling iteration).
     pending_flags: u32,
+    /// A `Step` request sent by `start_step` whose reply is not yet read.
+    in_flight: Option<u64>,
     output: O,
     output_valid: bool,
     state: SlaveState,
     timeout: Duration,
-    _resources: Rc<RefCell<RunResources>>,
+    reuse: bool,
 }
 
 impl<I, O, N> std::fmt::Debug for ShmSlave<I, O, N>
@@ -280,10 +510,12 @@ where
     O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ShmSlave")
-            .field("process", &self.child.name)
-            .field("pid", &self.child.child.id())
-            .finish()
+        let mut d = f.debug_struct("ShmSlave");
+        if let Some(p) = &self.process {
+            d.field("process", &p.child.name)
+                .field("pid", &p.child.child.id());
+        }
+        d.finish()
     }
 }
 
@@ -292,7 +524,9 @@ where
     I: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     O: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     N: DeserializeOwned,
+    SlaveProcess<I, O>: Pooled,
 {
+    /// Starts a new process for `role` and instantiates it with `config`.
     fn spawn<C: Serialize>(
         name: &'static str,
         role: &str,
@@ -304,79 +538,42 @@ where
     ) -> Result<Self, SpawnError> {
         let failed = |message: String| SpawnError::Failed { name, message };
         let run_id = resources.borrow().run_id.clone();
-        let mut child = Command::new(binary)
-            .arg("--run-id")
-            .arg(&run_id)
+        let spin = opts.effective_slave_spin_us();
+        let mut command = Command::new(binary);
+        command.arg("--run-id").arg(&run_id);
+        if spin > 0 {
+            command.arg("--spin-us").arg(spin.to_string());
+        }
+        if opts.effective_pure_spin() {
+            command.arg("--pure-spin");
+        }
+        let mut child = command
             .args(extra_args)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
-        let mut stdin = child.stdin.take().expect("piped stdin");
+        PROCESSES_STARTED.fetch_add(1, Ordering::Relaxed);
+        let stdin = child.stdin.take().expect("piped stdin");
         let stdout = child.stdout.take().expect("piped stdout");
         forward_stderr(name, child.stderr.take().expect("piped stderr"));
+        let (tx, stdout_lines) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
         let mut proc = ChildProc {
             name,
             child,
-            stdin: None,
+            stdin: Some(stdin),
+            stdout_lines,
         };
-        let line = serde_json::to_string(config).expect("config serialises");
-        if let Err(e) = writeln!(stdin, "{line}").and_then(|()| stdin.flush()) {
-            proc.kill();
-            return Err(failed(format!("sending configuration: {e}")));
-        }
-        proc.stdin = Some(stdin);
-        // READY line, read on a helper thread so that the wait is bounded.
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            let mut first = String::new();
-            let _ = BufReader::new(stdout).read_line(&mut first);
-            let _ = tx.send(first);
-        });
-        let started = Instant::now();
-        let ready = loop {
-            match rx.recv_timeout(Duration::from_millis(20)) {
-                Ok(l) => break l,
-                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-                    if let Some(m) = proc.exit_message() {
-                        return Err(failed(format!("{m} before it was ready")));
-                    }
-                    if started.elapsed() > opts.startup_timeout {
-                        proc.kill();
-                        return Err(failed(format!(
-                            "not ready within {:?}",
-                            opts.startup_timeout
-                        )));
-                    }
-                }
-                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                    proc.kill();
-                    return Err(failed("closed its output before it was ready".into()));
-                }
-            }
-        };
-        let ready = ready.trim_end();
-        let info: N = if let Some(json) = ready.strip_prefix("READY ") {
-            match serde_json::from_str(json) {
-                Ok(i) => i,
-                Err(e) => {
-                    proc.kill();
-                    return Err(failed(format!("unreadable READY line: {e}")));
-                }
-            }
-        } else {
-            let msg = ready.strip_prefix("FAILED ").unwrap_or(ready).to_owned();
-            proc.kill();
-            if let Ok(failure) = serde_json::from_str::<BuildFailure>(&msg) {
-                return Err(SpawnError::Build { name, failure });
-            }
-            return Err(failed(if msg.is_empty() {
-                "exited before it was ready".into()
-            } else {
-                msg
-            }));
-        };
+        // The process creates its ports before it announces READY.
+        let info: N = proc.instantiate(config, opts.startup_timeout)?;
         let endpoint = {
             let res = resources.borrow();
             let node = res.node.as_ref().expect("node alive while slaves exist");
@@ -386,62 +583,98 @@ where
                 role,
                 "request",
                 "reply",
-                WaitPolicy::default(),
+                master_policy(opts),
             )
-        };
-        let endpoint = match endpoint {
-            Ok(e) => e,
-            Err(e) => {
-                proc.kill();
-                return Err(failed(e.to_string()));
-            }
-        };
-        let mut slave = Self {
-            endpoint,
+        }
+        .map_err(|e| failed(e.to_string()))?;
+        let process = SlaveProcess {
             child: proc,
+            endpoint,
+            binary: binary.to_owned(),
+            resources: resources.clone(),
+        };
+        Self::handshake(process, info, opts)
+    }
+
+    /// Re-instantiates an idle pooled process of this thread with `config`,
+    /// if there is one for `binary`. `Ok(None)`: none usable (start a new one).
+    fn reuse<C: Serialize>(
+        binary: &Path,
+        config: &C,
+        opts: &ShmOptions,
+    ) -> Result<Option<Self>, SpawnError> {
+        let idle = SlaveProcess::<I, O>::pool().with(|p| {
+            let mut p = p.borrow_mut();
+            let i = p.iter().position(|s| s.binary == binary)?;
+            Some(p.swap_remove(i))
+        });
+        let Some(mut process) = idle else {
+            return Ok(None);
+        };
+        if process.child.exit_message().is_some() {
+            return Ok(None);
+        }
+        match process
+            .child
+            .instantiate::<C, N>(config, opts.startup_timeout)
+        {
+            Ok(info) => {
+                REINSTANTIATIONS.fetch_add(1, Ordering::Relaxed);
+                process.endpoint.set_policy(master_policy(opts));
+                Self::handshake(process, info, opts).map(Some)
+            }
+            Err(e @ SpawnError::Build { .. }) => {
+                // The model was refused; the process is fine and idle again.
+                SlaveProcess::<I, O>::pool().with(|p| p.borrow_mut().push(process));
+                Err(e)
+            }
+            // Anything else: the process is unusable (dropping it kills it).
+            Err(_) => Ok(None),
+        }
+    }
+
+    fn handshake(
+        process: SlaveProcess<I, O>,
+        info: N,
+        opts: &ShmOptions,
+    ) -> Result<Self, SpawnError> {
+        let name = process.child.name;
+        let failed = |message: String| SpawnError::Failed { name, message };
+        let mut slave = Self {
+            process: Some(process),
             info,
             seq: 0,
             pending: None,
             pending_flags: 0,
+            in_flight: None,
             output: O::default(),
             output_valid: false,
             state: SlaveState::Instantiated,
             timeout: opts
                 .reply_timeout
                 .max(opts.startup_timeout.min(Duration::from_secs(10))),
-            _resources: resources.clone(),
+            reuse: opts.reuse_processes,
         };
-        // Handshake: protocol version and layout.
-        let reply = slave
-            .call(Op::Hello, 0, 0)
-            .map_err(|e| failed(e.to_string()));
-        let reply = match reply {
-            Ok(r) => r,
-            Err(e) => {
-                slave.child.kill();
-                return Err(e);
-            }
-        };
-        if let Err(e) = reply {
-            slave.child.kill();
-            return Err(failed(format!("handshake refused: {e}")));
+        // Protocol version and layout.
+        match slave.call(Op::Hello, 0, 0) {
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => return Err(failed(format!("handshake refused: {e}"))),
+            Err(e) => return Err(failed(e.to_string())),
         }
         slave.timeout = opts.reply_timeout;
         Ok(slave)
     }
 
-    /// One request/reply round trip. Outer error: transport; inner: the slave's status.
-    fn call(
-        &mut self,
-        op: Op,
-        current: u64,
-        step: u64,
-    ) -> Result<Result<StepOutcome, SlaveError>, ShmError> {
+    /// Sends one request; returns its sequence number.
+    fn send(&mut self, op: Op, current: u64, step: u64) -> Result<u64, ShmError> {
+        let Some(process) = self.process.as_mut() else {
+            return Err(ShmError::PeerGone("the slave was terminated".into()));
+        };
         self.seq += 1;
         let seq = self.seq;
         let pending = self.pending.take();
         let flags = std::mem::take(&mut self.pending_flags);
-        self.endpoint.send_with(|r: &mut Request<I>| {
+        process.endpoint.send_with(|r: &mut Request<I>| {
             r.seq = seq;
             r.op = op as u32;
             r.flags = flags;
@@ -453,9 +686,20 @@ where
                 r.input.copy_valid_from(input);
             }
         })?;
-        let child = &mut self.child;
+        HANDOFFS.fetch_add(1, Ordering::Relaxed);
+        Ok(seq)
+    }
+
+    /// Waits for the reply to request `seq`. Outer error: transport; inner:
+    /// the slave's status.
+    fn receive(&mut self, op: Op, seq: u64) -> Result<Result<StepOutcome, SlaveError>, ShmError> {
+        let Some(process) = self.process.as_mut() else {
+            return Err(ShmError::PeerGone("the slave was terminated".into()));
+        };
+        let child = &mut process.child;
         let output = &mut self.output;
-        let outcome = self.endpoint.receive_with(
+        let before = process.endpoint.wait_counts();
+        let outcome = process.endpoint.receive_with(
             Some(self.timeout),
             || match child.exit_message() {
                 Some(m) => Err(ShmError::PeerGone(m)),
@@ -474,19 +718,43 @@ where
                 Ok(rep.outcome())
             },
         );
+        let after = process.endpoint.wait_counts();
+        REPLIES_SPUN.fetch_add(after.spun - before.spun, Ordering::Relaxed);
+        REPLIES_BLOCKED.fetch_add(after.blocked - before.blocked, Ordering::Relaxed);
         let outcome = match outcome {
             Ok(r) => r?,
             Err(ShmError::Timeout(t)) => {
                 return Err(ShmError::PeerGone(format!(
                     "{} (pid {}) did not answer `{op:?}` within {t:?}",
-                    self.child.name,
-                    self.child.child.id()
+                    process.child.name,
+                    process.child.child.id()
                 )))
             }
             Err(e) => return Err(e),
         };
+        HANDOFFS.fetch_add(1, Ordering::Relaxed);
         self.output_valid = matches!(op, Op::Step | Op::GetOutputs) && outcome.is_ok();
         Ok(outcome)
+    }
+
+    /// One request/reply round trip.
+    fn call(
+        &mut self,
+        op: Op,
+        current: u64,
+        step: u64,
+    ) -> Result<Result<StepOutcome, SlaveError>, ShmError> {
+        let seq = self.send(op, current, step)?;
+        self.receive(op, seq)
+    }
+
+    /// A transport failure ends the process (it is gone or unusable).
+    fn fatal(&mut self, e: ShmError) -> SlaveError {
+        if let Some(p) = self.process.as_mut() {
+            p.child.kill();
+        }
+        self.process = None;
+        SlaveError::Fatal(e.to_string())
     }
 
     fn call_contract(
@@ -495,14 +763,27 @@ where
         current: u64,
         step: u64,
     ) -> Result<StepOutcome, SlaveError> {
+        if self.in_flight.is_some() {
+            return Err(SlaveError::Fatal(format!(
+                "`{op:?}` called while a step started by `start_step` is still running"
+            )));
+        }
         match self.call(op, current, step) {
             Ok(r) => r,
-            Err(e) => {
-                // The process is gone or unusable: make sure it is.
-                self.child.kill();
-                Err(SlaveError::Fatal(e.to_string()))
-            }
+            Err(e) => Err(self.fatal(e)),
         }
+    }
+}
+
+fn master_policy(opts: &ShmOptions) -> WaitPolicy {
+    WaitPolicy {
+        spin_max: Duration::from_micros(opts.effective_master_spin_us()),
+        spin: if opts.effective_pure_spin() {
+            SpinKind::Pure
+        } else {
+            SpinKind::Yield
+        },
+        ..WaitPolicy::default()
     }
 }
 
@@ -511,6 +792,7 @@ where
     I: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     O: ZeroCopySend + std::fmt::Debug + InterfaceData + Default + 'static,
     N: DeserializeOwned,
+    SlaveProcess<I, O>: Pooled,
 {
     type Input = I;
     type Output = O;
@@ -555,6 +837,35 @@ where
         self.call_contract(Op::Step, current.0, step.0)
     }
 
+    fn start_step(
+        &mut self,
+        current: Ticks,
+        step: Ticks,
+    ) -> Result<Option<StepOutcome>, SlaveError> {
+        if self.in_flight.is_some() {
+            return Err(SlaveError::Fatal("a step is already running".into()));
+        }
+        match self.send(Op::Step, current.0, step.0) {
+            Ok(seq) => {
+                self.in_flight = Some(seq);
+                Ok(None)
+            }
+            Err(e) => Err(self.fatal(e)),
+        }
+    }
+
+    fn finish_step(&mut self) -> Result<StepOutcome, SlaveError> {
+        let Some(seq) = self.in_flight.take() else {
+            return Err(SlaveError::Fatal(
+                "`finish_step` without a running step".into(),
+            ));
+        };
+        match self.receive(Op::Step, seq) {
+            Ok(r) => r,
+            Err(e) => Err(self.fatal(e)),
+        }
+    }
+
     fn save_state(&mut self) -> Result<(), SlaveError> {
         // Deferred to the next request; a restore still pending goes first.
         self.pending_flags |= FLAG_SAVE;
@@ -573,28 +884,21 @@ where
     }
 
     fn terminate(&mut self) -> Result<(), SlaveError> {
+        if self.process.is_none() {
+            self.state = SlaveState::Terminated;
+            return Ok(());
+        }
         let r = self.call_contract(Op::Terminate, 0, 0).map(|_| ());
         self.state = SlaveState::Terminated;
-        // Give the child a moment to exit by itself, then make sure.
-        let until = Instant::now() + Duration::from_millis(500);
-        while Instant::now() < until {
-            if let Ok(Some(_)) = self.child.child.try_wait() {
-                break;
+        if let Some(mut p) = self.process.take() {
+            if r.is_ok() && self.reuse && p.child.exit_message().is_none() {
+                // Idle now, waiting for its next configuration line.
+                SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
+            } else {
+                p.child.close();
             }
-            std::thread::sleep(Duration::from_millis(2));
         }
-        self.child.kill();
         r
-    }
-}
-
-impl<I, O, N> Drop for ShmSlave<I, O, N>
-where
-    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
-    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
-{
-    fn drop(&mut self) {
-        self.child.kill();
     }
 }
 
@@ -603,17 +907,15 @@ pub type ShmVehicle = ShmSlave<DeckResponse, ContactLoads, VehicleDescription>;
 /// The bridge behind shared memory.
 pub type ShmBridge = ShmSlave<ContactLoads, DeckResponse, BridgeDescription>;
 
-/// Starts both slave processes for a new run and connects to them.
+/// Connects to both slaves for a new run: re-instantiates idle pooled
+/// processes of this thread when `opts.reuse_processes` (and there are any),
+/// else starts new ones. Returns the run id of the bridge's process.
 pub fn connect(
     vehicle: &VehicleConfig,
     bridge: &BridgeConfig,
     opts: &ShmOptions,
 ) -> Result<(ShmVehicle, ShmBridge, String), SpawnError> {
     shm::quiet_iceoryx_logs();
-    let removed = cleanup_stale_runs();
-    if removed > 0 {
-        tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
-    }
     let vehicle_bin = locate(
         "vehicle-proc",
         opts.vehicle_proc.as_deref(),
@@ -624,35 +926,136 @@ pub fn connect(
         opts.bridge_proc.as_deref(),
         "VBI_BRIDGE_PROC",
     )?;
-    let run_id = new_run_id();
-    let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
-        name: "vbi",
-        message: e.to_string(),
-    })?;
-    let resources = Rc::new(RefCell::new(RunResources {
-        run_id: run_id.clone(),
-        node: Some(node),
-    }));
+    let (mut v, mut b) = (None, None);
+    if opts.reuse_processes {
+        v = ShmVehicle::reuse(&vehicle_bin, vehicle, opts)?;
+        b = ShmBridge::reuse(&bridge_bin, bridge, opts)?;
+    }
+    let mut resources: Option<Rc<RefCell<RunResources>>> = None;
+    let mut fresh = || -> Result<Rc<RefCell<RunResources>>, SpawnError> {
+        if let Some(r) = &resources {
+            return Ok(r.clone());
+        }
+        let removed = cleanup_stale_runs();
+        if removed > 0 {
+            tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
+        }
+        let run_id = new_run_id();
+        let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
+            name: "vbi",
+            message: e.to_string(),
+        })?;
+        let r = Rc::new(RefCell::new(RunResources {
+            run_id,
+            node: Some(node),
+        }));
+        resources = Some(r.clone());
+        Ok(r)
+    };
     let extra: Vec<String> = std::env::var("VBI_TEST_SLAVE_ARGS")
         .map(|s| s.split_whitespace().map(str::to_owned).collect())
         .unwrap_or_default();
-    let v = ShmVehicle::spawn(
-        "vehicle-proc",
-        "vehicle",
-        &vehicle_bin,
-        vehicle,
-        &resources,
-        opts,
-        &extra,
-    )?;
-    let b = ShmBridge::spawn(
-        "bridge-proc",
-        "bridge",
-        &bridge_bin,
-        bridge,
-        &resources,
-        opts,
-        &extra,
-    )?;
+    let v = match v {
+        Some(v) => v,
+        None => ShmVehicle::spawn(
+            "vehicle-proc",
+            "vehicle",
+            &vehicle_bin,
+            vehicle,
+            &fresh()?,
+            opts,
+            &extra,
+        )?,
+    };
+    let b = match b {
+        Some(b) => b,
+        None => ShmBridge::spawn(
+            "bridge-proc",
+            "bridge",
+            &bridge_bin,
+            bridge,
+            &fresh()?,
+            opts,
+            &extra,
+        )?,
+    };
+    let run_id = b
+        .process
+        .as_ref()
+        .map(|p| p.resources.borrow().run_id.clone())
+        .unwrap_or_default();
     Ok((v, b, run_id))
+}
+
+/// The raw iceoryx2 round trip between this process and a child (a `u64`
+/// ping-pong through `vehicle-proc --echo`, with the transport's wait policy
+/// on both sides): `n` samples after a warm-up tenth, µs, sorted.
+pub fn iceoryx_round_trips(n: usize, opts: &ShmOptions) -> Result<Vec<f64>, SpawnError> {
+    shm::quiet_iceoryx_logs();
+    let name = "vehicle-proc";
+    let failed = |message: String| SpawnError::Failed { name, message };
+    let binary = locate(name, opts.vehicle_proc.as_deref(), "VBI_VEHICLE_PROC")?;
+    let run_id = new_run_id();
+    let node = shm::node(&run_id, "vbi").map_err(|e| failed(e.to_string()))?;
+    let _resources = RunResources {
+        run_id: run_id.clone(),
+        node: Some(node),
+    };
+    let mut command = Command::new(&binary);
+    command
+        .arg("--run-id")
+        .arg(&run_id)
+        .arg("--echo")
+        .arg("--spin-us")
+        .arg(opts.effective_slave_spin_us().to_string());
+    if opts.effective_pure_spin() {
+        command.arg("--pure-spin");
+    }
+    let mut child = command
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
+    let stdin = child.stdin.take();
+    let mut ready = String::new();
+    BufReader::new(child.stdout.take().expect("piped stdout"))
+        .read_line(&mut ready)
+        .map_err(|e| failed(e.to_string()))?;
+    let mut proc = ChildProc {
+        name,
+        child,
+        stdin,
+        stdout_lines: std::sync::mpsc::channel().1,
+    };
+    if !ready.starts_with("READY") {
+        return Err(failed(format!("echo mode: {}", ready.trim())));
+    }
+    let endpoint = {
+        let node = _resources.node.as_ref().expect("node");
+        shm::Endpoint::<u64, u64>::open(node, &run_id, "echo", "ping", "pong", master_policy(opts))
+    }
+    .map_err(|e| failed(e.to_string()))?;
+    let mut times = Vec::with_capacity(n);
+    let timeout = Some(opts.reply_timeout);
+    for i in 0..(n + n / 10) as u64 {
+        let t = Instant::now();
+        endpoint
+            .send_with(|p: &mut u64| *p = i)
+            .map_err(|e| failed(e.to_string()))?;
+        let v = endpoint
+            .receive_with(timeout, || Ok(()), |v: &u64| *v)
+            .map_err(|e| failed(e.to_string()))?;
+        let dt = t.elapsed().as_secs_f64() * 1e6;
+        if v != i {
+            return Err(failed(format!("echo answered {v} to {i}")));
+        }
+        if i as usize >= n / 10 {
+            times.push(dt);
+        }
+    }
+    let _ = endpoint.send_with(|p: &mut u64| *p = shm::ECHO_STOP);
+    proc.close();
+    times.sort_by(f64::total_cmp);
+    Ok(times)
 }

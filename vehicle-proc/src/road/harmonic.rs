@@ -8,6 +8,9 @@ use rand_chacha::rand_core::{RngCore, SeedableRng};
 use super::params::{RoadParams, TrackCorrelation};
 use super::{track_of, Road, RoadError};
 
+/// Values and slopes of both wheel tracks on a grid: `[(values, slopes); 2]`.
+pub type TrackSamples = [(Vec<f64>, Vec<f64>); 2];
+
 /// A harmonic-superposition random profile (two tracks).
 #[derive(Clone, Debug, PartialEq)]
 pub struct HarmonicProfile {
@@ -129,6 +132,76 @@ impl HarmonicProfile {
         out
     }
 
+    /// Values and slopes of both tracks on a grid from `x0` covering at least
+    /// `length` m, by inverse FFT of the same harmonics: the grid spacing
+    /// `dx ≤ dx_max` is chosen so that `Δn · dx · M = 1` for a power-of-two
+    /// FFT size `M` (the harmonics `nᵢ = n₁′ + i Δn` then sit on FFT bins up
+    /// to the common modulation `exp(j 2π n₁′ x)`, applied per point).
+    /// Returns `(dx, [(values, slopes); 2])`. Equal to [`Self::sample`] on the
+    /// same grid to round-off (see the test), at O(M log M) instead of
+    /// O(N · points).
+    #[must_use]
+    pub fn sample_fft(&self, x0: f64, dx_max: f64, length: f64) -> (f64, TrackSamples) {
+        use rustfft::num_complex::Complex;
+        let count = self.n.len();
+        let dn = if count > 1 {
+            (self.n[count - 1] - self.n[0]) / (count - 1) as f64
+        } else {
+            1.0 / (length.max(dx_max) * 2.0)
+        };
+        let n_first = self.n.first().copied().unwrap_or(0.0);
+        let needed = (1.0 / (dn * dx_max)).ceil().max(count as f64).max(2.0);
+        let m = (needed as usize).next_power_of_two();
+        let dx = 1.0 / (dn * m as f64);
+        let len = ((length / dx).ceil() as usize + 1).max(2);
+        // Coefficients per track: values Σ cᵢ e^{j2πik/M}, slopes need Σ i cᵢ e^{…}.
+        let mut spectra = vec![vec![Complex::new(0.0, 0.0); m]; 4];
+        for i in 0..count {
+            let a = self.amplitude[i];
+            let shift = 2.0 * PI * i as f64 * dn * x0;
+            let (c1, c2) = (self.right[i].0, self.right[i].1);
+            let left = Complex::from_polar(a, self.phase[i] + shift);
+            let mut right = Complex::new(0.0, 0.0);
+            if c1 != 0.0 {
+                right += Complex::from_polar(a * c1, self.phase[i] + shift);
+            }
+            if c2 != 0.0 {
+                right += Complex::from_polar(a * c2, self.right[i].2 + shift);
+            }
+            spectra[0][i] = left;
+            spectra[1][i] = left * i as f64;
+            spectra[2][i] = right;
+            spectra[3][i] = right * i as f64;
+        }
+        // The scalar planner: the same bits on every x86/ARM machine for a given
+        // build (no run-time choice between SIMD kernels).
+        let mut planner = rustfft::FftPlannerScalar::<f64>::new();
+        let fft = planner.plan_fft_inverse(m);
+        for s in &mut spectra {
+            fft.process(s);
+        }
+        let mut out = [
+            (vec![0.0; len], vec![0.0; len]),
+            (vec![0.0; len], vec![0.0; len]),
+        ];
+        let w0 = 2.0 * PI * n_first;
+        let wd = 2.0 * PI * dn;
+        for k in 0..len {
+            let x = x0 + k as f64 * dx;
+            let t = w0 * x;
+            let e = Complex::new(libm::cos(t), libm::sin(t));
+            let b = k % m;
+            for track in 0..2 {
+                let s = spectra[2 * track][b];
+                let ti = spectra[2 * track + 1][b];
+                out[track].0[k] = (e * s).re;
+                // d/dx Re[e^{j(w₀ + i wd) x} …] = Re[j e (w₀ S + wd T)].
+                out[track].1[k] = -(e * (s * w0 + ti * wd)).im;
+            }
+        }
+        (dx, out)
+    }
+
     /// Mean-square elevation of one track implied by the harmonics, m².
     #[must_use]
     pub fn variance(&self) -> f64 {
@@ -159,6 +232,27 @@ impl GriddedProfile {
             tracks,
             exact: profile,
         }
+    }
+}
+
+impl GriddedProfile {
+    /// Precomputes `profile` over `[x_min, x_max]` by FFT synthesis
+    /// ([`HarmonicProfile::sample_fft`]) at a spacing `≤ dx_max`.
+    #[must_use]
+    pub fn new_fft(profile: HarmonicProfile, x_min: f64, x_max: f64, dx_max: f64) -> Self {
+        let (dx, tracks) = profile.sample_fft(x_min, dx_max, x_max - x_min + dx_max);
+        Self {
+            x0: x_min,
+            dx,
+            tracks,
+            exact: profile,
+        }
+    }
+
+    /// The grid spacing, m.
+    #[must_use]
+    pub fn spacing(&self) -> f64 {
+        self.dx
     }
 }
 

@@ -23,6 +23,10 @@
 //! iteration; it is precomputed on a grid (values and exact slopes by a
 //! rotation recurrence) and interpolated with cubic Hermite polynomials
 //! ([`GriddedProfile`]) — see `grid_matches_analytic_evaluation` for the accuracy.
+//! The grid is filled by inverse FFT of the harmonics (`synthesis = "fft"`,
+//! the default: the harmonics sit on FFT bins up to one common modulation,
+//! so the values equal the direct sum to round-off at O(M log M)), or by the
+//! direct sum (`synthesis = "harmonic"`, the reference, O(N · points)).
 
 //!
 //! * [`params`] — the `[road]` table ([`RoadParams`]);
@@ -37,7 +41,7 @@ pub mod params;
 
 pub use harmonic::{GriddedProfile, HarmonicProfile};
 pub use measured::MeasuredProfile;
-pub use params::{iso_class_gd, ProfileKind, RoadParams, TrackCorrelation, ISO_CLASSES};
+pub use params::{iso_class_gd, ProfileKind, RoadParams, Synthesis, TrackCorrelation, ISO_CLASSES};
 
 use std::path::Path;
 
@@ -97,12 +101,11 @@ pub fn build_road(p: &RoadParams, path: [f64; 2]) -> Result<Box<dyn Road>, RoadE
         ProfileKind::Iso8608 => {
             let h = HarmonicProfile::new(p)?;
             let margin = 1.0;
-            Ok(Box::new(GriddedProfile::new(
-                h,
-                path[0] - margin,
-                path[1] + margin,
-                p.grid_spacing,
-            )))
+            let (x0, x1) = (path[0] - margin, path[1] + margin);
+            Ok(Box::new(match p.synthesis {
+                Synthesis::Fft => GriddedProfile::new_fft(h, x0, x1, p.grid_spacing),
+                Synthesis::Harmonic => GriddedProfile::new(h, x0, x1, p.grid_spacing),
+            }))
         }
         ProfileKind::File => {
             let file = p.file.as_deref().expect("validated");
@@ -160,6 +163,54 @@ mod tests {
             max_s < 1e-3 * rms * 2.0 * PI * 2.83,
             "slope error {max_s:e}"
         );
+    }
+
+    #[test]
+    fn fft_synthesis_equals_the_direct_sum() {
+        for tracks in [
+            TrackCorrelation::Identical,
+            TrackCorrelation::Independent,
+            TrackCorrelation::Coherent,
+        ] {
+            let mut p = class("D");
+            p.tracks = tracks;
+            p.harmonics = 2000;
+            let h = HarmonicProfile::new(&p).unwrap();
+            let rms = h.variance().sqrt();
+            let (dx, s) = h.sample_fft(-37.3, 0.02, 900.0);
+            assert!(dx <= 0.02 && dx > 0.01, "dx {dx}");
+            assert!(s[0].0.len() as f64 * dx >= 900.0);
+            let slope_scale = rms * 2.0 * PI * 2.83;
+            for k in [0, 1, 777, 4095, 4096, 20_000, s[0].0.len() - 1] {
+                let x = -37.3 + k as f64 * dx;
+                for t in 0..2 {
+                    let (r, dr) = h.evaluate(x, t);
+                    assert!(
+                        (s[t].0[k] - r).abs() < 1e-11 * rms,
+                        "{tracks:?} track {t} k {k}: {} vs {r}",
+                        s[t].0[k]
+                    );
+                    assert!(
+                        (s[t].1[k] - dr).abs() < 1e-10 * slope_scale,
+                        "{tracks:?} slope track {t} k {k}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn fft_grid_matches_analytic_evaluation() {
+        let h = HarmonicProfile::new(&class("C")).unwrap();
+        let g = GriddedProfile::new_fft(h.clone(), -50.0, 150.0, 0.02);
+        assert!(g.spacing() <= 0.02);
+        let rms = h.variance().sqrt();
+        for i in 0..4000 {
+            let x = -49.0 + i as f64 * 0.0497;
+            let (a, _) = h.evaluate(x, 0);
+            let (b, _) = g.elevation_and_slope(x, 1.0);
+            assert!((a - b).abs() < 1e-5 * rms, "x {x}: {a} vs {b}");
+        }
     }
 
     #[test]

@@ -16,6 +16,19 @@ pub enum ProfileKind {
     File,
 }
 
+/// How a random profile's harmonic sum is evaluated on the run's grid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Synthesis {
+    /// Inverse FFT of the harmonics (O(M log M)); the grid spacing is
+    /// adjusted down from `grid_spacing` to fit the FFT. Same harmonics,
+    /// phases and spectrum as `harmonic`; values equal to round-off.
+    #[default]
+    Fft,
+    /// Direct summation of every harmonic at every grid point (the reference).
+    Harmonic,
+}
+
 /// How the right wheel track relates to the left one.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -94,9 +107,20 @@ pub struct RoadParams {
     /// Moving-average tyre-envelope filter length for measured profiles, m (0 = off).
     #[serde(default)]
     pub envelope_length: f64,
-    /// Spacing of the precomputed evaluation grid of random profiles, m.
+    /// Spacing of the precomputed evaluation grid of random profiles, m
+    /// (with `synthesis = "fft"`: the upper bound of the spacing used).
     #[serde(default = "default_grid")]
     pub grid_spacing: f64,
+    /// `fft` (default) | `harmonic`: how the harmonic sum is evaluated on the grid.
+    #[serde(default, skip_serializing_if = "is_fft")]
+    pub synthesis: Synthesis,
+}
+
+/// Largest FFT of the `fft` synthesis (2²¹ points, 4 spectra ≈ 134 MB).
+pub const MAX_FFT_SIZE: usize = 1 << 21;
+
+fn is_fft(s: &Synthesis) -> bool {
+    *s == Synthesis::Fft
 }
 
 impl Default for RoadParams {
@@ -116,6 +140,7 @@ impl Default for RoadParams {
             file: None,
             envelope_length: 0.0,
             grid_spacing: default_grid(),
+            synthesis: Synthesis::Fft,
         }
     }
 }
@@ -201,6 +226,21 @@ impl RoadParams {
                     c.range("track_distance", d, 0.0, 10.0, false, "m");
                 }
                 c.range("grid_spacing", self.grid_spacing, 1e-4, 1.0, false, "m");
+                if self.synthesis == Synthesis::Fft && self.band[1] > self.band[0] {
+                    // FFT size M ≥ 1 / (Δn · grid_spacing), four complex spectra of M.
+                    let dn = (self.band[1] - self.band[0]) / self.harmonics.max(1) as f64;
+                    let m = (1.0 / (dn * self.grid_spacing)).ceil();
+                    if m > MAX_FFT_SIZE as f64 {
+                        c.fail(
+                            "synthesis",
+                            "fft".into(),
+                            format!(
+                                "needs an FFT of {m:.0} points (> {MAX_FFT_SIZE}) for {} harmonics at grid_spacing = {} m: use fewer harmonics, a larger grid_spacing, or synthesis = \"harmonic\"",
+                                self.harmonics, self.grid_spacing
+                            ),
+                        );
+                    }
+                }
             }
             ProfileKind::File => {
                 if self.file.is_none() {
