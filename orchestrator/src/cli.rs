@@ -63,6 +63,11 @@ pub enum Command {
     /// FMI 3.0: export a vehicle as a Co-Simulation FMU, inspect or run an FMU.
     #[command(subcommand)]
     Fmu(FmuCommand),
+    /// Measured field records: import and check (see docs/field-tests.md).
+    #[command(subcommand)]
+    Measured(crate::field::cli::MeasuredCommand),
+    /// Run the crossing a measured record shows and compare them sensor by sensor.
+    Compare(crate::field::cli::CompareArgs),
 }
 
 /// `vbi fmu …`.
@@ -405,6 +410,12 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Fmu(FmuCommand::Export(a)) => cmd_fmu_export(&a),
         Command::Fmu(FmuCommand::Info(a)) => cmd_fmu_info(&a),
         Command::Fmu(FmuCommand::Simulate(a)) => cmd_fmu_simulate(&a),
+        Command::Measured(crate::field::cli::MeasuredCommand::Import(a)) => {
+            crate::field::cli::execute_import(&a).map(drop).map_err(|e| CliError::Usage(e.to_string()))
+        }
+        Command::Compare(a) => {
+            crate::field::cli::execute_compare(&a).map(drop).map_err(|e| CliError::Usage(e.to_string()))
+        }
     }
 }
 

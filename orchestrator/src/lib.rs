@@ -18,6 +18,8 @@
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`codes`] — design-code impact factors (JTG D60, AASHTO, CSA S6);
+//! * [`field`] — measured records beside the model: import and checks,
+//!   alignment, processing, modal identification, comparison, updating;
 //! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports;
 //! * [`cli`] — the command line.
 
@@ -25,6 +27,7 @@ pub mod bench;
 pub mod cli;
 pub mod codes;
 pub mod coupling;
+pub mod field;
 pub mod monolithic;
 pub mod observer;
 pub mod output;
