@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use orchestrator::field::{dsp, modal, process, synth};
+use orchestrator::field::{process, synth};
 use orchestrator::run::{self, Crossing};
 use orchestrator::transport::{ShmOptions, TransportKind};
 use vbi_tests::{bin, repo_root, scenario_path, shipped};
@@ -75,6 +75,18 @@ fn radar(seed: u64) -> synth::Instrument {
         noise_std: 1e-5,
         drift: (5e-5, 4e-6),
         seed,
+        anti_alias_hz: None,
+    }
+}
+
+/// The accelerometer on the same logger: noise 1e-3 m/s² (≈ 100 µg), an
+/// anti-aliasing filter at 20 Hz, no drift.
+fn accelerometer(seed: u64) -> synth::Instrument {
+    synth::Instrument {
+        noise_std: 1e-3,
+        drift: (0.0, 0.0),
+        anti_alias_hz: Some(20.0),
+        ..radar(seed)
     }
 }
 
@@ -94,20 +106,27 @@ station_m = 12.5
 [[sensors]]
 column = "quarter"
 station_m = 6.25
+
+[[sensors]]
+column = "acc"
+quantity = "acceleration"
+station_m = 12.5
 "#;
 
 /// Writes the record of the radar's two targets; returns the CSV path.
 fn write_record(dir: &Path, name: &str, c: &Crossing, ins: &synth::Instrument, sidecar: &str) -> PathBuf {
     let (tm, mid) = point(c, 0);
     let (_, quarter) = point(c, 1);
+    let (_, acc) = point(c, 2);
     let (t, m) = synth::record(ins, &tm, &mid, 0);
     let (_, q) = synth::record(ins, &tm, &quarter, 1);
+    let (_, a) = synth::record(&accelerometer(ins.seed), &tm, &acc, 2);
     let csv = dir.join(format!("{name}.csv"));
     synth::write_csv(
         &csv,
         &t,
-        &[("mid", "mm", 1e3, &m), ("quarter", "mm", 1e3, &q)],
-        4,
+        &[("mid", "mm", 1e3, &m), ("quarter", "mm", 1e3, &q), ("acc", "m/s2", 1.0, &a)],
+        5,
         "synthetic radar record (see tests/tests/field.rs)",
     )
     .unwrap();
@@ -126,7 +145,7 @@ fn true_processing(c: &Crossing, k: usize, f1: f64) -> process::Peaks {
         exit_s: Some((25.0 + v) / speed),
     };
     let fs = 1.0 / (tm[1] - tm[0]);
-    process::process(&tm, &y, fs, f1, span, &Default::default(), Some(0.0))
+    process::process(&tm, &y, fs, f1, span, &Default::default(), Some(0.0), "m")
         .unwrap()
         .peaks
         .unwrap()
@@ -188,7 +207,7 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
 
     // Measured IM within the noise band (2σ) of the true one (the same
     // definitions on the clean history).
-    for (k, s) in j["sensors"].as_array().unwrap().iter().enumerate() {
+    for (k, s) in j["sensors"].as_array().unwrap().iter().enumerate().take(2) {
         let truth = true_processing(&c, k, f1_true);
         let p = &s["measured"]["peaks"];
         for (name, t, std) in [

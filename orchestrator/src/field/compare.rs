@@ -490,10 +490,8 @@ pub fn compare(
     // --- modal identification: the free vibration after the exit ---
     let exit_rec = span.exit_s.expect("set");
     let k_exit = rec.time_s.partition_point(|&t| t < exit_rec);
-    let v = &rec.sensors[align_sensor].values;
-    let (_, _, noise) = align::quiet_start(v, fs);
     let measured_modal = if rec.samples - k_exit >= 32 {
-        match modal::free_decay(&v[k_exit..], fs, rec.time_s[k_exit], noise, Some(f1_model)) {
+        match identify_best(rec, &simulated, k_exit, Some(f1_model)) {
             Ok(m) => Some(m),
             Err(e) => {
                 warnings.push(format!("record: {e}; the model's f1 is used for the filters"));
@@ -508,9 +506,23 @@ pub fn compare(
         None
     };
     let k_exit_m = tm.partition_point(|&t| t < exit_model);
-    let sim_align = sim_series(align_sensor);
-    let model_modal =
-        modal::free_decay(&sim_align[k_exit_m..], fs_model, exit_model, 0.0, Some(f1_model)).ok();
+    let sensor_of_modal = measured_modal
+        .as_ref()
+        .and_then(|m| m.sensor.as_ref())
+        .and_then(|n| rec.sensor(n))
+        .unwrap_or(align_sensor);
+    let model_modal = modal::free_decay(
+        &sim_series(sensor_of_modal)[k_exit_m..],
+        fs_model,
+        exit_model,
+        0.0,
+        Some(f1_model),
+    )
+    .ok()
+    .map(|mut m| {
+        m.sensor = Some(rec.sensors[sensor_of_modal].name.clone());
+        m
+    });
     let (f1_meas, f1_source) = match &measured_modal {
         Some(m) => (m.frequency_hz, "identified from the record's free vibration".to_owned()),
         None => (f1_model, "the model (no usable free vibration in the record)".to_owned()),
@@ -523,11 +535,11 @@ pub fn compare(
     let mut signs = Vec::new();
     for &i in &simulated {
         let sn = &rec.sensors[i];
-        let measured = process::process(&rec.time_s, &sn.values, fs, f1_meas, span, proc_opts, None)
+        let measured = process::process(&rec.time_s, &sn.values, fs, f1_meas, span, proc_opts, None, &sn.si_unit)
             .map_err(map_dsp)?;
         let ys = sim_series(i);
         let simulated_p =
-            process::process(&tm, &ys, fs_model, f1_model, span_model, proc_opts, Some(0.0))
+            process::process(&tm, &ys, fs_model, f1_model, span_model, proc_opts, Some(0.0), &sn.si_unit)
                 .map_err(map_dsp)?;
         let k = point_index(i);
         let mp = measured.peaks.expect("crossing");
@@ -614,15 +626,21 @@ pub fn compare(
         if let Some(m) = &measured_modal {
             targets.push(("f1 (Hz)".to_owned(), m.frequency_hz, m.frequency_bound_hz / 1.96));
         }
-        for sc in &sensors {
+        // the static peaks (not of velocities and accelerations)
+        let mut point_ks = Vec::new();
+        let mut target_signs = Vec::new();
+        for (sc, (&i, &sg)) in sensors.iter().zip(simulated.iter().zip(&signs)) {
             let p = sc.measured.peaks.expect("crossing");
-            targets.push((
-                format!("{} static peak ({})", sc.name, sc.unit),
-                p.static_peak,
-                p.static_peak_std.max(1e-300),
-            ));
+            if p.static_peak.is_finite() && sc.simulated_static_peak_crawl != 0.0 {
+                targets.push((
+                    format!("{} static peak ({})", sc.name, sc.unit),
+                    p.static_peak,
+                    p.static_peak_std.max(1e-300),
+                ));
+                point_ks.push(point_index(i));
+                target_signs.push(sg);
+            }
         }
-        let point_ks: Vec<usize> = simulated.iter().map(|&i| point_index(i)).collect();
         let understood = s.record();
         let mut raw_set = raw.clone();
         // the user's and the sidecar's overrides are part of the base tree
@@ -635,7 +653,7 @@ pub fn compare(
             let mut o = extra.clone();
             o.extend(update::overrides(&raw_set, &understood, &keys, factors)?);
             let su = load(opts, &side.compare.set, &o, &points_of)?;
-            let (f1, peaks) = static_model(&su, records, &point_ks, &signs)?;
+            let (f1, peaks) = static_model(&su, records, &point_ks, &target_signs)?;
             let mut v = Vec::new();
             if with_f1 {
                 v.push(f1);
@@ -732,6 +750,34 @@ fn apply_override_json(tree: &mut serde_json::Value, spec: &str) {
     if let Some(o) = node.as_object_mut() {
         o.insert(parts[parts.len() - 1].to_owned(), value);
     }
+}
+
+/// The first mode from the free vibration after sample `from` of every
+/// candidate sensor: the estimate with the smallest relative frequency bound.
+pub fn identify_best(
+    rec: &MeasuredRecord,
+    candidates: &[usize],
+    from: usize,
+    guess_hz: Option<f64>,
+) -> Result<ModalEstimate, modal::ModalError> {
+    let fs = rec.sample_rate_hz;
+    let mut best: Option<ModalEstimate> = None;
+    let mut last_err = modal::ModalError("no sensor".into());
+    for &i in candidates {
+        let v = &rec.sensors[i].values;
+        let (_, _, noise) = align::quiet_start(v, fs);
+        match modal::free_decay(&v[from..], fs, rec.time_s[from], noise, guess_hz) {
+            Ok(mut m) => {
+                m.sensor = Some(rec.sensors[i].name.clone());
+                let q = |m: &ModalEstimate| m.frequency_bound_hz / m.frequency_hz;
+                if best.as_ref().is_none_or(|b| q(&m) < q(b)) {
+                    best = Some(m);
+                }
+            }
+            Err(e) => last_err = modal::ModalError(format!("sensor `{}`: {}", rec.sensors[i].name, e.0)),
+        }
+    }
+    best.ok_or(last_err)
 }
 
 /// The alignment before any model is run: given, axles or rise.

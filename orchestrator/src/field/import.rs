@@ -84,18 +84,25 @@ pub fn analyse(mut rec: MeasuredRecord) -> Result<ImportReport, FieldError> {
     let (_, _, noise) = super::align::quiet_start(&main.values, fs);
     let guess = rec.sidecar.record.first_frequency_hz;
     let modal = match kind {
-        RecordKind::Ambient => modal::ambient(&main.values, fs, rec.time_s[0], guess),
+        RecordKind::Ambient => modal::ambient(&main.values, fs, rec.time_s[0], guess).map(|mut m| {
+            m.sensor = Some(main.name.clone());
+            m
+        }),
         RecordKind::FreeVibration => {
             // from the largest excursion on
             let k = (0..main.values.len())
                 .max_by(|&a, &b| main.values[a].abs().total_cmp(&main.values[b].abs()))
                 .unwrap_or(0);
-            modal::free_decay(&main.values[k..], fs, rec.time_s[k], noise, guess)
+            modal::free_decay(&main.values[k..], fs, rec.time_s[k], noise, guess).map(|mut m| {
+                m.sensor = Some(main.name.clone());
+                m
+            })
         }
         RecordKind::Crossing => match span.exit_s {
             Some(e) => {
-                let k = rec.time_s.partition_point(|&t| t < e);
-                modal::free_decay(&main.values[k..], fs, rec.time_s[k.min(rec.samples - 1)], noise, guess)
+                let k = rec.time_s.partition_point(|&t| t < e).min(rec.samples - 1);
+                let all: Vec<usize> = (0..rec.sensors.len()).collect();
+                super::compare::identify_best(&rec, &all, k, guess)
             }
             None => Err(modal::ModalError("the exit time is unknown".into())),
         },
@@ -119,7 +126,7 @@ pub fn analyse(mut rec: MeasuredRecord) -> Result<ImportReport, FieldError> {
     match &f1 {
         Some((f, _)) => {
             for s in &rec.sensors {
-                match process::process(&rec.time_s, &s.values, fs, *f, span, &rec.sidecar.processing, None) {
+                match process::process(&rec.time_s, &s.values, fs, *f, span, &rec.sidecar.processing, None, &s.si_unit) {
                     Ok(p) => processed.push((s.name.clone(), p)),
                     Err(e) => notes.push(format!("sensor `{}`: {e}", s.name)),
                 }

@@ -50,6 +50,9 @@ pub struct ModalEstimate {
     pub segment_start_s: f64,
     /// Its length, s.
     pub segment_length_s: f64,
+    /// The sensor it was identified from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<String>,
     /// Welch spectrum peak of an ambient record, Hz.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub welch_peak_hz: Option<f64>,
@@ -177,6 +180,7 @@ pub fn free_decay(
         half_cycles: used.len(),
         segment_start_s: t_start,
         segment_length_s: x.len() as f64 / fs,
+        sensor: None,
         welch_peak_hz: None,
     })
 }

@@ -103,6 +103,9 @@ pub struct Peaks {
 /// Processes one channel `x` (times `t`, rate `fs`) of a crossing whose
 /// loaded span is `span`, for first frequency `f1_hz`. `known_noise`
 /// replaces the estimate (0 for a simulated, noise-free history).
+/// `si_unit` tells a response with a static part (deflection, moment,
+/// strain, force) from one without (velocity `mps`, acceleration `mps2`):
+/// the latter get their dynamic peak only, no quasi-static peak and no IM.
 pub fn process(
     t: &[f64],
     x: &[f64],
@@ -111,7 +114,9 @@ pub fn process(
     span: LoadedSpan,
     opts: &ProcessingSection,
     known_noise: Option<f64>,
+    si_unit: &str,
 ) -> Result<Processed, dsp::DspError> {
+    let has_static = !matches!(si_unit, "mps" | "mps2");
     let margin = 2.0 / fs;
     let quiet = |i: usize| {
         span.entry_s.is_some_and(|e| t[i] < e - margin) || span.exit_s.is_some_and(|e| t[i] > e)
@@ -185,6 +190,7 @@ pub fn process(
             fs,
             noise_std,
             (static_cut, noise_cut, order),
+            has_static,
         )?),
         None => None,
     };
@@ -210,10 +216,11 @@ fn peaks(
     fs: f64,
     noise: f64,
     (static_cut, noise_cut, order): (f64, Option<f64>, usize),
+    has_static: bool,
 ) -> Result<Peaks, dsp::DspError> {
     let n = t.len();
     let at = |i: f64| t[0] + i / fs;
-    let ext = quasi_static
+    let ext = if has_static { quasi_static } else { dynamic }
         .iter()
         .copied()
         .max_by(|a, b| a.abs().total_cmp(&b.abs()))
@@ -237,6 +244,24 @@ fn peaks(
     };
     let sd = noise * gain(noise_cut)?;
     let ss = noise * gain(Some(static_cut))?;
+    if !has_static {
+        let nan = f64::NAN;
+        return Ok(Peaks {
+            sign,
+            dynamic_peak: d,
+            dynamic_peak_time_s: at(id),
+            static_peak: nan,
+            static_peak_time_s: nan,
+            dynamic_peak_std: sd,
+            static_peak_std: nan,
+            im_ratio: nan,
+            im_ratio_std: nan,
+            trough: nan,
+            trough_time_s: nan,
+            im_trough: nan,
+            im_trough_std: nan,
+        });
+    }
     let im_ratio = d / s - 1.0;
     let im_ratio_std = (d / s).abs() * ((sd / d).powi(2) + (ss / s).powi(2)).sqrt();
     let (ymax, ymin) = (sign * d, sign * y_min);
@@ -289,7 +314,7 @@ mod tests {
             entry_s: Some(t_in),
             exit_s: Some(t_out),
         };
-        let p = process(&t, &x, fs, f1, span, &ProcessingSection::default(), Some(0.0)).unwrap();
+        let p = process(&t, &x, fs, f1, span, &ProcessingSection::default(), Some(0.0), "m").unwrap();
         assert!((p.drift.0 - 0.01).abs() < 1e-9 && (p.drift.1 - 0.002).abs() < 1e-10, "{:?}", p.drift);
         let k = p.peaks.unwrap();
         assert!((k.static_peak - 1.0).abs() < 2e-3, "{k:?}");

@@ -34,6 +34,9 @@ pub struct Instrument {
     pub drift: (f64, f64),
     /// Seed of the noise.
     pub seed: u64,
+    /// The instrument's anti-aliasing filter, Hz: applied (zero-phase) to
+    /// the simulated history before sampling (`None`: sampled as it is).
+    pub anti_alias_hz: Option<f64>,
 }
 
 /// Gaussian samples, mean 0, standard deviation 1.
@@ -74,6 +77,15 @@ pub fn record_times(ins: &Instrument, model_end_s: f64) -> Vec<f64> {
 #[must_use]
 pub fn record(ins: &Instrument, tm: &[f64], y: &[f64], channel: u64) -> (Vec<f64>, Vec<f64>) {
     let t = record_times(ins, tm.last().copied().unwrap_or(0.0));
+    let filtered;
+    let y = match ins.anti_alias_hz {
+        Some(fc) if tm.len() > 64 => {
+            let fs = (tm.len() - 1) as f64 / (tm[tm.len() - 1] - tm[0]);
+            filtered = dsp::lowpass(y, fs, fc, 4).expect("anti-alias cut-off below the simulated Nyquist");
+            &filtered[..]
+        }
+        _ => y,
+    };
     let mut g = Gaussian::new(ins.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(channel));
     let v = t
         .iter()

@@ -285,6 +285,12 @@ pub fn fit(
     if p == 0 {
         return Err(FieldError::Unusable("no key to fit".into()));
     }
+    if let Some(t) = targets.iter().find(|t| !(t.1.is_finite() && t.1 != 0.0 && t.2.is_finite())) {
+        return Err(FieldError::Unusable(format!(
+            "target `{}` = {} ± {}: a finite non-zero measured value is needed",
+            t.0, t.1, t.2
+        )));
+    }
     if m < p {
         return Err(FieldError::Unusable(format!(
             "{p} keys to fit but only {m} measured targets ({}): the fit is underdetermined",
