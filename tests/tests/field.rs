@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use orchestrator::field::{process, synth};
+use orchestrator::field::record::MeasuredRecord;
+use orchestrator::field::{import, process, synth};
 use orchestrator::run::{self, Crossing};
 use orchestrator::transport::{ShmOptions, TransportKind};
 use vbi_tests::{bin, repo_root, scenario_path, shipped};
@@ -64,8 +65,9 @@ fn point(c: &Crossing, k: usize) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
-/// The radar: 50 Hz, its clock 3.2173 s ahead of the simulation, starting
-/// 2.6 s before the truck, noise 0.01 mm, drift 0.05 mm + 0.004 mm/s.
+/// The radar: 50 Hz with an anti-aliasing filter at 20 Hz, its clock
+/// 3.2173 s ahead of the simulation, starting 2.6 s before the truck, noise
+/// 0.01 mm, drift 0.05 mm + 0.004 mm/s.
 fn radar(seed: u64) -> synth::Instrument {
     synth::Instrument {
         sample_rate_hz: 50.0,
@@ -75,7 +77,7 @@ fn radar(seed: u64) -> synth::Instrument {
         noise_std: 1e-5,
         drift: (5e-5, 4e-6),
         seed,
-        anti_alias_hz: None,
+        anti_alias_hz: Some(20.0),
     }
 }
 
@@ -223,5 +225,219 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
     }
     for f in ["report.md", "compare.json", "mid.svg", "quarter.svg", "simulated/history.csv"] {
         assert!(out.join(f).exists(), "{f} missing");
+    }
+}
+
+/// A clean 50 Hz record of `n` rows with one deflection column.
+fn clean_rows(n: usize) -> Vec<String> {
+    (0..n)
+        .map(|i| format!("{:.2},{:.4}", i as f64 * 0.02, 0.1 * (i as f64 * 0.3).sin()))
+        .collect()
+}
+
+#[test]
+fn bad_measured_files_are_refused_with_file_line_column_and_problem() {
+    let dir = tmpdir("bad");
+    let header = "time [s],G1 [mm]";
+    let mut cases: Vec<(&str, Vec<String>, Vec<&str>)> = Vec::new();
+    // line numbers: the header is line 1, data row i is line i + 2
+    let mut r = clean_rows(100);
+    r.swap(40, 41);
+    cases.push(("backwards", r, vec!["line 43", "`time`", "is not after", "line 42"]));
+    let mut r = clean_rows(100);
+    r.drain(50..55);
+    cases.push(("gap", r, vec!["line 52", "gap of 0.12", "after line 51", "median step 0.02"]));
+    let mut r = clean_rows(100);
+    r[30] = "0.60,NaN".into();
+    cases.push(("nan", r, vec!["line 32", "column 2 `G1`", "`NaN` is not a finite number"]));
+    let mut r = clean_rows(100);
+    r[10] = "0.20,1.2.3".into();
+    cases.push(("text", r, vec!["line 12", "column 2 `G1`", "`1.2.3` is not a number"]));
+    let mut r = clean_rows(100);
+    r[70] = "1.40".into();
+    cases.push(("short", r, vec!["line 72", "1 values, the header has 2"]));
+    for (name, rows, expect) in &cases {
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, format!("{header}\n{}\n", rows.join("\n"))).unwrap();
+        let o = vbi(&["measured", "import", p.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{name}: accepted");
+        assert!(err.contains(p.to_str().unwrap()), "{name}: no file in {err}");
+        for e in expect {
+            assert!(err.contains(e), "{name}: `{e}` not in {err}");
+        }
+    }
+    // every problem at once, not only the first
+    let mut r = clean_rows(100);
+    r[10] = "0.20,x".into();
+    r[20] = "0.40,y".into();
+    let p = dir.join("two.csv");
+    std::fs::write(&p, format!("{header}\n{}\n", r.join("\n"))).unwrap();
+    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr).into_owned();
+    assert!(err.contains("line 12") && err.contains("line 22"), "{err}");
+    // a unit nobody knows, a column without a unit
+    let p = dir.join("unit.csv");
+    std::fs::write(&p, "time [s],G1 [furlong],G2\n0,1,2\n").unwrap();
+    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr).into_owned();
+    assert!(err.contains("`G1`: unit `furlong`") && err.contains("`G2`: no unit"), "{err}");
+    // sidecar keys: unknown, out of range, a nominal rate the time column contradicts
+    let p = dir.join("side.csv");
+    std::fs::write(&p, format!("{header}\n{}\n", clean_rows(100).join("\n"))).unwrap();
+    for (side, expect) in [
+        ("[crossing]\nsped_kmh = 30\n", "crossing.sped_kmh"),
+        ("[crossing]\nspeed_kmh = -30\n", "crossing.speed_kmh"),
+        ("[record]\nsampling_rate_hz = 100.0\n", "record.sampling_rate_hz"),
+        ("[[sensors]]\ncolumn = \"G9\"\n", "sensors[0].column \"G9\""),
+    ] {
+        std::fs::write(p.with_extension("toml"), side).unwrap();
+        let o = vbi(&["measured", "import", p.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{side}: accepted");
+        assert!(err.contains("side.") && err.contains(expect), "`{expect}` not in {err}");
+    }
+}
+
+#[test]
+fn a_50_hz_record_below_2_56_f1_is_warned_about() {
+    let dir = tmpdir("rate");
+    let p = dir.join("r.csv");
+    std::fs::write(&p, format!("time [s],G1 [mm]\n{}\n", clean_rows(200).join("\n"))).unwrap();
+    let o = vbi(&["measured", "import", p.to_str().unwrap(), "--first-frequency", "22", "--json"]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    let j = json_of(&o);
+    let w = j["record"]["warnings"].as_array().unwrap();
+    assert_eq!(w.len(), 1, "{j}");
+    let w = w[0].as_str().unwrap();
+    assert!(w.contains("50.0000 Hz") && w.contains("2.56 × 22") && w.contains("56.3"), "{w}");
+    assert!(err.contains("warning:") && err.contains("2.56"), "{err}");
+    // 5.42 Hz needs 13.9 Hz: no warning
+    let j = json_of(&vbi(&["measured", "import", p.to_str().unwrap(), "--first-frequency", "5.42", "--json"]));
+    assert_eq!(j["record"]["warnings"].as_array().unwrap().len(), 0, "{j}");
+    // vbi compare takes f1 from the model: a stiff deck (f1 ≈ 22 Hz) is warned about
+    let c = as_built(30.0, 0.002);
+    let csv = write_record(&dir, "radar", &c, &radar(3), SIDECAR_30);
+    let j = json_of(&vbi(&[
+        "compare",
+        scenario_path("cao-guanying-south.toml").to_str().unwrap(),
+        csv.to_str().unwrap(),
+        "--set",
+        "run.time_step=0.002",
+        "--set",
+        "bridge.flexural_rigidity=1.2e12",
+        "--out",
+        dir.join("out").to_str().unwrap(),
+        "--json",
+    ]));
+    let f1 = f(&j["model"]["f1_hz"]);
+    assert!(f1 > 50.0 / 2.56, "{f1}");
+    assert!(
+        j["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("below 2.56 × f1")),
+        "{}",
+        j["warnings"]
+    );
+}
+
+#[test]
+fn axle_passages_from_a_support_reaction_give_speed_and_entry() {
+    // The left support's reaction of a simply supported span steps up by
+    // each axle's load as it enters: R = Σ Pᵢ (1 − xᵢ/L) for 0 ≤ xᵢ ≤ L
+    // (closed form, the static axle loads of the test truck), recorded at
+    // 50 Hz with 0.3 kN noise.
+    let dir = tmpdir("axles");
+    let c = as_built(30.0, 0.002);
+    let loads = c.outcome.vehicle.static_axle_loads_n.clone();
+    let d = [0.0, 4.125, 5.475];
+    let (v, l) = (30.0 / 3.6, 25.0);
+    let tm: Vec<f64> = (0..6000).map(|i| i as f64 * 1e-3).collect();
+    let reaction: Vec<f64> = tm
+        .iter()
+        .map(|&t| {
+            loads
+                .iter()
+                .zip(d)
+                .map(|(p, d)| {
+                    let x = v * t - d;
+                    if (0.0..=l).contains(&x) { p * (1.0 - x / l) } else { 0.0 }
+                })
+                .sum()
+        })
+        .collect();
+    let ins = synth::Instrument {
+        noise_std: 300.0,
+        drift: (0.0, 0.0),
+        anti_alias_hz: None,
+        ..radar(5)
+    };
+    let (t, r) = synth::record(&ins, &tm, &reaction, 0);
+    let csv = dir.join("r.csv");
+    synth::write_csv(&csv, &t, &[("R0", "kN", 1e-3, &r)], 3, "left reaction").unwrap();
+    std::fs::write(
+        csv.with_extension("toml"),
+        "[crossing]\nalignment = \"axles\"\naxle_sensor = \"R0\"\naxle_station_m = 0.0\naxle_offsets_m = [4.125, 5.475]\n",
+    )
+    .unwrap();
+    let j = json_of(&vbi(&["measured", "import", csv.to_str().unwrap(), "--json"]));
+    let a = &j["alignment"];
+    eprintln!("{a}");
+    let (t0, speed) = (f(&a["entry_time_s"]), f(&a["speed_mps"]));
+    assert!((t0 - ins.time_offset_s).abs() <= 1.0 / 50.0, "entry {t0}");
+    assert!((speed - v).abs() / v <= 0.01, "speed {speed}");
+    assert!((t0 - ins.time_offset_s).abs() <= 3.0 * f(&a["entry_time_std_s"]), "{a}");
+}
+
+#[test]
+fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
+    // A class C deck at 40 km/h: an impact factor well above the noise. The
+    // band is a 95 % statement: over 12 noise seeds, at least 10 measured
+    // IMs (of each definition) lie within 2σ of the true one, and their
+    // mean error is inside the band too (the maximum of a noisy record is
+    // biased upward by about one σ of its peak: measured, not hidden).
+    let dir = tmpdir("rough");
+    let s = shipped(
+        "field-cao-guanying-as-built.toml",
+        &["run.speed_kmh=40", "run.time_step=0.002", "road.profile=\"iso8608\"", "road.class=\"C\"", "road.seed=4"],
+    );
+    let c = run::cross(&s, TransportKind::Inproc, &ShmOptions::default()).unwrap();
+    let f1 = c.outcome.bridge.frequencies_hz[0];
+    let (tm, y) = point(&c, 0);
+    let speed = 40.0 / 3.6;
+    let span = process::LoadedSpan {
+        entry_s: Some(0.0),
+        exit_s: Some((25.0 + c.outcome.vehicle.wheelbase_m) / speed),
+    };
+    let truth = process::process(&tm, &y, 500.0, f1, span, &Default::default(), Some(0.0), "m")
+        .unwrap()
+        .peaks
+        .unwrap();
+    let side = SIDECAR_30.replace("speed_kmh = 30.0", "speed_kmh = 40.0");
+    let seeds = 12;
+    let (mut inside, mut z_sum) = ([0usize; 2], [0.0f64; 2]);
+    for seed in 0..seeds {
+        let csv = write_record(&dir, &format!("rough{seed}"), &c, &radar(100 + seed), &side);
+        let r = import::analyse(MeasuredRecord::load(&csv, None).unwrap()).unwrap();
+        let (name, p) = &r.processed[0];
+        assert_eq!(name, "mid");
+        let p = p.peaks.unwrap();
+        for (k, (im, std, t)) in [
+            (p.im_ratio, p.im_ratio_std, truth.im_ratio),
+            (p.im_trough, p.im_trough_std, truth.im_trough),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            assert!(2.0 * std < 0.5 * t, "band {} not small beside {t}", 2.0 * std);
+            inside[k] += usize::from((im - t).abs() <= 2.0 * std);
+            z_sum[k] += (im - t) / std;
+        }
+    }
+    eprintln!(
+        "rough (true IM ratio {:.4}, trough {:.4}): within 2σ {inside:?} of {seeds}, mean z {:?}",
+        truth.im_ratio,
+        truth.im_trough,
+        z_sum.map(|z| z / seeds as f64)
+    );
+    for k in 0..2 {
+        assert!(inside[k] >= 10, "{k}: only {} of {seeds} within the band", inside[k]);
+        assert!((z_sum[k] / seeds as f64).abs() < 2.0, "{k}: biased, mean z {}", z_sum[k] / seeds as f64);
     }
 }

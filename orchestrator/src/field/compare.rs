@@ -167,7 +167,7 @@ pub fn definitions(static_ratio: f64, noise_ratio: f64, order: usize) -> Vec<Str
         format!("quasi-static component: zero-phase Butterworth low-pass, order {order} applied forward and backward, at {static_ratio} × f1"),
         format!("dynamic record: the drift-free record low-passed at {noise_ratio} × f1 against noise (not filtered at or above 0.8 × Nyquist)"),
         "IM (ratio, vbi's definition): max dynamic / max quasi-static − 1, at the sensor; the model's own IM uses its crawl-speed static reference".into(),
-        "IM (trough, JTG/T J21-01-2015): μ = (Y_max − Y_min) / (Y_max + Y_min), Y_max the largest dynamic peak, Y_min the trough following it within 1/f1".into(),
+        "IM (trough, JTG/T J21-01-2015): μ = (Y_max − Y_min) / (Y_max + Y_min), Y_max the largest dynamic peak, Y_min the record's value at the first trough of its vibration (record − quasi-static) after the peak, within 1.5/f1".into(),
         "calibration coefficient (JTG/T J21-01-2015): η = measured / simulated, of the dynamic and of the static peaks; simulated / measured is its inverse".into(),
         "f1: undamped natural frequency from the interpolated spectral peak of the free vibration; bounds are 95 %".into(),
     ]
@@ -439,12 +439,23 @@ pub fn compare(
 
     // --- model alignment ---
     let (alignment, alignment_start) = if refine {
-        let v = &rec.sensors[align_sensor].values;
-        let (_, _, noise) = align::quiet_start(v, fs);
+        // The drift (a line through the unloaded samples of the first
+        // estimate) would tilt the correlation: removed first.
+        let raw_v = &rec.sensors[align_sensor].values;
+        let (e0, e1) = (
+            first.entry_time_s - 3.0 * first.entry_time_std_s - 2.0 / fs,
+            first.entry_time_s + (base.bridge.path_length_m + base.vehicle_length_m()) / first.speed_mps + 0.5,
+        );
+        let (a, b) = super::dsp::fit_line(&rec.time_s, raw_v, |i| {
+            rec.time_s[i] < e0 || rec.time_s[i] > e1
+        })
+        .unwrap_or((0.0, 0.0));
+        let v: Vec<f64> = raw_v.iter().zip(&rec.time_s).map(|(x, t)| x - a - b * t).collect();
+        let (_, _, noise) = align::quiet_start(&v, fs);
         let search = (10.0 * first.entry_time_std_s).max(0.5);
         let (t0, std, r) = align::correlate(
             &rec.time_s,
-            v,
+            &v,
             &tm,
             &sim_series(align_sensor),
             entry_model,

@@ -20,8 +20,11 @@
 //! * **IM, trough definition (JTG/T J21-01-2015)**: `1 + μ = Y_max / Y_mean`
 //!   with `Y_mean = (Y_max + Y_min) / 2`, i.e. `μ = (Y_max − Y_min) /
 //!   (Y_max + Y_min)`: `Y_max` the largest peak of the dynamic record, `Y_min`
-//!   the trough that follows it within one period `1/f₁` (the preceding one
-//!   if the record ends first).
+//!   the trough that follows it: the record's value where its vibration
+//!   (the record less the quasi-static part) has its first local minimum
+//!   after the peak, within 1.5 periods `1/f₁` (the preceding one if the
+//!   record ends first). On a falling curve the record itself may have no
+//!   valley; its vibration always has.
 //! * **Uncertainty** of both, from the noise alone: each peak carries the
 //!   noise of its filter, `σ √Σh²`, propagated to first order (95 % bound =
 //!   2 σ).
@@ -228,13 +231,29 @@ fn peaks(
     let sign = if ext < 0.0 { -1.0 } else { 1.0 };
     let (is, s) = dsp::refined_max(quasi_static, sign, 0..n).unwrap_or((0.0, 0.0));
     let (id, d) = dsp::refined_max(dynamic, sign, 0..n).unwrap_or((0.0, 0.0));
+    // The trough: where the vibration (the record less its quasi-static
+    // part) has its first local minimum after the peak, within 1.5 periods
+    // (the preceding one if the record ends first; the lowest sample of the
+    // period if there is none). Located on the vibration, the trough exists
+    // on a falling curve too, where the record itself may have no valley.
     let period = (fs / f1_hz).ceil() as usize;
     let k = id.round() as usize;
-    let after = (k + 1)..(k + 1 + period).min(n);
-    let (it, y_min) = if k + period < n {
-        dsp::refined_max(dynamic, -sign, after).unwrap_or((id, d))
-    } else {
-        dsp::refined_max(dynamic, -sign, k.saturating_sub(period)..k).unwrap_or((id, d))
+    let vib: Vec<f64> = dynamic.iter().zip(quasi_static).map(|(a, b)| sign * (a - b)).collect();
+    let valley = |j: usize| j > 0 && j + 1 < n && vib[j] < vib[j - 1] && vib[j] <= vib[j + 1];
+    let reach = period + period / 2;
+    let after = ((k + 1)..(k + 1 + reach).min(n)).find(|&j| valley(j));
+    let before = (k.saturating_sub(reach)..k).rev().find(|&j| valley(j));
+    let refine = |j: usize| {
+        let (p, _) = dsp::parabolic_vertex(-vib[j - 1], -vib[j], -vib[j + 1]);
+        // the record's value there, interpolated on the same parabola
+        let (a, b, c) = (dynamic[j - 1], dynamic[j], dynamic[j + 1]);
+        let v = b + 0.5 * p * (c - a) + 0.5 * p * p * (a - 2.0 * b + c);
+        (j as f64 + p, v)
+    };
+    let (it, y_min) = match (after, before) {
+        (Some(j), _) => refine(j),
+        (None, Some(j)) => refine(j),
+        (None, None) => dsp::refined_max(dynamic, -sign, (k + 1)..(k + 1 + period).min(n)).unwrap_or((id, d)),
     };
     let gain = |c: Option<f64>| -> Result<f64, dsp::DspError> {
         match c {
