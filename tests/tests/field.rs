@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use orchestrator::field::record::MeasuredRecord;
-use orchestrator::field::{import, process, synth};
+use orchestrator::field::{dsp, import, modal, process, synth};
 use orchestrator::run::{self, Crossing};
 use orchestrator::transport::{ShmOptions, TransportKind};
 use vbi_tests::{bin, repo_root, scenario_path, shipped};
@@ -440,4 +440,70 @@ fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
         assert!(inside[k] >= 10, "{k}: only {} of {seeds} within the band", inside[k]);
         assert!((z_sum[k] / seeds as f64).abs() < 2.0, "{k}: biased, mean z {}", z_sum[k] / seeds as f64);
     }
+}
+
+#[test]
+fn free_decay_bounds_cover_the_truth() {
+    // 40 noisy free decays (f = 5.42 Hz, ζ = 0.025, noise 2 % of the first
+    // amplitude, 50 Hz, 10 s): the 95 % bounds of f and of ζ by logarithmic
+    // decrement must hold the truth in ≥ 90 % of them, and the estimates
+    // meet the accuracy the field tests need.
+    let (f0, z0, fs): (f64, f64, f64) = (5.42, 0.025, 50.0);
+    let w = 2.0 * std::f64::consts::PI * f0;
+    let wd = w * (1.0 - z0 * z0).sqrt();
+    let (mut cover_f, mut cover_z, mut worst_f, mut worst_z) = (0, 0, 0.0f64, 0.0f64);
+    let runs = 40;
+    for seed in 0..runs {
+        let mut g = synth::Gaussian::new(seed);
+        let phase = seed as f64 * 0.37;
+        let x: Vec<f64> = (0..500)
+            .map(|i| {
+                let t = i as f64 / fs;
+                (-z0 * w * t).exp() * (wd * t + phase).cos() + 0.02 * g.sample()
+            })
+            .collect();
+        let e = modal::free_decay(&x, fs, 0.0, 0.02, None).unwrap();
+        cover_f += usize::from((e.frequency_hz - f0).abs() <= e.frequency_bound_hz);
+        cover_z += usize::from((e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound);
+        worst_f = worst_f.max((e.frequency_hz - f0).abs() / f0);
+        worst_z = worst_z.max((e.damping_log_decrement - z0).abs() / z0);
+    }
+    eprintln!("coverage f {cover_f}/{runs}, ζ {cover_z}/{runs}; worst error f {worst_f:.2e}, ζ {worst_z:.3}");
+    assert!(cover_f * 10 >= runs as usize * 9, "f bound covers {cover_f}/{runs}");
+    assert!(cover_z * 10 >= runs as usize * 9, "ζ bound covers {cover_z}/{runs}");
+    assert!(worst_f <= 0.005 && worst_z <= 0.10, "f {worst_f}, ζ {worst_z}");
+}
+
+#[test]
+fn ambient_record_by_random_decrement() {
+    // A single-degree-of-freedom oscillator (f = 5.42 Hz, ζ = 0.02) under
+    // white noise, integrated at 1 kHz (Newmark, average acceleration),
+    // anti-alias filtered and recorded at 50 Hz for 10 minutes.
+    let (f0, z0): (f64, f64) = (5.42, 0.02);
+    let w = 2.0 * std::f64::consts::PI * f0;
+    let (h, n) = (1e-3, 600_000);
+    let mut g = synth::Gaussian::new(99);
+    let (mut x, mut v, mut a) = (0.0, 0.0, 0.0);
+    let keff = w * w + 2.0 * z0 * w * 2.0 / h + 4.0 / (h * h);
+    let mut y = Vec::with_capacity(n);
+    for _ in 0..n {
+        let p = g.sample();
+        let rhs = p + (4.0 / (h * h)) * x + (4.0 / h) * v + a + 2.0 * z0 * w * (2.0 / h * x + v);
+        let xn = rhs / keff;
+        let vn = 2.0 / h * (xn - x) - v;
+        let an = 4.0 / (h * h) * (xn - x) - 4.0 / h * v - a;
+        (x, v, a) = (xn, vn, an);
+        y.push(x);
+    }
+    let y = dsp::lowpass(&y, 1000.0, 20.0, 4).unwrap();
+    let rec: Vec<f64> = y.iter().step_by(20).copied().collect();
+    let e = modal::ambient(&rec, 50.0, 0.0, None).unwrap();
+    eprintln!("{e:?}");
+    assert!((e.frequency_hz - f0).abs() / f0 <= 0.005, "{e:?}");
+    // ambient damping is uncertain (a 10-minute record): its bound must
+    // hold the truth, and say something
+    assert!((e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound, "{e:?}");
+    assert!(e.damping_log_decrement_bound <= 0.5 * z0, "{e:?}");
+    assert!((e.frequency_hz - f0).abs() <= e.frequency_bound_hz, "{e:?}");
+    assert!((e.welch_peak_hz.unwrap() - f0).abs() / f0 <= 0.01, "{e:?}");
 }

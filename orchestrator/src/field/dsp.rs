@@ -198,6 +198,46 @@ pub fn regress(x: &[f64], y: &[f64]) -> Option<LineFit> {
     })
 }
 
+/// Weighted least squares `y = a + b x` (weights ∝ 1 / variance), with
+/// standard errors from the weighted residual scatter, inflated for
+/// serially correlated residuals by `(1 + ρ) / (1 − ρ)` (ρ the lag-1
+/// autocorrelation of the standardised residuals, when positive): an
+/// effective-sample-size correction, since neighbouring extrema of a
+/// filtered record share their noise.
+#[must_use]
+pub fn regress_weighted(x: &[f64], y: &[f64], w: &[f64]) -> Option<LineFit> {
+    let n = x.len().min(y.len()).min(w.len());
+    if n < 3 {
+        return None;
+    }
+    let sw: f64 = w[..n].iter().sum();
+    let mx = (0..n).map(|i| w[i] * x[i]).sum::<f64>() / sw;
+    let my = (0..n).map(|i| w[i] * y[i]).sum::<f64>() / sw;
+    let sxx: f64 = (0..n).map(|i| w[i] * (x[i] - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let sxy: f64 = (0..n).map(|i| w[i] * (x[i] - mx) * (y[i] - my)).sum();
+    let b = sxy / sxx;
+    let a = my - b * mx;
+    let z: Vec<f64> = (0..n).map(|i| (y[i] - a - b * x[i]) * w[i].sqrt()).collect();
+    let s2 = z.iter().map(|v| v * v).sum::<f64>() / (n as f64 - 2.0);
+    let c0: f64 = z.iter().map(|v| v * v).sum();
+    let c1: f64 = z.windows(2).map(|p| p[0] * p[1]).sum();
+    let rho = if c0 > 0.0 { (c1 / c0).clamp(0.0, 0.9) } else { 0.0 };
+    let inflate = (1.0 + rho) / (1.0 - rho);
+    let s2 = s2 * inflate;
+    Some(LineFit {
+        a,
+        b,
+        se_a: (s2 * (1.0 / sw + mx * mx / sxx)).sqrt(),
+        se_b: (s2 / sxx).sqrt(),
+        cov_ab: -mx * s2 / sxx,
+        s: s2.sqrt(),
+        n,
+    })
+}
+
 /// Two-sided 95 % quantile of Student's t with `dof` degrees of freedom:
 /// the table for 1–30, the Cornish–Fisher expansion about the normal
 /// quantile beyond (within 0.05 % there).

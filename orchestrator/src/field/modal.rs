@@ -7,20 +7,26 @@
 //!   Confidence bound: the 95 % interval of the period fitted by least
 //!   squares to the times of the successive extrema of the band-passed decay
 //!   (an independent estimate of the same frequency; its scatter is the
-//!   noise's effect).
+//!   noise's effect), combined in quadrature with the difference of the two
+//!   estimates.
 //! * **Damping by logarithmic decrement**: the extrema of the decay,
 //!   band-passed around the peak (zero-phase Butterworth, ±35 %), while they
 //!   stand above 5 noise standard deviations: `ln |Aₖ| = c − k δ/2` fitted
-//!   over the half-cycles `k`, `ζ = δ / √(4π² + δ²)`, with the 95 % interval
-//!   of the slope.
+//!   over the half-cycles `k` by least squares weighted with `Aₖ²` (the
+//!   noise of `ln |Aₖ|` is `σ/|Aₖ|`), `ζ = δ / √(4π² + δ²)`, with the 95 %
+//!   interval of the slope (residual scatter, inflated for the correlation
+//!   of neighbouring extrema).
 //! * **Damping by half-power bandwidth**: the frequencies where the
-//!   spectrum of the decay falls to half its peak, `ζ = (f₂ − f₁) / 2 f_d`
-//!   (exact for an exponential decay recorded to its end); bound: half the
-//!   difference of the two one-sided estimates plus the bin width.
+//!   spectrum of the whole decay falls to half its peak, `ζ = (f₂ − f₁) /
+//!   2 f_d` (exact for an exponential decay recorded to its end; the peak
+//!   frequency itself is taken over the part of the decay above the noise,
+//!   where it is sharper); bound: half the difference of the two one-sided
+//!   estimates plus the bin width.
 //! * **Ambient records**: the random decrement signature (the mean of the
 //!   band-passed record after each up-crossing of 1.5 σ: a free decay from
-//!   that level, Cole 1973) is identified as above; the Welch spectrum's
-//!   peak is reported beside it.
+//!   that level, Cole 1973) is identified as above; the bounds are batch
+//!   means (the spread of the estimates of 8 consecutive blocks over √8);
+//!   the Welch spectrum's peak is reported beside it.
 
 use serde::Serialize;
 
@@ -92,31 +98,7 @@ pub fn free_decay(
         Some(g) => (0.7 * g, (1.3 * g).min(0.95 * nyq)),
         None => ((4.0 * fs / x.len() as f64).max(0.2), 0.9 * nyq),
     };
-    let power = dsp::padded_power(&y, 16);
-    let m = 2 * (power.len() - 1);
-    let df = fs / m as f64;
-    let (fp, pmax) = dsp::spectral_peak(&power, df, lo, hi)
-        .ok_or_else(|| err(format!("no spectral peak between {lo:.3} and {hi:.3} Hz")))?;
-    // Half-power points by linear interpolation of the padded spectrum.
-    let kp = (fp / df).round() as usize;
-    let half = pmax / 2.0;
-    let mut kl = kp;
-    while kl > 0 && power[kl] > half {
-        kl -= 1;
-    }
-    let mut kr = kp;
-    while kr + 1 < power.len() && power[kr] > half {
-        kr += 1;
-    }
-    let cross = |k0: usize, k1: usize| -> f64 {
-        let (p0, p1) = (power[k0], power[k1]);
-        let w = if p1 != p0 { (half - p0) / (p1 - p0) } else { 0.5 };
-        (k0 as f64 + w * (k1 as f64 - k0 as f64)) * df
-    };
-    let f_lo = cross(kl, kl + 1);
-    let f_hi = cross(kr, kr - 1);
-    let zeta_hp = (f_hi - f_lo) / (2.0 * fp);
-    let zeta_hp_bound = ((fp - f_lo) - (f_hi - fp)).abs() / (2.0 * fp) + df / fp;
+    let (fp, _, _) = spectrum(&y, fs, lo, hi)?;
     // Band-pass around the peak for the extrema.
     let bp = dsp::bandpass(&y, fs, 0.65 * fp, (1.35 * fp).min(0.95 * nyq), 2)
         .map_err(|e| err(e.to_string()))?;
@@ -155,24 +137,36 @@ pub fn free_decay(
             used.len()
         )));
     }
+    // The spectrum again over the decay that stands above the noise (the
+    // noise-only tail would only blur the peak).
+    let end = ((used[used.len() - 1].0 + 2.0 * fs / fp).ceil() as usize).min(y.len());
+    let (fp, _, _) = spectrum(&y[..end], fs, lo, hi)?;
+    // The half-power band from the whole decay: a truncated decay's
+    // spectrum is broadened by the truncation, the noise tail only adds a
+    // floor.
+    let (fq, (f_lo, f_hi), df) = spectrum(&y, fs, lo, hi)?;
+    let zeta_hp = (f_hi - f_lo) / (2.0 * fq);
+    let zeta_hp_bound = ((fq - f_lo) - (f_hi - fq)).abs() / (2.0 * fq) + df / fq;
     let k: Vec<f64> = (0..used.len()).map(|k| k as f64).collect();
     let ln: Vec<f64> = used.iter().map(|(_, v)| v.abs().ln()).collect();
     let times: Vec<f64> = used.iter().map(|(i, _)| i / fs).collect();
-    let fit = dsp::regress(&k, &ln).expect("≥ 4 points");
+    // Noise of an extremum's log is σ/|A|, of its time σ/(ω|A|): weights A².
+    let w: Vec<f64> = used.iter().map(|(_, v)| v * v).collect();
+    let fit = dsp::regress_weighted(&k, &ln, &w).expect("≥ 4 points");
     let tq = dsp::t95(fit.n - 2);
     let delta = -2.0 * fit.b;
     let delta_bound = 2.0 * tq * fit.se_b;
     let to_zeta = |d: f64| d / (4.0 * std::f64::consts::PI.powi(2) + d * d).sqrt();
     let zeta = to_zeta(delta);
     let zeta_bound = (to_zeta(delta + delta_bound) - to_zeta(delta - delta_bound)).abs() / 2.0;
-    let per = dsp::regress(&k, &times).expect("≥ 4 points");
+    let per = dsp::regress_weighted(&k, &times, &w).expect("≥ 4 points");
     let fd_period = 1.0 / (2.0 * per.b);
     let f_bound = tq * per.se_b * 2.0 * fd_period * fd_period;
     let undamped = 1.0 / (1.0 - zeta.clamp(0.0, 0.5).powi(2)).sqrt();
     Ok(ModalEstimate {
         method: "free-vibration".into(),
         frequency_hz: fp * undamped,
-        frequency_bound_hz: f_bound.max((fp - fd_period).abs()) * undamped,
+        frequency_bound_hz: f_bound.hypot(fp - fd_period) * undamped,
         damping_log_decrement: zeta,
         damping_log_decrement_bound: zeta_bound,
         damping_half_power: zeta_hp,
@@ -183,6 +177,35 @@ pub fn free_decay(
         sensor: None,
         welch_peak_hz: None,
     })
+}
+
+/// The interpolated peak of the zero-padded spectrum of `y` in `[lo, hi]`
+/// and its half-power frequencies: (peak, (f₁, f₂), bin width), Hz.
+fn spectrum(y: &[f64], fs: f64, lo: f64, hi: f64) -> Result<(f64, (f64, f64), f64), ModalError> {
+    let power = dsp::padded_power(y, 16);
+    let m = 2 * (power.len() - 1);
+    let df = fs / m as f64;
+    let (fp, pmax) = dsp::spectral_peak(&power, df, lo, hi)
+        .ok_or_else(|| err(format!("no spectral peak between {lo:.3} and {hi:.3} Hz")))?;
+    // Half-power points by linear interpolation of the padded spectrum.
+    let kp = (fp / df).round() as usize;
+    let half = pmax / 2.0;
+    let mut kl = kp;
+    while kl > 0 && power[kl] > half {
+        kl -= 1;
+    }
+    let mut kr = kp;
+    while kr + 1 < power.len() && power[kr] > half {
+        kr += 1;
+    }
+    let cross = |k0: usize, k1: usize| -> f64 {
+        let (p0, p1) = (power[k0], power[k1]);
+        let w = if p1 != p0 { (half - p0) / (p1 - p0) } else { 0.5 };
+        (k0 as f64 + w * (k1 as f64 - k0 as f64)) * df
+    };
+    let f_lo = cross(kl, kl + 1);
+    let f_hi = cross(kr, kr - 1);
+    Ok((fp, (f_lo, f_hi), df))
 }
 
 /// Identifies the first mode of an ambient record by the random decrement
@@ -215,29 +238,62 @@ pub fn ambient(
     let sd = (bp.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
     let level = 1.5 * sd;
     // Random decrement: 20 periods after each up-crossing of the level.
-    let len = ((20.0 * fs / fw).ceil() as usize).min(n / 4);
-    let mut sig = vec![0.0; len];
-    let mut count = 0usize;
-    for k in 1..n.saturating_sub(len) {
-        if bp[k - 1] < level && bp[k] >= level {
-            for (s, v) in sig.iter_mut().zip(&bp[k..k + len]) {
-                *s += v;
+    let len = ((20.0 * fs / fw).ceil() as usize).min(n / 16);
+    let signature = |x: &[f64]| -> (Vec<f64>, usize) {
+        let mut sig = vec![0.0; len];
+        let mut count = 0usize;
+        for k in 1..x.len().saturating_sub(len) {
+            if x[k - 1] < level && x[k] >= level {
+                for (s, v) in sig.iter_mut().zip(&x[k..k + len]) {
+                    *s += v;
+                }
+                count += 1;
             }
-            count += 1;
         }
-    }
+        for s in &mut sig {
+            *s /= count.max(1) as f64;
+        }
+        (sig, count)
+    };
+    let (sig, count) = signature(&bp);
     if count < 20 {
         return Err(err(format!(
             "{count} triggers of the random decrement: a longer ambient record is needed"
         )));
     }
-    for s in &mut sig {
-        *s /= count as f64;
-    }
     // The signature's noise: the averaging divides the band's spread by √count.
-    let noise = sd / (count as f64).sqrt();
-    let mut e = free_decay(&sig, fs, t_start, noise, Some(fw))?;
-    e.method = format!("random-decrement ({count} triggers)");
+    let mut e = free_decay(&sig, fs, t_start, sd / (count as f64).sqrt(), Some(fw))?;
+    // Bounds by batch means: the same estimate on 8 consecutive blocks; the
+    // spread of the block estimates (each from an eighth of the record) over
+    // √8 is the uncertainty of the whole record's (the signature's own
+    // scatter would understate it: its averages overlap).
+    let blocks = 8;
+    let bl = n / blocks;
+    let mut est: Vec<ModalEstimate> = Vec::new();
+    for b in 0..blocks {
+        let (sb, cb) = signature(&bp[b * bl..(b + 1) * bl]);
+        if cb >= 10 {
+            if let Ok(m) = free_decay(&sb, fs, t_start, sd / (cb as f64).sqrt(), Some(fw)) {
+                est.push(m);
+            }
+        }
+    }
+    if est.len() < 4 {
+        return Err(err(format!(
+            "the random decrement of only {} of {blocks} blocks could be identified: a longer ambient record is needed",
+            est.len()
+        )));
+    }
+    let bound = |f: &dyn Fn(&ModalEstimate) -> f64| {
+        let v: Vec<f64> = est.iter().map(f).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sdv = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+        dsp::t95(v.len() - 1) * sdv / (v.len() as f64).sqrt()
+    };
+    e.frequency_bound_hz = bound(&|m| m.frequency_hz);
+    e.damping_log_decrement_bound = bound(&|m| m.damping_log_decrement);
+    e.damping_half_power_bound = bound(&|m| m.damping_half_power);
+    e.method = format!("random-decrement ({count} triggers; bounds from {} blocks)", est.len());
     e.welch_peak_hz = Some(fw);
     e.segment_length_s = n as f64 / fs;
     Ok(e)
