@@ -83,12 +83,12 @@ fn radar(seed: u64) -> synth::Instrument {
 
 /// The accelerometer on the same logger: noise 1e-3 m/s² (≈ 100 µg), an
 /// anti-aliasing filter at 20 Hz, no drift.
-fn accelerometer(seed: u64) -> synth::Instrument {
+fn accelerometer(radar: &synth::Instrument) -> synth::Instrument {
     synth::Instrument {
         noise_std: 1e-3,
         drift: (0.0, 0.0),
         anti_alias_hz: Some(20.0),
-        ..radar(seed)
+        ..radar.clone()
     }
 }
 
@@ -122,7 +122,7 @@ fn write_record(dir: &Path, name: &str, c: &Crossing, ins: &synth::Instrument, s
     let (_, acc) = point(c, 2);
     let (t, m) = synth::record(ins, &tm, &mid, 0);
     let (_, q) = synth::record(ins, &tm, &quarter, 1);
-    let (_, a) = synth::record(&accelerometer(ins.seed), &tm, &acc, 2);
+    let (_, a) = synth::record(&accelerometer(ins), &tm, &acc, 2);
     let csv = dir.join(format!("{name}.csv"));
     synth::write_csv(
         &csv,
@@ -506,4 +506,126 @@ fn ambient_record_by_random_decrement() {
     assert!(e.damping_log_decrement_bound <= 0.5 * z0, "{e:?}");
     assert!((e.frequency_hz - f0).abs() <= e.frequency_bound_hz, "{e:?}");
     assert!((e.welch_peak_hz.unwrap() - f0).abs() / f0 <= 0.01, "{e:?}");
+}
+
+/// The shipped example: the as-built bridge crossed at `speed_kmh`, as the
+/// radar (and an accelerometer on the same logger) recorded it. Returns the
+/// CSV text and the sidecar.
+fn example(speed_kmh: f64, seed: u64, offset_s: f64) -> (String, String) {
+    let c = as_built(speed_kmh, 0.001);
+    let ins = synth::Instrument {
+        time_offset_s: offset_s,
+        ..radar(seed)
+    };
+    let dir = tmpdir(&format!("example{speed_kmh}"));
+    let sidecar = format!(
+        r#"# Synthetic field record of the Cao Guanying South Bridge (made by
+# tests/tests/field.rs from scenarios/field-cao-guanying-as-built.toml: a vbi
+# run of the "as built" bridge recorded by a 50 Hz radar — anti-aliasing
+# filter at 20 Hz, noise 0.01 mm, drift 0.05 mm + 0.004 mm/s, its own clock —
+# and an accelerometer, noise 1e-3 m/s²). See docs/field-tests.md.
+[record]
+description = "34 t test truck at {speed_kmh} km/h, radar targets at midspan and quarter span, accelerometer at midspan"
+
+[crossing]
+speed_kmh = {speed_kmh}
+bridge_length_m = 25.0      # for `vbi measured import` alone (compare takes the model's)
+vehicle_length_m = 5.475
+
+[[sensors]]
+column = "mid"
+quantity = "deflection"
+station_m = 12.5
+
+[[sensors]]
+column = "quarter"
+quantity = "deflection"
+station_m = 6.25
+
+[[sensors]]
+column = "acc"
+quantity = "acceleration"
+station_m = 12.5
+"#
+    );
+    let csv = write_record(&dir, "r", &c, &ins, &sidecar);
+    (std::fs::read_to_string(csv).unwrap(), sidecar)
+}
+
+/// Equal numbers to the last printed digit, line by line.
+fn same_record(a: &str, b: &str) -> bool {
+    let (la, lb): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
+    la.len() == lb.len()
+        && la.iter().zip(&lb).all(|(x, y)| {
+            x == y || {
+                let p = |l: &str| l.split(',').map(|v| v.parse::<f64>().ok()).collect::<Vec<_>>();
+                let (px, py) = (p(x), p(y));
+                px.len() == py.len()
+                    && px.iter().zip(&py).all(|(u, v)| match (u, v) {
+                        (Some(u), Some(v)) => (u - v).abs() <= 1.5e-5,
+                        _ => false,
+                    })
+            }
+        })
+}
+
+#[test]
+fn cao_guanying_compared_to_its_records_at_20_and_30_kmh() {
+    let data = repo_root().join("scenarios/data/field");
+    let out = tmpdir("cao");
+    for (speed, seed, offset) in [(20.0, 2020, 5.113), (30.0, 2030, 3.2173)] {
+        let name = format!("cao-guanying-{speed}kmh");
+        let (csv, side) = example(speed, seed, offset);
+        let path = data.join(format!("{name}.csv"));
+        if std::env::var_os("VBI_WRITE_FIELD_EXAMPLES").is_some() {
+            std::fs::create_dir_all(&data).unwrap();
+            std::fs::write(&path, &csv).unwrap();
+            std::fs::write(path.with_extension("toml"), &side).unwrap();
+        }
+        let shipped = std::fs::read_to_string(&path).expect("shipped example (VBI_WRITE_FIELD_EXAMPLES=1 writes it)");
+        assert!(same_record(&shipped, &csv), "{name}.csv is not what the generator makes");
+        assert_eq!(std::fs::read_to_string(path.with_extension("toml")).unwrap(), side);
+        let dir = out.join(&name);
+        let mut args = vec![
+            "compare".to_owned(),
+            "scenarios/cao-guanying-south.toml".into(),
+            format!("scenarios/data/field/{name}.csv"),
+            "--out".into(),
+            dir.to_str().unwrap().into(),
+            "--json".into(),
+        ];
+        if speed == 30.0 {
+            args.extend(["--fit", "bridge.flexural_rigidity", "--fit", "bridge.mass_per_length"].map(String::from));
+        }
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let j = json_of(&vbi(&a));
+        eprintln!("{name}: {}", serde_json::to_string_pretty(&j["sensors"].as_array().unwrap().iter().map(|s| serde_json::json!({
+            "sensor": s["name"], "eta_dyn": s["calibration_coefficient_dynamic"], "eta_static": s["calibration_coefficient_static"],
+            "sim_to_meas": [s["simulated_to_measured_dynamic"], s["simulated_to_measured_static"]],
+            "rms_rel": s["rms_difference_relative"], "corr": s["correlation"],
+            "meas_peak": s["measured"]["peaks"]["dynamic_peak"], "sim_peak": s["simulated"]["peaks"]["dynamic_peak"],
+            "meas_static": s["measured"]["peaks"]["static_peak"], "sim_crawl": s["simulated_static_peak_crawl"],
+            "im_ratio": [s["measured"]["peaks"]["im_ratio"], s["measured"]["peaks"]["im_ratio_std"], s["simulated"]["peaks"]["im_ratio"]],
+            "im_trough": [s["measured"]["peaks"]["im_trough"], s["measured"]["peaks"]["im_trough_std"], s["simulated"]["peaks"]["im_trough"]],
+            "im_crawl": s["simulated_im_crawl"],
+        })).collect::<Vec<_>>()).unwrap());
+        eprintln!("{name}: alignment {} modal {} model {} updated {}", j["alignment"], j["measured_modal"], j["model"]["f1_hz"], j["updated"]);
+        // The as-built deck is 6 % stiffer than the design model: the static
+        // calibration coefficient of the deflections is 1/1.06.
+        for s in j["sensors"].as_array().unwrap().iter().take(2) {
+            let eta = f(&s["calibration_coefficient_static"]);
+            assert!((eta - 1.0 / 1.06).abs() < 0.01, "{name} {}: η static {eta}", s["name"]);
+            let eta_d = f(&s["calibration_coefficient_dynamic"]);
+            assert!((eta_d - 1.0 / 1.06).abs() < 0.02, "{name} {}: η dynamic {eta_d}", s["name"]);
+            assert!(f(&s["correlation"]) > 0.99, "{s}");
+        }
+        let fm = f(&j["measured_modal"]["frequency_hz"]);
+        assert!((fm - 5.42).abs() / 5.42 < 0.005, "{name}: f1 {fm}");
+        let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+        assert!(report.contains("η dynamic") && report.contains("**0.9"), "{report}");
+        if speed == 30.0 {
+            let u = &j["updated"]["fit"]["factors"];
+            assert!((f(&u[0]) - 1.06).abs() < 0.0106 && (f(&u[1]) - 1.025).abs() < 0.0205, "{u}");
+        }
+    }
 }
