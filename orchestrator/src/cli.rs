@@ -411,11 +411,13 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Fmu(FmuCommand::Info(a)) => cmd_fmu_info(&a),
         Command::Fmu(FmuCommand::Simulate(a)) => cmd_fmu_simulate(&a),
         Command::Measured(crate::field::cli::MeasuredCommand::Import(a)) => {
-            crate::field::cli::execute_import(&a).map(drop).map_err(|e| CliError::Usage(e.to_string()))
+            crate::field::cli::execute_import(&a)
+                .map(drop)
+                .map_err(|e| CliError::Usage(e.to_string()))
         }
-        Command::Compare(a) => {
-            crate::field::cli::execute_compare(&a).map(drop).map_err(|e| CliError::Usage(e.to_string()))
-        }
+        Command::Compare(a) => crate::field::cli::execute_compare(&a)
+            .map(drop)
+            .map_err(|e| CliError::Usage(e.to_string())),
     }
 }
 

@@ -95,6 +95,7 @@ fn accelerometer(radar: &synth::Instrument) -> synth::Instrument {
 const SIDECAR_30: &str = r#"
 [record]
 description = "synthetic: as-built run, 50 Hz radar, noise, clock offset, drift"
+anti_alias_hz = 20.0
 
 [crossing]
 speed_kmh = 30.0
@@ -116,7 +117,13 @@ station_m = 12.5
 "#;
 
 /// Writes the record of the radar's two targets; returns the CSV path.
-fn write_record(dir: &Path, name: &str, c: &Crossing, ins: &synth::Instrument, sidecar: &str) -> PathBuf {
+fn write_record(
+    dir: &Path,
+    name: &str,
+    c: &Crossing,
+    ins: &synth::Instrument,
+    sidecar: &str,
+) -> PathBuf {
     let (tm, mid) = point(c, 0);
     let (_, quarter) = point(c, 1);
     let (_, acc) = point(c, 2);
@@ -127,7 +134,11 @@ fn write_record(dir: &Path, name: &str, c: &Crossing, ins: &synth::Instrument, s
     synth::write_csv(
         &csv,
         &t,
-        &[("mid", "mm", 1e3, &m), ("quarter", "mm", 1e3, &q), ("acc", "m/s2", 1.0, &a)],
+        &[
+            ("mid", "mm", 1e3, &m),
+            ("quarter", "mm", 1e3, &q),
+            ("acc", "m/s2", 1.0, &a),
+        ],
         5,
         "synthetic radar record (see tests/tests/field.rs)",
     )
@@ -164,12 +175,24 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
 
     // Import alone: the rate is found from the time column; rise alignment;
     // f1 and ζ from the free vibration after the truck left.
-    let j = json_of(&vbi(&["measured", "import", csv.to_str().unwrap(), "--json"]));
-    assert!((f(&j["record"]["sample_rate_hz"]) - 50.0).abs() < 1e-6, "{}", j["record"]);
+    let j = json_of(&vbi(&[
+        "measured",
+        "import",
+        csv.to_str().unwrap(),
+        "--json",
+    ]));
+    assert!(
+        (f(&j["record"]["sample_rate_hz"]) - 50.0).abs() < 1e-6,
+        "{}",
+        j["record"]
+    );
     let a = &j["alignment"];
     let (t0, s0) = (f(&a["entry_time_s"]), f(&a["entry_time_std_s"]));
     eprintln!("rise alignment: {t0} ± {s0} s (truth {entry_true})");
-    assert!((t0 - entry_true).abs() <= 3.0 * s0.max(0.002), "rise {t0} ± {s0} vs {entry_true}");
+    assert!(
+        (t0 - entry_true).abs() <= 3.0 * s0.max(0.002),
+        "rise {t0} ± {s0} vs {entry_true}"
+    );
     let m = &j["modal"];
     let (fm, zm, zh) = (
         f(&m["frequency_hz"]),
@@ -177,9 +200,15 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
         f(&m["damping_half_power"]),
     );
     eprintln!("import: f1 {fm} (truth {f1_true}), ζ {zm} / {zh} (truth 0.025): {m}");
-    assert!((fm - f1_true).abs() / f1_true <= 0.005, "f1 {fm} vs {f1_true}");
+    assert!(
+        (fm - f1_true).abs() / f1_true <= 0.005,
+        "f1 {fm} vs {f1_true}"
+    );
     assert!((zm - 0.025).abs() / 0.025 <= 0.10, "ζ log decrement {zm}");
-    assert!((fm - f1_true).abs() <= f(&m["frequency_bound_hz"]), "f1 outside its bound: {m}");
+    assert!(
+        (fm - f1_true).abs() <= f(&m["frequency_bound_hz"]),
+        "f1 outside its bound: {m}"
+    );
 
     // Compare with the design model and update EI and mass.
     let out = dir.join("compare");
@@ -199,8 +228,14 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
     ]));
     let a = &j["alignment"];
     let t0 = f(&a["entry_time_s"]);
-    eprintln!("model alignment: {t0} ± {} s (truth {entry_true}): {a}", f(&a["entry_time_std_s"]));
-    assert!((t0 - entry_true).abs() <= 1.0 / 50.0, "model alignment {t0} vs {entry_true}");
+    eprintln!(
+        "model alignment: {t0} ± {} s (truth {entry_true}): {a}",
+        f(&a["entry_time_std_s"])
+    );
+    assert!(
+        (t0 - entry_true).abs() <= 1.0 / 50.0,
+        "model alignment {t0} vs {entry_true}"
+    );
     let u = &j["updated"]["fit"];
     let (ei, mass) = (f(&u["factors"][0]), f(&u["factors"][1]));
     eprintln!("updated: EI × {ei}, mass × {mass} (truth 1.06, 1.025): {u}");
@@ -219,11 +254,24 @@ fn synthetic_crossing_alignment_identification_im_and_updating_recover_the_truth
             let im = f(&p[format!("im_{name}")]);
             let band = 2.0 * f(&p[std]);
             eprintln!("{} IM {name}: measured {im} ± {band}, true {t}", s["name"]);
-            assert!((im - t).abs() <= band, "{} IM {name}: {im} ± {band} vs {t}", s["name"]);
-            assert!(band < 0.02, "the noise band {band} is too wide to say anything");
+            assert!(
+                (im - t).abs() <= band,
+                "{} IM {name}: {im} ± {band} vs {t}",
+                s["name"]
+            );
+            assert!(
+                band < 0.02,
+                "the noise band {band} is too wide to say anything"
+            );
         }
     }
-    for f in ["report.md", "compare.json", "mid.svg", "quarter.svg", "simulated/history.csv"] {
+    for f in [
+        "report.md",
+        "compare.json",
+        "mid.svg",
+        "quarter.svg",
+        "simulated/history.csv",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
 }
@@ -243,16 +291,37 @@ fn bad_measured_files_are_refused_with_file_line_column_and_problem() {
     // line numbers: the header is line 1, data row i is line i + 2
     let mut r = clean_rows(100);
     r.swap(40, 41);
-    cases.push(("backwards", r, vec!["line 43", "`time`", "is not after", "line 42"]));
+    cases.push((
+        "backwards",
+        r,
+        vec!["line 43", "`time`", "is not after", "line 42"],
+    ));
     let mut r = clean_rows(100);
     r.drain(50..55);
-    cases.push(("gap", r, vec!["line 52", "gap of 0.12", "after line 51", "median step 0.02"]));
+    cases.push((
+        "gap",
+        r,
+        vec![
+            "line 52",
+            "gap of 0.12",
+            "after line 51",
+            "median step 0.02",
+        ],
+    ));
     let mut r = clean_rows(100);
     r[30] = "0.60,NaN".into();
-    cases.push(("nan", r, vec!["line 32", "column 2 `G1`", "`NaN` is not a finite number"]));
+    cases.push((
+        "nan",
+        r,
+        vec!["line 32", "column 2 `G1`", "`NaN` is not a finite number"],
+    ));
     let mut r = clean_rows(100);
     r[10] = "0.20,1.2.3".into();
-    cases.push(("text", r, vec!["line 12", "column 2 `G1`", "`1.2.3` is not a number"]));
+    cases.push((
+        "text",
+        r,
+        vec!["line 12", "column 2 `G1`", "`1.2.3` is not a number"],
+    ));
     let mut r = clean_rows(100);
     r[70] = "1.40".into();
     cases.push(("short", r, vec!["line 72", "1 values, the header has 2"]));
@@ -262,7 +331,10 @@ fn bad_measured_files_are_refused_with_file_line_column_and_problem() {
         let o = vbi(&["measured", "import", p.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{name}: accepted");
-        assert!(err.contains(p.to_str().unwrap()), "{name}: no file in {err}");
+        assert!(
+            err.contains(p.to_str().unwrap()),
+            "{name}: no file in {err}"
+        );
         for e in expect {
             assert!(err.contains(e), "{name}: `{e}` not in {err}");
         }
@@ -273,27 +345,42 @@ fn bad_measured_files_are_refused_with_file_line_column_and_problem() {
     r[20] = "0.40,y".into();
     let p = dir.join("two.csv");
     std::fs::write(&p, format!("{header}\n{}\n", r.join("\n"))).unwrap();
-    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr).into_owned();
+    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr)
+        .into_owned();
     assert!(err.contains("line 12") && err.contains("line 22"), "{err}");
     // a unit nobody knows, a column without a unit
     let p = dir.join("unit.csv");
     std::fs::write(&p, "time [s],G1 [furlong],G2\n0,1,2\n").unwrap();
-    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr).into_owned();
-    assert!(err.contains("`G1`: unit `furlong`") && err.contains("`G2`: no unit"), "{err}");
+    let err = String::from_utf8_lossy(&vbi(&["measured", "import", p.to_str().unwrap()]).stderr)
+        .into_owned();
+    assert!(
+        err.contains("`G1`: unit `furlong`") && err.contains("`G2`: no unit"),
+        "{err}"
+    );
     // sidecar keys: unknown, out of range, a nominal rate the time column contradicts
     let p = dir.join("side.csv");
     std::fs::write(&p, format!("{header}\n{}\n", clean_rows(100).join("\n"))).unwrap();
     for (side, expect) in [
         ("[crossing]\nsped_kmh = 30\n", "crossing.sped_kmh"),
         ("[crossing]\nspeed_kmh = -30\n", "crossing.speed_kmh"),
-        ("[record]\nsampling_rate_hz = 100.0\n", "record.sampling_rate_hz"),
+        (
+            "[record]\nsampling_rate_hz = 100.0\n",
+            "record.sampling_rate_hz",
+        ),
+        (
+            "[record]\nanti_alias_hz = 30.0\n",
+            "below the Nyquist frequency 25.0000 Hz",
+        ),
         ("[[sensors]]\ncolumn = \"G9\"\n", "sensors[0].column \"G9\""),
     ] {
         std::fs::write(p.with_extension("toml"), side).unwrap();
         let o = vbi(&["measured", "import", p.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{side}: accepted");
-        assert!(err.contains("side.") && err.contains(expect), "`{expect}` not in {err}");
+        assert!(
+            err.contains("side.") && err.contains(expect),
+            "`{expect}` not in {err}"
+        );
     }
 }
 
@@ -301,17 +388,38 @@ fn bad_measured_files_are_refused_with_file_line_column_and_problem() {
 fn a_50_hz_record_below_2_56_f1_is_warned_about() {
     let dir = tmpdir("rate");
     let p = dir.join("r.csv");
-    std::fs::write(&p, format!("time [s],G1 [mm]\n{}\n", clean_rows(200).join("\n"))).unwrap();
-    let o = vbi(&["measured", "import", p.to_str().unwrap(), "--first-frequency", "22", "--json"]);
+    std::fs::write(
+        &p,
+        format!("time [s],G1 [mm]\n{}\n", clean_rows(200).join("\n")),
+    )
+    .unwrap();
+    let o = vbi(&[
+        "measured",
+        "import",
+        p.to_str().unwrap(),
+        "--first-frequency",
+        "22",
+        "--json",
+    ]);
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
     let j = json_of(&o);
     let w = j["record"]["warnings"].as_array().unwrap();
     assert_eq!(w.len(), 1, "{j}");
     let w = w[0].as_str().unwrap();
-    assert!(w.contains("50.0000 Hz") && w.contains("2.56 × 22") && w.contains("56.3"), "{w}");
+    assert!(
+        w.contains("50.0000 Hz") && w.contains("2.56 × 22") && w.contains("56.3"),
+        "{w}"
+    );
     assert!(err.contains("warning:") && err.contains("2.56"), "{err}");
     // 5.42 Hz needs 13.9 Hz: no warning
-    let j = json_of(&vbi(&["measured", "import", p.to_str().unwrap(), "--first-frequency", "5.42", "--json"]));
+    let j = json_of(&vbi(&[
+        "measured",
+        "import",
+        p.to_str().unwrap(),
+        "--first-frequency",
+        "5.42",
+        "--json",
+    ]));
     assert_eq!(j["record"]["warnings"].as_array().unwrap().len(), 0, "{j}");
     // vbi compare takes f1 from the model: a stiff deck (f1 ≈ 22 Hz) is warned about
     let c = as_built(30.0, 0.002);
@@ -331,7 +439,11 @@ fn a_50_hz_record_below_2_56_f1_is_warned_about() {
     let f1 = f(&j["model"]["f1_hz"]);
     assert!(f1 > 50.0 / 2.56, "{f1}");
     assert!(
-        j["warnings"].as_array().unwrap().iter().any(|w| w.as_str().unwrap().contains("below 2.56 × f1")),
+        j["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("below 2.56 × f1")),
         "{}",
         j["warnings"]
     );
@@ -357,7 +469,11 @@ fn axle_passages_from_a_support_reaction_give_speed_and_entry() {
                 .zip(d)
                 .map(|(p, d)| {
                     let x = v * t - d;
-                    if (0.0..=l).contains(&x) { p * (1.0 - x / l) } else { 0.0 }
+                    if (0.0..=l).contains(&x) {
+                        p * (1.0 - x / l)
+                    } else {
+                        0.0
+                    }
                 })
                 .sum()
         })
@@ -376,13 +492,21 @@ fn axle_passages_from_a_support_reaction_give_speed_and_entry() {
         "[crossing]\nalignment = \"axles\"\naxle_sensor = \"R0\"\naxle_station_m = 0.0\naxle_offsets_m = [4.125, 5.475]\n",
     )
     .unwrap();
-    let j = json_of(&vbi(&["measured", "import", csv.to_str().unwrap(), "--json"]));
+    let j = json_of(&vbi(&[
+        "measured",
+        "import",
+        csv.to_str().unwrap(),
+        "--json",
+    ]));
     let a = &j["alignment"];
     eprintln!("{a}");
     let (t0, speed) = (f(&a["entry_time_s"]), f(&a["speed_mps"]));
     assert!((t0 - ins.time_offset_s).abs() <= 1.0 / 50.0, "entry {t0}");
     assert!((speed - v).abs() / v <= 0.01, "speed {speed}");
-    assert!((t0 - ins.time_offset_s).abs() <= 3.0 * f(&a["entry_time_std_s"]), "{a}");
+    assert!(
+        (t0 - ins.time_offset_s).abs() <= 3.0 * f(&a["entry_time_std_s"]),
+        "{a}"
+    );
 }
 
 #[test]
@@ -395,7 +519,13 @@ fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
     let dir = tmpdir("rough");
     let s = shipped(
         "field-cao-guanying-as-built.toml",
-        &["run.speed_kmh=40", "run.time_step=0.002", "road.profile=\"iso8608\"", "road.class=\"C\"", "road.seed=4"],
+        &[
+            "run.speed_kmh=40",
+            "run.time_step=0.002",
+            "road.profile=\"iso8608\"",
+            "road.class=\"C\"",
+            "road.seed=4",
+        ],
     );
     let c = run::cross(&s, TransportKind::Inproc, &ShmOptions::default()).unwrap();
     let f1 = c.outcome.bridge.frequencies_hz[0];
@@ -405,10 +535,19 @@ fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
         entry_s: Some(0.0),
         exit_s: Some((25.0 + c.outcome.vehicle.wheelbase_m) / speed),
     };
-    let truth = process::process(&tm, &y, 500.0, f1, span, &Default::default(), Some(0.0), "m")
-        .unwrap()
-        .peaks
-        .unwrap();
+    let truth = process::process(
+        &tm,
+        &y,
+        500.0,
+        f1,
+        span,
+        &Default::default(),
+        Some(0.0),
+        "m",
+    )
+    .unwrap()
+    .peaks
+    .unwrap();
     let side = SIDECAR_30.replace("speed_kmh = 30.0", "speed_kmh = 40.0");
     let seeds = 12;
     let (mut inside, mut z_sum) = ([0usize; 2], [0.0f64; 2]);
@@ -425,7 +564,11 @@ fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
         .into_iter()
         .enumerate()
         {
-            assert!(2.0 * std < 0.5 * t, "band {} not small beside {t}", 2.0 * std);
+            assert!(
+                2.0 * std < 0.5 * t,
+                "band {} not small beside {t}",
+                2.0 * std
+            );
             inside[k] += usize::from((im - t).abs() <= 2.0 * std);
             z_sum[k] += (im - t) / std;
         }
@@ -437,8 +580,16 @@ fn measured_im_of_a_rough_crossing_is_within_its_noise_band() {
         z_sum.map(|z| z / seeds as f64)
     );
     for k in 0..2 {
-        assert!(inside[k] >= 10, "{k}: only {} of {seeds} within the band", inside[k]);
-        assert!((z_sum[k] / seeds as f64).abs() < 2.0, "{k}: biased, mean z {}", z_sum[k] / seeds as f64);
+        assert!(
+            inside[k] >= 10,
+            "{k}: only {} of {seeds} within the band",
+            inside[k]
+        );
+        assert!(
+            (z_sum[k] / seeds as f64).abs() < 2.0,
+            "{k}: biased, mean z {}",
+            z_sum[k] / seeds as f64
+        );
     }
 }
 
@@ -464,14 +615,24 @@ fn free_decay_bounds_cover_the_truth() {
             .collect();
         let e = modal::free_decay(&x, fs, 0.0, 0.02, None).unwrap();
         cover_f += usize::from((e.frequency_hz - f0).abs() <= e.frequency_bound_hz);
-        cover_z += usize::from((e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound);
+        cover_z +=
+            usize::from((e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound);
         worst_f = worst_f.max((e.frequency_hz - f0).abs() / f0);
         worst_z = worst_z.max((e.damping_log_decrement - z0).abs() / z0);
     }
     eprintln!("coverage f {cover_f}/{runs}, ζ {cover_z}/{runs}; worst error f {worst_f:.2e}, ζ {worst_z:.3}");
-    assert!(cover_f * 10 >= runs as usize * 9, "f bound covers {cover_f}/{runs}");
-    assert!(cover_z * 10 >= runs as usize * 9, "ζ bound covers {cover_z}/{runs}");
-    assert!(worst_f <= 0.005 && worst_z <= 0.10, "f {worst_f}, ζ {worst_z}");
+    assert!(
+        cover_f * 10 >= runs as usize * 9,
+        "f bound covers {cover_f}/{runs}"
+    );
+    assert!(
+        cover_z * 10 >= runs as usize * 9,
+        "ζ bound covers {cover_z}/{runs}"
+    );
+    assert!(
+        worst_f <= 0.005 && worst_z <= 0.10,
+        "f {worst_f}, ζ {worst_z}"
+    );
 }
 
 #[test]
@@ -502,7 +663,10 @@ fn ambient_record_by_random_decrement() {
     assert!((e.frequency_hz - f0).abs() / f0 <= 0.005, "{e:?}");
     // ambient damping is uncertain (a 10-minute record): its bound must
     // hold the truth, and say something
-    assert!((e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound, "{e:?}");
+    assert!(
+        (e.damping_log_decrement - z0).abs() <= e.damping_log_decrement_bound,
+        "{e:?}"
+    );
     assert!(e.damping_log_decrement_bound <= 0.5 * z0, "{e:?}");
     assert!((e.frequency_hz - f0).abs() <= e.frequency_bound_hz, "{e:?}");
     assert!((e.welch_peak_hz.unwrap() - f0).abs() / f0 <= 0.01, "{e:?}");
@@ -526,6 +690,7 @@ fn example(speed_kmh: f64, seed: u64, offset_s: f64) -> (String, String) {
 # and an accelerometer, noise 1e-3 m/s²). See docs/field-tests.md.
 [record]
 description = "34 t test truck at {speed_kmh} km/h, radar targets at midspan and quarter span, accelerometer at midspan"
+anti_alias_hz = 20.0        # the logger's anti-aliasing filter
 
 [crossing]
 speed_kmh = {speed_kmh}
@@ -558,7 +723,11 @@ fn same_record(a: &str, b: &str) -> bool {
     la.len() == lb.len()
         && la.iter().zip(&lb).all(|(x, y)| {
             x == y || {
-                let p = |l: &str| l.split(',').map(|v| v.parse::<f64>().ok()).collect::<Vec<_>>();
+                let p = |l: &str| {
+                    l.split(',')
+                        .map(|v| v.parse::<f64>().ok())
+                        .collect::<Vec<_>>()
+                };
                 let (px, py) = (p(x), p(y));
                 px.len() == py.len()
                     && px.iter().zip(&py).all(|(u, v)| match (u, v) {
@@ -582,9 +751,16 @@ fn cao_guanying_compared_to_its_records_at_20_and_30_kmh() {
             std::fs::write(&path, &csv).unwrap();
             std::fs::write(path.with_extension("toml"), &side).unwrap();
         }
-        let shipped = std::fs::read_to_string(&path).expect("shipped example (VBI_WRITE_FIELD_EXAMPLES=1 writes it)");
-        assert!(same_record(&shipped, &csv), "{name}.csv is not what the generator makes");
-        assert_eq!(std::fs::read_to_string(path.with_extension("toml")).unwrap(), side);
+        let shipped = std::fs::read_to_string(&path)
+            .expect("shipped example (VBI_WRITE_FIELD_EXAMPLES=1 writes it)");
+        assert!(
+            same_record(&shipped, &csv),
+            "{name}.csv is not what the generator makes"
+        );
+        assert_eq!(
+            std::fs::read_to_string(path.with_extension("toml")).unwrap(),
+            side
+        );
         let dir = out.join(&name);
         let mut args = vec![
             "compare".to_owned(),
@@ -595,7 +771,15 @@ fn cao_guanying_compared_to_its_records_at_20_and_30_kmh() {
             "--json".into(),
         ];
         if speed == 30.0 {
-            args.extend(["--fit", "bridge.flexural_rigidity", "--fit", "bridge.mass_per_length"].map(String::from));
+            args.extend(
+                [
+                    "--fit",
+                    "bridge.flexural_rigidity",
+                    "--fit",
+                    "bridge.mass_per_length",
+                ]
+                .map(String::from),
+            );
         }
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
         let j = json_of(&vbi(&a));
@@ -609,23 +793,105 @@ fn cao_guanying_compared_to_its_records_at_20_and_30_kmh() {
             "im_trough": [s["measured"]["peaks"]["im_trough"], s["measured"]["peaks"]["im_trough_std"], s["simulated"]["peaks"]["im_trough"]],
             "im_crawl": s["simulated_im_crawl"],
         })).collect::<Vec<_>>()).unwrap());
-        eprintln!("{name}: alignment {} modal {} model {} updated {}", j["alignment"], j["measured_modal"], j["model"]["f1_hz"], j["updated"]);
+        eprintln!(
+            "{name}: alignment {} modal {} model {} updated {}",
+            j["alignment"], j["measured_modal"], j["model"]["f1_hz"], j["updated"]
+        );
         // The as-built deck is 6 % stiffer than the design model: the static
         // calibration coefficient of the deflections is 1/1.06.
         for s in j["sensors"].as_array().unwrap().iter().take(2) {
             let eta = f(&s["calibration_coefficient_static"]);
-            assert!((eta - 1.0 / 1.06).abs() < 0.01, "{name} {}: η static {eta}", s["name"]);
+            assert!(
+                (eta - 1.0 / 1.06).abs() < 0.01,
+                "{name} {}: η static {eta}",
+                s["name"]
+            );
             let eta_d = f(&s["calibration_coefficient_dynamic"]);
-            assert!((eta_d - 1.0 / 1.06).abs() < 0.02, "{name} {}: η dynamic {eta_d}", s["name"]);
+            assert!(
+                (eta_d - 1.0 / 1.06).abs() < 0.02,
+                "{name} {}: η dynamic {eta_d}",
+                s["name"]
+            );
             assert!(f(&s["correlation"]) > 0.99, "{s}");
         }
         let fm = f(&j["measured_modal"]["frequency_hz"]);
         assert!((fm - 5.42).abs() / 5.42 < 0.005, "{name}: f1 {fm}");
         let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-        assert!(report.contains("η dynamic") && report.contains("**0.9"), "{report}");
+        assert!(
+            report.contains("η dynamic") && report.contains("**0.9"),
+            "{report}"
+        );
         if speed == 30.0 {
             let u = &j["updated"]["fit"]["factors"];
-            assert!((f(&u[0]) - 1.06).abs() < 0.0106 && (f(&u[1]) - 1.025).abs() < 0.0205, "{u}");
+            assert!(
+                (f(&u[0]) - 1.06).abs() < 0.0106 && (f(&u[1]) - 1.025).abs() < 0.0205,
+                "{u}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_true_model_beside_its_own_record_calibrates_to_one() {
+    // The shipped 30 km/h record was measured on the "as built" bridge: that
+    // scenario compared with it must give η = 1 for every sensor (the
+    // accelerometer too: the simulation is seen through the logger's
+    // anti-aliasing filter and sampling) within the noise of the measured
+    // peaks, and histories that coincide. The scenario's own named points
+    // share the sensors' names: they must not clash.
+    let out = tmpdir("self");
+    let j = json_of(&vbi(&[
+        "compare",
+        "scenarios/field-cao-guanying-as-built.toml",
+        "scenarios/data/field/cao-guanying-30kmh.csv",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]));
+    let sensors = j["sensors"].as_array().unwrap();
+    assert_eq!(sensors.len(), 3);
+    for s in sensors {
+        let p = &s["measured"]["peaks"];
+        let rel = |peak: &str, std: &str| 2.0 * f(&p[std]) / f(&p[peak]).abs();
+        let eta = f(&s["calibration_coefficient_dynamic"]);
+        let band = rel("dynamic_peak", "dynamic_peak_std");
+        eprintln!(
+            "{}: η dynamic {eta} ± {band}, correlation {}",
+            s["name"], s["correlation"]
+        );
+        assert!(
+            (eta - 1.0).abs() <= band,
+            "{}: η dynamic {eta} ± {band}",
+            s["name"]
+        );
+        assert!(
+            band < 0.06,
+            "{}: the noise band {band} says nothing",
+            s["name"]
+        );
+        assert!(
+            f(&s["correlation"]) > 0.98,
+            "{}: {}",
+            s["name"],
+            s["correlation"]
+        );
+        assert_eq!(f(&s["anti_alias_hz"][0]), 20.0);
+        if s["quantity"] == "deflection" {
+            let eta = f(&s["calibration_coefficient_static"]);
+            let band = rel("static_peak", "static_peak_std");
+            assert!(
+                (eta - 1.0).abs() <= band,
+                "{}: η static {eta} ± {band}",
+                s["name"]
+            );
+            assert!(
+                f(&s["correlation"]) > 0.999,
+                "{}: {}",
+                s["name"],
+                s["correlation"]
+            );
+        } else {
+            assert!(s["calibration_coefficient_static"].is_null(), "{s}");
         }
     }
 }

@@ -98,7 +98,9 @@ pub fn detect_rise(t: &[f64], x: &[f64], fs: f64, threshold_sigma: f64) -> Optio
         .max(kc + 4)
         .min(y.len() - 1);
     let ramp = ke - kc;
-    let ks = kc.saturating_sub((3 * ramp).max((0.5 * fs) as usize)).max(nq / 2);
+    let ks = kc
+        .saturating_sub((3 * ramp).max((0.5 * fs) as usize))
+        .max(nq / 2);
     let rss = |t0: f64| -> (f64, f64) {
         // y ≈ c + b · max(0, t − t0): c and b by least squares (c absorbs
         // what is left of the baseline), then the RSS.
@@ -182,9 +184,7 @@ pub fn detect_steps(t: &[f64], x: &[f64]) -> Vec<(f64, f64)> {
     (0..d.len())
         .filter(|&k| {
             let v = sign * d[k];
-            v > thr
-                && (k == 0 || v >= sign * d[k - 1])
-                && (k + 1 >= d.len() || v > sign * d[k + 1])
+            v > thr && (k == 0 || v >= sign * d[k - 1]) && (k + 1 >= d.len() || v > sign * d[k + 1])
         })
         .map(|k| (0.5 * (t[k] + t[k + 1]), d[k]))
         .collect()
@@ -315,7 +315,11 @@ pub fn correlate(
 /// vehicle's contacts (`offset_x_m` ≤ 0, per axle index).
 #[must_use]
 pub fn axle_distances(contacts: &[interfaces::ContactLayout]) -> Vec<f64> {
-    let axles = contacts.iter().map(|c| c.axle as usize + 1).max().unwrap_or(0);
+    let axles = contacts
+        .iter()
+        .map(|c| c.axle as usize + 1)
+        .max()
+        .unwrap_or(0);
     (0..axles)
         .filter_map(|a| {
             let xs: Vec<f64> = contacts

@@ -8,7 +8,7 @@ use clap::{Args, Subcommand};
 use super::compare::{self, CompareOptions, CompareReport};
 use super::import::{self, ImportReport};
 use super::record::MeasuredRecord;
-use super::report;
+use super::report::{self, num};
 use super::FieldError;
 use crate::transport::{ShmOptions, TransportKind};
 
@@ -239,26 +239,31 @@ pub fn execute_compare(a: &CompareArgs) -> Result<CompareReport, FieldError> {
     say(&format!(
         "  f1: model {:.4} Hz, measured {}",
         r.model.f1_hz,
-        r.measured_modal.as_ref().map_or("not identified".into(), |m| format!(
-            "{:.4} ± {:.4} Hz (ζ {:.4} ± {:.4})",
-            m.frequency_hz, m.frequency_bound_hz, m.damping_log_decrement, m.damping_log_decrement_bound
-        ))
+        r.measured_modal
+            .as_ref()
+            .map_or("not identified".into(), |m| format!(
+                "{:.4} ± {:.4} Hz (ζ {:.4} ± {:.4})",
+                m.frequency_hz,
+                m.frequency_bound_hz,
+                m.damping_log_decrement,
+                m.damping_log_decrement_bound
+            ))
     ));
     for c in &r.sensors {
         let m = c.measured.peaks.expect("crossing");
         say(&format!(
-            "  {:<10} η dynamic {:.3}, η static {:.3} (simulated/measured {:.3}, {:.3}); RMS diff {:.1} % of the peak, correlation {:.4}; IM measured {:.4} ± {:.4} (ratio), {:.4} (trough); simulated {:.4} (crawl)",
+            "  {:<10} η dynamic {}, η static {} (simulated/measured {}, {}); RMS diff {:.1} % of the peak, correlation {:.4}; IM measured {} ± {} (ratio), {} (trough); simulated {} (crawl)",
             c.name,
-            c.calibration_coefficient_dynamic,
-            c.calibration_coefficient_static,
-            c.simulated_to_measured_dynamic,
-            c.simulated_to_measured_static,
+            num(c.calibration_coefficient_dynamic, 3),
+            num(c.calibration_coefficient_static, 3),
+            num(c.simulated_to_measured_dynamic, 3),
+            num(c.simulated_to_measured_static, 3),
             100.0 * c.rms_difference_relative,
             c.correlation,
-            m.im_ratio,
-            2.0 * m.im_ratio_std,
-            m.im_trough,
-            c.simulated_im_crawl
+            num(m.im_ratio, 4),
+            num(2.0 * m.im_ratio_std, 4),
+            num(m.im_trough, 4),
+            num(c.simulated_im_crawl, 4)
         ));
     }
     if let Some(u) = &r.updated {

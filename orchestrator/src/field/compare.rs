@@ -85,13 +85,21 @@ pub struct SensorComparison {
     pub history_column: String,
     /// Measured processing.
     pub measured: Processed,
-    /// Simulated processing (the same filters on the simulated history).
+    /// Simulated processing (the same filters on the simulated history at
+    /// the model's rate, with the model's f₁).
     pub simulated: Processed,
+    /// The simulated history as recorded (band-limited by the logger's
+    /// anti-aliasing filter, sampled at the record's times) processed
+    /// exactly as the record: the dynamic calibration coefficient, the RMS
+    /// difference and the correlation compare the record with it.
+    pub simulated_as_recorded: Processed,
+    /// Simulated dynamic peak at the model's rate, unfiltered (SI, signed).
+    pub simulated_dynamic_peak_model: f64,
     /// Simulated static peak of the crawl-speed reference (SI, signed).
     pub simulated_static_peak_crawl: f64,
     /// The model's IM at this point (dynamic peak / crawl static peak − 1).
     pub simulated_im_crawl: f64,
-    /// η of the dynamic peaks, measured / simulated.
+    /// η of the dynamic peaks, measured / simulated as recorded.
     pub calibration_coefficient_dynamic: f64,
     /// η of the static peaks, measured filtered / simulated crawl.
     pub calibration_coefficient_static: f64,
@@ -99,7 +107,8 @@ pub struct SensorComparison {
     pub simulated_to_measured_dynamic: f64,
     /// Simulated / measured static peak.
     pub simulated_to_measured_static: f64,
-    /// RMS of measured − simulated over the aligned overlap (SI).
+    /// RMS of measured (drift removed) − simulated as recorded over the
+    /// aligned overlap (SI).
     pub rms_difference: f64,
     /// The RMS difference relative to the measured dynamic peak.
     pub rms_difference_relative: f64,
@@ -107,6 +116,9 @@ pub struct SensorComparison {
     pub correlation: f64,
     /// Samples compared.
     pub samples_compared: usize,
+    /// The anti-aliasing band the simulated history was passed through, Hz,
+    /// and where it came from.
+    pub anti_alias_hz: (f64, String),
     /// The overlay plot (file name in the output directory).
     pub plot: String,
 }
@@ -181,7 +193,10 @@ fn first_bending(b: &interfaces::BridgeDescription) -> (f64, String) {
         .unwrap_or(0);
     (
         b.frequencies_hz.get(i).copied().unwrap_or(f64::NAN),
-        b.mode_types.get(i).cloned().unwrap_or_else(|| "mode 1".into()),
+        b.mode_types
+            .get(i)
+            .cloned()
+            .unwrap_or_else(|| "mode 1".into()),
     )
 }
 
@@ -189,7 +204,13 @@ fn first_bending(b: &interfaces::BridgeDescription) -> (f64, String) {
 fn point_name(sensor: &str) -> String {
     sensor
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '_' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -258,14 +279,43 @@ fn static_model(
     Ok((first_bending(&bridge).0, peaks))
 }
 
-/// The aligned overlap: RMS of the difference, correlation, samples.
-fn agreement(t: &[f64], meas: &[f64], tm: &[f64], sim: &[f64], shift: f64) -> (f64, f64, usize) {
-    let mut pairs = Vec::new();
-    for (k, &tk) in t.iter().enumerate() {
-        if let Some(s) = super::dsp::interpolate(tm, sim, tk + shift) {
-            pairs.push((meas[k], s));
-        }
-    }
+/// The simulated history as the record's instrument sees it: band-limited
+/// by the logger's anti-aliasing low-pass (`anti_alias_hz`, zero-phase,
+/// order 4; none if it is above 0.8 × the model's Nyquist frequency) and
+/// sampled at the record's times `t_rec` (model time = record time +
+/// `shift`; before the model starts the bridge is at rest, unloaded). The
+/// samples cover the record's prefix the model reaches.
+fn as_recorded(
+    tm: &[f64],
+    ys: &[f64],
+    fs_model: f64,
+    anti_alias_hz: f64,
+    t_rec: &[f64],
+    shift: f64,
+) -> Result<Vec<f64>, super::dsp::DspError> {
+    let band = if anti_alias_hz < 0.4 * fs_model {
+        super::dsp::lowpass(ys, fs_model, anti_alias_hz, 4)?
+    } else {
+        ys.to_vec()
+    };
+    Ok(t_rec
+        .iter()
+        .map(|&t| t + shift)
+        .take_while(|&t| t <= tm[tm.len() - 1])
+        .map(|t| {
+            if t < tm[0] {
+                0.0
+            } else {
+                super::dsp::interpolate(tm, &band, t).expect("inside the model's time span")
+            }
+        })
+        .collect())
+}
+
+/// The aligned overlap of two histories on the record's time base: RMS of
+/// the difference, correlation, samples.
+fn agreement(meas: &[f64], sim: &[f64]) -> (f64, f64, usize) {
+    let pairs: Vec<(f64, f64)> = meas.iter().copied().zip(sim.iter().copied()).collect();
     let n = pairs.len();
     if n < 3 {
         return (f64::NAN, f64::NAN, n);
@@ -381,7 +431,9 @@ pub fn compare(
     let crossing_end =
         (base.run.approach_length + base.bridge.path_length_m + base.vehicle_length_m())
             / first.speed_mps;
-    let free = (t_end_model - crossing_end).max(base.run.free_vibration).min(600.0);
+    let free = (t_end_model - crossing_end)
+        .max(base.run.free_vibration)
+        .min(600.0);
     extra.push(format!("run.free_vibration={free}"));
     let existing: Vec<serde_json::Value> = raw
         .get("output")
@@ -391,10 +443,21 @@ pub fn compare(
         .unwrap_or_default();
     let mut points = existing.clone();
     let mut points_of = Vec::new();
+    // The scenario's own points keep their names; a sensor's point takes
+    // the sensor's name, made unique against them.
+    let taken = |n: &str, points: &[serde_json::Value]| {
+        points
+            .iter()
+            .any(|p| p.get("name").and_then(|v| v.as_str()) == Some(n))
+    };
     for &i in &simulated {
         let s = &rec.sensors[i];
+        let mut name = point_name(&s.name);
+        while taken(&name, &points) {
+            name.push_str("_sensor");
+        }
         let mut p = serde_json::json!({
-            "name": point_name(&s.name),
+            "name": name,
             "station_m": s.station_m.expect("simulated sensors have a station"),
             "offset_m": s.offset_m,
             "quantity": s.quantity,
@@ -412,7 +475,9 @@ pub fn compare(
     let s = load(opts, &side.compare.set, &extra, &points_of)?;
     let c = run::cross(&s, opts.transport, &opts.shm)?;
     if let Some(f) = &c.outcome.failure {
-        return Err(FieldError::Unusable(format!("the simulated crossing failed: {f}")));
+        return Err(FieldError::Unusable(format!(
+            "the simulated crossing failed: {f}"
+        )));
     }
     let sim_dir = out.join("simulated");
     let summary = crate::output::Summary::of(
@@ -444,13 +509,19 @@ pub fn compare(
         let raw_v = &rec.sensors[align_sensor].values;
         let (e0, e1) = (
             first.entry_time_s - 3.0 * first.entry_time_std_s - 2.0 / fs,
-            first.entry_time_s + (base.bridge.path_length_m + base.vehicle_length_m()) / first.speed_mps + 0.5,
+            first.entry_time_s
+                + (base.bridge.path_length_m + base.vehicle_length_m()) / first.speed_mps
+                + 0.5,
         );
         let (a, b) = super::dsp::fit_line(&rec.time_s, raw_v, |i| {
             rec.time_s[i] < e0 || rec.time_s[i] > e1
         })
         .unwrap_or((0.0, 0.0));
-        let v: Vec<f64> = raw_v.iter().zip(&rec.time_s).map(|(x, t)| x - a - b * t).collect();
+        let v: Vec<f64> = raw_v
+            .iter()
+            .zip(&rec.time_s)
+            .map(|(x, t)| x - a - b * t)
+            .collect();
         let (_, _, noise) = align::quiet_start(&v, fs);
         let search = (10.0 * first.entry_time_std_s).max(0.5);
         let (t0, std, r) = align::correlate(
@@ -505,7 +576,9 @@ pub fn compare(
         match identify_best(rec, &simulated, k_exit, Some(f1_model)) {
             Ok(m) => Some(m),
             Err(e) => {
-                warnings.push(format!("record: {e}; the model's f1 is used for the filters"));
+                warnings.push(format!(
+                    "record: {e}; the model's f1 is used for the filters"
+                ));
                 None
             }
         }
@@ -535,23 +608,69 @@ pub fn compare(
         m
     });
     let (f1_meas, f1_source) = match &measured_modal {
-        Some(m) => (m.frequency_hz, "identified from the record's free vibration".to_owned()),
-        None => (f1_model, "the model (no usable free vibration in the record)".to_owned()),
+        Some(m) => (
+            m.frequency_hz,
+            "identified from the record's free vibration".to_owned(),
+        ),
+        None => (
+            f1_model,
+            "the model (no usable free vibration in the record)".to_owned(),
+        ),
     };
 
     // --- per sensor ---
     let proc_opts = &side.processing;
     let map_dsp = |e: super::dsp::DspError| FieldError::Unusable(e.to_string());
+    let (anti_alias, anti_alias_from) = match side.record.anti_alias_hz {
+        Some(f) => (f, "record.anti_alias_hz".to_owned()),
+        None => (
+            0.4 * fs,
+            "default 0.4 × the sampling rate (no record.anti_alias_hz)".to_owned(),
+        ),
+    };
+    // The simulated history as recorded, processed as the record is.
+    let through_record = |ys: &[f64], unit: &str| -> Result<(Vec<f64>, Processed), FieldError> {
+        let y = as_recorded(&tm, ys, fs_model, anti_alias, &rec.time_s, shift).map_err(map_dsp)?;
+        let p = process::process(
+            &rec.time_s[..y.len()],
+            &y,
+            fs,
+            f1_meas,
+            span,
+            proc_opts,
+            Some(0.0),
+            unit,
+        )
+        .map_err(map_dsp)?;
+        Ok((y, p))
+    };
     let mut sensors = Vec::new();
     let mut signs = Vec::new();
     for &i in &simulated {
         let sn = &rec.sensors[i];
-        let measured = process::process(&rec.time_s, &sn.values, fs, f1_meas, span, proc_opts, None, &sn.si_unit)
-            .map_err(map_dsp)?;
+        let measured = process::process(
+            &rec.time_s,
+            &sn.values,
+            fs,
+            f1_meas,
+            span,
+            proc_opts,
+            None,
+            &sn.si_unit,
+        )
+        .map_err(map_dsp)?;
         let ys = sim_series(i);
-        let simulated_p =
-            process::process(&tm, &ys, fs_model, f1_model, span_model, proc_opts, Some(0.0), &sn.si_unit)
-                .map_err(map_dsp)?;
+        let simulated_p = process::process(
+            &tm,
+            &ys,
+            fs_model,
+            f1_model,
+            span_model,
+            proc_opts,
+            Some(0.0),
+            &sn.si_unit,
+        )
+        .map_err(map_dsp)?;
         let k = point_index(i);
         let mp = measured.peaks.expect("crossing");
         let sp = simulated_p.peaks.expect("crossing");
@@ -562,8 +681,13 @@ pub fn compare(
                 .iter()
                 .map(|m| sign * m.point_value[k])
                 .fold(f64::NEG_INFINITY, f64::max);
-        let sim_dyn_peak = sign * ys.iter().map(|v| sign * v).fold(f64::NEG_INFINITY, f64::max);
-        let (rms, corr, n) = agreement(&rec.time_s, &measured.corrected, &tm, &ys, shift);
+        let sim_dyn_peak = sign
+            * ys.iter()
+                .map(|v| sign * v)
+                .fold(f64::NEG_INFINITY, f64::max);
+        let (ys_rec, sim_rec) = through_record(&ys, &sn.si_unit)?;
+        let sim_rec_peak = sim_rec.peaks.expect("crossing").dynamic_peak;
+        let (rms, corr, n) = agreement(&measured.corrected[..ys_rec.len()], &ys_rec);
         let pd = &c.outcome.bridge.points[k];
         let column = crate::output::point_column(pd, false);
         let plot = format!("{}.svg", point_name(&sn.name));
@@ -573,7 +697,12 @@ pub fn compare(
             .zip(&measured.corrected)
             .map(|(&t, &v)| (t + shift, v))
             .collect();
-        let series_s: Vec<(f64, f64)> = tm.iter().copied().zip(ys.iter().copied()).collect();
+        let series_s: Vec<(f64, f64)> = rec
+            .time_s
+            .iter()
+            .zip(&ys_rec)
+            .map(|(&t, &v)| (t + shift, v))
+            .collect();
         let series_q: Vec<(f64, f64)> = rec
             .time_s
             .iter()
@@ -588,12 +717,27 @@ pub fn compare(
         let t_lo = (entry_model - 1.0).max(tm[0]);
         let t_hi = tm[tm.len() - 1];
         let svg = super::report::overlay_svg(
-            &format!("{} — {} ({}), station {} m, offset {} m", sn.name, sn.quantity, pd.sign, sn.station_m.unwrap_or(0.0), sn.offset_m),
+            &format!(
+                "{} — {} ({}), station {} m, offset {} m",
+                sn.name,
+                sn.quantity,
+                pd.sign,
+                sn.station_m.unwrap_or(0.0),
+                sn.offset_m
+            ),
             "model time (s)",
-            &format!("{} ({})", sn.quantity, if sn.si_unit.is_empty() { "strain" } else { &sn.si_unit }),
+            &format!(
+                "{} ({})",
+                sn.quantity,
+                if sn.si_unit.is_empty() {
+                    "strain"
+                } else {
+                    &sn.si_unit
+                }
+            ),
             &[
                 ("measured (drift removed)", &series_m),
-                ("simulated", &series_s),
+                ("simulated (as recorded)", &series_s),
                 ("measured quasi-static", &series_q),
                 ("simulated crawl", &series_c),
             ],
@@ -612,18 +756,33 @@ pub fn compare(
             offset_m: sn.offset_m,
             history_column: column,
             simulated_static_peak_crawl: crawl,
-            simulated_im_crawl: sim_dyn_peak / crawl - 1.0,
-            calibration_coefficient_dynamic: mp.dynamic_peak / sim_dyn_peak,
-            calibration_coefficient_static: mp.static_peak / crawl,
-            simulated_to_measured_dynamic: sim_dyn_peak / mp.dynamic_peak,
-            simulated_to_measured_static: crawl / mp.static_peak,
+            simulated_im_crawl: if crawl != 0.0 && mp.static_peak.is_finite() {
+                sim_dyn_peak / crawl - 1.0
+            } else {
+                f64::NAN
+            },
+            calibration_coefficient_dynamic: mp.dynamic_peak / sim_rec_peak,
+            calibration_coefficient_static: if crawl != 0.0 {
+                mp.static_peak / crawl
+            } else {
+                f64::NAN
+            },
+            simulated_to_measured_dynamic: sim_rec_peak / mp.dynamic_peak,
+            simulated_to_measured_static: if crawl != 0.0 {
+                crawl / mp.static_peak
+            } else {
+                f64::NAN
+            },
             rms_difference: rms,
             rms_difference_relative: rms / mp.dynamic_peak.abs(),
             correlation: corr,
             samples_compared: n,
+            anti_alias_hz: (anti_alias, anti_alias_from.clone()),
             plot,
             measured,
             simulated: simulated_p,
+            simulated_as_recorded: sim_rec,
+            simulated_dynamic_peak_model: sim_dyn_peak,
         });
     }
 
@@ -635,7 +794,11 @@ pub fn compare(
     } else {
         let mut targets = Vec::new();
         if let Some(m) = &measured_modal {
-            targets.push(("f1 (Hz)".to_owned(), m.frequency_hz, m.frequency_bound_hz / 1.96));
+            targets.push((
+                "f1 (Hz)".to_owned(),
+                m.frequency_hz,
+                m.frequency_bound_hz / 1.96,
+            ));
         }
         // the static peaks (not of velocities and accelerations)
         let mut point_ks = Vec::new();
@@ -655,7 +818,12 @@ pub fn compare(
         let understood = s.record();
         let mut raw_set = raw.clone();
         // the user's and the sidecar's overrides are part of the base tree
-        let user: Vec<String> = opts.overrides.iter().chain(&side.compare.set).cloned().collect();
+        let user: Vec<String> = opts
+            .overrides
+            .iter()
+            .chain(&side.compare.set)
+            .cloned()
+            .collect();
         for o in &user {
             apply_override_json(&mut raw_set, o);
         }
@@ -683,22 +851,31 @@ pub fn compare(
             .map(|(&i, sc)| {
                 let k = point_index(i);
                 let sg = sc.simulated.peaks.map_or(1.0, |p| p.sign);
-                let dynp = sg
-                    * cu.outcome
-                        .history
-                        .records
-                        .iter()
-                        .map(|r| sg * r.monitors.point_value[k])
-                        .fold(f64::NEG_INFINITY, f64::max);
+                let yu: Vec<f64> = cu
+                    .outcome
+                    .history
+                    .records
+                    .iter()
+                    .map(|r| r.monitors.point_value[k])
+                    .collect();
+                let dynp = through_record(&yu, &sc.unit)?
+                    .1
+                    .peaks
+                    .expect("crossing")
+                    .dynamic_peak;
                 let stp = sg
                     * cu.stat
                         .iter()
                         .map(|m| sg * m.point_value[k])
                         .fold(f64::NEG_INFINITY, f64::max);
                 let mp = sc.measured.peaks.expect("crossing");
-                (sc.name.clone(), mp.dynamic_peak / dynp, mp.static_peak / stp)
+                Ok((
+                    sc.name.clone(),
+                    mp.dynamic_peak / dynp,
+                    mp.static_peak / stp,
+                ))
             })
-            .collect();
+            .collect::<Result<_, FieldError>>()?;
         Some(Updated {
             f1_hz: first_bending(&cu.outcome.bridge).0,
             fit,
@@ -785,7 +962,9 @@ pub fn identify_best(
                     best = Some(m);
                 }
             }
-            Err(e) => last_err = modal::ModalError(format!("sensor `{}`: {}", rec.sensors[i].name, e.0)),
+            Err(e) => {
+                last_err = modal::ModalError(format!("sensor `{}`: {}", rec.sensors[i].name, e.0))
+            }
         }
     }
     best.ok_or(last_err)
@@ -806,7 +985,9 @@ pub fn first_alignment(
         AlignmentMethod::Given => Alignment {
             method,
             entry_time_s: cx.entry_time_s.ok_or_else(|| {
-                FieldError::Unusable("crossing.entry_time_s is needed for alignment = \"given\"".into())
+                FieldError::Unusable(
+                    "crossing.entry_time_s is needed for alignment = \"given\"".into(),
+                )
             })?,
             entry_time_std_s: cx.entry_time_uncertainty_s.unwrap_or(dt),
             speed_mps: cx.speed().unwrap_or(f64::NAN),
@@ -818,7 +999,9 @@ pub fn first_alignment(
             let dists: Vec<f64> = if cx.axle_offsets_m.is_empty() {
                 distances.to_vec()
             } else {
-                std::iter::once(0.0).chain(cx.axle_offsets_m.iter().copied()).collect()
+                std::iter::once(0.0)
+                    .chain(cx.axle_offsets_m.iter().copied())
+                    .collect()
             };
             let (times, sigma, note) = if !cx.axle_times_s.is_empty() {
                 (
@@ -828,7 +1011,10 @@ pub fn first_alignment(
                 )
             } else {
                 let k = axle_sensor.ok_or_else(|| {
-                    FieldError::Unusable("alignment = \"axles\" needs crossing.axle_times_s or crossing.axle_sensor".into())
+                    FieldError::Unusable(
+                        "alignment = \"axles\" needs crossing.axle_times_s or crossing.axle_sensor"
+                            .into(),
+                    )
                 })?;
                 let steps = align::detect_steps(&rec.time_s, &rec.sensors[k].values);
                 if steps.len() < dists.len().min(2).max(1) {
@@ -839,7 +1025,11 @@ pub fn first_alignment(
                         dists.len()
                     )));
                 }
-                let take = if dists.is_empty() { steps.len() } else { dists.len().min(steps.len()) };
+                let take = if dists.is_empty() {
+                    steps.len()
+                } else {
+                    dists.len().min(steps.len())
+                };
                 let note = format!(
                     "{} steps of `{}` at {} m: {}",
                     take,

@@ -220,11 +220,17 @@ pub fn regress_weighted(x: &[f64], y: &[f64], w: &[f64]) -> Option<LineFit> {
     let sxy: f64 = (0..n).map(|i| w[i] * (x[i] - mx) * (y[i] - my)).sum();
     let b = sxy / sxx;
     let a = my - b * mx;
-    let z: Vec<f64> = (0..n).map(|i| (y[i] - a - b * x[i]) * w[i].sqrt()).collect();
+    let z: Vec<f64> = (0..n)
+        .map(|i| (y[i] - a - b * x[i]) * w[i].sqrt())
+        .collect();
     let s2 = z.iter().map(|v| v * v).sum::<f64>() / (n as f64 - 2.0);
     let c0: f64 = z.iter().map(|v| v * v).sum();
     let c1: f64 = z.windows(2).map(|p| p[0] * p[1]).sum();
-    let rho = if c0 > 0.0 { (c1 / c0).clamp(0.0, 0.9) } else { 0.0 };
+    let rho = if c0 > 0.0 {
+        (c1 / c0).clamp(0.0, 0.9)
+    } else {
+        0.0
+    };
     let inflate = (1.0 + rho) / (1.0 - rho);
     let s2 = s2 * inflate;
     Some(LineFit {
@@ -244,9 +250,9 @@ pub fn regress_weighted(x: &[f64], y: &[f64], w: &[f64]) -> Option<LineFit> {
 #[must_use]
 pub fn t95(dof: usize) -> f64 {
     const TABLE: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     if (1..=30).contains(&dof) {
         return TABLE[dof - 1];
@@ -319,12 +325,7 @@ pub fn padded_power(x: &[f64], pad: usize) -> Vec<f64> {
 /// refined by a parabola through the three largest bins: (frequency, Hz;
 /// power there), and the bin width of the padded spectrum, Hz.
 #[must_use]
-pub fn spectral_peak(
-    power: &[f64],
-    df: f64,
-    lo_hz: f64,
-    hi_hz: f64,
-) -> Option<(f64, f64)> {
+pub fn spectral_peak(power: &[f64], df: f64, lo_hz: f64, hi_hz: f64) -> Option<(f64, f64)> {
     let lo = ((lo_hz / df).floor() as usize).max(1);
     let hi = ((hi_hz / df).ceil() as usize).min(power.len().saturating_sub(2));
     if lo >= hi {
@@ -472,8 +473,18 @@ mod tests {
 
     #[test]
     fn student_t_quantiles() {
-        for (dof, table) in [(3, 3.182), (10, 2.228), (40, 2.021), (60, 2.000), (120, 1.980)] {
-            assert!((t95(dof) - table).abs() / table < 5e-4, "{dof}: {}", t95(dof));
+        for (dof, table) in [
+            (3, 3.182),
+            (10, 2.228),
+            (40, 2.021),
+            (60, 2.000),
+            (120, 1.980),
+        ] {
+            assert!(
+                (t95(dof) - table).abs() / table < 5e-4,
+                "{dof}: {}",
+                t95(dof)
+            );
         }
     }
 

@@ -84,10 +84,12 @@ pub fn analyse(mut rec: MeasuredRecord) -> Result<ImportReport, FieldError> {
     let (_, _, noise) = super::align::quiet_start(&main.values, fs);
     let guess = rec.sidecar.record.first_frequency_hz;
     let modal = match kind {
-        RecordKind::Ambient => modal::ambient(&main.values, fs, rec.time_s[0], guess).map(|mut m| {
-            m.sensor = Some(main.name.clone());
-            m
-        }),
+        RecordKind::Ambient => {
+            modal::ambient(&main.values, fs, rec.time_s[0], guess).map(|mut m| {
+                m.sensor = Some(main.name.clone());
+                m
+            })
+        }
         RecordKind::FreeVibration => {
             // from the largest excursion on
             let k = (0..main.values.len())
@@ -166,7 +168,13 @@ pub fn write_processed(path: &Path, r: &ImportReport) -> std::io::Result<()> {
             .sensors
             .iter()
             .find(|x| &x.name == name)
-            .map_or(String::new(), |x| if x.si_unit.is_empty() { String::new() } else { format!("_{}", x.si_unit) });
+            .map_or(String::new(), |x| {
+                if x.si_unit.is_empty() {
+                    String::new()
+                } else {
+                    format!("_{}", x.si_unit)
+                }
+            });
         let _ = write!(s, ",{name}{u},{name}_quasi_static{u},{name}_dynamic{u}");
     }
     s.push('\n');
@@ -176,7 +184,11 @@ pub fn write_processed(path: &Path, r: &ImportReport) -> std::io::Result<()> {
             let _ = write!(s, ",{}", a.front_axle_x(*t));
         }
         for (_, p) in &r.processed {
-            let _ = write!(s, ",{},{},{}", p.corrected[k], p.quasi_static[k], p.dynamic[k]);
+            let _ = write!(
+                s,
+                ",{},{},{}",
+                p.corrected[k], p.quasi_static[k], p.dynamic[k]
+            );
         }
         s.push('\n');
     }

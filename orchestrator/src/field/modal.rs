@@ -200,7 +200,11 @@ fn spectrum(y: &[f64], fs: f64, lo: f64, hi: f64) -> Result<(f64, (f64, f64), f6
     }
     let cross = |k0: usize, k1: usize| -> f64 {
         let (p0, p1) = (power[k0], power[k1]);
-        let w = if p1 != p0 { (half - p0) / (p1 - p0) } else { 0.5 };
+        let w = if p1 != p0 {
+            (half - p0) / (p1 - p0)
+        } else {
+            0.5
+        };
         (k0 as f64 + w * (k1 as f64 - k0 as f64)) * df
     };
     let f_lo = cross(kl, kl + 1);
@@ -218,7 +222,9 @@ pub fn ambient(
 ) -> Result<ModalEstimate, ModalError> {
     let n = x.len();
     if n < 256 {
-        return Err(err(format!("{n} samples of ambient record: at least 256 needed")));
+        return Err(err(format!(
+            "{n} samples of ambient record: at least 256 needed"
+        )));
     }
     let mean = x.iter().sum::<f64>() / n as f64;
     let y: Vec<f64> = x.iter().map(|v| v - mean).collect();
@@ -293,7 +299,10 @@ pub fn ambient(
     e.frequency_bound_hz = bound(&|m| m.frequency_hz);
     e.damping_log_decrement_bound = bound(&|m| m.damping_log_decrement);
     e.damping_half_power_bound = bound(&|m| m.damping_half_power);
-    e.method = format!("random-decrement ({count} triggers; bounds from {} blocks)", est.len());
+    e.method = format!(
+        "random-decrement ({count} triggers; bounds from {} blocks)",
+        est.len()
+    );
     e.welch_peak_hz = Some(fw);
     e.segment_length_s = n as f64 / fs;
     Ok(e)

@@ -133,7 +133,11 @@ pub fn process(
             "none: no unloaded part of the record (before the entry or after the exit)".to_owned(),
         ),
         Drift::Constant => {
-            let m = (0..t.len()).filter(|&i| quiet(i)).map(|i| x[i]).sum::<f64>() / n_quiet as f64;
+            let m = (0..t.len())
+                .filter(|&i| quiet(i))
+                .map(|i| x[i])
+                .sum::<f64>()
+                / n_quiet as f64;
             ((m, 0.0), format!("mean of {n_quiet} unloaded samples"))
         }
         Drift::Linear => {
@@ -142,9 +146,17 @@ pub fn process(
                 || !(0..t.len()).any(pre)
                 || !(0..t.len()).any(|i| span.exit_s.is_some_and(|e| t[i] > e));
             if only_one_side {
-                let m =
-                    (0..t.len()).filter(|&i| quiet(i)).map(|i| x[i]).sum::<f64>() / n_quiet as f64;
-                ((m, 0.0), format!("mean of {n_quiet} unloaded samples (unloaded on one side only: no slope)"))
+                let m = (0..t.len())
+                    .filter(|&i| quiet(i))
+                    .map(|i| x[i])
+                    .sum::<f64>()
+                    / n_quiet as f64;
+                (
+                    (m, 0.0),
+                    format!(
+                        "mean of {n_quiet} unloaded samples (unloaded on one side only: no slope)"
+                    ),
+                )
             } else {
                 let l = dsp::fit_line(t, x, quiet).unwrap_or((0.0, 0.0));
                 (l, format!("line through {n_quiet} unloaded samples (before the entry, after the exit)"))
@@ -157,7 +169,8 @@ pub fn process(
         .map(|(v, t)| v - drift.0 - drift.1 * t)
         .collect();
     let nyq = fs / 2.0;
-    let noise_cut = (opts.noise_cutoff_ratio * f1_hz < 0.8 * nyq).then_some(opts.noise_cutoff_ratio * f1_hz);
+    let noise_cut =
+        (opts.noise_cutoff_ratio * f1_hz < 0.8 * nyq).then_some(opts.noise_cutoff_ratio * f1_hz);
     let static_cut = opts.static_cutoff_ratio * f1_hz;
     let order = opts.filter_order;
     let quasi_static = dsp::lowpass(&corrected, fs, static_cut, order)?;
@@ -169,10 +182,16 @@ pub fn process(
     let (noise_std, noise_from) = if let Some(s) = known_noise {
         (s, "given".to_owned())
     } else if n_pre as f64 >= (0.5 * fs).max(16.0) {
-        let pre_v: Vec<f64> = (0..t.len()).filter(|&i| pre(i)).map(|i| corrected[i]).collect();
+        let pre_v: Vec<f64> = (0..t.len())
+            .filter(|&i| pre(i))
+            .map(|i| corrected[i])
+            .collect();
         let m = pre_v.iter().sum::<f64>() / n_pre as f64;
         let var = pre_v.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n_pre - 1) as f64;
-        (var.sqrt(), format!("spread of {n_pre} samples before the entry"))
+        (
+            var.sqrt(),
+            format!("spread of {n_pre} samples before the entry"),
+        )
     } else if let Some(c) = noise_cut {
         let (g, h0) = dsp::lowpass_noise_gain(fs, c, order, 2001)?;
         let r: Vec<f64> = corrected.iter().zip(&dynamic).map(|(a, b)| a - b).collect();
@@ -238,7 +257,11 @@ fn peaks(
     // on a falling curve too, where the record itself may have no valley.
     let period = (fs / f1_hz).ceil() as usize;
     let k = id.round() as usize;
-    let vib: Vec<f64> = dynamic.iter().zip(quasi_static).map(|(a, b)| sign * (a - b)).collect();
+    let vib: Vec<f64> = dynamic
+        .iter()
+        .zip(quasi_static)
+        .map(|(a, b)| sign * (a - b))
+        .collect();
     let valley = |j: usize| j > 0 && j + 1 < n && vib[j] < vib[j - 1] && vib[j] <= vib[j + 1];
     let reach = period + period / 2;
     let after = ((k + 1)..(k + 1 + reach).min(n)).find(|&j| valley(j));
@@ -253,7 +276,9 @@ fn peaks(
     let (it, y_min) = match (after, before) {
         (Some(j), _) => refine(j),
         (None, Some(j)) => refine(j),
-        (None, None) => dsp::refined_max(dynamic, -sign, (k + 1)..(k + 1 + period).min(n)).unwrap_or((id, d)),
+        (None, None) => {
+            dsp::refined_max(dynamic, -sign, (k + 1)..(k + 1 + period).min(n)).unwrap_or((id, d))
+        }
     };
     let gain = |c: Option<f64>| -> Result<f64, dsp::DspError> {
         match c {
@@ -333,8 +358,22 @@ mod tests {
             entry_s: Some(t_in),
             exit_s: Some(t_out),
         };
-        let p = process(&t, &x, fs, f1, span, &ProcessingSection::default(), Some(0.0), "m").unwrap();
-        assert!((p.drift.0 - 0.01).abs() < 1e-9 && (p.drift.1 - 0.002).abs() < 1e-10, "{:?}", p.drift);
+        let p = process(
+            &t,
+            &x,
+            fs,
+            f1,
+            span,
+            &ProcessingSection::default(),
+            Some(0.0),
+            "m",
+        )
+        .unwrap();
+        assert!(
+            (p.drift.0 - 0.01).abs() < 1e-9 && (p.drift.1 - 0.002).abs() < 1e-10,
+            "{:?}",
+            p.drift
+        );
         let k = p.peaks.unwrap();
         assert!((k.static_peak - 1.0).abs() < 2e-3, "{k:?}");
         assert!((k.dynamic_peak - (1.0 + a)).abs() < 2e-3, "{k:?}");

@@ -82,6 +82,11 @@ pub struct RecordSection {
     /// (`vbi compare` takes the model's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_frequency_hz: Option<f64>,
+    /// The logger's anti-aliasing low-pass, Hz: `vbi compare` passes the
+    /// simulated history through the same band before comparing (default
+    /// 0.4 × the sampling rate, i.e. 0.8 × Nyquist, a usual logger design).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub anti_alias_hz: Option<f64>,
     /// Free text.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
@@ -98,6 +103,7 @@ impl Default for RecordSection {
             sampling_rate_hz: None,
             step_tolerance: default_step_tolerance(),
             first_frequency_hz: None,
+            anti_alias_hz: None,
             description: None,
         }
     }
@@ -381,9 +387,19 @@ impl Sidecar {
         if let Some(f) = r.sampling_rate_hz {
             c.range("record.sampling_rate_hz", f, 0.1, 1e6, false, "Hz");
         }
-        c.range("record.step_tolerance", r.step_tolerance, 0.01, 0.99, false, "fraction of the median step");
+        c.range(
+            "record.step_tolerance",
+            r.step_tolerance,
+            0.01,
+            0.99,
+            false,
+            "fraction of the median step",
+        );
         if let Some(f) = r.first_frequency_hz {
             c.range("record.first_frequency_hz", f, 0.01, 1000.0, false, "Hz");
+        }
+        if let Some(f) = r.anti_alias_hz {
+            c.range("record.anti_alias_hz", f, 0.01, 1e6, false, "Hz");
         }
         let x = &self.crossing;
         match (x.speed_kmh, x.speed_mps) {
@@ -397,7 +413,14 @@ impl Sidecar {
             (None, None) => {}
         }
         if let Some(u) = x.entry_time_uncertainty_s {
-            c.range("crossing.entry_time_uncertainty_s", u, 0.0, 60.0, false, "s");
+            c.range(
+                "crossing.entry_time_uncertainty_s",
+                u,
+                0.0,
+                60.0,
+                false,
+                "s",
+            );
         }
         if x.alignment == Some(AlignmentMethod::Given) && x.entry_time_s.is_none() {
             c.fail(
@@ -423,7 +446,9 @@ impl Sidecar {
                 "increasing times, s, front axle first".into(),
             );
         }
-        if x.axle_offsets_m.iter().any(|&d| !(d > 0.0 && d.is_finite()))
+        if x.axle_offsets_m
+            .iter()
+            .any(|&d| !(d > 0.0 && d.is_finite()))
             || x.axle_offsets_m.windows(2).any(|w| w[1] <= w[0])
         {
             c.fail(
@@ -442,10 +467,31 @@ impl Sidecar {
             c.range("crossing.lane_offset_m", o, -50.0, 50.0, false, "m");
         }
         let p = &self.processing;
-        c.range("processing.static_cutoff_ratio", p.static_cutoff_ratio, 0.01, 0.95, false, "× f1");
-        c.range("processing.noise_cutoff_ratio", p.noise_cutoff_ratio, 1.2, 100.0, false, "× f1");
+        c.range(
+            "processing.static_cutoff_ratio",
+            p.static_cutoff_ratio,
+            0.01,
+            0.95,
+            false,
+            "× f1",
+        );
+        c.range(
+            "processing.noise_cutoff_ratio",
+            p.noise_cutoff_ratio,
+            1.2,
+            100.0,
+            false,
+            "× f1",
+        );
         c.count("processing.filter_order", p.filter_order, 1, 10);
-        c.range("processing.rise_threshold_sigma", p.rise_threshold_sigma, 2.0, 100.0, false, "noise standard deviations");
+        c.range(
+            "processing.rise_threshold_sigma",
+            p.rise_threshold_sigma,
+            2.0,
+            100.0,
+            false,
+            "noise standard deviations",
+        );
         for (i, s) in self.sensors.iter().enumerate() {
             let key = |k: &str| format!("sensors[{i}].{k}");
             if let Some(u) = &s.unit {
@@ -454,14 +500,29 @@ impl Sidecar {
                 }
             }
             if let Some(st) = s.station_m {
-                c.range(&key("station_m"), st, 0.0, 1e5, false, "m from the left end");
+                c.range(
+                    &key("station_m"),
+                    st,
+                    0.0,
+                    1e5,
+                    false,
+                    "m from the left end",
+                );
             }
             c.range(&key("offset_m"), s.offset_m, -100.0, 100.0, false, "m");
             if !(s.scale.is_finite() && s.scale != 0.0) {
-                c.fail(&key("scale"), format!("{}", s.scale), "a finite non-zero factor".into());
+                c.fail(
+                    &key("scale"),
+                    format!("{}", s.scale),
+                    "a finite non-zero factor".into(),
+                );
             }
             if self.sensors[..i].iter().any(|o| o.column == s.column) {
-                c.fail(&key("column"), format!("{:?}", s.column), "each column once".into());
+                c.fail(
+                    &key("column"),
+                    format!("{:?}", s.column),
+                    "each column once".into(),
+                );
             }
         }
         for (i, k) in self.update.fit.iter().enumerate() {
@@ -652,7 +713,9 @@ impl MeasuredRecord {
         };
         if cells.len() < 2 {
             return Err(refuse(
-                vec![format!("line {header_line}: no sensor column after the time")],
+                vec![format!(
+                    "line {header_line}: no sensor column after the time"
+                )],
                 0,
             ));
         }
@@ -661,11 +724,17 @@ impl MeasuredRecord {
         for (j, (name, hunit)) in cells.iter().enumerate().skip(1) {
             let col = j + 1;
             if name.is_empty() {
-                problem(&mut problems, format!("line {header_line}, column {col}: empty column name"));
+                problem(
+                    &mut problems,
+                    format!("line {header_line}, column {col}: empty column name"),
+                );
                 continue;
             }
             if cells[1..j].iter().any(|(n, _)| n == name) {
-                problem(&mut problems, format!("line {header_line}, column {col} `{name}`: the name is used twice"));
+                problem(
+                    &mut problems,
+                    format!("line {header_line}, column {col} `{name}`: the name is used twice"),
+                );
                 continue;
             }
             let spec = sidecar.sensors.iter().find(|s| &s.column == name);
@@ -691,7 +760,11 @@ impl MeasuredRecord {
                 ));
                 continue;
             };
-            let sign = if spec.is_some_and(|s| s.invert) { -1.0 } else { 1.0 };
+            let sign = if spec.is_some_and(|s| s.invert) {
+                -1.0
+            } else {
+                1.0
+            };
             let scale = spec.map_or(1.0, |s| s.scale);
             sensors.push((
                 j,
@@ -715,11 +788,14 @@ impl MeasuredRecord {
         }
         for (i, s) in sidecar.sensors.iter().enumerate() {
             if !cells[1..].iter().any(|(n, _)| n == &s.column) {
-                problem(&mut problems, format!(
+                problem(
+                    &mut problems,
+                    format!(
                     "sidecar sensors[{i}].column {:?} is not a column of the file (columns: {})",
                     s.column,
                     cells[1..].iter().map(|c| c.0.as_str()).collect::<Vec<_>>().join(", ")
-                ));
+                ),
+                );
             }
         }
         let names: Vec<String> = cells.iter().map(|c| c.0.clone()).collect();
@@ -728,11 +804,14 @@ impl MeasuredRecord {
         for (line, l) in lines {
             let fields: Vec<&str> = l.split(',').collect();
             if fields.len() != cells.len() {
-                problem(&mut problems, format!(
-                    "line {line}: {} values, the header has {}",
-                    fields.len(),
-                    cells.len()
-                ));
+                problem(
+                    &mut problems,
+                    format!(
+                        "line {line}: {} values, the header has {}",
+                        fields.len(),
+                        cells.len()
+                    ),
+                );
                 continue;
             }
             let mut row = Vec::with_capacity(fields.len());
@@ -742,20 +821,30 @@ impl MeasuredRecord {
                 match f.parse::<f64>() {
                     Ok(v) if v.is_finite() => row.push(v),
                     Ok(_) => {
-                        problem(&mut problems, format!(
-                            "line {line}, column {} `{}`: `{f}` is not a finite number",
-                            j + 1,
-                            names[j]
-                        ));
+                        problem(
+                            &mut problems,
+                            format!(
+                                "line {line}, column {} `{}`: `{f}` is not a finite number",
+                                j + 1,
+                                names[j]
+                            ),
+                        );
                         ok = false;
                     }
                     Err(_) => {
-                        problem(&mut problems, format!(
-                            "line {line}, column {} `{}`: {} is not a number",
-                            j + 1,
-                            names[j],
-                            if f.is_empty() { "an empty value".to_owned() } else { format!("`{f}`") }
-                        ));
+                        problem(
+                            &mut problems,
+                            format!(
+                                "line {line}, column {} `{}`: {} is not a number",
+                                j + 1,
+                                names[j],
+                                if f.is_empty() {
+                                    "an empty value".to_owned()
+                                } else {
+                                    format!("`{f}`")
+                                }
+                            ),
+                        );
                         ok = false;
                     }
                 }
@@ -770,7 +859,10 @@ impl MeasuredRecord {
             }
         }
         if problems.is_empty() && time.len() < 16 {
-            problem(&mut problems, format!("{} data rows: at least 16 needed", time.len()));
+            problem(
+                &mut problems,
+                format!("{} data rows: at least 16 needed", time.len()),
+            );
         }
         if !problems.is_empty() {
             return Err(refuse(problems, more));
@@ -818,6 +910,22 @@ impl MeasuredRecord {
                         value: format!("{nominal}"),
                         allowed: format!(
                             "the time column of {} is sampled at {fs:.4} Hz (within 1 % of the nominal rate expected)",
+                            path.display()
+                        ),
+                    }],
+                });
+            }
+        }
+        if let Some(aa) = sidecar.record.anti_alias_hz {
+            if aa >= 0.5 * fs {
+                return Err(FieldError::Sidecar {
+                    path: sidecar_path.clone().unwrap_or_else(|| path.to_owned()),
+                    errors: vec![ParamError {
+                        key: "record.anti_alias_hz".into(),
+                        value: format!("{aa}"),
+                        allowed: format!(
+                            "below the Nyquist frequency {:.4} Hz of {} (sampled at {fs:.4} Hz)",
+                            0.5 * fs,
                             path.display()
                         ),
                     }],
@@ -903,7 +1011,13 @@ mod tests {
         let mut csv = rows(20, 0.02);
         csv = csv.replace("\n0.1,", "\n0.1,abc\n0.1,"); // line 7: `0.1,abc`
         let e = parse(&csv, "").unwrap_err().to_string();
-        assert!(e.contains("r.csv") && e.contains("line 7") && e.contains("`G1`") && e.contains("`abc`"), "{e}");
+        assert!(
+            e.contains("r.csv")
+                && e.contains("line 7")
+                && e.contains("`G1`")
+                && e.contains("`abc`"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -911,7 +1025,10 @@ mod tests {
         let e = Sidecar::parse("[crossing]\nspeed_kmh = -3\n", Path::new("s.toml"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("s.toml") && e.contains("crossing.speed_kmh") && e.contains("km/h"), "{e}");
+        assert!(
+            e.contains("s.toml") && e.contains("crossing.speed_kmh") && e.contains("km/h"),
+            "{e}"
+        );
         let e = Sidecar::parse("[crossing]\nsped = 3\n", Path::new("s.toml"))
             .unwrap_err()
             .to_string();

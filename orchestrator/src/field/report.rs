@@ -76,7 +76,11 @@ pub fn overlay_svg(
             tick(y)
         );
     }
-    let esc = |t: &str| t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = |t: &str| {
+        t.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
     let _ = writeln!(
         s,
         r#"<text x="{:.1}" y="18" text-anchor="middle">{}</text>"#,
@@ -98,14 +102,25 @@ pub fn overlay_svg(
     );
     for (k, (name, pts)) in series.iter().enumerate() {
         let col = COLORS[k % COLORS.len()];
-        let dash = if k >= 2 { r#" stroke-dasharray="6 3""# } else { "" };
+        let dash = if k >= 2 {
+            r#" stroke-dasharray="6 3""#
+        } else {
+            ""
+        };
         let visible: Vec<&(f64, f64)> = pts.iter().filter(inside).collect();
         let step = (visible.len() / 3000).max(1);
         let d: String = visible
             .iter()
             .step_by(step)
             .enumerate()
-            .map(|(j, p)| format!("{}{:.1},{:.1} ", if j == 0 { "M" } else { "L" }, px(p.0), py(p.1)))
+            .map(|(j, p)| {
+                format!(
+                    "{}{:.1},{:.1} ",
+                    if j == 0 { "M" } else { "L" },
+                    px(p.0),
+                    py(p.1)
+                )
+            })
             .collect();
         let _ = writeln!(
             s,
@@ -136,6 +151,17 @@ pub fn readable(v: f64, si: &str) -> (f64, &'static str) {
         "Nm" => (v * 1e-3, "kN·m"),
         "N" => (v * 1e-3, "kN"),
         _ => (v * 1e6, "µε"),
+    }
+}
+
+/// `v` with `prec` decimals, `—` where there is no value (NaN: a quantity
+/// without a static part has no static peak, η static or IM).
+#[must_use]
+pub fn num(v: f64, prec: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.prec$}")
+    } else {
+        "—".into()
     }
 }
 
@@ -183,7 +209,10 @@ pub fn compare_markdown(r: &CompareReport) -> String {
         );
     }
     let _ = writeln!(s, "\n## First mode\n");
-    let _ = writeln!(s, "| | f1 (Hz) | ζ log. decrement | ζ half-power | half-cycles |");
+    let _ = writeln!(
+        s,
+        "| | f1 (Hz) | ζ log. decrement | ζ half-power | half-cycles |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|");
     let _ = writeln!(
         s,
@@ -205,29 +234,40 @@ pub fn compare_markdown(r: &CompareReport) -> String {
         r.measured_f1_used_hz.0, r.measured_f1_used_hz.1
     );
     let _ = writeln!(s, "\n## Sensors\n");
-    let _ = writeln!(s, "| sensor | quantity | peak measured | peak simulated | η dynamic | static measured | static simulated (crawl) | η static | simulated / measured (dyn, static) | RMS difference | correlation |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| sensor | quantity | peak measured | peak simulated as recorded | peak simulated (model rate, unfiltered) | η dynamic | static measured | static simulated (crawl) | η static | simulated / measured (dyn, static) | RMS difference | correlation |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     for c in &r.sensors {
         let m = c.measured.peaks.expect("crossing");
-        let sp = c.simulated.peaks.expect("crossing");
+        let sr = c.simulated_as_recorded.peaks.expect("crossing");
         let (dm, u) = readable(m.dynamic_peak, &c.unit);
-        let (ds, _) = readable(sp.dynamic_peak, &c.unit);
+        let (dr, _) = readable(sr.dynamic_peak, &c.unit);
+        let (ds, _) = readable(c.simulated_dynamic_peak_model, &c.unit);
         let (sm, _) = readable(m.static_peak, &c.unit);
         let (ss, _) = readable(c.simulated_static_peak_crawl, &c.unit);
         let (rms, _) = readable(c.rms_difference, &c.unit);
         let _ = writeln!(
             s,
-            "| {} | {} at {} m, offset {} m | {dm:.4} {u} | {ds:.4} {u} | **{:.3}** | {sm:.4} {u} | {ss:.4} {u} | **{:.3}** | {:.3}, {:.3} | {rms:.4} {u} ({:.1} %) | {:.4} |",
+            "| {} | {} at {} m, offset {} m | {dm:.4} {u} | {dr:.4} {u} | {ds:.4} {u} | **{}** | {} {u} | {} {u} | **{}** | {}, {} | {rms:.4} {u} ({:.1} %) | {:.4} |",
             c.name,
             c.quantity,
             c.station_m,
             c.offset_m,
-            c.calibration_coefficient_dynamic,
-            c.calibration_coefficient_static,
-            c.simulated_to_measured_dynamic,
-            c.simulated_to_measured_static,
+            num(c.calibration_coefficient_dynamic, 3),
+            num(sm, 4),
+            num(ss, 4),
+            num(c.calibration_coefficient_static, 3),
+            num(c.simulated_to_measured_dynamic, 3),
+            num(c.simulated_to_measured_static, 3),
             100.0 * c.rms_difference_relative,
             c.correlation
+        );
+    }
+    if let Some(c) = r.sensors.first() {
+        let _ = writeln!(
+            s,
+            "
+The simulated histories are seen through the logger: low-passed at {:.3} Hz ({}) and sampled at the record's times, then processed exactly as the record; η dynamic, the RMS difference and the correlation compare the record with them.",
+            c.anti_alias_hz.0, c.anti_alias_hz.1
         );
     }
     let _ = writeln!(s, "\n### Impact factors\n");
@@ -238,18 +278,26 @@ pub fn compare_markdown(r: &CompareReport) -> String {
         let sp = c.simulated.peaks.expect("crossing");
         let _ = writeln!(
             s,
-            "| {} | {:.4} ± {:.4} | {:.4} | {:.4} ± {:.4} | {:.4} | {:.4} |",
+            "| {} | {} ± {} | {} | {} ± {} | {} | {} |",
             c.name,
-            m.im_ratio,
-            2.0 * m.im_ratio_std,
-            sp.im_ratio,
-            m.im_trough,
-            2.0 * m.im_trough_std,
-            sp.im_trough,
-            c.simulated_im_crawl
+            num(m.im_ratio, 4),
+            num(2.0 * m.im_ratio_std, 4),
+            num(sp.im_ratio, 4),
+            num(m.im_trough, 4),
+            num(2.0 * m.im_trough_std, 4),
+            num(sp.im_trough, 4),
+            num(c.simulated_im_crawl, 4)
         );
     }
-    let _ = writeln!(s, "\nPlots: {}.", r.sensors.iter().map(|c| format!("[{0}]({0})", c.plot)).collect::<Vec<_>>().join(", "));
+    let _ = writeln!(
+        s,
+        "\nPlots: {}.",
+        r.sensors
+            .iter()
+            .map(|c| format!("[{0}]({0})", c.plot))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     if let Some(u) = &r.updated {
         let f = &u.fit;
         let _ = writeln!(s, "\n## Model updating\n");
@@ -283,7 +331,7 @@ pub fn compare_markdown(r: &CompareReport) -> String {
             u.f1_hz,
             u.calibration
                 .iter()
-                .map(|(n, d, st)| format!("{n} {d:.3}, {st:.3}"))
+                .map(|(n, d, st)| format!("{n} {}, {}", num(*d, 3), num(*st, 3)))
                 .collect::<Vec<_>>()
                 .join("; "),
             f.overrides.join("` `")

@@ -81,12 +81,17 @@ pub fn record(ins: &Instrument, tm: &[f64], y: &[f64], channel: u64) -> (Vec<f64
     let y = match ins.anti_alias_hz {
         Some(fc) if tm.len() > 64 => {
             let fs = (tm.len() - 1) as f64 / (tm[tm.len() - 1] - tm[0]);
-            filtered = dsp::lowpass(y, fs, fc, 4).expect("anti-alias cut-off below the simulated Nyquist");
+            filtered =
+                dsp::lowpass(y, fs, fc, 4).expect("anti-alias cut-off below the simulated Nyquist");
             &filtered[..]
         }
         _ => y,
     };
-    let mut g = Gaussian::new(ins.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(channel));
+    let mut g = Gaussian::new(
+        ins.seed
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(channel),
+    );
     let v = t
         .iter()
         .map(|&tr| {

@@ -285,7 +285,10 @@ pub fn fit(
     if p == 0 {
         return Err(FieldError::Unusable("no key to fit".into()));
     }
-    if let Some(t) = targets.iter().find(|t| !(t.1.is_finite() && t.1 != 0.0 && t.2.is_finite())) {
+    if let Some(t) = targets
+        .iter()
+        .find(|t| !(t.1.is_finite() && t.1 != 0.0 && t.2.is_finite()))
+    {
         return Err(FieldError::Unusable(format!(
             "target `{}` = {} ± {}: a finite non-zero measured value is needed",
             t.0, t.1, t.2
@@ -294,7 +297,11 @@ pub fn fit(
     if m < p {
         return Err(FieldError::Unusable(format!(
             "{p} keys to fit but only {m} measured targets ({}): the fit is underdetermined",
-            targets.iter().map(|t| t.0.as_str()).collect::<Vec<_>>().join(", ")
+            targets
+                .iter()
+                .map(|t| t.0.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
         )));
     }
     let mut evaluations = 0;
@@ -331,9 +338,15 @@ pub fn fit(
             }
         }
         let jtj: Vec<Vec<f64>> = (0..p)
-            .map(|a| (0..p).map(|b| (0..m).map(|i| jac[i][a] * jac[i][b]).sum()).collect())
+            .map(|a| {
+                (0..p)
+                    .map(|b| (0..m).map(|i| jac[i][a] * jac[i][b]).sum())
+                    .collect()
+            })
             .collect();
-        let jtr: Vec<f64> = (0..p).map(|a| -(0..m).map(|i| jac[i][a] * r[i]).sum::<f64>()).collect();
+        let jtr: Vec<f64> = (0..p)
+            .map(|a| -(0..m).map(|i| jac[i][a] * r[i]).sum::<f64>())
+            .collect();
         let mut improved = false;
         for _ in 0..10 {
             let mut a = jtj.clone();
@@ -358,7 +371,16 @@ pub fn fit(
                 lambda = (lambda / 10.0).max(1e-9);
                 improved = true;
                 if small || rel < 1e-12 {
-                    return finish(keys, targets, &theta, &jac, initial, fitted, iterations, evaluations);
+                    return finish(
+                        keys,
+                        targets,
+                        &theta,
+                        &jac,
+                        initial,
+                        fitted,
+                        iterations,
+                        evaluations,
+                    );
                 }
                 break;
             }
@@ -368,7 +390,16 @@ pub fn fit(
             break;
         }
     }
-    finish(keys, targets, &theta, &jac, initial, fitted, iterations, evaluations)
+    finish(
+        keys,
+        targets,
+        &theta,
+        &jac,
+        initial,
+        fitted,
+        iterations,
+        evaluations,
+    )
 }
 
 fn finish(
@@ -385,7 +416,11 @@ fn finish(
     let m = targets.len();
     // Cov θ = (JᵀJ)⁻¹ Jᵀ Σ J (JᵀJ)⁻¹, Σ = diag((σᵢ/|measᵢ|)²).
     let jtj: Vec<Vec<f64>> = (0..p)
-        .map(|a| (0..p).map(|b| (0..m).map(|i| jac[i][a] * jac[i][b]).sum()).collect())
+        .map(|a| {
+            (0..p)
+                .map(|b| (0..m).map(|i| jac[i][a] * jac[i][b]).sum())
+                .collect()
+        })
         .collect();
     let mut inv = vec![vec![0.0; p]; p];
     for c in 0..p {
@@ -397,10 +432,7 @@ fn finish(
             }
         }
     }
-    let sig: Vec<f64> = targets
-        .iter()
-        .map(|t| (t.2 / t.1.abs()).powi(2))
-        .collect();
+    let sig: Vec<f64> = targets.iter().map(|t| (t.2 / t.1.abs()).powi(2)).collect();
     let mid: Vec<Vec<f64>> = (0..p)
         .map(|a| {
             (0..p)
@@ -412,7 +444,11 @@ fn finish(
     let factor_bounds = (0..p)
         .map(|j| {
             let var: f64 = (0..p)
-                .map(|a| (0..p).map(|b| inv[j][a] * mid[a][b] * inv[b][j]).sum::<f64>())
+                .map(|a| {
+                    (0..p)
+                        .map(|b| inv[j][a] * mid[a][b] * inv[b][j])
+                        .sum::<f64>()
+                })
                 .sum();
             1.96 * var.max(0.0).sqrt() * factors[j]
         })
@@ -463,10 +499,17 @@ mod tests {
             .map(|(n, &v)| ((*n).to_owned(), v, 0.001 * v))
             .collect();
         let r = fit(&["a.ei".into(), "a.m".into()], &targets, |c| Ok(f(c))).unwrap();
-        assert!((r.factors[0] - ei).abs() < 1e-6 && (r.factors[1] - m).abs() < 1e-6, "{r:?}");
+        assert!(
+            (r.factors[0] - ei).abs() < 1e-6 && (r.factors[1] - m).abs() < 1e-6,
+            "{r:?}"
+        );
         assert!(r.rms_residual_fitted < 1e-8);
         // 0.1 % targets → factor bounds of the order of 0.1–0.3 %
-        assert!(r.factor_bounds.iter().all(|b| *b > 1e-4 && *b < 1e-2), "{:?}", r.factor_bounds);
+        assert!(
+            r.factor_bounds.iter().all(|b| *b > 1e-4 && *b < 1e-2),
+            "{:?}",
+            r.factor_bounds
+        );
     }
 
     #[test]
