@@ -177,7 +177,13 @@ pub fn execute_import(a: &ImportArgs) -> Result<ImportReport, FieldError> {
             p.noise_from,
             p.drift_from
         );
-        if let Some(k) = &p.peaks {
+        if let Some(k) = p.peaks.as_ref().filter(|k| !k.static_peak.is_finite()) {
+            let (d, u) = report::readable(k.dynamic_peak, unit);
+            line.push_str(&format!(
+                "\n  {:<12} peak {d:.4} {u} (no static part: no impact factor)",
+                ""
+            ));
+        } else if let Some(k) = &p.peaks {
             let (d, u) = report::readable(k.dynamic_peak, unit);
             let (st, _) = report::readable(k.static_peak, unit);
             line.push_str(&format!(
