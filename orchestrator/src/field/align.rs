@@ -76,7 +76,7 @@ pub struct Rise {
 #[must_use]
 pub fn detect_rise(t: &[f64], x: &[f64], fs: f64, threshold_sigma: f64) -> Option<Rise> {
     let (nq, base, sigma) = quiet_start(x, fs);
-    if !(sigma > 0.0) {
+    if sigma.is_nan() || sigma <= 0.0 {
         return None;
     }
     let peak = x

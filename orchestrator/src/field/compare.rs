@@ -1017,7 +1017,7 @@ pub fn first_alignment(
                     )
                 })?;
                 let steps = align::detect_steps(&rec.time_s, &rec.sensors[k].values);
-                if steps.len() < dists.len().min(2).max(1) {
+                if steps.len() < dists.len().clamp(1, 2) {
                     return Err(FieldError::Unusable(format!(
                         "axle sensor `{}`: {} steps found, {} axles expected",
                         rec.sensors[k].name,
