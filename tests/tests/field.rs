@@ -895,3 +895,90 @@ fn the_true_model_beside_its_own_record_calibrates_to_one() {
         }
     }
 }
+
+/// The Python with scipy for the independent signal-processing check
+/// (`VBI_SCIPY_PYTHON`); under `CI` it must be set.
+fn scipy_python() -> Option<PathBuf> {
+    match std::env::var_os("VBI_SCIPY_PYTHON") {
+        Some(p) => Some(PathBuf::from(p)),
+        None => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "CI must set VBI_SCIPY_PYTHON (a Python with scipy; see .ci/run)"
+            );
+            eprintln!("VBI_SCIPY_PYTHON not set: scipy cross-check not run here");
+            None
+        }
+    }
+}
+
+#[test]
+fn filters_and_spectra_agree_with_scipy() {
+    // The processing's filters and spectra against scipy.signal, an
+    // independent implementation: butter + sosfiltfilt (low-pass and
+    // band-pass, zero phase, odd padding) and welch (its defaults), on a
+    // drifting two-tone record with noise at 50 Hz.
+    let Some(python) = scipy_python() else { return };
+    let dir = tmpdir("scipy");
+    let fs = 50.0;
+    let mut g = synth::Gaussian::new(7);
+    let x: Vec<f64> = (0..3000)
+        .map(|i| {
+            let t = i as f64 / fs;
+            1e-3 * (std::f64::consts::TAU * 0.4 * t).sin()
+                + 2e-4 * (std::f64::consts::TAU * 5.42 * t).sin()
+                + 1e-5 * t
+                + 2e-5 * g.sample()
+        })
+        .collect();
+    let input = dir.join("x.txt");
+    std::fs::write(
+        &input,
+        x.iter()
+            .map(|v| format!("{v:e}"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+    .unwrap();
+    let script = r#"
+import sys, json, numpy as np
+from scipy import signal
+x = np.loadtxt(sys.argv[1]); fs = 50.0
+lp = signal.sosfiltfilt(signal.butter(4, 2.71, fs=fs, output='sos'), x)
+bp = signal.sosfiltfilt(signal.butter(4, [3.5, 7.3], btype='bandpass', fs=fs, output='sos'), x)
+f, p = signal.welch(x, fs=fs, nperseg=512)
+print(json.dumps({"lp": lp.tolist(), "bp": bp.tolist(), "f": f.tolist(), "p": p.tolist()}))
+"#;
+    let o = Command::new(&python)
+        .arg("-c")
+        .arg(script)
+        .arg(&input)
+        .output()
+        .expect("VBI_SCIPY_PYTHON runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let arr = |k: &str| -> Vec<f64> { j[k].as_array().unwrap().iter().map(f).collect() };
+    let worst = |a: &[f64], b: &[f64]| {
+        assert_eq!(a.len(), b.len());
+        let scale = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        a.iter()
+            .zip(b)
+            .map(|(u, v)| (u - v).abs())
+            .fold(0.0, f64::max)
+            / scale
+    };
+    let lp = dsp::lowpass(&x, fs, 2.71, 4).unwrap();
+    let bp = dsp::bandpass(&x, fs, 3.5, 7.3, 4).unwrap();
+    let (fw, pw, segments) = dsp::welch(&x, fs, 512);
+    let (e_lp, e_bp) = (worst(&lp, &arr("lp")), worst(&bp, &arr("bp")));
+    let (e_f, e_p) = (worst(&fw, &arr("f")), worst(&pw, &arr("p")));
+    eprintln!("scipy: low-pass {e_lp:.2e}, band-pass {e_bp:.2e}, welch f {e_f:.2e}, psd {e_p:.2e} ({segments} segments)");
+    assert!(
+        e_lp < 1e-9 && e_bp < 1e-9,
+        "filters: {e_lp:e}, {e_bp:e} of the peak"
+    );
+    assert!(
+        e_f < 1e-12 && e_p < 1e-9,
+        "welch: {e_f:e}, {e_p:e} of the peak"
+    );
+}
