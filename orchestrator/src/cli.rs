@@ -63,6 +63,21 @@ pub enum Command {
     /// FMI 3.0: export a vehicle as a Co-Simulation FMU, inspect or run an FMU.
     #[command(subcommand)]
     Fmu(FmuCommand),
+    /// Write a self-contained report.html of a run or a sweep directory.
+    Report(ReportArgs),
+}
+
+/// `vbi report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// A run directory (summary.json, history.csv) or a sweep directory (results.csv).
+    pub dir: PathBuf,
+    /// The HTML file to write (default: DIR/report.html).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `vbi fmu …`.
@@ -159,6 +174,26 @@ pub struct SweepArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Write a Slurm job array (DIR/slurm/array.sbatch: task I runs shard I
+    /// of --tasks into DIR/shards/I, with --jobs as --cpus-per-task) and a
+    /// merge job (DIR/slurm/merge.sbatch) instead of running.
+    #[arg(long)]
+    pub slurm: bool,
+    /// With --slurm: also submit them (sbatch, or $VBI_SBATCH), the merge
+    /// after the whole array (afterok).
+    #[arg(long, requires = "slurm")]
+    pub submit: bool,
+    /// With --slurm: array tasks (shards).
+    #[arg(long, default_value_t = 4)]
+    pub tasks: usize,
+    /// With --slurm: an extra #SBATCH option, e.g. `--sbatch=--partition=short`
+    /// or `--sbatch=--time=01:00:00` (repeatable).
+    #[arg(long = "sbatch", value_name = "OPTION", allow_hyphen_values = true, requires = "slurm")]
+    pub sbatch: Vec<String>,
+    /// With --slurm: a shell line run before vbi in every job, e.g.
+    /// `--slurm-setup "module load gcc"` (repeatable).
+    #[arg(long = "slurm-setup", value_name = "LINE", requires = "slurm")]
+    pub slurm_setup: Vec<String>,
 }
 
 /// `vbi sweep merge`.
@@ -405,7 +440,26 @@ pub fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Fmu(FmuCommand::Export(a)) => cmd_fmu_export(&a),
         Command::Fmu(FmuCommand::Info(a)) => cmd_fmu_info(&a),
         Command::Fmu(FmuCommand::Simulate(a)) => cmd_fmu_simulate(&a),
+        Command::Report(a) => cmd_report(&a),
     }
+}
+
+fn cmd_report(a: &ReportArgs) -> Result<(), CliError> {
+    let w = crate::report::write_report(&a.dir, a.out.as_deref())
+        .map_err(|e| CliError::Usage(e.to_string()))?;
+    if a.json {
+        out!(
+            "{}",
+            serde_json::json!({
+                "report": w.path,
+                "kind": match w.kind { crate::report::Kind::Run => "run", crate::report::Kind::Sweep => "sweep" },
+                "figures": w.figures,
+            })
+        );
+    } else {
+        out!("wrote {} ({} figures)", w.path.display(), w.figures.len());
+    }
+    Ok(())
 }
 
 fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
@@ -439,7 +493,7 @@ fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
     if let Some(path) = &a.plot {
         let svg =
             crate::plot::mode_shapes(&need_modal("--plot")?.shapes(), &info.mode_types, a.count);
-        std::fs::write(path, svg).map_err(|source| CliError::Io {
+        crate::plot::write_figure(path, &svg).map_err(|source| CliError::Io {
             path: path.clone(),
             source,
         })?;
@@ -554,7 +608,18 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     let outcome = if a.monolithic {
         crate::monolithic::run_monolithic(&s)?
     } else {
-        run::run(&s, a.transport, &a.shm_options())?
+        // `run::run` with a progress observer (a bar on a TTY for long crossings).
+        let plan = RunPlan::new(&s);
+        let mut slaves = crate::transport::connect(
+            a.transport,
+            &plan.vehicle,
+            &plan.bridge,
+            &a.shm_options(),
+        )
+        .map_err(run::RunError::from)?;
+        let mut bar = crate::progress::RunProgress::new(plan.steps, !a.scenario.json);
+        let mut observers: [&mut dyn crate::observer::Observer; 1] = [&mut bar];
+        run::simulate(&s, &plan, &mut slaves, &mut observers)
     };
     std::fs::create_dir_all(&out).map_err(|source| CliError::Io {
         path: out.clone(),
@@ -748,7 +813,7 @@ fn cmd_road_classify(a: &RoadClassifyArgs) -> Result<(), CliError> {
         crate::partitions::road_classify(&a.file, track, a.segment_length, band, a.plot.is_some())
             .map_err(CliError::Usage)?;
     if let (Some(p), Some(svg)) = (&a.plot, svg) {
-        std::fs::write(p, svg).map_err(|source| CliError::Io {
+        crate::plot::write_figure(p, &svg).map_err(|source| CliError::Io {
             path: p.clone(),
             source,
         })?;
@@ -831,6 +896,9 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             }
         }
     };
+    if a.slurm {
+        return cmd_sweep_slurm(a, sweep, &out);
+    }
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -858,6 +926,49 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             r.wall_time_s,
             out.display()
         );
+    }
+    Ok(())
+}
+
+fn cmd_sweep_slurm(a: &SweepArgs, sweep: &Path, out: &Path) -> Result<(), CliError> {
+    use crate::sweep::slurm;
+    let opts = slurm::SlurmOptions {
+        tasks: a.tasks,
+        cpus_per_task: a.jobs.unwrap_or(1),
+        sbatch_options: a.sbatch.clone(),
+        setup: a.slurm_setup.clone(),
+        vbi: None,
+    };
+    let scripts = slurm::write_scripts(sweep, out, &opts)?;
+    let submitted = if a.submit {
+        Some(slurm::submit(&scripts)?)
+    } else {
+        None
+    };
+    if a.json {
+        out!(
+            "{}",
+            serde_json::json!({"scripts": scripts, "submitted": submitted})
+        );
+    } else {
+        out!(
+            "{}: {} runs in {} array tasks; wrote {} and {} (submit both with {})",
+            sweep.display(),
+            scripts.runs,
+            scripts.tasks,
+            scripts.array.display(),
+            scripts.merge.display(),
+            scripts.submit.display()
+        );
+        if let Some(s) = submitted {
+            out!(
+                "submitted: array job {} ({} tasks), merge job {} (afterok); results in {}",
+                s.array_job,
+                scripts.tasks,
+                s.merge_job,
+                out.display()
+            );
+        }
     }
     Ok(())
 }

@@ -18,7 +18,11 @@
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`codes`] — design-code impact factors (JTG D60, AASHTO, CSA S6);
-//! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports;
+//! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports,
+//!   Slurm job arrays;
+//! * [`report`] — `vbi report`: self-contained HTML reports of runs and sweeps;
+//! * [`plot`] — SVG figures and their PNGs;
+//! * [`progress`] — the progress bar of long crossings;
 //! * [`cli`] — the command line.
 
 pub mod bench;
@@ -30,6 +34,8 @@ pub mod observer;
 pub mod output;
 pub mod partitions;
 pub mod plot;
+pub mod progress;
+pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sweep;

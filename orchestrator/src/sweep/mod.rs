@@ -17,10 +17,12 @@
 //! * [`runner`] — running (and resuming, sharding, merging) a sweep;
 //! * [`store`] — `results.csv`;
 //! * [`stats`] — statistics per cell and per axis value, correlation, regression;
-//! * [`report`] — stats.json, stats.csv, plots and report.md.
+//! * [`report`] — stats.json, stats.csv, plots and report.md;
+//! * [`slurm`] — sbatch job-array and merge scripts (`--slurm`, `--submit`).
 
 pub mod report;
 pub mod runner;
+pub mod slurm;
 pub mod spec;
 pub mod stats;
 pub mod store;

@@ -1,6 +1,7 @@
-//! The report of a sweep: `stats.json`, `stats.csv`, SVG plots (IM against
-//! the axes, per value, histogram, an example history and road PSD) and
-//! `report.md` with the code provisions.
+//! The report of a sweep: `stats.json`, `stats.csv`, SVG plots with their
+//! PNGs ([`plot::write_figure`]: IM against the axes, per value, histogram,
+//! an example history and road PSD) and `report.md` with the code
+//! provisions. `vbi report DIR` ([`crate::report`]) makes the HTML page.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -117,15 +118,15 @@ fn write_outputs(
     let mut figures: Vec<String> = Vec::new();
     if let Some(svg) = im_vs_axis(a) {
         let p = out.join("im_vs_axis.svg");
-        std::fs::write(&p, svg).map_err(io(&p))?;
+        plot::write_figure(&p, &svg).map_err(io(&p))?;
         figures.push("im_vs_axis.svg".into());
     }
     for (axis, groups) in &a.marginals {
         let name = format!("im_by_{}.svg", axis.replace(['.', '/'], "_"));
         let p = out.join(&name);
-        std::fs::write(
+        plot::write_figure(
             &p,
-            plot::mean_std_by_value(
+            &plot::mean_std_by_value(
                 axis,
                 &groups
                     .iter()
@@ -138,11 +139,11 @@ fn write_outputs(
     }
     if let Some((hist, psd)) = example_run {
         let p = out.join("example_history.svg");
-        std::fs::write(&p, hist).map_err(io(&p))?;
+        plot::write_figure(&p, &hist).map_err(io(&p))?;
         figures.push("example_history.svg".into());
         if let Some(psd) = psd {
             let p = out.join("example_road_psd.svg");
-            std::fs::write(&p, psd).map_err(io(&p))?;
+            plot::write_figure(&p, &psd).map_err(io(&p))?;
             figures.push("example_road_psd.svg".into());
         }
     }
@@ -153,7 +154,7 @@ fn write_outputs(
         .collect();
     if !ims.is_empty() {
         let p = out.join("im_histogram.svg");
-        std::fs::write(&p, plot::histogram(&ims, "impact factor IM (deflection)"))
+        plot::write_figure(&p, &plot::histogram(&ims, "impact factor IM (deflection)"))
             .map_err(io(&p))?;
         figures.push("im_histogram.svg".into());
     }
