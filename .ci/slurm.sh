@@ -66,7 +66,8 @@ done
 
 echo "== slurm: re-queue a finished task: it resumes its shard (nothing redone)"
 scontrol requeue "${ARRAY}_2"
-sleep 1
+# A re-queued job waits 2 minutes before it is eligible again: start it now.
+scontrol update JobId="${ARRAY}_2" StartTime=now
 wait_done "${ARRAY}_2"
 tail -n 3 "$D/array/slurm/logs/shard-2.out"
 grep -q "2 runs in this share, 2 already done, 0 run now" "$D/array/slurm/logs/shard-2.out" || { echo "slurm: the re-queued task did not resume"; exit 1; }

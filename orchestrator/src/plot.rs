@@ -124,6 +124,15 @@ impl Frame {
     }
 }
 
+/// A vertical error bar, or nothing where it would have no length (a
+/// zero-length stroke is degenerate for rasterisers).
+fn vbar(x: f64, ya: f64, yb: f64, col: &str) -> String {
+    if (ya - yb).abs() < 0.05 || !(ya.is_finite() && yb.is_finite()) {
+        return String::new();
+    }
+    format!(r#"<line x1="{x:.1}" x2="{x:.1}" y1="{ya:.1}" y2="{yb:.1}" stroke="{col}"/>"#)
+}
+
 fn fmt(v: f64) -> String {
     if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) {
         format!("{v:.2e}")
@@ -178,15 +187,18 @@ pub fn mean_std_series(title: &str, xlabel: &str, ylabel: &str, series: Vec<Seri
                 )
             })
             .collect();
-        let _ = writeln!(
-            s,
-            r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.6"/>"#
-        );
+        if p.len() > 1 {
+            let _ = writeln!(
+                s,
+                r#"<path d="{path}" fill="none" stroke="{col}" stroke-width="1.6"/>"#
+            );
+        }
         for q in &p {
             let (x, ya, yb) = (f.px(q.0), f.py(q.1 - q.2), f.py(q.1 + q.2));
             let _ = writeln!(
                 s,
-                r#"<line x1="{x:.1}" x2="{x:.1}" y1="{ya:.1}" y2="{yb:.1}" stroke="{col}"/><circle cx="{x:.1}" cy="{:.1}" r="3" fill="{col}"/>"#,
+                r#"{}<circle cx="{x:.1}" cy="{:.1}" r="3" fill="{col}"/>"#,
+                vbar(x, ya, yb, col),
                 f.py(q.1)
             );
         }
@@ -281,9 +293,8 @@ pub fn mean_std_by_value(axis: &str, groups: &[(String, f64, f64)]) -> String {
         let sd = if std.is_finite() { *std } else { 0.0 };
         let _ = writeln!(
             s,
-            r##"<line x1="{x:.1}" x2="{x:.1}" y1="{:.1}" y2="{:.1}" stroke="#1f77b4"/><circle cx="{x:.1}" cy="{:.1}" r="4" fill="#1f77b4"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
-            f.py(mean - sd),
-            f.py(mean + sd),
+            r##"{}<circle cx="{x:.1}" cy="{:.1}" r="4" fill="#1f77b4"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
+            vbar(x, f.py(mean - sd), f.py(mean + sd), "#1f77b4"),
             f.py(*mean),
             f.h - f.mb + 16.0,
             v.trim_matches('"')
@@ -556,6 +567,7 @@ fn polyline(f: &Frame, x: &[f64], y: &[f64]) -> String {
     let step = (n / 4000).max(1);
     let mut d = String::new();
     let mut pen_down = false;
+    let mut vertices = 0;
     for i in (0..n).step_by(step) {
         if !(x[i].is_finite() && y[i].is_finite()) {
             pen_down = false;
@@ -569,6 +581,10 @@ fn polyline(f: &Frame, x: &[f64], y: &[f64]) -> String {
             f.py(y[i])
         );
         pen_down = true;
+        vertices += 1;
+    }
+    if vertices < 2 {
+        d.clear();
     }
     d
 }
@@ -640,11 +656,13 @@ pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[Line], refs: &[L
                 }
             }
         } else {
-            let _ = writeln!(
-                s,
-                r#"<path d="{}" fill="none" stroke="{col}" stroke-width="1.4"{dash}/>"#,
-                polyline(&f, &l.x, &l.y)
-            );
+            let d = polyline(&f, &l.x, &l.y);
+            if !d.is_empty() {
+                let _ = writeln!(
+                    s,
+                    r#"<path d="{d}" fill="none" stroke="{col}" stroke-width="1.4"{dash}/>"#
+                );
+            }
         }
         f.legend(&mut s, k, col, &escape(&l.name));
     }
@@ -747,18 +765,19 @@ pub fn bands(
         }
         let xs: Vec<f64> = idx.iter().map(|&i| b.x[i]).collect();
         let ys: Vec<f64> = idx.iter().map(|&i| b.mean[i]).collect();
-        let _ = writeln!(
-            s,
-            r#"<path d="{}" fill="none" stroke="{col}" stroke-width="1.8"/>"#,
-            polyline(&f, &xs, &ys)
-        );
+        let d = polyline(&f, &xs, &ys);
+        if !d.is_empty() {
+            let _ = writeln!(
+                s,
+                r#"<path d="{d}" fill="none" stroke="{col}" stroke-width="1.8"/>"#
+            );
+        }
         for &i in &idx {
             let _ = writeln!(
                 s,
-                r#"<line x1="{0:.1}" x2="{0:.1}" y1="{1:.1}" y2="{2:.1}" stroke="{col}"/><circle cx="{0:.1}" cy="{3:.1}" r="3.2" fill="{col}"/>"#,
+                r#"{}<circle cx="{:.1}" cy="{:.1}" r="3.2" fill="{col}"/>"#,
+                vbar(f.px(b.x[i]), f.py(b.lo[i]), f.py(b.hi[i]), col),
                 f.px(b.x[i]),
-                f.py(b.lo[i]),
-                f.py(b.hi[i]),
                 f.py(b.mean[i])
             );
         }

@@ -132,7 +132,7 @@ fn a_bad_study_is_refused_before_anything_is_written() {
     std::fs::write(
         &study,
         format!(
-            "base = \"{}\"\n[[axis]]\nkey = \"run.speed_kmh\"\nvalues = [60, -5]\n",
+            "base = \"{}\"\n[[axis]]\nkey = \"run.speed\"\nvalues = [25.0, -5.0]\n",
             scenario_path("quickstart.toml").display()
         ),
     )
@@ -143,7 +143,10 @@ fn a_bad_study_is_refused_before_anything_is_written() {
         .unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("run.speed_kmh"), "{e}");
+    assert!(
+        e.contains("quickstart.toml") && e.contains("run.speed") && e.contains("[0.01, 150] (m/s)"),
+        "{e}"
+    );
     assert!(!d.join("o/slurm/array.sbatch").exists());
     std::fs::remove_dir_all(&d).unwrap();
 }
