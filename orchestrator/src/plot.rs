@@ -615,7 +615,9 @@ const LEVEL_COLORS: [&str; 5] = ["#555555", "#8c564b", "#e377c2", "#7f7f7f", "#b
 /// horizontal reference levels.
 #[must_use]
 pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[Line], refs: &[Level]) -> String {
-    let (x0, x1) = range_of(series.iter().flat_map(|l| l.x.iter().copied()), 0.0);
+    // Dots on the frame's edge would be half hidden: pad x when there are dots.
+    let x_pad = if series.iter().any(|l| l.dots) { 0.03 } else { 0.0 };
+    let (x0, x1) = range_of(series.iter().flat_map(|l| l.x.iter().copied()), x_pad);
     let (y0, y1) = range_of(
         series
             .iter()
@@ -797,7 +799,7 @@ pub fn histogram_marked(v: &[f64], xlabel: &str, marks: &[Level]) -> String {
             .iter()
             .copied()
             .chain(marks.iter().map(|m| m.1).filter(|m| m.is_finite())),
-        0.0,
+        0.03,
     );
     let bins = ((finite.len() as f64).sqrt().ceil() as usize).clamp(1, 40);
     let width = (hi - lo) / bins as f64;
@@ -841,12 +843,18 @@ pub fn histogram_marked(v: &[f64], xlabel: &str, marks: &[Level]) -> String {
         }
         let col = LEVEL_COLORS[k % LEVEL_COLORS.len()];
         let px = f.px(*x);
+        // A label near the right edge goes left of its line, inside the canvas.
+        let (tx, anchor) = if px > f.w - 140.0 {
+            (px - 3.0, "end")
+        } else {
+            (px + 3.0, "start")
+        };
         let _ = writeln!(
             s,
-            r#"<line x1="{px:.1}" x2="{px:.1}" y1="{:.1}" y2="{:.1}" stroke="{col}" stroke-width="1.2" stroke-dasharray="6 3"/><text x="{:.1}" y="{:.1}" fill="{col}" font-size="10">{}</text>"#,
+            r#"<line x1="{px:.1}" x2="{px:.1}" y1="{:.1}" y2="{:.1}" stroke="{col}" stroke-width="1.2" stroke-dasharray="6 3"/><text x="{:.1}" y="{:.1}" fill="{col}" font-size="10" text-anchor="{anchor}">{}</text>"#,
             f.mt,
             f.h - f.mb,
-            px + 3.0,
+            tx,
             f.mt + 12.0 + 12.0 * k as f64,
             escape(&format!("{name} {x:.3}"))
         );

@@ -61,7 +61,7 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
     let levels = code_levels(&a);
     if let Some(c) = &a.codes {
         p.p(&format!(
-            "Code provisions for the base bridge (f₁ = {} Hz, span {} m, {} axles): JTG D60-2015 {:.3}, AASHTO LRFD {:.2}, AASHTO Standard {:.3}, CSA S6 {:.2} — the dashed levels in the figures.",
+            "Code provisions for the base bridge (f₁ = {} Hz, span {} m, {} axle(s)): JTG D60-2015 {:.3}, AASHTO LRFD {:.2}, AASHTO Standard {:.3}, CSA S6 {:.2} — the dashed levels in the figures.",
             num(c.frequency_hz),
             num(c.span_m),
             c.axles,
@@ -116,12 +116,7 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
             "Least squares, n = {}, R² = {:.4}: IM ≈ {}.",
             r.n,
             r.r2,
-            r.terms
-                .iter()
-                .zip(&r.coefficients)
-                .map(|(t, c)| format!("{c:.4e}·{t}"))
-                .collect::<Vec<_>>()
-                .join(" + ")
+            polynomial(&r.terms, &r.coefficients)
         ));
         if let Some((svg, caption)) = surface_figure(&a.axes, &ok, r, &spec.variables) {
             p.figure("surface", &svg, &caption);
@@ -289,6 +284,23 @@ fn evaluate(r: &sweep::Regression, vars: &BTreeMap<String, f64>) -> f64 {
                 .product::<f64>()
         })
         .sum()
+}
+
+/// `c₀ + c₁·t₁ − c₂·t₂ …`: signs written once, the constant term bare.
+fn polynomial(terms: &[String], coefficients: &[f64]) -> String {
+    let mut out = String::new();
+    for (k, (t, c)) in terms.iter().zip(coefficients).enumerate() {
+        let magnitude = if k == 0 { *c } else { c.abs() };
+        if k > 0 {
+            out.push_str(if *c < 0.0 { " − " } else { " + " });
+        }
+        out.push_str(&format!("{magnitude:.4e}"));
+        if t != "1" {
+            out.push('·');
+            out.push_str(&plot::escape(t));
+        }
+    }
+    out
 }
 
 /// The fitted surface: a curve with the runs for one variable, a colour map
