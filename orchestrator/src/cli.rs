@@ -469,7 +469,10 @@ fn load(a: &ScenarioArgs) -> Result<Scenario, CliError> {
 fn cmd_modes(a: &ModesArgs) -> Result<(), CliError> {
     let s = load(&a.scenario)?;
     let plan = RunPlan::new(&s);
-    let (info, modal) = crate::partitions::bridge_modes(&plan.bridge).map_err(|failure| {
+    let solving = crate::progress::Spinner::start("bridge eigen-solve", !a.scenario.json);
+    let modes = crate::partitions::bridge_modes(&plan.bridge);
+    drop(solving);
+    let (info, modal) = modes.map_err(|failure| {
         run::RunError::Transport(crate::transport::TransportError::Build {
             role: "bridge",
             failure,
@@ -610,6 +613,10 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
     } else {
         // `run::run` with a progress observer (a bar on a TTY for long crossings).
         let plan = RunPlan::new(&s);
+        let setup = crate::progress::Spinner::start(
+            "setting up the slaves (bridge eigen-solve / factorisation)",
+            !a.scenario.json,
+        );
         let mut slaves = crate::transport::connect(
             a.transport,
             &plan.vehicle,
@@ -617,6 +624,7 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
             &a.shm_options(),
         )
         .map_err(run::RunError::from)?;
+        drop(setup);
         let mut bar = crate::progress::RunProgress::new(plan.steps, !a.scenario.json);
         let mut observers: [&mut dyn crate::observer::Observer; 1] = [&mut bar];
         run::simulate(&s, &plan, &mut slaves, &mut observers)
@@ -625,7 +633,12 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         path: out.clone(),
         source,
     })?;
+    let reference = crate::progress::Spinner::start(
+        "quasi-static reference and post-processing",
+        !a.scenario.json,
+    );
     let c = run::postprocess(&s, outcome)?;
+    drop(reference);
     let transport = if a.monolithic {
         "monolithic"
     } else {

@@ -63,3 +63,54 @@ impl Drop for RunProgress {
         }
     }
 }
+
+/// A spinner for a phase whose length is not known in advance (the bridge's
+/// eigen-solve and factorisation while the slaves are set up, the quasi-static
+/// reference): drawn only on a terminal and only once the phase has lasted
+/// [`Spinner::DELAY`], so short phases print nothing; cleared when dropped.
+#[derive(Debug)]
+pub struct Spinner {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Spinner {
+    /// Phases shorter than this show nothing.
+    pub const DELAY: std::time::Duration = std::time::Duration::from_millis(800);
+
+    /// Starts `what` (e.g. "setting up the bridge: eigen-solve") if stderr is
+    /// a terminal and `enabled`.
+    #[must_use]
+    pub fn start(what: &str, enabled: bool) -> Self {
+        let show = enabled && std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let bar = show.then(|| {
+            let b = indicatif::ProgressBar::hidden();
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+                    .expect("valid template"),
+            );
+            b.set_message(what.to_owned());
+            b
+        });
+        if let Some(b) = &bar {
+            // Drawn by indicatif's ticker thread, which only starts drawing
+            // once the target is set: set it after the delay, from a thread.
+            let b = b.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(Self::DELAY);
+                if !b.is_finished() {
+                    b.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+                    b.enable_steady_tick(std::time::Duration::from_millis(120));
+                }
+            });
+        }
+        Self { bar }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
