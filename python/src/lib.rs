@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 
 use orchestrator::output::{self, Summary};
-use orchestrator::run::{self, RunPlan};
+use orchestrator::run::{self as vbi_run, RunPlan};
 use orchestrator::scenario::{Describers, Scenario, ScenarioError};
 use orchestrator::sweep::{self, SweepError};
 use orchestrator::transport::{ShmOptions, TransportKind};
@@ -148,11 +148,11 @@ fn run(
         let outcome = if monolithic {
             orchestrator::monolithic::run_monolithic(&s).map_err(|e| Failure::Other(e.to_string()))?
         } else {
-            run::run(&s, kind, &opts).map_err(|e| Failure::Other(e.to_string()))?
+            vbi_run::run(&s, kind, &opts).map_err(|e| Failure::Other(e.to_string()))?
         };
         std::fs::create_dir_all(&out)
             .map_err(|e| Failure::Other(format!("{}: {e}", out.display())))?;
-        let c = run::postprocess(&s, outcome).map_err(|e| Failure::Other(e.to_string()))?;
+        let c = vbi_run::postprocess(&s, outcome).map_err(|e| Failure::Other(e.to_string()))?;
         let transport = if monolithic { "monolithic" } else { kind.name() };
         let summary = Summary::of(&s, &c, &scenario, transport);
         output::write_run(&out, &c, &summary, diagnostics)
@@ -258,7 +258,7 @@ fn modes(
 #[pyfunction]
 fn vehicle_info(py: Python<'_>, scenario: String, overrides: Vec<String>) -> PyResult<String> {
     let s = load(py, &scenario, &overrides)?;
-    let r = py.detach(|| run::describe_instantiated(&s).map_err(|e| e.to_string()));
+    let r = py.detach(|| vbi_run::describe_instantiated(&s).map_err(|e| e.to_string()));
     let (info, _) = r.map_err(|m| vbi_error(py, m))?;
     Ok(serde_json::json!({
         "model": info.model,
