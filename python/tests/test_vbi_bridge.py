@@ -170,6 +170,6 @@ def test_readme_example_runs_and_equals_the_cli(cli, repo, tmp_path):
     ns: dict = {}
     exec(compile(code, "docs/python.md", "exec"), ns)
     r = ns["r"]
-    want = cli("run", QUICK, "--set", "run.speed_kmh=60", "--out", tmp_path / "cli", "--json")
+    want = cli("run", QUICK, "--set", "run.speed=20.0", "--out", tmp_path / "cli", "--json")
     assert without_wall_time(r.summary) == without_wall_time(want)
     assert ns["im"] == want["impact_factor"]

@@ -7,7 +7,7 @@ through the same library, so results are bit-identical to the CLI's::
 
     import vbi_bridge as vbi
 
-    r = vbi.run("scenarios/quickstart.toml", set={"run.speed_kmh": 60})
+    r = vbi.run("scenarios/quickstart.toml", set={"run.speed": 20.0})
     r.summary["impact_factor"]          # dict, as `vbi run --json`
     r.history["deflection_m"]           # history.csv by column name
 
@@ -156,8 +156,8 @@ def run(
     """Runs one coupled crossing of ``scenario`` (a TOML file), as
     ``vbi run SCENARIO [--set k=v …] --transport T --out OUT --json``.
 
-    ``set``: overrides, ``{"run.speed_kmh": 60, "road.class": "C"}`` (or
-    ``["run.speed_kmh=60"]``), checked like the file. ``transport``:
+    ``set``: overrides, ``{"run.speed": 20.0, "road.class": "C"}`` (or
+    ``["run.speed=20.0"]``), checked like the file. ``transport``:
     ``"shm"`` (vehicle and bridge as two processes over shared memory, the
     default) or ``"inproc"``; results are bit-identical. ``out``: where
     summary.json and history.csv go (default: a new temporary directory).
