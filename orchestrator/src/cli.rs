@@ -188,7 +188,12 @@ pub struct SweepArgs {
     pub tasks: usize,
     /// With --slurm: an extra #SBATCH option, e.g. `--sbatch=--partition=short`
     /// or `--sbatch=--time=01:00:00` (repeatable).
-    #[arg(long = "sbatch", value_name = "OPTION", allow_hyphen_values = true, requires = "slurm")]
+    #[arg(
+        long = "sbatch",
+        value_name = "OPTION",
+        allow_hyphen_values = true,
+        requires = "slurm"
+    )]
     pub sbatch: Vec<String>,
     /// With --slurm: a shell line run before vbi in every job, e.g.
     /// `--slurm-setup "module load gcc"` (repeatable).
@@ -617,13 +622,9 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
             "setting up the slaves (bridge eigen-solve / factorisation)",
             !a.scenario.json,
         );
-        let mut slaves = crate::transport::connect(
-            a.transport,
-            &plan.vehicle,
-            &plan.bridge,
-            &a.shm_options(),
-        )
-        .map_err(run::RunError::from)?;
+        let mut slaves =
+            crate::transport::connect(a.transport, &plan.vehicle, &plan.bridge, &a.shm_options())
+                .map_err(run::RunError::from)?;
         drop(setup);
         let mut bar = crate::progress::RunProgress::new(plan.steps, !a.scenario.json);
         let mut observers: [&mut dyn crate::observer::Observer; 1] = [&mut bar];

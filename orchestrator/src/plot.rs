@@ -616,7 +616,11 @@ const LEVEL_COLORS: [&str; 5] = ["#555555", "#8c564b", "#e377c2", "#7f7f7f", "#b
 #[must_use]
 pub fn lines(title: &str, xlabel: &str, ylabel: &str, series: &[Line], refs: &[Level]) -> String {
     // Dots on the frame's edge would be half hidden: pad x when there are dots.
-    let x_pad = if series.iter().any(|l| l.dots) { 0.03 } else { 0.0 };
+    let x_pad = if series.iter().any(|l| l.dots) {
+        0.03
+    } else {
+        0.0
+    };
     let (x0, x1) = range_of(series.iter().flat_map(|l| l.x.iter().copied()), x_pad);
     let (y0, y1) = range_of(
         series
@@ -902,16 +906,16 @@ pub fn heat_map(
             )
         } else {
             let u = (t - 0.5) / 0.5;
-            (
-                255,
-                (255.0 - u * 214.0) as u8,
-                (255.0 - u * 211.0) as u8,
-            )
+            (255, (255.0 - u * 214.0) as u8, (255.0 - u * 211.0) as u8)
         };
         format!("#{r:02x}{g:02x}{b:02x}")
     };
     let cell = |v: &[f64], i: usize| {
-        let a = if i == 0 { v[0] } else { 0.5 * (v[i - 1] + v[i]) };
+        let a = if i == 0 {
+            v[0]
+        } else {
+            0.5 * (v[i - 1] + v[i])
+        };
         let b = if i + 1 == v.len() {
             v[i]
         } else {

@@ -19,9 +19,8 @@ impl RunProgress {
     /// crossing has at least [`MIN_STEPS`] steps; otherwise silent.
     #[must_use]
     pub fn new(steps: u64, enabled: bool) -> Self {
-        let show = enabled
-            && steps >= MIN_STEPS
-            && std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let show =
+            enabled && steps >= MIN_STEPS && std::io::IsTerminal::is_terminal(&std::io::stderr());
         let bar = show.then(|| {
             let b = indicatif::ProgressBar::new(steps);
             b.set_style(

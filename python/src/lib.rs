@@ -101,7 +101,13 @@ fn load(py: Python<'_>, scenario: &str, overrides: &[String]) -> PyResult<Scenar
 /// A run's results: summary JSON (as `vbi run --json` prints it), the
 /// history.csv header and its columns as little-endian f64 bytes, the output
 /// directory, and the failure (if the run stopped early).
-type RunResult = (String, Vec<String>, Vec<Py<PyBytes>>, String, Option<String>);
+type RunResult = (
+    String,
+    Vec<String>,
+    Vec<Py<PyBytes>>,
+    String,
+    Option<String>,
+);
 
 /// One coupled crossing, as `vbi run SCENARIO --out OUT --json`.
 #[pyfunction]
@@ -146,14 +152,19 @@ fn run(
         let s = Scenario::load_with(Path::new(&scenario), &overrides, &Describers::default())
             .map_err(Failure::Scenario)?;
         let outcome = if monolithic {
-            orchestrator::monolithic::run_monolithic(&s).map_err(|e| Failure::Other(e.to_string()))?
+            orchestrator::monolithic::run_monolithic(&s)
+                .map_err(|e| Failure::Other(e.to_string()))?
         } else {
             vbi_run::run(&s, kind, &opts).map_err(|e| Failure::Other(e.to_string()))?
         };
         std::fs::create_dir_all(&out)
             .map_err(|e| Failure::Other(format!("{}: {e}", out.display())))?;
         let c = vbi_run::postprocess(&s, outcome).map_err(|e| Failure::Other(e.to_string()))?;
-        let transport = if monolithic { "monolithic" } else { kind.name() };
+        let transport = if monolithic {
+            "monolithic"
+        } else {
+            kind.name()
+        };
         let summary = Summary::of(&s, &c, &scenario, transport);
         output::write_run(&out, &c, &summary, diagnostics)
             .map_err(|(p, e)| Failure::Other(format!("writing {}: {e}", p.display())))?;
@@ -165,8 +176,8 @@ fn run(
         Err(Failure::Scenario(e)) => return Err(scenario_error(py, &e)),
         Err(Failure::Other(m)) => return Err(raise(py, "RunError", m, vec![])),
     };
-    let (header, columns) = read_columns(&out.join("history.csv"))
-        .map_err(|m| raise(py, "RunError", m, vec![]))?;
+    let (header, columns) =
+        read_columns(&out.join("history.csv")).map_err(|m| raise(py, "RunError", m, vec![]))?;
     let bytes = columns
         .iter()
         .map(|c| {
@@ -222,8 +233,8 @@ fn modes(
     let s = load(py, &scenario, &overrides)?;
     let r = py.detach(|| -> Result<String, String> {
         let plan = RunPlan::new(&s);
-        let (info, modal) =
-            orchestrator::partitions::bridge_modes(&plan.bridge).map_err(|f| format!("bridge: {f}"))?;
+        let (info, modal) = orchestrator::partitions::bridge_modes(&plan.bridge)
+            .map_err(|f| format!("bridge: {f}"))?;
         let need = |what: &str| {
             modal
                 .as_ref()
@@ -235,8 +246,10 @@ fn modes(
                 .map_err(|e| format!("{p}: {e}"))?;
         }
         if let Some(p) = &plot {
-            let svg = orchestrator::plot::mode_shapes(&need("plot")?.shapes(), &info.mode_types, count);
-            orchestrator::plot::write_figure(Path::new(p), &svg).map_err(|e| format!("{p}: {e}"))?;
+            let svg =
+                orchestrator::plot::mode_shapes(&need("plot")?.shapes(), &info.mode_types, count);
+            orchestrator::plot::write_figure(Path::new(p), &svg)
+                .map_err(|e| format!("{p}: {e}"))?;
         }
         Ok(serde_json::json!({
             "model": info.model,
@@ -385,8 +398,12 @@ fn report(py: Python<'_>, dir: String, out: Option<String>) -> PyResult<String> 
 #[pyfunction]
 #[pyo3(signature = (frequency_hz, span_m, axles=3))]
 fn code(frequency_hz: f64, span_m: f64, axles: usize) -> String {
-    serde_json::to_string(&orchestrator::codes::Provisions::new(frequency_hz, span_m, axles))
-        .expect("serialises")
+    serde_json::to_string(&orchestrator::codes::Provisions::new(
+        frequency_hz,
+        span_m,
+        axles,
+    ))
+    .expect("serialises")
 }
 
 /// The vbi version these bindings were built from.

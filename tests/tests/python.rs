@@ -24,7 +24,14 @@ fn the_python_package_equals_the_cli() {
         }
     };
     let o = Command::new(&python)
-        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider", "python/tests"])
+        .args([
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "python/tests",
+        ])
         .env("VBI_BIN", bin("vbi"))
         .current_dir(repo_root())
         .output()

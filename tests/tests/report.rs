@@ -22,7 +22,11 @@ fn vbi(args: &[&str]) -> String {
         .current_dir(repo_root())
         .output()
         .unwrap();
-    assert!(o.status.success(), "vbi {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "vbi {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -45,7 +49,10 @@ fn references(html: &str) -> Vec<String> {
 fn check_page(path: &Path, expected: &[&str]) {
     let html = std::fs::read_to_string(path).unwrap();
     for r in references(&html) {
-        assert!(r.starts_with("data:") || r.starts_with('#'), "external reference {r}");
+        assert!(
+            r.starts_with("data:") || r.starts_with('#'),
+            "external reference {r}"
+        );
     }
     assert!(!html.contains("<link"), "no external stylesheets");
     let meta = html
@@ -138,7 +145,15 @@ fn run_report_is_self_contained_and_has_every_figure() {
     let out = tmpdir("run");
     let o = out.to_str().unwrap();
     let rough = scenario_path("quickstart-rough.toml");
-    vbi(&["run", rough.to_str().unwrap(), "--out", o, "--transport", "inproc", "--json"]);
+    vbi(&[
+        "run",
+        rough.to_str().unwrap(),
+        "--out",
+        o,
+        "--transport",
+        "inproc",
+        "--json",
+    ]);
     let j: serde_json::Value = serde_json::from_str(&vbi(&["report", o, "--json"])).unwrap();
     assert_eq!(j["kind"], "run");
     let page = out.join("report.html");
@@ -148,7 +163,10 @@ fn run_report_is_self_contained_and_has_every_figure() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let html = std::fs::read_to_string(&page).unwrap();
     let im = orchestrator::report::num(summary["impact_factor"].as_f64().unwrap());
-    assert!(html.contains(&format!("<b>{im}</b>")), "IM {im} on the page");
+    assert!(
+        html.contains(&format!("<b>{im}</b>")),
+        "IM {im} on the page"
+    );
     check_page(
         &page,
         &[
@@ -170,8 +188,17 @@ fn grillage_run_report_has_the_girders() {
     let o = out.to_str().unwrap();
     let s = scenario_path("t-beam-25m.toml");
     vbi(&[
-        "run", s.to_str().unwrap(), "--out", o, "--transport", "inproc",
-        "--set", "run.free_vibration=0", "--set", "run.time_step=0.004", "--json",
+        "run",
+        s.to_str().unwrap(),
+        "--out",
+        o,
+        "--transport",
+        "inproc",
+        "--set",
+        "run.free_vibration=0",
+        "--set",
+        "run.time_step=0.004",
+        "--json",
     ]);
     vbi(&["report", o]);
     let page = out.join("report.html");
@@ -206,8 +233,15 @@ fn sweep_report_and_a_png_beside_every_svg() {
                 .parse()
                 .unwrap();
             let png = p.with_extension("png");
-            let (pw, _) = png_size(&std::fs::read(&png).unwrap_or_else(|_| panic!("{} has no PNG", p.display())));
-            assert_eq!(f64::from(pw), w * f64::from(orchestrator::plot::PNG_SCALE), "{}", png.display());
+            let (pw, _) = png_size(
+                &std::fs::read(&png).unwrap_or_else(|_| panic!("{} has no PNG", p.display())),
+            );
+            assert_eq!(
+                f64::from(pw),
+                w * f64::from(orchestrator::plot::PNG_SCALE),
+                "{}",
+                png.display()
+            );
         }
     }
     assert!(svgs >= 4, "{svgs} figures");
@@ -216,7 +250,11 @@ fn sweep_report_and_a_png_beside_every_svg() {
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();
     // Every cell of stats.csv is a row of the table; the code values are stated.
-    let cells = std::fs::read_to_string(out.join("stats.csv")).unwrap().lines().count() - 1;
+    let cells = std::fs::read_to_string(out.join("stats.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
     assert_eq!(cells, 4);
     assert!(html.contains("JTG D60-2015") && html.contains("AASHTO LRFD"));
     check_page(
@@ -241,6 +279,9 @@ fn a_directory_without_results_is_refused_by_name() {
         .unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains(d.to_str().unwrap()) && e.contains("summary.json") && e.contains("results.csv"), "{e}");
+    assert!(
+        e.contains(d.to_str().unwrap()) && e.contains("summary.json") && e.contains("results.csv"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -24,7 +24,11 @@ fn vbi(args: &[&str]) -> String {
         .current_dir(repo_root())
         .output()
         .unwrap();
-    assert!(o.status.success(), "vbi {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "vbi {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -47,7 +51,14 @@ fn rows(dir: &Path) -> Vec<String> {
 
 fn unsharded(dir: &Path) -> Vec<String> {
     let study = scenario_path("sweep-quickstart.toml");
-    vbi(&["sweep", study.to_str().unwrap(), "--out", dir.to_str().unwrap(), "--jobs", "2"]);
+    vbi(&[
+        "sweep",
+        study.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
     let r = rows(dir);
     assert_eq!(r.len(), 8);
     assert!(r.iter().all(|l| l.ends_with(",true,ok")));
@@ -57,8 +68,16 @@ fn unsharded(dir: &Path) -> Vec<String> {
 fn write_scripts(out: &Path, extra: &[&str]) -> serde_json::Value {
     let study = scenario_path("sweep-quickstart.toml");
     let mut args = vec![
-        "sweep", study.to_str().unwrap(), "--out", out.to_str().unwrap(),
-        "--slurm", "--tasks", "4", "--jobs", "1", "--json",
+        "sweep",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--slurm",
+        "--tasks",
+        "4",
+        "--jobs",
+        "1",
+        "--json",
     ];
     args.extend_from_slice(extra);
     serde_json::from_str(&vbi(&args)).unwrap()
@@ -74,7 +93,12 @@ fn run_task(script: &Path, task: Option<usize>) -> String {
             .env("SLURM_CPUS_PER_TASK", "1");
     }
     let o = c.output().unwrap();
-    assert!(o.status.success(), "{}: {}", script.display(), String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        script.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -82,7 +106,14 @@ fn run_task(script: &Path, task: Option<usize>) -> String {
 fn array_tasks_run_the_shards_resume_and_merge_to_the_unsharded_sweep() {
     let want = unsharded(&tmpdir("ref"));
     let out = tmpdir("scripts");
-    let j = write_scripts(&out, &["--sbatch=--time=00:30:00", "--slurm-setup", "export VBI_SETUP_RAN=1"]);
+    let j = write_scripts(
+        &out,
+        &[
+            "--sbatch=--time=00:30:00",
+            "--slurm-setup",
+            "export VBI_SETUP_RAN=1",
+        ],
+    );
     assert_eq!(j["submitted"], serde_json::Value::Null);
     assert_eq!(j["scripts"]["tasks"], 4);
     assert_eq!(j["scripts"]["runs"], 8);
@@ -104,7 +135,10 @@ fn array_tasks_run_the_shards_resume_and_merge_to_the_unsharded_sweep() {
     assert!(!o.status.success());
     for i in 1..=4 {
         let log = run_task(&array, Some(i));
-        assert!(log.contains("2 runs in this share, 0 already done, 2 run now"), "{log}");
+        assert!(
+            log.contains("2 runs in this share, 0 already done, 2 run now"),
+            "{log}"
+        );
     }
     // Task 3 interrupted: its results cut to one row and a torn line, then
     // re-queued: it runs only what is missing.
@@ -114,13 +148,19 @@ fn array_tasks_run_the_shards_resume_and_merge_to_the_unsharded_sweep() {
     lines.truncate(2);
     std::fs::write(&r3, lines.join("\n") + "\nc9s0,3,0,12").unwrap();
     let log = run_task(&array, Some(3));
-    assert!(log.contains("2 runs in this share, 1 already done, 1 run now"), "{log}");
+    assert!(
+        log.contains("2 runs in this share, 1 already done, 1 run now"),
+        "{log}"
+    );
     // Re-queued after it finished: nothing is redone.
     let log = run_task(&array, Some(3));
     assert!(log.contains("2 already done, 0 run now"), "{log}");
     run_task(&merge, None);
     assert_eq!(rows(&out), want, "merged = unsharded");
-    assert!(out.join("report.html").exists(), "the merge job writes the report");
+    assert!(
+        out.join("report.html").exists(),
+        "the merge job writes the report"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -138,7 +178,13 @@ fn a_bad_study_is_refused_before_anything_is_written() {
     )
     .unwrap();
     let o = Command::new(bin("vbi"))
-        .args(["sweep", study.to_str().unwrap(), "--out", d.join("o").to_str().unwrap(), "--slurm"])
+        .args([
+            "sweep",
+            study.to_str().unwrap(),
+            "--out",
+            d.join("o").to_str().unwrap(),
+            "--slurm",
+        ])
         .output()
         .unwrap();
     assert!(!o.status.success());
@@ -188,7 +234,11 @@ fn on_slurm_the_four_task_array_and_its_merge_equal_the_unsharded_sweep() {
         assert!(Instant::now() < deadline, "jobs {ids:?} did not finish");
         std::thread::sleep(Duration::from_millis(500));
     }
-    assert!(out.join("report.html").exists(), "merge job ran: {:?}", std::fs::read_dir(out.join("slurm/logs")).map(|d| d.count()));
+    assert!(
+        out.join("report.html").exists(),
+        "merge job ran: {:?}",
+        std::fs::read_dir(out.join("slurm/logs")).map(|d| d.count())
+    );
     assert_eq!(rows(&out), want, "merged = unsharded");
     for i in 1..=4 {
         assert_eq!(rows(&out.join(format!("shards/{i}"))).len(), 2, "shard {i}");

@@ -31,10 +31,12 @@ fn scaled(v: &[f64], k: f64) -> Vec<f64> {
 /// The page of the run in `dir`.
 pub fn page(dir: &Path) -> Result<Page, ReportError> {
     let sp = dir.join("summary.json");
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(&sp).map_err(io(&sp))?)
-        .map_err(|e| ReportError::Parse {
-            path: sp.clone(),
-            message: e.to_string(),
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(&sp).map_err(io(&sp))?).map_err(|e| {
+            ReportError::Parse {
+                path: sp.clone(),
+                message: e.to_string(),
+            }
         })?;
     let h = Table::read(&dir.join("history.csv"))?;
     let need = |name: &str| {
@@ -145,7 +147,10 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
         2,
     );
 
-    p.h2("histories", "Histories: dynamic against the static reference");
+    p.h2(
+        "histories",
+        "Histories: dynamic against the static reference",
+    );
     let series2 = |a: &str, b: &str, k: f64| -> Result<Vec<Line>, ReportError> {
         Ok(vec![
             Line {
@@ -249,9 +254,7 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
     let girders: Vec<String> = h
         .header
         .iter()
-        .filter(|c| {
-            c.starts_with('g') && c.ends_with("_deflection_m") && !c.contains("static")
-        })
+        .filter(|c| c.starts_with('g') && c.ends_with("_deflection_m") && !c.contains("static"))
         .cloned()
         .collect();
     if girders.len() > 1 {
@@ -367,13 +370,7 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
             let rows: Vec<Vec<String>> = r
                 .iter()
                 .enumerate()
-                .map(|(j, v)| {
-                    vec![
-                        format!("{j}"),
-                        num(f(&v[0]) * 1e-3),
-                        num(f(&v[1]) * 1e-3),
-                    ]
-                })
+                .map(|(j, v)| vec![format!("{j}"), num(f(&v[0]) * 1e-3), num(f(&v[1]) * 1e-3)])
                 .collect();
             p.h2("reactions", "Support reactions");
             p.table(

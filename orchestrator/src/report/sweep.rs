@@ -109,8 +109,10 @@ pub fn page(dir: &Path) -> Result<Page, ReportError> {
         ));
     }
 
-    if let (Some(r), Some(spec)) = (&a.regression, spec.as_ref().and_then(|s| s.regression.as_ref()))
-    {
+    if let (Some(r), Some(spec)) = (
+        &a.regression,
+        spec.as_ref().and_then(|s| s.regression.as_ref()),
+    ) {
         p.h2("surface", "Response surface");
         p.p(&format!(
             "Least squares, n = {}, R² = {:.4}: IM ≈ {}.",
@@ -216,7 +218,12 @@ fn axis_figure(
             .iter()
             .position(|v| *v == r.values[ai])
             .expect("listed");
-        classes.entry(c).or_default().entry(k).or_default().push(r.metrics[0]);
+        classes
+            .entry(c)
+            .or_default()
+            .entry(k)
+            .or_default()
+            .push(r.metrics[0]);
     }
     let series: Vec<Band> = order
         .iter()
@@ -332,7 +339,9 @@ fn surface_figure(
         1 => {
             let (name, ai, xs) = &data[0];
             let (lo, hi) = span(xs);
-            let grid: Vec<f64> = (0..=100).map(|k| lo + (hi - lo) * k as f64 / 100.0).collect();
+            let grid: Vec<f64> = (0..=100)
+                .map(|k| lo + (hi - lo) * k as f64 / 100.0)
+                .collect();
             let fit: Vec<f64> = grid
                 .iter()
                 .map(|&x| {
@@ -361,7 +370,10 @@ fn surface_figure(
                 ],
                 &[],
             );
-            Some((svg, format!("Fitted IM against {} with every run.", axes[*ai])))
+            Some((
+                svg,
+                format!("Fitted IM against {} with every run.", axes[*ai]),
+            ))
         }
         n if n >= 2 => {
             let (nx, ax, xs) = &data[0];

@@ -105,7 +105,10 @@ pub fn write_scripts(
     let name = study
         .file_stem()
         .map_or_else(|| "sweep".into(), |n| n.to_string_lossy().into_owned())
-        .replace(|c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_', "_");
+        .replace(
+            |c: char| !c.is_ascii_alphanumeric() && c != '-' && c != '_',
+            "_",
+        );
     let extra: String = opts
         .sbatch_options
         .iter()
