@@ -54,6 +54,45 @@ pub struct VehicleConfig {
     /// (positive left): added to every contact's `y_m`.
     #[serde(default)]
     pub lane_offset_m: f64,
+    /// Plan geometry of the lane centreline the vehicle drives along (since
+    /// protocol v5; default: straight).
+    #[serde(default, skip_serializing_if = "PathGeometry::is_straight")]
+    pub path: PathGeometry,
+}
+
+/// Plan geometry of the lane centreline a vehicle drives along.
+///
+/// The orchestrator derives it from the bridge's description: a deck with
+/// horizontal radius `R` (centre of curvature on the left) and a lane at
+/// offset `y` give a circular lane of radius `R − y`, i.e. a curvature
+/// `1/(R − y)`. The curve is taken to extend over the whole run (approach
+/// and run-out included), so the vehicle enters in steady cornering. The
+/// cross-slope (superelevation) is a property of the road surface and
+/// belongs to the vehicle partition's `[road]` table.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathGeometry {
+    /// Curvature of the lane centreline, 1/m: positive when it turns left
+    /// (centre of curvature on the left), 0 = straight.
+    #[serde(default)]
+    pub curvature_1pm: f64,
+}
+
+impl PathGeometry {
+    /// The lane of a deck with horizontal radius `radius_m` (`None` =
+    /// straight; centre on the left) at lateral offset `lane_offset_m`.
+    #[must_use]
+    pub fn of_lane(radius_m: Option<f64>, lane_offset_m: f64) -> Self {
+        Self {
+            curvature_1pm: radius_m.map_or(0.0, |r| 1.0 / (r - lane_offset_m)),
+        }
+    }
+
+    /// Whether the path is straight.
+    #[must_use]
+    pub fn is_straight(&self) -> bool {
+        self.curvature_1pm == 0.0
+    }
 }
 
 /// A named response point the bridge reports every step (`[[output.points]]`).

@@ -8,11 +8,20 @@
 //! hundred bytes for a few wheels instead of the full capacity).
 //!
 //! * vehicle → bridge: [`ContactLoads`] — where each tyre touches the deck and
-//!   how hard it pushes (N, downward positive, gravity included);
+//!   the force it exerts on the deck there, as a vector in the frame of the
+//!   lane (protocol v5): vertical (N, downward positive, gravity included),
+//!   lateral (N, horizontal, perpendicular to the lane, positive to the left)
+//!   and longitudinal (N, horizontal, along the lane, positive in the
+//!   direction of travel);
 //! * bridge → vehicle: [`DeckResponse`] — deck deflection (m, downward
 //!   positive) at each of those points and its *total* time derivative along
-//!   the path, `∂w/∂t + vₓ ∂w/∂x` (the road term `vₓ r′` is added by the vehicle,
-//!   which owns the road profile), plus the bridge's monitored responses.
+//!   the path, `∂w/∂t + vₓ ∂w/∂x + v_y ∂w/∂y` (the road term `vₓ r′` is added
+//!   by the vehicle, which owns the road profile); since v5 also the deck's
+//!   lateral displacement (m, positive left) and its total rate, and the
+//!   deck cross-section's rotation (rad, right-hand about the direction of
+//!   travel: left side up positive) at each point — a bridge that does not
+//!   model them leaves them 0 and says so in its description
+//!   ([`crate::ContactInterface`]); plus the bridge's monitored responses.
 
 /// Capacity of contact points per message (every tyre patch point of every wheel).
 pub const MAX_CONTACTS: usize = 256;
@@ -42,6 +51,10 @@ pub struct ContactPoint {
     /// Longitudinal speed of the point, m/s (used for the convective term of
     /// the total derivative).
     pub vx_mps: f64,
+    /// Lateral speed of the point across the deck, m/s, positive to the left
+    /// (the vehicle's sway and yaw; 0 for a vehicle without lateral motion):
+    /// the convective term `v_y ∂w/∂y` of the total derivative.
+    pub vy_mps: f64,
     /// Which wheel this point belongs to (index into the vehicle's wheel list).
     pub wheel_id: u32,
     /// Padding; always zero.
@@ -66,15 +79,37 @@ pub struct VehicleMonitor {
     /// Roll of the first body, rad (right-hand about the direction of travel:
     /// left side up positive); 0 if it has no roll DOF.
     pub body_roll_rad: f64,
+    /// Lateral acceleration of the first body's centre of mass, m/s²
+    /// (inertial, horizontal, positive to the left: `v²/R` in a steady left
+    /// turn). Since v5; the v5 monitors a vehicle reports are listed in
+    /// [`crate::VehicleDescription::motion_monitors`].
+    pub body_lateral_acceleration_mps2: f64,
+    /// Pitch acceleration of the first body, rad/s² (nose up positive).
+    pub body_pitch_acceleration_radps2: f64,
+    /// Roll acceleration of the first body, rad/s² (left side up positive).
+    pub body_roll_acceleration_radps2: f64,
+    /// Yaw rate of the first body, rad/s (counter-clockwise seen from above,
+    /// i.e. turning left, positive: `v/R` in a steady left turn).
+    pub body_yaw_rate_radps: f64,
+    /// Lateral offset of the first body's centre of mass from the lane
+    /// centreline, m (positive left): the driver's tracking error.
+    pub lateral_offset_m: f64,
+    /// Steer angle of the steered road wheels, rad (positive to the left).
+    pub steer_angle_rad: f64,
+    /// Specific force at the driver's seat (what a seat-pad accelerometer
+    /// measures), m/s², along the body's axes: `[x` forward, `y` left,
+    /// `z` up`]` — the input of the ISO 2631-1 ride-comfort evaluation.
+    pub seat_acceleration_mps2: [f64; 3],
 }
 
-/// Vehicle → bridge: contact points and the vertical force at each.
+/// Vehicle → bridge: contact points and the force vector the tyre exerts on
+/// the deck at each (in the lane's frame: vertical, lateral, longitudinal).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLoads {
     /// Simulation time these loads belong to, ticks.
     pub tick: u64,
-    /// Number of valid entries in `points` and `force_down_n`.
+    /// Number of valid entries in `points` and the force arrays.
     pub count: u32,
     /// Padding; always zero.
     pub reserved: u32,
@@ -82,6 +117,19 @@ pub struct ContactLoads {
     pub points: [ContactPoint; MAX_CONTACTS],
     /// Vertical contact force at each point, N, downward positive, gravity included.
     pub force_down_n: [f64; MAX_CONTACTS],
+    /// Lateral force on the deck at each point, N: horizontal, perpendicular
+    /// to the lane, positive to the left (in a left turn the tyres push the
+    /// deck to the right: negative). 0 for a vehicle without lateral
+    /// dynamics ([`crate::VehicleDescription::contact_interface`]).
+    pub force_lateral_n: [f64; MAX_CONTACTS],
+    /// Longitudinal force on the deck at each point, N: horizontal, along
+    /// the lane, positive in the direction of travel (a driven tyre pushes
+    /// the deck backwards: negative; rolling resistance drags it forwards).
+    pub force_longitudinal_n: [f64; MAX_CONTACTS],
+    /// Slip angle of the tyre each point belongs to, rad (the angle of the
+    /// tyre's velocity relative to the deck from its heading, positive when
+    /// the tyre moves to the left of where it points). For observers.
+    pub slip_angle_rad: [f64; MAX_CONTACTS],
     /// Vehicle-side outputs for observers.
     pub monitor: VehicleMonitor,
 }
@@ -94,6 +142,9 @@ impl Default for ContactLoads {
             reserved: 0,
             points: [ContactPoint::default(); MAX_CONTACTS],
             force_down_n: [0.0; MAX_CONTACTS],
+            force_lateral_n: [0.0; MAX_CONTACTS],
+            force_longitudinal_n: [0.0; MAX_CONTACTS],
+            slip_angle_rad: [0.0; MAX_CONTACTS],
             monitor: VehicleMonitor::default(),
         }
     }
@@ -107,6 +158,9 @@ impl InterfaceData for ContactLoads {
         self.reserved = 0;
         self.points[..n].copy_from_slice(&src.points[..n]);
         self.force_down_n[..n].copy_from_slice(&src.force_down_n[..n]);
+        self.force_lateral_n[..n].copy_from_slice(&src.force_lateral_n[..n]);
+        self.force_longitudinal_n[..n].copy_from_slice(&src.force_longitudinal_n[..n]);
+        self.slip_angle_rad[..n].copy_from_slice(&src.slip_angle_rad[..n]);
         self.monitor = src.monitor;
     }
 }
@@ -128,6 +182,18 @@ impl ContactLoads {
     #[must_use]
     pub fn total_force_n(&self) -> f64 {
         self.forces().iter().sum()
+    }
+
+    /// The valid lateral forces on the deck, N (positive left).
+    #[must_use]
+    pub fn lateral_forces(&self) -> &[f64] {
+        &self.force_lateral_n[..self.count as usize]
+    }
+
+    /// The valid longitudinal forces on the deck, N (positive forward).
+    #[must_use]
+    pub fn longitudinal_forces(&self) -> &[f64] {
+        &self.force_longitudinal_n[..self.count as usize]
     }
 }
 
@@ -163,6 +229,19 @@ pub struct DeckResponse {
     /// The value of each named output point, in the configuration's order
     /// (units and signs in the bridge's description).
     pub point_value: [f64; MAX_POINTS],
+    /// Lateral displacement of the deck surface at each contact point, m,
+    /// positive to the left (perpendicular to the lane, horizontal). Since
+    /// v5; 0 from a bridge that does not answer it
+    /// ([`crate::ContactInterface::lateral_motion`]).
+    pub lateral_deflection_m: [f64; MAX_CONTACTS],
+    /// Total time derivative of `lateral_deflection_m` along the contact
+    /// path, m/s, positive to the left.
+    pub lateral_deflection_rate_mps: [f64; MAX_CONTACTS],
+    /// Rotation of the deck cross-section at each contact point, rad,
+    /// right-hand about the direction of travel (left side up positive);
+    /// 0 from a bridge that does not answer it
+    /// ([`crate::ContactInterface::rotation`]).
+    pub rotation_rad: [f64; MAX_CONTACTS],
 }
 
 impl Default for DeckResponse {
@@ -180,6 +259,9 @@ impl Default for DeckResponse {
             point_count: 0,
             reaction_n: [0.0; MAX_MONITORS],
             point_value: [0.0; MAX_POINTS],
+            lateral_deflection_m: [0.0; MAX_CONTACTS],
+            lateral_deflection_rate_mps: [0.0; MAX_CONTACTS],
+            rotation_rad: [0.0; MAX_CONTACTS],
         }
     }
 }
@@ -202,6 +284,10 @@ impl InterfaceData for DeckResponse {
         let p = (src.point_count as usize).min(MAX_POINTS);
         self.point_count = src.point_count;
         self.point_value[..p].copy_from_slice(&src.point_value[..p]);
+        self.lateral_deflection_m[..n].copy_from_slice(&src.lateral_deflection_m[..n]);
+        self.lateral_deflection_rate_mps[..n]
+            .copy_from_slice(&src.lateral_deflection_rate_mps[..n]);
+        self.rotation_rad[..n].copy_from_slice(&src.rotation_rad[..n]);
     }
 }
 
@@ -227,11 +313,11 @@ mod tests {
     fn layout_is_plain_and_stable() {
         // The shared-memory handshake compares these sizes; a change here is a
         // protocol change and must bump the protocol version.
-        assert_eq!(std::mem::size_of::<ContactPoint>(), 32);
-        assert_eq!(std::mem::size_of::<VehicleMonitor>(), 40);
+        assert_eq!(std::mem::size_of::<ContactPoint>(), 40);
+        assert_eq!(std::mem::size_of::<VehicleMonitor>(), 40 + 9 * 8);
         assert_eq!(
             std::mem::size_of::<ContactLoads>(),
-            16 + MAX_CONTACTS * 32 + MAX_CONTACTS * 8 + 40
+            16 + MAX_CONTACTS * 40 + 4 * MAX_CONTACTS * 8 + 40 + 9 * 8
         );
         assert_eq!(
             std::mem::size_of::<DeckResponse>(),
@@ -240,6 +326,7 @@ mod tests {
                 + 8
                 + MAX_MONITORS * 8
                 + MAX_POINTS * 8
+                + 3 * MAX_CONTACTS * 8
         );
     }
 

@@ -37,14 +37,14 @@ pub mod slave;
 pub mod time;
 pub mod validation;
 
-pub use config::{BridgeConfig, OutputPoint, Tables, VehicleConfig, GRAVITY_MPS2};
+pub use config::{BridgeConfig, OutputPoint, PathGeometry, Tables, VehicleConfig, GRAVITY_MPS2};
 pub use data::{
     ContactLoads, ContactPoint, DeckResponse, InterfaceData, VehicleMonitor, MAX_CONTACTS,
     MAX_MONITORS, MAX_POINTS,
 };
 pub use slave::{
-    BridgeDescription, BridgeSlave, BuildFailure, Checkpoint, CoSimSlave, ContactLayout, Lifecycle,
-    PointDescription, SlaveError, SlaveState, StepOutcome, VehicleDescription, VehicleMode,
+    BridgeDescription, BridgeSlave, BuildFailure, Checkpoint, CoSimSlave, ContactInterface,
+    ContactLayout, LateralLimits, Lifecycle, PointDescription, SlaveError, SlaveState, StepOutcome, VehicleDescription, VehicleMode,
     VehicleSlave,
 };
 pub use time::Ticks;

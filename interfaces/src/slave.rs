@@ -156,8 +156,57 @@ pub struct ContactLayout {
     pub offset_x_m: f64,
     /// Lateral offset, m (positive to the left; the lane offset included).
     pub y_m: f64,
-    /// Static contact force (weight share) of this point, N, downward positive.
+    /// Static contact force (weight share) of this point, N, downward
+    /// positive: the crawl-speed state on the configured path (on a
+    /// cross-slope the downhill wheels carry more).
     pub static_load_n: f64,
+    /// Static lateral force on the deck at this point, N, positive left (the
+    /// crawl-speed state: nonzero only on a cross-slope). Since v5.
+    #[serde(default)]
+    pub static_lateral_load_n: f64,
+    /// Static longitudinal force on the deck at this point, N, positive in
+    /// the direction of travel (rolling resistance and the drive that
+    /// balances it at crawl speed). Since v5.
+    #[serde(default)]
+    pub static_longitudinal_load_n: f64,
+}
+
+/// Which components of the contact vectors a partition models (protocol
+/// v5). The vertical force and the vertical deck motion are always part of
+/// the contract; a `false` component is 0 in the messages.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ContactInterface {
+    /// Lateral contact forces: the vehicle computes them / the bridge
+    /// applies them at deck level.
+    #[serde(default)]
+    pub lateral_force: bool,
+    /// Longitudinal contact forces: computed / applied.
+    #[serde(default)]
+    pub longitudinal_force: bool,
+    /// The deck's lateral displacement and rate at the contacts: the bridge
+    /// answers them / the vehicle uses them (tyre slip relative to the deck).
+    #[serde(default)]
+    pub lateral_motion: bool,
+    /// The deck cross-section rotation at the contacts: answered / used (the
+    /// tilt of the contact forces).
+    #[serde(default)]
+    pub rotation: bool,
+}
+
+/// The steady-turn limits of a vehicle: the horizontal centripetal
+/// acceleration `v²/R` (positive for a left turn) between which it can hold
+/// a steady circular turn on the configured road (friction, cross-slope).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LateralLimits {
+    /// Tyre–road friction coefficient μ used.
+    pub friction: f64,
+    /// Cross-slope of the road surface used, % (positive: falling to the left).
+    pub cross_slope_pct: f64,
+    /// `[right-turn limit (≤ 0), left-turn limit (≥ 0)]`, m/s².
+    pub lateral_acceleration_mps2: [f64; 2],
+    /// What happens beyond each limit, e.g. `slides: axle 3 reaches μ F_z`
+    /// or `rolls over: the left wheel of axle 2 lifts off`.
+    pub reason: [String; 2],
 }
 
 /// One natural mode of a vehicle on a rigid road.
@@ -211,6 +260,25 @@ pub struct VehicleDescription {
     /// (not zero) and are not written.
     #[serde(default)]
     pub monitors: Vec<String>,
+    /// The v5 monitors the vehicle reports in [`crate::VehicleMonitor`]: any
+    /// of `body_lateral_acceleration`, `body_pitch_acceleration`,
+    /// `body_roll_acceleration`, `body_yaw_rate`, `lateral_offset`,
+    /// `steer_angle`, `seat_acceleration_x`, `seat_acceleration_y`,
+    /// `seat_acceleration_z`. Absent ones are not written.
+    #[serde(default)]
+    pub motion_monitors: Vec<String>,
+    /// Which contact components the vehicle computes (forces) and uses (deck
+    /// motion). Default: vertical only.
+    #[serde(default)]
+    pub contact_interface: ContactInterface,
+    /// Names of the lateral degrees of freedom (sway, yaw; units in the
+    /// name), after `dof_names`; empty for a vehicle without lateral dynamics.
+    #[serde(default)]
+    pub lateral_dof_names: Vec<String>,
+    /// Steady-turn limits (sliding, wheel lift-off), if the vehicle has
+    /// lateral dynamics: the orchestrator refuses a lane it cannot follow.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lateral_limits: Option<LateralLimits>,
     /// The partition's tables as it understood them (defaults filled in), for
     /// the record of the run.
     #[serde(default, skip_serializing_if = "Tables::is_empty")]

@@ -18,12 +18,14 @@
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`codes`] — design-code impact factors (JTG D60, AASHTO, CSA S6);
+//! * [`comfort`] — ride comfort at the driver's seat per ISO 2631-1;
 //! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports;
 //! * [`cli`] — the command line.
 
 pub mod bench;
 pub mod cli;
 pub mod codes;
+pub mod comfort;
 pub mod coupling;
 pub mod monolithic;
 pub mod observer;

@@ -87,6 +87,10 @@ pub struct StepRecord {
     pub body_pitch_rad: f64,
     /// First body roll, rad (left side up positive; 3-D trucks).
     pub body_roll_rad: f64,
+    /// Specific force at the driver's seat, m/s², body axes `[x, y, z]` (the
+    /// ISO 2631-1 input; components the vehicle does not report are 0).
+    #[serde(skip)]
+    pub seat_acceleration_mps2: [f64; 3],
     /// Coupling iterations of this step.
     pub iterations: usize,
     /// Final coupling residual of this step.

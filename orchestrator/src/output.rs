@@ -101,6 +101,10 @@ pub struct Summary {
     pub airborne_fraction: Vec<f64>,
     /// Smallest contact force of any point, N (≥ 0 with separation).
     pub min_contact_force_n: f64,
+    /// Ride comfort at the driver's seat per ISO 2631-1 (vehicles with a
+    /// body: the seat accelerations they report, over the whole run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ride_comfort: Option<crate::comfort::RideComfort>,
     /// Bridge description (frequencies, Hz).
     pub bridge: BridgeSummary,
     /// Vehicle description.
@@ -140,11 +144,37 @@ impl Summary {
             coupling: c.outcome.coupling.clone(),
             airborne_fraction: c.outcome.airborne_fraction(),
             min_contact_force_n: c.outcome.min_contact_force_n,
+            ride_comfort: ride_comfort(records, &vehicle.motion_monitors, c.plan.step.as_seconds()),
             bridge: BridgeSummary::from(&c.outcome.bridge),
             vehicle,
             scenario: s.record(),
         }
     }
+}
+
+/// ISO 2631-1 ride comfort of the seat accelerations in `records` (the axes
+/// among `seat_acceleration_{x,y,z}` the vehicle reports), sampled every
+/// `dt` s; `None` if it reports none.
+#[must_use]
+pub fn ride_comfort(
+    records: &[StepRecord],
+    motion_monitors: &[String],
+    dt: f64,
+) -> Option<crate::comfort::RideComfort> {
+    let axes: Vec<(&str, Vec<f64>)> = ["x", "y", "z"]
+        .into_iter()
+        .enumerate()
+        .filter(|(_, a)| {
+            motion_monitors
+                .iter()
+                .any(|m| *m == format!("seat_acceleration_{a}"))
+        })
+        .map(|(k, a)| (a, records.iter().map(|r| r.seat_acceleration_mps2[k]).collect()))
+        .collect();
+    if axes.is_empty() {
+        return None;
+    }
+    crate::comfort::ride_comfort(&axes, dt)
 }
 
 /// Writes `history.csv`, `summary.json` and, with `diagnostics`,

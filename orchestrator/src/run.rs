@@ -66,6 +66,7 @@ impl RunPlan {
                 gravity_mps2: GRAVITY_MPS2,
                 path_m: [start - wheelbase - 0.5, start + travelled + 0.5],
                 lane_offset_m: s.run.lane_offset_m,
+                path: interfaces::PathGeometry::default(),
             },
             bridge: BridgeConfig {
                 tables: s.bridge_tables.clone(),
@@ -353,6 +354,7 @@ fn record(
         body_acceleration_mps2: loads.monitor.body_acceleration_mps2,
         body_pitch_rad: loads.monitor.body_pitch_rad,
         body_roll_rad: loads.monitor.body_roll_rad,
+        seat_acceleration_mps2: loads.monitor.seat_acceleration_mps2,
         iterations,
         residual,
     }

@@ -281,6 +281,7 @@ impl Scenario {
             gravity_mps2: GRAVITY_MPS2,
             path_m: [0.0, 0.0],
             lane_offset_m: run.lane_offset_m,
+            path: interfaces::PathGeometry::default(),
         };
         let bridge_config = BridgeConfig {
             tables: bridge_tables.clone(),

@@ -16,6 +16,11 @@
 //! * [`setup`] — the tables parsed and validated; [`describe`];
 //! * [`model`] — linear vehicles assembled from parameters: moving force,
 //!   sprung mass, quarter car, planar and 3-D trucks;
+//! * [`lateral`] — the 3-D trucks' lateral dynamics on a (curved) lane:
+//!   sway and yaw per body, Fiala tyres, the preview driver, the
+//!   constant-speed drive and the load transfer into the vertical model;
+//! * [`turn`] — steady turns (entry state, the crawl-speed state of the
+//!   static reference, sliding and roll-over limits, driver stability);
 //! * [`slave`] — [`BuiltinVehicle`], the slave (Newmark average acceleration,
 //!   the same family as the bridge);
 //! * [`fmu`] — FMI 3.0: vbi vehicles exported as FMUs, third-party FMUs hosted
@@ -25,11 +30,13 @@
 pub mod any;
 pub mod contact;
 pub mod fmu;
+pub mod lateral;
 pub mod model;
 pub mod params;
 pub mod road;
 pub mod setup;
 pub mod slave;
+pub mod turn;
 
 pub use any::Vehicle;
 pub use fmu::FmuVehicle;

@@ -8,9 +8,10 @@
 //! surface elevation (road profile minus downward deck deflection).
 
 use crate::contact::ContactParams;
+use crate::lateral::LateralModel;
 use crate::params::{
-    HingeSpec, MovingForceParams, PlanarTruckParams, QuarterCarParams, SprungMassParams,
-    Truck3dParams, VehicleModel,
+    HingeSpec, MovingForceParams, PlanarTruckParams, QuarterCarParams, SeatSpec,
+    SprungMassParams, Truck3dParams, VehicleModel,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -56,6 +57,39 @@ pub struct LinearVehicle {
     pub body: Option<(usize, Option<usize>)>,
     /// Total mass, kg.
     pub total_mass_kg: f64,
+    /// Lateral dynamics (3-D trucks with their lateral parameters).
+    pub lateral: Option<LateralModel>,
+    /// 3-D trucks: full vertical coordinates (z, θ, φ per body, then one per
+    /// wheel) × the reduced DOFs.
+    pub vertical_t: Option<DMatrix<f64>>,
+    /// The driver's seat (the ride-comfort point), if the model has a body.
+    pub seat: Option<Seat>,
+}
+
+/// The driver's seat on a body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Seat {
+    /// Vertical acceleration of the seat per DOF acceleration: `a_z = row · z̈`.
+    pub row_z: DVector<f64>,
+    /// 3-D trucks with lateral dynamics: the body, its pitch and roll DOFs
+    /// (reduced), the seat's position from the body's centre (x, height above
+    /// the body's centre of mass).
+    pub frame: Option<SeatFrame>,
+}
+
+/// Where a 3-D truck's seat is, for its horizontal accelerations.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeatFrame {
+    /// Body index.
+    pub body: usize,
+    /// Reduced pitch and roll DOFs of the body.
+    pub pitch_dof: usize,
+    /// Reduced roll DOF.
+    pub roll_dof: usize,
+    /// Longitudinal position from the body's centre, m.
+    pub x: f64,
+    /// Height above the body's centre of mass, m.
+    pub above_cg: f64,
 }
 
 impl LinearVehicle {
@@ -78,6 +112,39 @@ impl LinearVehicle {
         m
     }
 
+    /// The v5 monitors this model reports (see
+    /// [`interfaces::VehicleDescription::motion_monitors`]): the first body's
+    /// pitch and roll accelerations where it has them, the seat's vertical
+    /// acceleration for every model with a body, and with lateral dynamics
+    /// the lateral acceleration, yaw rate, tracking offset, steer angle and
+    /// the seat's horizontal accelerations.
+    #[must_use]
+    pub fn motion_monitors(&self) -> Vec<String> {
+        let mut m = Vec::new();
+        if let Some((_, pitch)) = self.body {
+            if self.lateral.is_some() {
+                m.push("body_lateral_acceleration");
+            }
+            if pitch.is_some() {
+                m.push("body_pitch_acceleration");
+            }
+            if self.body_roll_dof().is_some() {
+                m.push("body_roll_acceleration");
+            }
+            if self.lateral.is_some() {
+                m.extend([
+                    "body_yaw_rate",
+                    "lateral_offset",
+                    "steer_angle",
+                    "seat_acceleration_x",
+                    "seat_acceleration_y",
+                ]);
+            }
+            m.push("seat_acceleration_z");
+        }
+        m.into_iter().map(str::to_owned).collect()
+    }
+
     /// The first body's roll DOF, if the model has one (3-D trucks).
     #[must_use]
     pub fn body_roll_dof(&self) -> Option<usize> {
@@ -95,6 +162,18 @@ impl LinearVehicle {
     /// tyre's total spring–damper and static load are unchanged.
     #[must_use]
     pub fn with_contact(model: &VehicleModel, gravity: f64, contact: &ContactParams) -> Self {
+        Self::assemble(model, gravity, contact, &SeatSpec::default())
+    }
+
+    /// [`LinearVehicle::with_contact`] with the driver's seat `seat` (used by
+    /// 3-D trucks; the other models' seat is their first body's centre).
+    #[must_use]
+    pub fn assemble(
+        model: &VehicleModel,
+        gravity: f64,
+        contact: &ContactParams,
+        seat: &SeatSpec,
+    ) -> Self {
         let mut v = match model {
             VehicleModel::MovingForce(p) => moving_force(p, gravity),
             VehicleModel::SprungMass(p) => sprung_mass(p),
@@ -107,8 +186,16 @@ impl LinearVehicle {
             other => truck_3d(
                 &other.truck_3d().expect("3-D models have a description"),
                 other.name(),
+                seat,
             ),
         };
+        if v.seat.is_none() {
+            if let Some((b, _)) = v.body {
+                let mut row = DVector::zeros(v.dofs());
+                row[b] = 1.0;
+                v.seat = Some(Seat { row_z: row, frame: None });
+            }
+        }
         for (i, w) in v.wheels.iter_mut().enumerate() {
             w.tyre = i;
         }
@@ -301,6 +388,9 @@ fn moving_force(p: &MovingForceParams, gravity: f64) -> LinearVehicle {
         wheels,
         body: None,
         total_mass_kg: p.axle_loads.iter().sum::<f64>() / gravity,
+        lateral: None,
+        vertical_t: None,
+        seat: None,
     }
 }
 
@@ -324,6 +414,9 @@ fn sprung_mass(p: &SprungMassParams) -> LinearVehicle {
         }],
         body: Some((0, None)),
         total_mass_kg: p.mass,
+        lateral: None,
+        vertical_t: None,
+        seat: None,
     }
 }
 
@@ -372,6 +465,9 @@ fn quarter_car(p: &QuarterCarParams) -> LinearVehicle {
         }],
         body: Some((0, None)),
         total_mass_kg: p.sprung_mass + p.unsprung_mass,
+        lateral: None,
+        vertical_t: None,
+        seat: None,
     }
 }
 
@@ -419,6 +515,9 @@ fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
         wheels,
         body: Some((0, Some(1))),
         total_mass_kg: p.body_mass + p.unsprung_masses.iter().sum::<f64>(),
+        lateral: None,
+        vertical_t: None,
+        seat: None,
     }
 }
 
@@ -429,7 +528,7 @@ fn planar_truck(p: &PlanarTruckParams) -> LinearVehicle {
 /// moves `z + x θ + y φ`. A hinge ties the rear body's bounce,
 /// `z_r = z_f + x_f θ_f − x_r θ_r`, so the reduced coordinates are `q_full = T q`
 /// and `M = Tᵀ M_full T` (likewise K, C); gravity follows as `−g M r`.
-fn truck_3d(p: &Truck3dParams, name: &'static str) -> LinearVehicle {
+fn truck_3d(p: &Truck3dParams, name: &'static str, seat: &SeatSpec) -> LinearVehicle {
     let nb = p.bodies.len();
     let nw = 2 * p.axles.len();
     let nfull = 3 * nb + nw;
@@ -525,6 +624,23 @@ fn truck_3d(p: &Truck3dParams, name: &'static str) -> LinearVehicle {
     );
     let total = p.bodies.iter().map(|b| b.mass).sum::<f64>()
         + p.axles.iter().map(|a| 2.0 * a.unsprung_mass).sum::<f64>();
+    let lateral = LateralModel::new(p);
+    // The seat: default 0.3 m behind the first axle on body 0.
+    let sb = seat.body.min(nb - 1);
+    let sx = seat.x_m.unwrap_or(if sb == p.axles[0].body {
+        p.axles[0].x - 0.3
+    } else {
+        0.0
+    });
+    let row_z = (t.row(3 * sb) + t.row(3 * sb + 1) * sx + t.row(3 * sb + 2) * seat.y_m)
+        .transpose();
+    let frame = lateral.as_ref().map(|l| SeatFrame {
+        body: sb,
+        pitch_dof: red_of_full[3 * sb + 1],
+        roll_dof: red_of_full[3 * sb + 2],
+        x: sx,
+        above_cg: seat.height_m - l.bodies[sb].cg_height,
+    });
     LinearVehicle {
         name,
         dof_names: names,
@@ -535,6 +651,9 @@ fn truck_3d(p: &Truck3dParams, name: &'static str) -> LinearVehicle {
         wheels,
         body: Some((0, Some(1))),
         total_mass_kg: total,
+        lateral,
+        vertical_t: Some(t),
+        seat: Some(Seat { row_z, frame }),
     }
 }
 

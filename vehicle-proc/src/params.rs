@@ -130,6 +130,16 @@ pub struct BodySpec {
     pub pitch_inertia: f64,
     /// Roll inertia about the centre of mass, kg·m².
     pub roll_inertia: f64,
+    /// Yaw inertia about the centre of mass, kg·m² (lateral dynamics;
+    /// default: the pitch inertia — exact for a box as wide as it is high,
+    /// `m(L² + B²)/12` against `m(L² + H²)/12`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_inertia: Option<f64>,
+    /// Height of the centre of mass above the road, m (lateral dynamics: sets
+    /// the load transfer in turns; with `axles[].cornering_stiffness` it
+    /// switches the lateral model on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cg_height_m: Option<f64>,
 }
 
 /// An axle of a `truck-3d`: a left and a right wheel, values per wheel.
@@ -152,7 +162,34 @@ pub struct AxleSpec {
     pub tyre_stiffness: f64,
     /// Tyre damping per wheel, N·s/m.
     pub tyre_damping: f64,
+    /// Cornering stiffness per wheel, N/rad: `dF_y/dα` at zero slip (lateral
+    /// dynamics; the Fiala tyre saturates at μ F_z).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cornering_stiffness: Option<f64>,
+    /// Steer ratio: road-wheel angle per unit of the driver's steer angle
+    /// (default 1 on the first axle, 0 elsewhere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steer: Option<f64>,
+    /// Driven axle (constant-speed drive; default: the axles of the first
+    /// body behind its first axle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub driven: Option<bool>,
+    /// Roll-centre height above the road, m: where the suspension passes
+    /// the lateral forces to the body (default 0.7 m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_centre_height_m: Option<f64>,
+    /// Height of the unsprung masses (wheel centre) above the road, m
+    /// (default 0.5 m, the loaded radius of a 22.5-inch truck tyre).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel_centre_height_m: Option<f64>,
 }
+
+/// Default roll-centre height, m.
+pub const DEFAULT_ROLL_CENTRE_HEIGHT_M: f64 = 0.7;
+/// Default wheel-centre height, m.
+pub const DEFAULT_WHEEL_CENTRE_HEIGHT_M: f64 = 0.5;
+/// Default hinge (fifth-wheel) height, m.
+pub const DEFAULT_HINGE_HEIGHT_M: f64 = 1.2;
 
 /// A vertical hinge (fifth wheel): point `front_x` of body `front_body` and
 /// point `rear_x` of body `rear_body` move together vertically; the rear
@@ -168,6 +205,12 @@ pub struct HingeSpec {
     pub rear_body: usize,
     /// Hinge position from its centre, m (+ forward).
     pub rear_x: f64,
+    /// Height of the hinge (fifth-wheel coupling) above the road, m: where
+    /// the lateral coupling force acts (lateral dynamics; default 1.2 m). The
+    /// hinge ties the bodies' lateral motion at this point; their yaw stays
+    /// free (articulation).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub height_m: Option<f64>,
 }
 
 /// `truck-3d`: rigid bodies with bounce, pitch and roll, optional hinges,
@@ -193,6 +236,19 @@ impl Truck3dParams {
     /// 7 800 vs 1 250 kg·m²; trailer ≈ 12 m × 2.4 m: 3.1e5 vs 1.3e4 kg·m²), and
     /// only this assignment gives roll and pitch body frequencies in the usual
     /// 1–3 Hz range (see `vbi vehicle info`).
+    ///
+    /// Lateral parameters (assumed; the published set is vertical only), by
+    /// the rules shared with the other presets — cornering stiffness per
+    /// wheel `C = c F_z,static` with `c = 5.0 rad⁻¹` (0.087 /deg) on the steer
+    /// axle and `6.3 rad⁻¹` (0.11 /deg) on the dual-tyred axles (the middle of
+    /// the 0.08–0.15 /deg of heavy-truck tyres; duals at half load per tyre
+    /// lose less to load sensitivity, which makes the tractor understeer);
+    /// roll centres 0.6 m (steer, leaf springs) and 0.75 m (drive and trailer
+    /// axles, spring seats); wheel centres 0.5 m; yaw inertia = pitch inertia
+    /// (a body as wide as high): tractor centre of mass 1.0 m above the road
+    /// (cab-over tractor, sprung only), laden van trailer 1.8 m, fifth wheel
+    /// 1.2 m; the drive axle (2) is driven. Static wheel loads 17.8 / 71.1 /
+    /// 71.2 kN give `C` = 8.9e4 / 4.48e5 / 4.49e5 N/rad.
     #[must_use]
     pub fn hs20_44() -> Self {
         let axle = |body, x, m, ks, cs, kt| AxleSpec {
@@ -204,6 +260,11 @@ impl Truck3dParams {
             suspension_damping: cs,
             tyre_stiffness: kt,
             tyre_damping: 2000.0,
+            cornering_stiffness: None,
+            steer: None,
+            driven: None,
+            roll_centre_height_m: None,
+            wheel_centre_height_m: None,
         };
         Self {
             bodies: vec![
@@ -212,12 +273,16 @@ impl Truck3dParams {
                     mass: 2612.0,
                     pitch_inertia: 8544.0,
                     roll_inertia: 2022.0,
+                    yaw_inertia: None,
+                    cg_height_m: None,
                 },
                 BodySpec {
                     name: "trailer".into(),
                     mass: 26113.0,
                     pitch_inertia: 181_216.0,
                     roll_inertia: 33153.0,
+                    yaw_inertia: None,
+                    cg_height_m: None,
                 },
             ],
             axles: vec![
@@ -230,8 +295,39 @@ impl Truck3dParams {
                 front_x: -2.215,
                 rear_body: 1,
                 rear_x: 2.338,
+                height_m: None,
             }],
         }
+        .with_lateral(
+            &[(1.0, 8544.0), (1.8, 181_216.0)],
+            &[(8.9e4, 0.6, false), (4.48e5, 0.75, true), (4.49e5, 0.75, false)],
+            1.2,
+        )
+    }
+
+    /// The preset's lateral parameters: per body `(cg_height_m,
+    /// yaw_inertia)`, per axle `(cornering_stiffness, roll_centre_height_m,
+    /// driven)`, and the hinges' height. Steer: the first axle; wheel centres
+    /// 0.5 m above the road.
+    fn with_lateral(
+        mut self,
+        bodies: &[(f64, f64)],
+        axles: &[(f64, f64, bool)],
+        hinge_height_m: f64,
+    ) -> Self {
+        for (b, &(h, j)) in self.bodies.iter_mut().zip(bodies) {
+            b.cg_height_m = Some(h);
+            b.yaw_inertia = Some(j);
+        }
+        for (a, &(c, rc, driven)) in self.axles.iter_mut().zip(axles) {
+            a.cornering_stiffness = Some(c);
+            a.roll_centre_height_m = Some(rc);
+            a.driven = Some(driven);
+        }
+        for h in &mut self.hinges {
+            h.height_m = Some(hinge_height_m);
+        }
+        self
     }
 
     /// Longitudinal position of each body's centre relative to body 0's, m.
@@ -320,6 +416,77 @@ impl Truck3dParams {
             );
             c.non_negative(&format!("axles[{i}].tyre_damping"), a.tyre_damping, "N·s/m");
         }
+        self.check_lateral(c);
+    }
+
+    /// Whether the description carries the lateral parameters (every body's
+    /// `cg_height_m` and every axle's `cornering_stiffness`).
+    #[must_use]
+    pub fn has_lateral(&self) -> bool {
+        self.bodies.iter().all(|b| b.cg_height_m.is_some())
+            && self.axles.iter().all(|a| a.cornering_stiffness.is_some())
+    }
+
+    fn any_lateral_key(&self) -> bool {
+        self.bodies
+            .iter()
+            .any(|b| b.cg_height_m.is_some() || b.yaw_inertia.is_some())
+            || self.axles.iter().any(|a| {
+                a.cornering_stiffness.is_some()
+                    || a.steer.is_some()
+                    || a.driven.is_some()
+                    || a.roll_centre_height_m.is_some()
+                    || a.wheel_centre_height_m.is_some()
+            })
+            || self.hinges.iter().any(|h| h.height_m.is_some())
+    }
+
+    fn check_lateral(&self, c: &mut Checker) {
+        if !self.any_lateral_key() {
+            return;
+        }
+        let why = "the lateral model needs every body's cg_height_m and every axle's cornering_stiffness";
+        for (i, b) in self.bodies.iter().enumerate() {
+            match b.cg_height_m {
+                Some(h) => c.range(&format!("bodies[{i}].cg_height_m"), h, 0.1, 6.0, false, "m above the road"),
+                None => c.fail(&format!("bodies[{i}].cg_height_m"), "missing".into(), why.into()),
+            }
+            if let Some(j) = b.yaw_inertia {
+                c.positive(&format!("bodies[{i}].yaw_inertia"), j, "kg·m²");
+            }
+        }
+        for (i, a) in self.axles.iter().enumerate() {
+            match a.cornering_stiffness {
+                Some(k) => c.range(&format!("axles[{i}].cornering_stiffness"), k, 1.0e3, 1.0e8, false, "N/rad per wheel"),
+                None => c.fail(&format!("axles[{i}].cornering_stiffness"), "missing".into(), why.into()),
+            }
+            if !(a.half_track > 0.0) {
+                c.fail(
+                    &format!("axles[{i}].half_track"),
+                    interfaces::validation::number(a.half_track),
+                    "must be > 0 (m) for the lateral model (the load transfer acts across the track)".into(),
+                );
+            }
+            if let Some(r) = a.steer {
+                c.range(&format!("axles[{i}].steer"), r, -2.0, 2.0, false, "road-wheel angle per steer angle");
+            }
+            let hu = a.wheel_centre_height_m.unwrap_or(DEFAULT_WHEEL_CENTRE_HEIGHT_M);
+            if let Some(h) = a.wheel_centre_height_m {
+                c.range(&format!("axles[{i}].wheel_centre_height_m"), h, 0.1, 2.0, false, "m above the road");
+            }
+            if let Some(h) = a.roll_centre_height_m {
+                c.range(&format!("axles[{i}].roll_centre_height_m"), h, 0.0, 4.0, false, "m above the road");
+            }
+            let _ = hu;
+        }
+        for (i, h) in self.hinges.iter().enumerate() {
+            if let Some(z) = h.height_m {
+                c.range(&format!("hinges[{i}].height_m"), z, 0.0, 4.0, false, "m above the road");
+            }
+        }
+        if self.axles.iter().enumerate().all(|(i, a)| a.steer.unwrap_or(if i == 0 { 1.0 } else { 0.0 }) == 0.0) {
+            c.fail("axles[0].steer", "0".into(), "at least one axle must steer".into());
+        }
     }
 }
 
@@ -332,6 +499,12 @@ impl Truck3dParams {
     /// per wheel suspension 0.3 / 1.0 MN/m and 5 / 10 kN·s/m, tyres 0.85 / 1.75
     /// MN/m and 1.5 kN·s/m; pitch 1.6e5 kg·m², roll ≈ m (B² + H²)/12 with
     /// B = 2.5 m, H = 2 m: 2.6e4 kg·m².
+    ///
+    /// Lateral (assumed, the rules of [`Truck3dParams::hs20_44`]): laden body
+    /// centre of mass 1.6 m above the road; yaw inertia `I_pitch + I_roll −
+    /// m H²/6` = 1.65e5 kg·m² (the same box); static wheel loads 42.6 / 69.9 /
+    /// 54.2 kN give `C` = 2.13e5 / 4.40e5 / 3.42e5 N/rad; the tandem (axles
+    /// 2, 3) is driven (6×4).
     #[must_use]
     pub fn three_axle_34t() -> Self {
         let axle = single_body_axle;
@@ -341,6 +514,8 @@ impl Truck3dParams {
                 mass: 30800.0,
                 pitch_inertia: 1.6e5,
                 roll_inertia: 2.6e4,
+                yaw_inertia: None,
+                cg_height_m: None,
             }],
             axles: vec![
                 axle(3.5, 400.0, 3.0e5, 5.0e3, 8.5e5),
@@ -349,6 +524,11 @@ impl Truck3dParams {
             ],
             hinges: Vec::new(),
         }
+        .with_lateral(
+            &[(1.6, 1.65e5)],
+            &[(2.13e5, 0.6, false), (4.40e5, 0.75, true), (3.42e5, 0.75, true)],
+            0.0,
+        )
     }
 
     /// A 20 t two-axle truck (as in the curved composite bridge study), assumed:
@@ -357,6 +537,10 @@ impl Truck3dParams {
     /// front / rear wheel, per wheel suspension 0.3 / 0.9 MN/m and 5 / 10 kN·s/m,
     /// tyres 0.9 / 1.8 MN/m and 1.5 kN·s/m, track 1.8 m, pitch 9e4 and roll
     /// 1.5e4 kg·m².
+    ///
+    /// Lateral (assumed, the rules of [`Truck3dParams::hs20_44`]): body centre
+    /// of mass 1.5 m; yaw inertia = pitch inertia; static wheel loads 30.2 /
+    /// 67.9 kN give `C` = 1.51e5 / 4.28e5 N/rad; the rear axle is driven.
     #[must_use]
     pub fn two_axle_20t() -> Self {
         let axle = single_body_axle;
@@ -366,6 +550,8 @@ impl Truck3dParams {
                 mass: 18500.0,
                 pitch_inertia: 9.0e4,
                 roll_inertia: 1.5e4,
+                yaw_inertia: None,
+                cg_height_m: None,
             }],
             axles: vec![
                 axle(2.8, 300.0, 3.0e5, 5.0e3, 9.0e5),
@@ -373,6 +559,7 @@ impl Truck3dParams {
             ],
             hinges: Vec::new(),
         }
+        .with_lateral(&[(1.5, 9.0e4)], &[(1.51e5, 0.6, false), (4.28e5, 0.75, true)], 0.0)
     }
 }
 
@@ -387,6 +574,160 @@ fn single_body_axle(x: f64, m: f64, ks: f64, cs: f64, kt: f64) -> AxleSpec {
         suspension_damping: cs,
         tyre_stiffness: kt,
         tyre_damping: 1500.0,
+        cornering_stiffness: None,
+        steer: None,
+        driven: None,
+        roll_centre_height_m: None,
+        wheel_centre_height_m: None,
+    }
+}
+
+/// The driver: how the steer angle follows the lane (`[vehicle.driver]`,
+/// any model with lateral dynamics).
+///
+/// `preview` (default) is a single-point preview (pure-pursuit) driver with
+/// a steady-state feed-forward: it looks `L_p = max(v T_p, min_preview_m)`
+/// ahead of the front axle, measures the lateral offset `e_p` of that point
+/// of the first body's axis from the lane centreline, and steers
+/// `δ = δ_ss − K (e_p − e_p,ss)` with the pure-pursuit gain
+/// `K = gain · 2 L_w / L_p²` (`L_w`: the first body's wheelbase). `δ_ss`,
+/// `e_p,ss` are the steer angle and preview offset of the linear
+/// (small-slip) steady turn on the lane, so on the lane in a steady turn the
+/// feedback is idle; `feedforward = false` drops them (a pure pursuit, which
+/// keeps a steady offset in turns). `none` holds the wheels straight (the
+/// vehicle runs off a curve: a test of the dynamics).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriverParams {
+    /// `preview` | `none`.
+    #[serde(default)]
+    pub model: DriverModel,
+    /// Preview time `T_p`, s (default 1.0: drivers look 0.5–2 s ahead).
+    #[serde(default = "default_preview_time")]
+    pub preview_time_s: f64,
+    /// Shortest preview distance, m (default 5).
+    #[serde(default = "default_min_preview")]
+    pub min_preview_m: f64,
+    /// Multiplier of the pure-pursuit gain (default 1).
+    #[serde(default = "default_gain")]
+    pub gain: f64,
+    /// Steer the steady-state angle of the lane's curvature (default true).
+    #[serde(default = "yes")]
+    pub feedforward: bool,
+    /// Lateral offset of the vehicle from the lane centreline at the start, m
+    /// (positive left; default 0): the driver steers it back.
+    #[serde(default)]
+    pub initial_offset_m: f64,
+}
+
+/// The driver model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DriverModel {
+    /// Single-point preview with steady-state feed-forward.
+    #[default]
+    Preview,
+    /// No steering.
+    None,
+}
+
+fn default_preview_time() -> f64 {
+    1.0
+}
+fn default_min_preview() -> f64 {
+    5.0
+}
+fn default_gain() -> f64 {
+    1.0
+}
+
+impl Default for DriverParams {
+    fn default() -> Self {
+        Self {
+            model: DriverModel::Preview,
+            preview_time_s: default_preview_time(),
+            min_preview_m: default_min_preview(),
+            gain: default_gain(),
+            feedforward: true,
+            initial_offset_m: 0.0,
+        }
+    }
+}
+
+impl DriverParams {
+    /// Range checks (keys `vehicle.driver.*`).
+    #[must_use]
+    pub fn validate(&self) -> Vec<ParamError> {
+        let mut c = Checker::new("vehicle.driver");
+        c.range("preview_time_s", self.preview_time_s, 0.05, 10.0, false, "s");
+        c.range("min_preview_m", self.min_preview_m, 0.5, 500.0, false, "m");
+        c.range("gain", self.gain, 1e-3, 100.0, false, "× the pure-pursuit gain");
+        c.range("initial_offset_m", self.initial_offset_m, -5.0, 5.0, false, "m");
+        c.finish()
+    }
+}
+
+/// The driver's seat: a point of a body whose acceleration is the input of
+/// the ISO 2631-1 ride-comfort evaluation (`[vehicle.seat]`, 3-D trucks).
+/// Default: body 0, 0.3 m behind the first axle, 0.5 m left of the
+/// centreline (left-hand drive), 1.8 m above the road (a heavy-truck cab).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeatSpec {
+    /// Index of the body (default 0, the cab).
+    #[serde(default)]
+    pub body: usize,
+    /// Longitudinal position from that body's centre of mass, m (+ forward).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_m: Option<f64>,
+    /// Lateral position, m (+ left; default 0.5).
+    #[serde(default = "default_seat_y")]
+    pub y_m: f64,
+    /// Height above the road, m (default 1.8).
+    #[serde(default = "default_seat_height")]
+    pub height_m: f64,
+}
+
+fn default_seat_y() -> f64 {
+    0.5
+}
+fn default_seat_height() -> f64 {
+    1.8
+}
+
+impl Default for SeatSpec {
+    fn default() -> Self {
+        Self {
+            body: 0,
+            x_m: None,
+            y_m: default_seat_y(),
+            height_m: default_seat_height(),
+        }
+    }
+}
+
+/// The `[vehicle]` keys of every model with lateral dynamics (taken out of
+/// the table before the model's own strict parsing, like `mass_scale`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LateralOptions {
+    /// The driver.
+    pub driver: DriverParams,
+    /// Tyre–road friction coefficient μ (default 0.8: dry asphalt, truck tyres).
+    pub tyre_road_friction: f64,
+    /// Rolling-resistance coefficient (default 0.006, truck tyres on asphalt).
+    pub rolling_resistance: f64,
+    /// The driver's seat.
+    pub seat: SeatSpec,
+}
+
+impl Default for LateralOptions {
+    fn default() -> Self {
+        Self {
+            driver: DriverParams::default(),
+            tyre_road_friction: 0.8,
+            rolling_resistance: 0.006,
+            seat: SeatSpec::default(),
+        }
     }
 }
 
@@ -396,6 +737,10 @@ fn single_body_axle(x: f64, m: f64, ks: f64, cs: f64, kt: f64) -> AxleSpec {
 pub struct Hs2044Params {}
 
 /// `[vehicle]`: which built-in model, with its parameters.
+///
+/// Besides the model's own keys, every model takes `mass_scale`; models with
+/// lateral dynamics take `driver`, `tyre_road_friction`,
+/// `rolling_resistance` ([`LateralOptions`]) and 3-D trucks `seat`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "model", rename_all = "kebab-case")]
 pub enum VehicleModel {
@@ -718,6 +1063,15 @@ impl Truck3dParams {
     ///
     /// `vbi vehicle info` lists the modes (body bounce ≈ 1.3–2 Hz, wheel hop
     /// ≈ 10–13 Hz).
+    ///
+    /// Lateral (assumed, the rules of [`Truck3dParams::hs20_44`]): tractor
+    /// centre of mass 1.05 m, laden semitrailer 2.0 m above the road (a 40 t
+    /// artic carries 1.9–2.2 m), fifth wheel 1.25 m; yaw inertias from the
+    /// same boxes, `m (L² + B²)/12` — tractor 1.74e4, semitrailer 3.83e5 kg·m²
+    /// (0.8 of the uniform box, as its pitch); static wheel loads 32.8 / 58.1 /
+    /// 36.1 / 35.1 / 34.1 kN give `C` = 1.64e5 / 3.66e5 / 2.27e5 / 2.21e5 /
+    /// 2.15e5 N/rad (the trailer's singles at the dual-tyre coefficient:
+    /// wide-base singles); the drive axle (2) is driven.
     #[must_use]
     pub fn five_axle_40t() -> Self {
         let axle = |body, x, half_track, m, ks, cs, kt, ct| AxleSpec {
@@ -729,6 +1083,11 @@ impl Truck3dParams {
             suspension_damping: cs,
             tyre_stiffness: kt,
             tyre_damping: ct,
+            cornering_stiffness: None,
+            steer: None,
+            driven: None,
+            roll_centre_height_m: None,
+            wheel_centre_height_m: None,
         };
         Self {
             bodies: vec![
@@ -737,12 +1096,16 @@ impl Truck3dParams {
                     mass: 6100.0,
                     pitch_inertia: 1.54e4,
                     roll_inertia: 4.3e3,
+                    yaw_inertia: None,
+                    cg_height_m: None,
                 },
                 BodySpec {
                     name: "semitrailer".into(),
                     mass: 30000.0,
                     pitch_inertia: 3.7e5,
                     roll_inertia: 3.45e4,
+                    yaw_inertia: None,
+                    cg_height_m: None,
                 },
             ],
             axles: vec![
@@ -757,8 +1120,20 @@ impl Truck3dParams {
                 front_x: -1.98,
                 rear_body: 1,
                 rear_x: 4.955,
+                height_m: None,
             }],
         }
+        .with_lateral(
+            &[(1.05, 1.74e4), (2.0, 3.83e5)],
+            &[
+                (1.64e5, 0.6, false),
+                (3.66e5, 0.75, true),
+                (2.27e5, 0.75, false),
+                (2.21e5, 0.75, false),
+                (2.15e5, 0.75, false),
+            ],
+            1.25,
+        )
     }
 }
 
@@ -795,8 +1170,14 @@ impl VehicleModel {
                     b.mass *= k;
                     b.pitch_inertia *= k;
                     b.roll_inertia *= k;
+                    b.yaw_inertia = b.yaw_inertia.map(|j| j * k);
                 }
-                t.axles.iter_mut().for_each(|a| a.unsprung_mass *= k);
+                // Cornering stiffness follows the load (a constant cornering
+                // coefficient C/F_z), so the handling balance is kept.
+                for a in &mut t.axles {
+                    a.unsprung_mass *= k;
+                    a.cornering_stiffness = a.cornering_stiffness.map(|c| c * k);
+                }
                 v = V::Truck3d(t);
             }
         }

@@ -13,7 +13,7 @@ use interfaces::{
 };
 
 use crate::contact::ContactParams;
-use crate::params::VehicleModel;
+use crate::params::{DriverParams, LateralOptions, SeatSpec, VehicleModel};
 use crate::road::RoadParams;
 use crate::slave::BuildError;
 
@@ -26,8 +26,72 @@ pub struct VehicleSetup {
     pub road: RoadParams,
     /// The tyre–deck contact.
     pub contact: ContactParams,
+    /// Driver, friction, rolling resistance, seat (`[vehicle]` keys of any
+    /// model with lateral dynamics; the seat of any 3-D truck).
+    pub lateral: LateralOptions,
     /// The tables as understood (defaults filled in, paths as written).
     pub tables: Tables,
+}
+
+/// The `[vehicle]` keys every model with lateral dynamics takes.
+const LATERAL_KEYS: [&str; 4] = ["driver", "tyre_road_friction", "rolling_resistance", "seat"];
+
+/// Takes the lateral keys out of the `[vehicle]` table.
+fn take_lateral(
+    table: &mut serde_json::Value,
+    errors: &mut Vec<ParamError>,
+) -> (LateralOptions, Vec<&'static str>) {
+    let mut o = LateralOptions::default();
+    let mut given = Vec::new();
+    let Some(m) = table.as_object_mut() else {
+        return (o, given);
+    };
+    for key in LATERAL_KEYS {
+        let Some(v) = m.remove(key) else { continue };
+        given.push(key);
+        let dotted = format!("vehicle.{key}");
+        match key {
+            "driver" => match parse_table::<DriverParams>(&dotted, Some(&v)) {
+                Ok(d) => {
+                    errors.extend(d.validate());
+                    o.driver = d;
+                }
+                Err(e) => errors.push(e),
+            },
+            "seat" => match parse_table::<SeatSpec>(&dotted, Some(&v)) {
+                Ok(seat) => {
+                    let mut c = Checker::new("vehicle.seat");
+                    if let Some(x) = seat.x_m {
+                        c.range("x_m", x, -30.0, 30.0, false, "m from the body's centre");
+                    }
+                    c.range("y_m", seat.y_m, -3.0, 3.0, false, "m, + left");
+                    c.range("height_m", seat.height_m, 0.0, 6.0, false, "m above the road");
+                    errors.extend(c.finish());
+                    o.seat = seat;
+                }
+                Err(e) => errors.push(e),
+            },
+            _ => match v.as_f64() {
+                Some(x) => {
+                    let mut c = Checker::new("vehicle");
+                    if key == "tyre_road_friction" {
+                        c.range(key, x, 0.05, 2.0, false, "μ");
+                        o.tyre_road_friction = x;
+                    } else {
+                        c.range(key, x, 0.0, 0.1, false, "rolling-resistance coefficient");
+                        o.rolling_resistance = x;
+                    }
+                    errors.extend(c.finish());
+                }
+                None => errors.push(ParamError {
+                    key: dotted,
+                    value: v.to_string(),
+                    allowed: "must be a number".into(),
+                }),
+            },
+        }
+    }
+    (o, given)
 }
 
 fn to_value<T: serde::Serialize>(v: &T) -> serde_json::Value {
@@ -63,6 +127,7 @@ impl VehicleSetup {
                 }
             },
         };
+        let (lateral, lateral_given) = take_lateral(&mut table, &mut errors);
         let model = parse_table::<VehicleModel>("vehicle", Some(&table)).map_err(|e| vec![e]);
         let road = parse_table::<RoadParams>("road", config.table("road")).map_err(|e| vec![e]);
         let contact =
@@ -79,10 +144,41 @@ impl VehicleSetup {
         errors.extend(model.validate());
         errors.extend(road.validate());
         errors.extend(contact.validate());
+        let truck = model.truck_3d();
+        let has_lateral = truck.as_ref().is_some_and(crate::params::Truck3dParams::has_lateral);
+        for key in &lateral_given {
+            let ok = if *key == "seat" { truck.is_some() } else { has_lateral };
+            if !ok {
+                errors.push(ParamError {
+                    key: format!("vehicle.{key}"),
+                    value: "given".into(),
+                    allowed: if *key == "seat" {
+                        format!("only 3-D trucks take a seat point; `{}` reports its first body's vertical acceleration as the seat's", model.name())
+                    } else {
+                        format!("model `{}` has no lateral dynamics (a built-in 3-D truck, or a truck-3d with every body's cg_height_m and every axle's cornering_stiffness)", model.name())
+                    },
+                });
+            }
+        }
+        if let Some(t) = &truck {
+            if lateral.seat.body >= t.bodies.len() {
+                errors.push(ParamError {
+                    key: "vehicle.seat.body".into(),
+                    value: lateral.seat.body.to_string(),
+                    allowed: format!("must be < {} (number of bodies)", t.bodies.len()),
+                });
+            }
+        }
         let mut tables = Tables::new();
         let mut written = to_value(&model);
         if let (Some(k), Some(m)) = (mass_scale, written.as_object_mut()) {
             m.insert("mass_scale".into(), k.into());
+        }
+        if let (true, Some(m)) = (has_lateral, written.as_object_mut()) {
+            m.insert("driver".into(), to_value(&lateral.driver));
+            m.insert("tyre_road_friction".into(), lateral.tyre_road_friction.into());
+            m.insert("rolling_resistance".into(), lateral.rolling_resistance.into());
+            m.insert("seat".into(), to_value(&lateral.seat));
         }
         tables.insert("vehicle".into(), written);
         tables.insert("road".into(), to_value(&road));
@@ -119,6 +215,7 @@ impl VehicleSetup {
             model,
             road,
             contact,
+            lateral,
             tables,
         })
     }

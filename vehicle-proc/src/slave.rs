@@ -2,16 +2,18 @@
 
 use interfaces::newmark::Newmark;
 use interfaces::{
-    BuildFailure, Checkpoint, CoSimSlave, ContactLayout, ContactLoads, DeckResponse, InterfaceData,
-    Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks, VehicleConfig, VehicleDescription,
-    VehicleMode, MAX_CONTACTS,
+    BuildFailure, Checkpoint, CoSimSlave, ContactInterface, ContactLayout, ContactLoads,
+    DeckResponse, InterfaceData, Lifecycle, SlaveError, SlaveState, StepOutcome, Ticks,
+    VehicleConfig, VehicleDescription, VehicleMode, MAX_CONTACTS,
 };
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
+use crate::lateral::{Kinematics, SteerLaw, TyreState};
 use crate::model::LinearVehicle;
-use crate::params::VehicleModel;
+use crate::params::{LateralOptions, VehicleModel};
 use crate::road::{build_road, Road};
 use crate::setup::VehicleSetup;
+use crate::turn::{self, Statics};
 
 /// Failure to build a vehicle from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -55,23 +57,37 @@ pub struct VehicleSnapshot {
     state: State,
     deck_w: Vec<f64>,
     deck_rate: Vec<f64>,
+    deck_lateral_rate: Vec<f64>,
+    deck_rotation: Vec<f64>,
 }
 
 impl VehicleSnapshot {
-    /// Little-endian bytes: tick, DOF and contact counts, z, ż, z̈, the
-    /// active set and the deck inputs.
+    /// Little-endian bytes: tick; the vertical DOF, contact, lateral DOF and
+    /// tyre counts; z, ż, z̈; the active set; the deck inputs (deflection,
+    /// rate, lateral rate, rotation); the lateral q, q̇, q̈; the tyre loads.
     #[must_use]
     pub fn to_bytes(&self) -> Vec<u8> {
         let s = &self.state;
         let mut b = Vec::new();
         b.extend_from_slice(&s.tick.0.to_le_bytes());
-        b.extend_from_slice(&(s.z.len() as u64).to_le_bytes());
-        b.extend_from_slice(&(s.active.len() as u64).to_le_bytes());
+        for n in [s.z.len(), s.active.len(), s.lq.len(), s.tyre_fz.len()] {
+            b.extend_from_slice(&(n as u64).to_le_bytes());
+        }
         for v in s.z.iter().chain(s.zd.iter()).chain(s.zdd.iter()) {
             b.extend_from_slice(&v.to_le_bytes());
         }
         b.extend(s.active.iter().map(|&a| u8::from(a)));
-        for v in self.deck_w.iter().chain(&self.deck_rate) {
+        for v in self
+            .deck_w
+            .iter()
+            .chain(&self.deck_rate)
+            .chain(&self.deck_lateral_rate)
+            .chain(&self.deck_rotation)
+            .chain(s.lq.iter())
+            .chain(s.lqd.iter())
+            .chain(s.lqdd.iter())
+            .chain(&s.tyre_fz)
+        {
             b.extend_from_slice(&v.to_le_bytes());
         }
         b
@@ -80,36 +96,49 @@ impl VehicleSnapshot {
     /// Inverse of [`VehicleSnapshot::to_bytes`]; `None` if malformed.
     #[must_use]
     pub fn from_bytes(b: &[u8]) -> Option<Self> {
-        let mut at = 0usize;
-        let mut u64_ = |b: &[u8]| -> Option<u64> {
-            let v = u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?);
-            at += 8;
-            Some(v)
+        let word = |at: usize| -> Option<u64> {
+            Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
         };
-        let tick = u64_(b)?;
-        let n = usize::try_from(u64_(b)?).ok()?;
-        let m = usize::try_from(u64_(b)?).ok()?;
-        let expected = n
-            .checked_mul(24)
-            .and_then(|x| x.checked_add(m.checked_mul(17)?))
-            .and_then(|x| x.checked_add(24))?;
+        let tick = word(0)?;
+        let n = usize::try_from(word(8)?).ok()?;
+        let m = usize::try_from(word(16)?).ok()?;
+        let l = usize::try_from(word(24)?).ok()?;
+        let t = usize::try_from(word(32)?).ok()?;
+        let floats = n
+            .checked_mul(3)?
+            .checked_add(m.checked_mul(4)?)?
+            .checked_add(l.checked_mul(3)?)?
+            .checked_add(t)?;
+        let expected = floats.checked_mul(8)?.checked_add(m)?.checked_add(40)?;
         if b.len() != expected {
             return None;
         }
-        let f =
-            |i: usize| f64::from_le_bytes(b[24 + 8 * i..32 + 8 * i].try_into().expect("8 bytes"));
-        let z = DVector::from_fn(n, |i, _| f(i));
-        let zd = DVector::from_fn(n, |i, _| f(n + i));
-        let zdd = DVector::from_fn(n, |i, _| f(2 * n + i));
-        let a0 = 24 + 24 * n;
-        let active = b[a0..a0 + m].iter().map(|&x| x != 0).collect();
-        let g = |i: usize| {
-            f64::from_le_bytes(
-                b[a0 + m + 8 * i..a0 + m + 8 * i + 8]
-                    .try_into()
-                    .expect("8 bytes"),
-            )
+        let f = |at: usize| f64::from_le_bytes(b[at..at + 8].try_into().expect("8 bytes"));
+        let mut at = 40;
+        let mut take = |k: usize| -> Vec<f64> {
+            let v = (0..k).map(|i| f(at + 8 * i)).collect();
+            at += 8 * k;
+            v
         };
+        let z = DVector::from_vec(take(n));
+        let zd = DVector::from_vec(take(n));
+        let zdd = DVector::from_vec(take(n));
+        let a0 = 40 + 24 * n;
+        let active = b[a0..a0 + m].iter().map(|&x| x != 0).collect();
+        let mut at = a0 + m;
+        let mut take = |k: usize| -> Vec<f64> {
+            let v = (0..k).map(|i| f(at + 8 * i)).collect();
+            at += 8 * k;
+            v
+        };
+        let deck_w = take(m);
+        let deck_rate = take(m);
+        let deck_lateral_rate = take(m);
+        let deck_rotation = take(m);
+        let lq = DVector::from_vec(take(l));
+        let lqd = DVector::from_vec(take(l));
+        let lqdd = DVector::from_vec(take(l));
+        let tyre_fz = take(t);
         Some(Self {
             state: State {
                 tick: Ticks(tick),
@@ -117,9 +146,15 @@ impl VehicleSnapshot {
                 zd,
                 zdd,
                 active,
+                lq,
+                lqd,
+                lqdd,
+                tyre_fz,
             },
-            deck_w: (0..m).map(g).collect(),
-            deck_rate: (0..m).map(|i| g(m + i)).collect(),
+            deck_w,
+            deck_rate,
+            deck_lateral_rate,
+            deck_rotation,
         })
     }
 }
@@ -132,6 +167,13 @@ struct State {
     zdd: DVector<f64>,
     /// Which contact points touch the deck (all, without separation).
     active: Vec<bool>,
+    /// Lateral reduced coordinates, rates and accelerations (empty without
+    /// lateral dynamics).
+    lq: DVector<f64>,
+    lqd: DVector<f64>,
+    lqdd: DVector<f64>,
+    /// Normal load per tyre at the state's time, N (the tyres' F_z).
+    tyre_fz: Vec<f64>,
 }
 
 /// A built-in linear vehicle driving at constant speed.
@@ -155,6 +197,20 @@ pub struct BuiltinVehicle {
     /// Deck deflection under each contact at the start (default 0: the deck
     /// at rest and unloaded); the vehicle starts in equilibrium on `r − w₀`.
     initial_deflection: Vec<f64>,
+    /// The run as the lateral model sees it (speed, curvature, cross-slope).
+    kin: Kinematics,
+    /// The driver's steer law at the run's speed.
+    law: SteerLaw,
+    /// Driver, friction, rolling resistance, seat.
+    options: LateralOptions,
+    /// Cross-slope angle, rad (positive falling to the left).
+    slope: f64,
+    /// `(1 − cos θ) g M r` on a cross-slope.
+    slope_force: Option<DVector<f64>>,
+    /// Contact points of each tyre.
+    tyre_points: Vec<Vec<usize>>,
+    /// Vertical forces of the load transfer at the initial state.
+    initial_forces: Option<DVector<f64>>,
 }
 
 impl BuiltinVehicle {
@@ -175,12 +231,16 @@ impl BuiltinVehicle {
                 "model = \"fmu\" is hosted by vehicle_proc::FmuVehicle, not BuiltinVehicle".into(),
             ));
         }
-        let vehicle =
-            LinearVehicle::with_contact(&setup.model, config.gravity_mps2, &setup.contact);
+        let vehicle = LinearVehicle::assemble(
+            &setup.model,
+            config.gravity_mps2,
+            &setup.contact,
+            &setup.lateral.seat,
+        );
         if vehicle.wheels.len() > MAX_CONTACTS {
             return Err(BuildError::TooManyContacts(vehicle.wheels.len()));
         }
-        let contacts = vehicle
+        let mut contacts = vehicle
             .wheels
             .iter()
             .map(|w| ContactLayout {
@@ -189,9 +249,55 @@ impl BuiltinVehicle {
                 offset_x_m: w.offset_x_m,
                 y_m: w.y_m + config.lane_offset_m,
                 static_load_n: w.static_load_n,
+                static_lateral_load_n: 0.0,
+                static_longitudinal_load_n: 0.0,
             })
             .collect::<Vec<_>>();
+        let slope = slope_angle(setup);
+        let mut lateral_limits = None;
+        if let Some(lm) = &vehicle.lateral {
+            let mu = setup.lateral.tyre_road_friction;
+            let kappa = config.path.curvature_1pm;
+            let g = config.gravity_mps2;
+            let run = Kinematics::of_run(config.speed_mps, kappa, slope, g);
+            let errors = turn::driver_check(lm, &run, &setup.lateral.driver);
+            if !errors.is_empty() {
+                return Err(BuildError::Invalid(errors));
+            }
+            let statics = Statics::new(&vehicle, slope, g).ok_or(BuildError::SingularMass)?;
+            // The static reference: the vehicle at crawl speed on the lane
+            // centreline (no centripetal acceleration; the slope's gravity).
+            let crawl = Kinematics::of_run(0.0, kappa, slope, g);
+            let flat = vec![0.0; vehicle.wheels.len()];
+            let t = turn::steady_turn(lm, &statics, &crawl, None, &flat, mu, None).map_err(|f| {
+                BuildError::Invalid(vec![interfaces::ParamError {
+                    key: "road.cross_slope_pct".into(),
+                    value: interfaces::validation::number(setup.road.cross_slope_pct),
+                    allowed: format!(
+                        "the vehicle cannot stand on this cross-slope at crawl speed (μ = {mu}): it {}",
+                        turn::describe_failure(lm, &f)
+                    ),
+                }])
+            })?;
+            let qf = lm.full(&t.q, kappa);
+            let fx = lm.longitudinal_forces(&t.tyres, &t.tyre_normal, &qf, setup.lateral.rolling_resistance);
+            for (p, (c, w)) in contacts.iter_mut().zip(&vehicle.wheels).enumerate() {
+                let i = w.tyre;
+                let share = if t.tyre_normal[i] > 0.0 {
+                    t.normal[p] / t.tyre_normal[i]
+                } else {
+                    0.0
+                };
+                let (v, l) = resolve(t.normal[p], t.tyres.force[i] * share, slope);
+                c.y_m += lm.tyre_offset(i, &qf, kappa);
+                c.static_load_n = v;
+                c.static_lateral_load_n = l;
+                c.static_longitudinal_load_n = -fx[i] * share;
+            }
+            lateral_limits = Some(turn::limits(lm, &statics, &crawl, mu, setup.road.cross_slope_pct));
+        }
         let modes = vehicle.modes();
+        let lateral = vehicle.lateral.is_some();
         let info = VehicleDescription {
             model: vehicle.name.to_string(),
             dof_names: vehicle.dof_names.clone(),
@@ -210,6 +316,19 @@ impl BuiltinVehicle {
             can_save_state: true,
             can_vary_step: true,
             monitors: vehicle.monitors(),
+            motion_monitors: vehicle.motion_monitors(),
+            contact_interface: ContactInterface {
+                lateral_force: lateral,
+                longitudinal_force: lateral,
+                lateral_motion: lateral,
+                rotation: lateral,
+            },
+            lateral_dof_names: vehicle
+                .lateral
+                .as_ref()
+                .map(|l| l.dof_names.clone())
+                .unwrap_or_default(),
+            lateral_limits,
             tables: setup.tables.clone(),
         };
         Ok((info, vehicle))
@@ -241,6 +360,23 @@ impl BuiltinVehicle {
             count: vehicle.wheels.len() as u32,
             ..DeckResponse::default()
         };
+        let slope = slope_angle(setup);
+        let kin = Kinematics::of_run(
+            config.speed_mps,
+            config.path.curvature_1pm,
+            slope,
+            config.gravity_mps2,
+        );
+        let law = vehicle
+            .lateral
+            .as_ref()
+            .map(|l| l.steer_law(&kin, &setup.lateral.driver))
+            .unwrap_or_default();
+        let nl = vehicle.lateral.as_ref().map_or(0, |l| l.dofs());
+        let mut tyre_points = vec![Vec::new(); vehicle.tyres()];
+        for (p, w) in vehicle.wheels.iter().enumerate() {
+            tyre_points[w.tyre].push(p);
+        }
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
@@ -258,10 +394,21 @@ impl BuiltinVehicle {
                 z: zero.clone(),
                 zd: zero.clone(),
                 zdd: zero,
+                lq: DVector::zeros(nl),
+                lqd: DVector::zeros(nl),
+                lqdd: DVector::zeros(nl),
+                tyre_fz: vec![0.0; vehicle.tyres()],
             },
             checkpoint: Checkpoint::default(),
             start: Ticks::ZERO,
             initial_deflection: vec![0.0; vehicle.wheels.len()],
+            slope_force: turn::slope_force(&vehicle, slope, config.gravity_mps2),
+            kin,
+            law,
+            options: setup.lateral.clone(),
+            slope,
+            tyre_points,
+            initial_forces: None,
             vehicle,
         })
     }
@@ -294,13 +441,18 @@ impl BuiltinVehicle {
             state: self.state.clone(),
             deck_w: self.deck.deflection_m[..n].to_vec(),
             deck_rate: self.deck.deflection_rate_mps[..n].to_vec(),
+            deck_lateral_rate: self.deck.lateral_deflection_rate_mps[..n].to_vec(),
+            deck_rotation: self.deck.rotation_rad[..n].to_vec(),
         }
     }
 
     /// Restores a [`VehicleSnapshot`] of this vehicle.
     pub fn restore_snapshot(&mut self, s: &VehicleSnapshot) -> Result<(), SlaveError> {
         let n = self.vehicle.wheels.len();
-        if s.state.z.len() != self.vehicle.dofs() || s.deck_w.len() != n {
+        if s.state.z.len() != self.vehicle.dofs()
+            || s.deck_w.len() != n
+            || s.state.lq.len() != self.state.lq.len()
+        {
             return Err(SlaveError::InvalidInput(
                 "the snapshot belongs to another vehicle".into(),
             ));
@@ -308,6 +460,8 @@ impl BuiltinVehicle {
         self.state = s.state.clone();
         self.deck.deflection_m[..n].copy_from_slice(&s.deck_w);
         self.deck.deflection_rate_mps[..n].copy_from_slice(&s.deck_rate);
+        self.deck.lateral_deflection_rate_mps[..n].copy_from_slice(&s.deck_lateral_rate);
+        self.deck.rotation_rad[..n].copy_from_slice(&s.deck_rotation);
         Ok(())
     }
 
@@ -315,6 +469,29 @@ impl BuiltinVehicle {
     #[must_use]
     pub fn model(&self) -> &LinearVehicle {
         &self.vehicle
+    }
+
+    /// The cross-slope, % (for messages).
+    fn options_slope_pct(&self) -> f64 {
+        self.slope.tan() * 100.0
+    }
+
+    /// The driver's steer law (for tests and reports).
+    #[must_use]
+    pub fn steer_law(&self) -> &SteerLaw {
+        &self.law
+    }
+
+    /// The run's kinematics as the lateral model sees them.
+    #[must_use]
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// Lateral reduced coordinates and rates of the current state.
+    #[must_use]
+    pub fn lateral_state(&self) -> (&DVector<f64>, &DVector<f64>, &DVector<f64>) {
+        (&self.state.lq, &self.state.lqd, &self.state.lqdd)
     }
 
     /// Front-axle position at `tick`, m. Computed from the tick, never accumulated.
@@ -354,7 +531,9 @@ impl BuiltinVehicle {
 impl BuiltinVehicle {
     /// Newmark displacement at `next` with the tyre points in `active` touching
     /// the deck; the others carry nothing (their static share is no longer
-    /// supported: `−F_static` on their DOF).
+    /// supported: `−F_static` on their DOF). `extra`: generalised forces of
+    /// the load transfer (and the cross-slope), if any.
+    #[allow(clippy::too_many_arguments)]
     fn solve_step(
         &mut self,
         nm: &Newmark,
@@ -363,6 +542,7 @@ impl BuiltinVehicle {
         active: &[bool],
         hm: &DVector<f64>,
         hc: &DVector<f64>,
+        extra: Option<&DVector<f64>>,
     ) -> Result<DVector<f64>, SlaveError> {
         let singular =
             || SlaveError::Fatal("vehicle effective stiffness not positive definite".into());
@@ -375,6 +555,9 @@ impl BuiltinVehicle {
             let mut rhs = self.excitation(next);
             rhs.gemv(1.0, &self.vehicle.m, hm, 1.0);
             rhs.gemv(1.0, &self.c_tot, hc, 1.0);
+            if let Some(e) = extra {
+                rhs += e;
+            }
             return Ok(self
                 .factor
                 .as_ref()
@@ -397,8 +580,102 @@ impl BuiltinVehicle {
         }
         rhs.gemv(1.0, &self.vehicle.m, hm, 1.0);
         rhs.gemv(1.0, &c, hc, 1.0);
+        if let Some(e) = extra {
+            rhs += e;
+        }
         let k_eff = k + &self.vehicle.m * nm.a0 + c * nm.a1;
         Ok(k_eff.cholesky().ok_or_else(singular)?.solve(&rhs))
+    }
+
+    /// Normal force of each contact point at `tick` for the vertical state
+    /// `(z, ż)` and the active set (with separation: no tension).
+    fn normal_forces(
+        &self,
+        tick: Ticks,
+        z: &DVector<f64>,
+        zd: &DVector<f64>,
+        active: &[bool],
+    ) -> Vec<f64> {
+        self.vehicle
+            .wheels
+            .iter()
+            .enumerate()
+            .map(|(i, w)| match w.dof {
+                None => w.static_load_n,
+                Some(_) if !active[i] => 0.0,
+                Some(d) => {
+                    let (s, sd) = self.surface(i, tick);
+                    let f = w.static_load_n + w.stiffness * (s - z[d]) + w.damping * (sd - zd[d]);
+                    // A tyre carries no tension.
+                    if self.separation {
+                        f.max(0.0)
+                    } else {
+                        f
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// The deck's lateral velocity under each tyre (mean over its points), m/s.
+    fn deck_lateral_rate(&self) -> Vec<f64> {
+        self.tyre_points
+            .iter()
+            .map(|pts| {
+                if pts.is_empty() {
+                    0.0
+                } else {
+                    pts.iter()
+                        .map(|&p| self.deck.lateral_deflection_rate_mps[p])
+                        .sum::<f64>()
+                        / pts.len() as f64
+                }
+            })
+            .collect()
+    }
+
+    /// The tyres at lateral state `(q, q̇)` with normal loads `fz`.
+    fn tyres_at(&self, q: &DVector<f64>, qd: &DVector<f64>, fz: &[f64]) -> TyreState {
+        let lm = self.vehicle.lateral.as_ref().expect("lateral model");
+        let qf = lm.full(q, self.kin.curvature);
+        let qdf = &lm.t * qd;
+        let steer = self.law.at(&qf);
+        lm.tyre_state(
+            &self.kin,
+            &qf,
+            &qdf,
+            steer,
+            fz,
+            &self.deck_lateral_rate(),
+            self.options.tyre_road_friction,
+            false,
+            false,
+        )
+    }
+
+    /// Reduced vertical forces of the load transfer at lateral state
+    /// `(q, q̇, q̈)` with normal loads `fz`, and the cross-slope; `None` when
+    /// they vanish (no lateral model, or a straight flat lane with nothing
+    /// pushing sideways: the vertical model alone, bit for bit).
+    fn transfer_forces(
+        &self,
+        q: &DVector<f64>,
+        qd: &DVector<f64>,
+        qdd: &DVector<f64>,
+        fz: &[f64],
+    ) -> Option<DVector<f64>> {
+        let lm = self.vehicle.lateral.as_ref()?;
+        let ty = self.tyres_at(q, qd, fz);
+        let qddf = &lm.t * qdd;
+        let f = turn::vertical_forces(
+            &self.vehicle,
+            lm,
+            &self.kin,
+            &ty,
+            &qddf,
+            self.slope_force.as_ref(),
+        );
+        f.iter().any(|&x| x != 0.0).then_some(f)
     }
 }
 
@@ -422,13 +699,20 @@ impl CoSimSlave for BuiltinVehicle {
         self.state.z.fill(0.0);
         self.state.zd.fill(0.0);
         self.state.zdd.fill(0.0);
+        self.state.lq.fill(0.0);
+        self.state.lqd.fill(0.0);
+        self.state.lqdd.fill(0.0);
         self.state.active.fill(true);
+        self.initial_forces = None;
         // The vehicle enters in static equilibrium on the surface under its
         // wheels (road profile; the deck is at rest and unloaded):
         // K_tot z₀ = Σ e k_t r(x₀), so every tyre carries exactly its static
         // load. (z = 0 is the equilibrium on a flat road.)
         self.deck.deflection_m.fill(0.0);
         self.deck.deflection_rate_mps.fill(0.0);
+        self.deck.lateral_deflection_m.fill(0.0);
+        self.deck.lateral_deflection_rate_mps.fill(0.0);
+        self.deck.rotation_rad.fill(0.0);
         let nw = self.initial_deflection.len();
         self.deck.deflection_m[..nw].copy_from_slice(&self.initial_deflection);
         let n = self.vehicle.dofs();
@@ -448,15 +732,86 @@ impl CoSimSlave for BuiltinVehicle {
                     .ok_or_else(|| SlaveError::Fatal("vehicle stiffness singular".into()))?;
             }
         }
+        // On a curve or a cross-slope: the steady turn the driver holds, with
+        // its load transfer (the vehicle enters the run already cornering).
+        if let Some(lm) = &self.vehicle.lateral {
+            let pushed = self.kin.field() != 0.0 || self.kin.curvature != 0.0;
+            let drives = self.options.driver.model == crate::params::DriverModel::Preview;
+            if pushed && drives {
+                let statics = Statics::new(&self.vehicle, self.slope, self.config.gravity_mps2)
+                    .ok_or_else(|| SlaveError::Fatal("vehicle stiffness singular".into()))?;
+                let s: Vec<f64> = (0..self.vehicle.wheels.len())
+                    .map(|i| self.surface(i, start).0)
+                    .collect();
+                let t = turn::steady_turn(
+                    lm,
+                    &statics,
+                    &self.kin,
+                    Some(&self.law),
+                    &s,
+                    self.options.tyre_road_friction,
+                    None,
+                )
+                .map_err(|f| {
+                    SlaveError::Fatal(format!(
+                        "the vehicle cannot hold the steady turn of its lane (curvature {:.6} 1/m, {:.3} m/s², cross-slope {} %): it {}",
+                        self.kin.curvature,
+                        self.kin.centripetal,
+                        self.options_slope_pct(),
+                        turn::describe_failure(lm, &f)
+                    ))
+                })?;
+                self.state.z = t.z;
+                self.state.lq = t.q;
+                self.initial_forces = Some(t.vertical_forces);
+            } else if self.slope_force.is_some() {
+                // Held straight on a slope (no driver): the normal gravity only.
+                let f = self.slope_force.clone().expect("checked");
+                self.state.z += self.k_tot.clone().lu().solve(&f).unwrap_or_else(|| DVector::zeros(n));
+                self.initial_forces = Some(f);
+            }
+            let offset = self.options.driver.initial_offset_m;
+            if offset != 0.0 {
+                // Translate the whole vehicle sideways (e₀ is reduced DOF 0).
+                self.state.lq[0] += offset;
+            }
+        }
+        let zd0 = DVector::zeros(n);
+        let normal = self.normal_forces(start, &self.state.z, &zd0, &self.state.active);
+        self.state.tyre_fz = turn::per_tyre(&self.vehicle, &normal);
         Ok(StepOutcome::Ok)
     }
 
     fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.exit_initialization()?;
         // Consistent initial acceleration under the deck inputs exchanged in
-        // initialization: M z̈₀ = Σ e (k_t s + c_t ṡ) − K_tot z₀.
+        // initialization: M z̈₀ = Σ e (k_t s + c_t ṡ) − K_tot z₀ (+ the load
+        // transfer of the steady turn).
+        let normal = self.normal_forces(
+            self.state.tick,
+            &self.state.z,
+            &self.state.zd,
+            &self.state.active,
+        );
+        self.state.tyre_fz = turn::per_tyre(&self.vehicle, &normal);
+        if let Some(lm) = &self.vehicle.lateral {
+            let ty = self.tyres_at(&self.state.lq, &self.state.lqd, &self.state.tyre_fz);
+            let q = lm.generalised_forces(&self.kin, &ty);
+            if let Some(ch) = lm.m.clone().cholesky() {
+                self.state.lqdd = ch.solve(&lm.t.tr_mul(&q));
+            }
+            self.initial_forces = self.transfer_forces(
+                &self.state.lq,
+                &self.state.lqd,
+                &self.state.lqdd,
+                &self.state.tyre_fz,
+            );
+        }
         if let Some(chol) = &self.m_chol {
-            let f = self.excitation(self.state.tick) - &self.k_tot * &self.state.z;
+            let mut f = self.excitation(self.state.tick) - &self.k_tot * &self.state.z;
+            if let Some(e) = &self.initial_forces {
+                f += e;
+            }
             self.state.zdd = chol.solve(&f);
         }
         Ok(StepOutcome::Ok)
@@ -479,40 +834,82 @@ impl CoSimSlave for BuiltinVehicle {
         self.lifecycle.require_io("get_outputs")?;
         let tick = self.state.tick;
         let x_front = self.front_axle_x(tick);
+        let nw = self.vehicle.wheels.len();
         out.tick = tick.0;
-        out.count = self.vehicle.wheels.len() as u32;
+        out.count = nw as u32;
+        let normal = self.normal_forces(tick, &self.state.z, &self.state.zd, &self.state.active);
         for (i, w) in self.vehicle.wheels.iter().enumerate() {
             let p = &mut out.points[i];
             p.x_m = x_front + w.offset_x_m;
             p.y_m = w.y_m + self.config.lane_offset_m;
             p.vx_mps = self.config.speed_mps;
+            p.vy_mps = 0.0;
             p.wheel_id = w.tyre as u32;
-            out.force_down_n[i] = match w.dof {
-                None => w.static_load_n,
-                Some(_) if !self.state.active[i] => 0.0,
-                Some(d) => {
-                    let (s, sd) = self.surface(i, tick);
-                    let f = w.static_load_n
-                        + w.stiffness * (s - self.state.z[d])
-                        + w.damping * (sd - self.state.zd[d]);
-                    // A tyre carries no tension.
-                    if self.separation {
-                        f.max(0.0)
-                    } else {
-                        f
-                    }
-                }
-            };
+            out.force_down_n[i] = normal[i];
+            out.force_lateral_n[i] = 0.0;
+            out.force_longitudinal_n[i] = 0.0;
+            out.slip_angle_rad[i] = 0.0;
         }
-        out.monitor.front_axle_x_m = x_front;
+        let mon = &mut out.monitor;
+        mon.front_axle_x_m = x_front;
         if let Some((b, pitch)) = self.vehicle.body {
-            out.monitor.body_displacement_m = self.state.z[b];
-            out.monitor.body_acceleration_mps2 = self.state.zdd[b];
-            out.monitor.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
-            out.monitor.body_roll_rad = self
-                .vehicle
-                .body_roll_dof()
-                .map_or(0.0, |r| self.state.z[r]);
+            mon.body_displacement_m = self.state.z[b];
+            mon.body_acceleration_mps2 = self.state.zdd[b];
+            mon.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
+            mon.body_pitch_acceleration_radps2 = pitch.map_or(0.0, |p| self.state.zdd[p]);
+            let roll = self.vehicle.body_roll_dof();
+            mon.body_roll_rad = roll.map_or(0.0, |r| self.state.z[r]);
+            mon.body_roll_acceleration_radps2 = roll.map_or(0.0, |r| self.state.zdd[r]);
+        }
+        let seat_z = self
+            .vehicle
+            .seat
+            .as_ref()
+            .map_or(0.0, |s| s.row_z.dot(&self.state.zdd));
+        mon.seat_acceleration_mps2 = [0.0, 0.0, seat_z];
+        let Some(lm) = &self.vehicle.lateral else {
+            return Ok(());
+        };
+        let fz = turn::per_tyre(&self.vehicle, &normal);
+        let ty = self.tyres_at(&self.state.lq, &self.state.lqd, &fz);
+        let kappa = self.kin.curvature;
+        let qf = lm.full(&self.state.lq, kappa);
+        let qdf = &lm.t * &self.state.lqd;
+        let qddf = &lm.t * &self.state.lqdd;
+        let fx = lm.longitudinal_forces(&ty, &fz, &qf, self.options.rolling_resistance);
+        for (p, w) in self.vehicle.wheels.iter().enumerate() {
+            let i = w.tyre;
+            let share = if fz[i] > 0.0 { normal[p] / fz[i] } else { 0.0 };
+            let tilt = self.slope - self.deck.rotation_rad[p];
+            let (v, l) = resolve(normal[p], ty.force[i] * share, tilt);
+            out.force_down_n[p] = v;
+            out.force_lateral_n[p] = l;
+            out.force_longitudinal_n[p] = -fx[i] * share;
+            out.slip_angle_rad[p] = ty.alpha[i];
+            let pt = &mut out.points[p];
+            pt.y_m += lm.tyre_offset(i, &qf, kappa);
+            pt.vy_mps = lm.tyre_lateral_speed(i, &qdf);
+        }
+        let mon = &mut out.monitor;
+        let v = self.kin.speed;
+        mon.body_lateral_acceleration_mps2 = qddf[0] + self.kin.centripetal;
+        mon.body_yaw_rate_radps = kappa * v + qdf[1];
+        mon.lateral_offset_m = qf[0];
+        mon.steer_angle_rad = ty.steer;
+        if let Some(frame) = self.vehicle.seat.as_ref().and_then(|s| s.frame.as_ref()) {
+            // Specific force at the seat in the body's axes: the inertial
+            // acceleration minus gravity, which the body's pitch and roll
+            // (and the road's cross-slope) tilt into its x and y axes.
+            let g = self.config.gravity_mps2;
+            let b = frame.body;
+            let (theta, theta_dd) = (self.state.z[frame.pitch_dof], self.state.zdd[frame.pitch_dof]);
+            let (phi, phi_dd) = (self.state.z[frame.roll_dof], self.state.zdd[frame.roll_dof]);
+            let ax = -frame.above_cg * theta_dd + g * theta;
+            let ay = qddf[2 * b] + self.kin.centripetal + frame.x * qddf[2 * b + 1]
+                - frame.above_cg * phi_dd
+                + g * phi
+                - self.kin.slope_gravity;
+            mon.seat_acceleration_mps2 = [ax, ay, seat_z];
         }
         Ok(())
     }
@@ -529,58 +926,114 @@ impl CoSimSlave for BuiltinVehicle {
             for i in 0..n {
                 (hm[i], hc[i]) = nm.history(self.state.z[i], self.state.zd[i], self.state.zdd[i]);
             }
-            // Active-set iteration for tyre separation: solve with the points
-            // in contact, drop those that would pull, re-admit those that
-            // would press, until the set is stable.
-            let mut active = self.state.active.clone();
-            let mut sweeps = 0;
-            let (z_new, zd_new, zdd_new) = loop {
-                let z_new = self.solve_step(&nm, step, next, &active, &hm, &hc)?;
-                let mut zd_new = DVector::zeros(n);
-                let mut zdd_new = DVector::zeros(n);
-                for i in 0..n {
-                    (zd_new[i], zdd_new[i]) = nm.update(
-                        self.state.z[i],
-                        self.state.zd[i],
-                        self.state.zdd[i],
-                        z_new[i],
-                    );
+            // The lateral step (Newton, the tyres at the normal loads `fz`)
+            // and the vertical step under its load transfer, repeated with the
+            // new normal loads until they agree (one pass when nothing pushes
+            // sideways).
+            let mut fz = self.state.tyre_fz.clone();
+            let mut passes = 0;
+            let (z_new, zd_new, zdd_new, active, lat) = loop {
+                let lat = match &self.vehicle.lateral {
+                    Some(lm) => Some(
+                        lm.step(
+                            &self.kin,
+                            &self.law,
+                            &nm,
+                            (&self.state.lq, &self.state.lqd, &self.state.lqdd),
+                            &fz,
+                            &self.deck_lateral_rate(),
+                            self.options.tyre_road_friction,
+                        )
+                        .map_err(SlaveError::Fatal)?,
+                    ),
+                    None => None,
+                };
+                let extra = lat
+                    .as_ref()
+                    .and_then(|(q, qd, qdd)| self.transfer_forces(q, qd, qdd, &fz));
+                // Active-set iteration for tyre separation: solve with the points
+                // in contact, drop those that would pull, re-admit those that
+                // would press, until the set is stable.
+                let mut active = self.state.active.clone();
+                let mut sweeps = 0;
+                let (z_new, zd_new, zdd_new) = loop {
+                    let z_new =
+                        self.solve_step(&nm, step, next, &active, &hm, &hc, extra.as_ref())?;
+                    let mut zd_new = DVector::zeros(n);
+                    let mut zdd_new = DVector::zeros(n);
+                    for i in 0..n {
+                        (zd_new[i], zdd_new[i]) = nm.update(
+                            self.state.z[i],
+                            self.state.zd[i],
+                            self.state.zdd[i],
+                            z_new[i],
+                        );
+                    }
+                    if !self.separation {
+                        break (z_new, zd_new, zdd_new);
+                    }
+                    let trial: Vec<bool> = self
+                        .vehicle
+                        .wheels
+                        .iter()
+                        .enumerate()
+                        .map(|(i, w)| match w.dof {
+                            None => true,
+                            Some(d) => {
+                                let (s, sd) = self.surface(i, next);
+                                w.static_load_n
+                                    + w.stiffness * (s - z_new[d])
+                                    + w.damping * (sd - zd_new[d])
+                                    > 0.0
+                            }
+                        })
+                        .collect();
+                    if trial == active {
+                        break (z_new, zd_new, zdd_new);
+                    }
+                    sweeps += 1;
+                    if sweeps > 30 {
+                        outcome = StepOutcome::Warning(
+                            "tyre contact set did not settle in 30 sweeps".into(),
+                        );
+                        break (z_new, zd_new, zdd_new);
+                    }
+                    active = trial;
+                };
+                if extra.is_none() {
+                    break (z_new, zd_new, zdd_new, active, lat);
                 }
-                if !self.separation {
-                    break (z_new, zd_new, zdd_new);
-                }
-                let trial: Vec<bool> = self
-                    .vehicle
-                    .wheels
+                let normal = self.normal_forces(next, &z_new, &zd_new, &active);
+                let fz_new = turn::per_tyre(&self.vehicle, &normal);
+                let scale = fz_new.iter().fold(1.0f64, |a, &b| a.max(b.abs()));
+                let change = fz_new
                     .iter()
-                    .enumerate()
-                    .map(|(i, w)| match w.dof {
-                        None => true,
-                        Some(d) => {
-                            let (s, sd) = self.surface(i, next);
-                            w.static_load_n
-                                + w.stiffness * (s - z_new[d])
-                                + w.damping * (sd - zd_new[d])
-                                > 0.0
-                        }
-                    })
-                    .collect();
-                if trial == active {
-                    break (z_new, zd_new, zdd_new);
+                    .zip(&fz)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                passes += 1;
+                if change <= 1e-10 * scale || passes >= 30 {
+                    if passes >= 30 {
+                        outcome = StepOutcome::Warning(
+                            "lateral and vertical tyre loads did not agree in 30 passes".into(),
+                        );
+                    }
+                    break (z_new, zd_new, zdd_new, active, lat);
                 }
-                sweeps += 1;
-                if sweeps > 30 {
-                    outcome =
-                        StepOutcome::Warning("tyre contact set did not settle in 30 sweeps".into());
-                    break (z_new, zd_new, zdd_new);
-                }
-                active = trial;
+                fz = fz_new;
             };
+            let normal = self.normal_forces(next, &z_new, &zd_new, &active);
             let s = &mut self.state;
             s.z = z_new;
             s.zd = zd_new;
             s.zdd = zdd_new;
             s.active = active;
+            s.tyre_fz = turn::per_tyre(&self.vehicle, &normal);
+            if let Some((q, qd, qdd)) = lat {
+                s.lq = q;
+                s.lqd = qd;
+                s.lqdd = qdd;
+            }
         }
         self.state.tick = next;
         Ok(outcome)
@@ -603,6 +1056,26 @@ impl CoSimSlave for BuiltinVehicle {
     }
 }
 
+
+/// The road's cross-slope angle, rad (positive falling to the left).
+fn slope_angle(setup: &VehicleSetup) -> f64 {
+    (setup.road.cross_slope_pct / 100.0).atan()
+}
+
+/// A tyre's normal force `n` (on the vehicle, + up, normal to the road) and
+/// lateral force `f` (on the vehicle, + left, in the road plane) on a road
+/// tilted by `tilt` (falling to the left) as the force on the deck in the
+/// lane's frame: `(vertical, + down; lateral, + left)`.
+#[inline]
+fn resolve(n: f64, f: f64, tilt: f64) -> (f64, f64) {
+    if tilt == 0.0 {
+        (n, -f)
+    } else {
+        let (sn, cs) = tilt.sin_cos();
+        (n * cs - f * sn, -(f * cs + n * sn))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -621,6 +1094,7 @@ mod tests {
             gravity_mps2: 9.81,
             path_m: [-20.0, 50.0],
             lane_offset_m: 0.0,
+            path: Default::default(),
         };
         let mut v = BuiltinVehicle::new(&cfg).unwrap();
         let mut deck = DeckResponse {

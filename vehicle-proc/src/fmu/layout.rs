@@ -407,6 +407,7 @@ pub fn build_vehicle(spec: &FmuSpec) -> Result<BuiltinVehicle, BuildError> {
         model: spec.model.clone(),
         road: RoadParams::default(),
         contact: spec.contact.clone(),
+        lateral: Default::default(),
         tables: Default::default(),
     };
     let kinematics = VehicleConfig {
@@ -417,6 +418,7 @@ pub fn build_vehicle(spec: &FmuSpec) -> Result<BuiltinVehicle, BuildError> {
         gravity_mps2: spec.gravity_mps2,
         path_m: [-1.0, 1.0],
         lane_offset_m: 0.0,
+        path: Default::default(),
     };
     BuiltinVehicle::with_setup(&kinematics, &setup, Box::new(Smooth))
 }

@@ -177,6 +177,8 @@ fn description(
             offset_x_m: c.x_offset_m,
             y_m: c.y_m + config.lane_offset_m,
             static_load_n: f,
+            static_lateral_load_n: 0.0,
+            static_longitudinal_load_n: 0.0,
         })
         .collect();
     let axles = map.iter().map(|c| c.axle as usize + 1).max().unwrap_or(0);
@@ -196,6 +198,11 @@ fn description(
         can_save_state: d.capabilities.can_get_and_set_fmu_state,
         can_vary_step: d.capabilities.can_handle_variable_communication_step_size,
         monitors: monitors.iter().map(|m| m.0.to_owned()).collect(),
+        // A hosted FMU exchanges the vertical interface only.
+        motion_monitors: Vec::new(),
+        contact_interface: Default::default(),
+        lateral_dof_names: Vec::new(),
+        lateral_limits: None,
         tables: Default::default(),
     }
 }
@@ -388,9 +395,13 @@ impl CoSimSlave for FmuVehicle {
             p.x_m = xf + c.x_offset_m;
             p.y_m = c.y_m + self.config.lane_offset_m;
             p.vx_mps = self.config.speed_mps;
+            p.vy_mps = 0.0;
             p.wheel_id = c.wheel;
             p.reserved = 0;
             out.force_down_n[i] = f[i];
+            out.force_lateral_n[i] = 0.0;
+            out.force_longitudinal_n[i] = 0.0;
+            out.slip_angle_rad[i] = 0.0;
         }
         out.monitor = interfaces::VehicleMonitor {
             front_axle_x_m: xf,

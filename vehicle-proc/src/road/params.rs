@@ -97,6 +97,16 @@ pub struct RoadParams {
     /// Spacing of the precomputed evaluation grid of random profiles, m.
     #[serde(default = "default_grid")]
     pub grid_spacing: f64,
+    /// Cross-slope of the road surface, % (rise over run), positive when the
+    /// surface falls toward the left (+y): the superelevation of a curve
+    /// whose centre is on the left (vbi's curved decks). Vehicles with
+    /// lateral dynamics feel its in-plane gravity; default 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cross_slope_pct: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for RoadParams {
@@ -116,6 +126,7 @@ impl Default for RoadParams {
             file: None,
             envelope_length: 0.0,
             grid_spacing: default_grid(),
+            cross_slope_pct: 0.0,
         }
     }
 }
@@ -158,6 +169,7 @@ impl RoadParams {
     #[must_use]
     pub fn validate(&self) -> Vec<ParamError> {
         let mut c = Checker::new("road");
+        c.range("cross_slope_pct", self.cross_slope_pct, -20.0, 20.0, false, "%, positive falling to the left");
         if let Some(cl) = &self.class {
             let ok = ISO_CLASSES.iter().any(|x| x.eq_ignore_ascii_case(cl))
                 || ["very-good", "good", "average", "poor"].contains(&cl.as_str());
