@@ -44,8 +44,8 @@ pub use data::{
 };
 pub use slave::{
     BridgeDescription, BridgeSlave, BuildFailure, Checkpoint, CoSimSlave, ContactInterface,
-    ContactLayout, LateralLimits, Lifecycle, PointDescription, SlaveError, SlaveState, StepOutcome, VehicleDescription, VehicleMode,
-    VehicleSlave,
+    ContactLayout, LateralLimits, Lifecycle, PointDescription, SlaveError, SlaveState, StepOutcome,
+    VehicleDescription, VehicleMode, VehicleSlave,
 };
 pub use time::Ticks;
 pub use validation::{Checker, ParamError};

@@ -266,7 +266,11 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
                 body_acceleration_mps2: b.map_or(0.0, |b| zdd[b]),
                 body_pitch_rad: pitch.map_or(0.0, |p| z[p]),
                 body_roll_rad: veh.body_roll_dof().map_or(0.0, |r| z[r]),
-                seat_acceleration_mps2: [0.0, 0.0, veh.seat.as_ref().map_or(0.0, |s| s.row_z.dot(zdd))],
+                seat_acceleration_mps2: [
+                    0.0,
+                    0.0,
+                    veh.seat.as_ref().map_or(0.0, |s| s.row_z.dot(zdd)),
+                ],
                 iterations: 0,
                 residual: 0.0,
                 monitors: {

@@ -169,7 +169,15 @@ pub fn ride_comfort(
                 .iter()
                 .any(|m| *m == format!("seat_acceleration_{a}"))
         })
-        .map(|(k, a)| (a, records.iter().map(|r| r.seat_acceleration_mps2[k]).collect()))
+        .map(|(k, a)| {
+            (
+                a,
+                records
+                    .iter()
+                    .map(|r| r.seat_acceleration_mps2[k])
+                    .collect(),
+            )
+        })
         .collect();
     if axes.is_empty() {
         return None;

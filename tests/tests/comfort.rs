@@ -105,7 +105,11 @@ fn rms_vdv_and_mtvv_of_a_sine_are_the_closed_forms() {
 #[test]
 fn vector_sum_vdv_total_and_comfort_band_follow_the_standard() {
     let fs = 1000.0;
-    let ax = [("x", sine(0.3, 1.0, fs, 60.0)), ("y", sine(0.4, 1.25, fs, 60.0)), ("z", sine(0.5, 5.0, fs, 60.0))];
+    let ax = [
+        ("x", sine(0.3, 1.0, fs, 60.0)),
+        ("y", sine(0.4, 1.25, fs, 60.0)),
+        ("z", sine(0.5, 5.0, fs, 60.0)),
+    ];
     let c = ride_comfort(&ax, 1.0 / fs).expect("samples");
     let aw: Vec<f64> = c.axes.iter().map(|a| a.rms_mps2).collect();
     let expected = (aw.iter().map(|v| v * v).sum::<f64>()).sqrt();
@@ -117,15 +121,30 @@ fn vector_sum_vdv_total_and_comfort_band_follow_the_standard() {
     assert_eq!(c.axes[2].weighting, "W_k");
     assert_eq!(c.axes[0].weighting, "W_d");
     // Each axis' weighted r.m.s. is its sine's, within the start-up transient.
-    for (a, (amp, f, w)) in c.axes.iter().zip([(0.3, 1.0, W_D), (0.4, 1.25, W_D), (0.5, 5.0, W_K)]) {
+    for (a, (amp, f, w)) in c
+        .axes
+        .iter()
+        .zip([(0.3, 1.0, W_D), (0.4, 1.25, W_D), (0.5, 5.0, W_K)])
+    {
         let e = amp / 2f64.sqrt() * w.magnitude(f);
-        assert!((a.rms_mps2 / e - 1.0).abs() < 0.02, "{}: {} vs {e}", a.axis, a.rms_mps2);
+        assert!(
+            (a.rms_mps2 / e - 1.0).abs() < 0.02,
+            "{}: {} vs {e}",
+            a.axis,
+            a.rms_mps2
+        );
     }
     assert_eq!(c.comfort, comfort_bands(c.vector_sum_mps2).join(" / "));
     // Annex C bands, with their overlaps.
     assert_eq!(comfort_bands(0.2), ["not uncomfortable"]);
-    assert_eq!(comfort_bands(0.55), ["a little uncomfortable", "fairly uncomfortable"]);
-    assert_eq!(comfort_bands(0.9), ["fairly uncomfortable", "uncomfortable"]);
+    assert_eq!(
+        comfort_bands(0.55),
+        ["a little uncomfortable", "fairly uncomfortable"]
+    );
+    assert_eq!(
+        comfort_bands(0.9),
+        ["fairly uncomfortable", "uncomfortable"]
+    );
     assert_eq!(comfort_bands(3.0), ["extremely uncomfortable"]);
     // A constant acceleration (a steady turn) is not vibration: W(0) = 0.
     let steady = [("y", vec![1.5; 5000])];

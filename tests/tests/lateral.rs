@@ -5,9 +5,7 @@
 //! understeer gradient — and the refusals: a radius the vehicle cannot
 //! follow, driver gains that make the closed loop unstable.
 
-use interfaces::{
-    CoSimSlave, ContactLoads, DeckResponse, PathGeometry, Ticks, VehicleConfig, VehicleSlave,
-};
+use interfaces::{CoSimSlave, ContactLoads, DeckResponse, PathGeometry, Ticks, VehicleConfig};
 use serde_json::json;
 use vehicle_proc::BuiltinVehicle;
 
@@ -68,16 +66,16 @@ fn drive(v: &mut BuiltinVehicle, seconds: f64, keep: usize) -> Vec<ContactLoads>
         count: v.info().contacts.len() as u32,
         ..DeckResponse::default()
     };
-    v.enter_initialization_mode(Ticks::ZERO).expect("init");
+    let _ = v.enter_initialization_mode(Ticks::ZERO).expect("init");
     v.set_inputs(&deck).expect("inputs");
-    v.exit_initialization_mode().expect("exit init");
+    let _ = v.exit_initialization_mode().expect("exit init");
     let dt = Ticks::from_seconds(0.005).expect("step");
     let steps = (seconds / 0.005).round() as usize;
     let mut t = Ticks::ZERO;
     let mut out = Vec::new();
     for k in 0..steps {
         v.set_inputs(&deck).expect("inputs");
-        v.do_step(t, dt).expect("step");
+        let _ = v.do_step(t, dt).expect("step");
         t = t.plus(dt);
         if k + keep >= steps {
             let mut o = ContactLoads::default();
@@ -96,17 +94,26 @@ fn total_mass() -> f64 {
 fn steady_turn_carries_the_centripetal_force_and_the_load_transfer_m_ay_h() {
     let (speed, radius) = (20.0, 100.0);
     // Start 0.3 m left of the lane: the driver steers onto it.
-    let cfg = config(truck(json!({"driver": {"initial_offset_m": 0.3}})), speed, radius);
+    let cfg = config(
+        truck(json!({"driver": {"initial_offset_m": 0.3}})),
+        speed,
+        radius,
+    );
     let mut v = BuiltinVehicle::new(&cfg).expect("vehicle");
-    let last = drive(&mut v, 20.0, 200);
+    let last = drive(&mut v, 60.0, 200);
     let end = last.last().expect("samples");
     let first = &last[0];
     let a_y = speed * speed / radius;
     let m = total_mass();
     // Settled: on the lane, not drifting.
+    // The driver's feed-forward is this steady turn: no offset remains.
     let e = end.monitor.lateral_offset_m;
-    assert!(e.abs() < 0.05, "tracking error {e} m");
-    assert!((e - first.monitor.lateral_offset_m).abs() < 1e-6, "still drifting");
+    eprintln!("tracking error after 60 s: {e:.3e} m");
+    assert!(e.abs() < 1e-3, "tracking error {e} m");
+    assert!(
+        (e - first.monitor.lateral_offset_m).abs() < 1e-6,
+        "still drifting"
+    );
     assert!((end.monitor.body_lateral_acceleration_mps2 / a_y - 1.0).abs() < 1e-6);
     assert!((end.monitor.body_yaw_rate_radps / (speed / radius) - 1.0).abs() < 1e-6);
     // The tyres push the deck outward (right) with m v²/R.
@@ -127,7 +134,9 @@ fn steady_turn_carries_the_centripetal_force_and_the_load_transfer_m_ay_h() {
     let transfer = ((wheel[1] - wheel[0]) + (wheel[3] - wheel[2])) * HALF_TRACK_M;
     let h = (BODY_KG * CG_M + 4.0 * WHEEL_KG * WHEEL_H_M) / m;
     let expected = m * a_y * h;
-    eprintln!("load transfer moment {transfer:.1} N·m vs m a_y h = {expected:.1} N·m; wheels {wheel:?}");
+    eprintln!(
+        "load transfer moment {transfer:.1} N·m vs m a_y h = {expected:.1} N·m; wheels {wheel:?}"
+    );
     assert!(
         (transfer / expected - 1.0).abs() <= 0.005,
         "{transfer} vs {expected}"
@@ -138,9 +147,13 @@ fn steady_turn_carries_the_centripetal_force_and_the_load_transfer_m_ay_h() {
 fn understeer_gradient_is_the_bicycle_models() {
     // Small lateral acceleration (0.05 m/s²): the linear range of the tyres.
     let (speed, radius) = (20.0, 8000.0);
-    let cfg = config(truck(json!({"driver": {"initial_offset_m": 0.1}})), speed, radius);
+    let cfg = config(
+        truck(json!({"driver": {"initial_offset_m": 0.1}})),
+        speed,
+        radius,
+    );
     let mut v = BuiltinVehicle::new(&cfg).expect("vehicle");
-    let last = drive(&mut v, 30.0, 200);
+    let last = drive(&mut v, 60.0, 200);
     let end = last.last().expect("samples");
     assert!((end.monitor.steer_angle_rad - last[0].monitor.steer_angle_rad).abs() < 1e-9);
     let a_y = speed * speed / radius;
@@ -178,22 +191,40 @@ fn a_radius_the_vehicle_cannot_follow_is_refused_with_the_numbers() {
         assert_eq!(r.is_ok(), ok, "a_y = {factor} × limit: {r:?}");
         if let Err(e) = r {
             let text = e.to_string();
-            assert!(text.contains("cannot hold the steady turn") && text.contains("m/s²"), "{text}");
+            assert!(
+                text.contains("cannot hold the steady turn") && text.contains("m/s²"),
+                "{text}"
+            );
         }
     }
 }
 
 #[test]
 fn unstable_driver_gains_are_refused_at_load_with_the_key() {
-    let cfg = config(
-        truck(json!({"driver": {"gain": 60.0, "preview_time_s": 0.1, "min_preview_m": 1.0}})),
-        25.0,
-        500.0,
-    );
-    let err = BuiltinVehicle::new(&cfg).expect_err("an unstable driver");
-    let text = format!("{err:?}");
+    // Swap the axles' grip: front 1.5e5, rear 0.6e5 N/rad per wheel makes the
+    // truck oversteer, K = W_f/C_f − W_r/C_r = −0.14 rad/g, unstable on its
+    // own above v_crit = √(g L/|K|) ≈ 16.7 m/s.
+    let oversteer = |driver: serde_json::Value| {
+        let mut v = truck(json!({"driver": driver}));
+        v["axles"][0]["cornering_stiffness"] = json!(1.5e5);
+        v["axles"][1]["cornering_stiffness"] = json!(0.6e5);
+        v
+    };
+    // A driver too weak to hold it at 25 m/s is refused, naming the key.
+    let err = BuiltinVehicle::new(&config(oversteer(json!({"gain": 0.001})), 25.0, 1000.0))
+        .expect_err("an unstable closed loop");
+    let text = format!("{err}");
     eprintln!("{text}");
-    assert!(text.contains("vehicle.driver.gain") && text.contains("unstable"), "{text}");
+    assert!(
+        text.contains("vehicle.driver.gain") && text.contains("unstable"),
+        "{text}"
+    );
+    // A gain inside the stable range the message reports is accepted.
+    let (lo, hi) = stable_range(&text);
+    assert!(lo > 0.001 && lo < hi, "{lo} … {hi}");
+    let inside = (lo * hi).sqrt();
+    BuiltinVehicle::new(&config(oversteer(json!({"gain": inside})), 25.0, 1000.0))
+        .expect("a gain in the reported stable range");
     // The defaults are stable at every speed of the sweep.
     for kmh in [20.0, 40.0, 60.0, 80.0] {
         BuiltinVehicle::new(&config(truck(json!({})), kmh / 3.6, 180.0)).expect("default driver");
@@ -217,10 +248,18 @@ fn straight_lane_with_lateral_dynamics_is_the_vertical_model_bit_for_bit() {
     };
     let mut vertical_only = truck(json!({}));
     for b in vertical_only["bodies"].as_array_mut().expect("bodies") {
-        b.as_object_mut().expect("body").remove("cg_height_m");
+        for k in ["cg_height_m", "yaw_inertia"] {
+            b.as_object_mut().expect("body").remove(k);
+        }
     }
     for a in vertical_only["axles"].as_array_mut().expect("axles") {
-        a.as_object_mut().expect("axle").remove("cornering_stiffness");
+        for k in [
+            "cornering_stiffness",
+            "roll_centre_height_m",
+            "wheel_centre_height_m",
+        ] {
+            a.as_object_mut().expect("axle").remove(k);
+        }
     }
     let (lat_a, a) = run(truck(json!({})));
     let (lat_b, b) = run(vertical_only);
@@ -228,7 +267,10 @@ fn straight_lane_with_lateral_dynamics_is_the_vertical_model_bit_for_bit() {
     let mut roll = 0.0f64;
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.forces(), y.forces());
-        assert_eq!(x.monitor.body_acceleration_mps2, y.monitor.body_acceleration_mps2);
+        assert_eq!(
+            x.monitor.body_acceleration_mps2,
+            y.monitor.body_acceleration_mps2
+        );
         assert_eq!(x.monitor.body_roll_rad, y.monitor.body_roll_rad);
         assert!(x.lateral_forces().iter().all(|&f| f == 0.0));
         assert!(x.longitudinal_forces().iter().sum::<f64>().abs() < 1e-9);
@@ -236,4 +278,23 @@ fn straight_lane_with_lateral_dynamics_is_the_vertical_model_bit_for_bit() {
         roll = roll.max(x.monitor.body_roll_rad.abs());
     }
     assert!(roll > 1e-5, "the road rolls the body ({roll} rad)");
+}
+
+/// The `… stable for gain ≈ lo … hi` range of a driver-gain error.
+fn stable_range(text: &str) -> (f64, f64) {
+    let tail = text
+        .split("stable for gain ≈ ")
+        .nth(1)
+        .expect("a stable range");
+    let mut it = tail.split(" … ");
+    let lo = it
+        .next()
+        .and_then(|x| x.trim().parse().ok())
+        .expect("lower gain");
+    let hi = it
+        .next()
+        .and_then(|x| x.split(|c: char| !(c.is_ascii_digit() || c == '.')).next())
+        .and_then(|x| x.parse().ok())
+        .expect("upper gain");
+    (lo, hi)
 }

@@ -333,8 +333,9 @@ impl LateralModel {
             })
             .collect();
         // Reduced coordinates: e_b of untied bodies, ψ_b of every body.
-        let tied: Vec<Option<&LatHinge>> =
-            (0..nb).map(|b| hinges.iter().find(|h| h.rear == b)).collect();
+        let tied: Vec<Option<&LatHinge>> = (0..nb)
+            .map(|b| hinges.iter().find(|h| h.rear == b))
+            .collect();
         let mut names = Vec::new();
         let mut red = vec![usize::MAX; 2 * nb];
         for (b, body) in bodies.iter().enumerate() {
@@ -435,7 +436,11 @@ impl LateralModel {
     /// Height of the whole vehicle's centre of mass, m.
     #[must_use]
     pub fn cg_height(&self) -> f64 {
-        (self.bodies.iter().map(|b| b.mass * b.cg_height).sum::<f64>()
+        (self
+            .bodies
+            .iter()
+            .map(|b| b.mass * b.cg_height)
+            .sum::<f64>()
             + self
                 .axles
                 .iter()
@@ -465,11 +470,7 @@ impl LateralModel {
     /// `gain` multiplies the pure-pursuit gain `2 L_w / L_p²`; with
     /// `feedforward`, the law is centred on the linear steady turn.
     #[must_use]
-    pub fn steer_law(
-        &self,
-        kin: &Kinematics,
-        driver: &crate::params::DriverParams,
-    ) -> SteerLaw {
+    pub fn steer_law(&self, kin: &Kinematics, driver: &crate::params::DriverParams) -> SteerLaw {
         use crate::params::DriverModel;
         if driver.model == DriverModel::None {
             return SteerLaw::default();
@@ -667,8 +668,7 @@ impl LateralModel {
             if let Some(l) = law {
                 steer = l.at(&qf);
             }
-            let ty =
-                self.tyre_state(kin, &qf, &zero_f, steer, fz, &zero_rate, mu, true, linear);
+            let ty = self.tyre_state(kin, &qf, &zero_f, steer, fz, &zero_rate, mu, true, linear);
             let qg = self.generalised_forces(kin, &ty);
             let mut r = DVector::zeros(nu);
             r.rows_mut(0, n).copy_from(&-self.t.tr_mul(&qg));
@@ -804,8 +804,14 @@ impl LateralModel {
         qf: &DVector<f64>,
         rolling_resistance: f64,
     ) -> Vec<f64> {
-        let mut fx: Vec<f64> = fz.iter().map(|&n| -rolling_resistance * n.max(0.0)).collect();
-        let mut need = fz.iter().map(|&n| rolling_resistance * n.max(0.0)).sum::<f64>();
+        let mut fx: Vec<f64> = fz
+            .iter()
+            .map(|&n| -rolling_resistance * n.max(0.0))
+            .collect();
+        let mut need = fz
+            .iter()
+            .map(|&n| rolling_resistance * n.max(0.0))
+            .sum::<f64>();
         for (t, &f) in self.tyres.iter().zip(&tyres.force) {
             need += f * (qf[2 * t.body + 1] + t.steer * tyres.steer);
         }
@@ -875,7 +881,10 @@ mod tests {
         assert!((f / (-c * 1e-6) - 1.0).abs() < 1e-4 && (df / -c - 1.0).abs() < 1e-4);
         let sl = (3.0 * mu * fz / c).atan();
         let (f1, d1) = fiala(sl * (1.0 - 1e-9), fz, c, mu);
-        assert!((f1 + mu * fz).abs() < 1e-6 * fz && d1.abs() < 1e-3 * c, "{f1} {d1}");
+        assert!(
+            (f1 + mu * fz).abs() < 1e-6 * fz && d1.abs() < 1e-3 * c,
+            "{f1} {d1}"
+        );
         assert_eq!(fiala(2.0 * sl, fz, c, mu).0, -mu * fz);
         assert_eq!(fiala(-2.0 * sl, fz, c, mu).0, mu * fz);
         assert_eq!(fiala(0.1, 0.0, c, mu), (0.0, 0.0));

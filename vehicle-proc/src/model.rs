@@ -10,8 +10,8 @@
 use crate::contact::ContactParams;
 use crate::lateral::LateralModel;
 use crate::params::{
-    HingeSpec, MovingForceParams, PlanarTruckParams, QuarterCarParams, SeatSpec,
-    SprungMassParams, Truck3dParams, VehicleModel,
+    HingeSpec, MovingForceParams, PlanarTruckParams, QuarterCarParams, SeatSpec, SprungMassParams,
+    Truck3dParams, VehicleModel,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -193,7 +193,10 @@ impl LinearVehicle {
             if let Some((b, _)) = v.body {
                 let mut row = DVector::zeros(v.dofs());
                 row[b] = 1.0;
-                v.seat = Some(Seat { row_z: row, frame: None });
+                v.seat = Some(Seat {
+                    row_z: row,
+                    frame: None,
+                });
             }
         }
         for (i, w) in v.wheels.iter_mut().enumerate() {
@@ -632,8 +635,7 @@ fn truck_3d(p: &Truck3dParams, name: &'static str, seat: &SeatSpec) -> LinearVeh
     } else {
         0.0
     });
-    let row_z = (t.row(3 * sb) + t.row(3 * sb + 1) * sx + t.row(3 * sb + 2) * seat.y_m)
-        .transpose();
+    let row_z = (t.row(3 * sb) + t.row(3 * sb + 1) * sx + t.row(3 * sb + 2) * seat.y_m).transpose();
     let frame = lateral.as_ref().map(|l| SeatFrame {
         body: sb,
         pitch_dof: red_of_full[3 * sb + 1],

@@ -300,7 +300,11 @@ impl Truck3dParams {
         }
         .with_lateral(
             &[(1.0, 8544.0), (1.8, 181_216.0)],
-            &[(8.9e4, 0.6, false), (4.48e5, 0.75, true), (4.49e5, 0.75, false)],
+            &[
+                (8.9e4, 0.6, false),
+                (4.48e5, 0.75, true),
+                (4.49e5, 0.75, false),
+            ],
             1.2,
         )
     }
@@ -445,11 +449,23 @@ impl Truck3dParams {
         if !self.any_lateral_key() {
             return;
         }
-        let why = "the lateral model needs every body's cg_height_m and every axle's cornering_stiffness";
+        let why =
+            "the lateral model needs every body's cg_height_m and every axle's cornering_stiffness";
         for (i, b) in self.bodies.iter().enumerate() {
             match b.cg_height_m {
-                Some(h) => c.range(&format!("bodies[{i}].cg_height_m"), h, 0.1, 6.0, false, "m above the road"),
-                None => c.fail(&format!("bodies[{i}].cg_height_m"), "missing".into(), why.into()),
+                Some(h) => c.range(
+                    &format!("bodies[{i}].cg_height_m"),
+                    h,
+                    0.1,
+                    6.0,
+                    false,
+                    "m above the road",
+                ),
+                None => c.fail(
+                    &format!("bodies[{i}].cg_height_m"),
+                    "missing".into(),
+                    why.into(),
+                ),
             }
             if let Some(j) = b.yaw_inertia {
                 c.positive(&format!("bodies[{i}].yaw_inertia"), j, "kg·m²");
@@ -457,8 +473,19 @@ impl Truck3dParams {
         }
         for (i, a) in self.axles.iter().enumerate() {
             match a.cornering_stiffness {
-                Some(k) => c.range(&format!("axles[{i}].cornering_stiffness"), k, 1.0e3, 1.0e8, false, "N/rad per wheel"),
-                None => c.fail(&format!("axles[{i}].cornering_stiffness"), "missing".into(), why.into()),
+                Some(k) => c.range(
+                    &format!("axles[{i}].cornering_stiffness"),
+                    k,
+                    1.0e3,
+                    1.0e8,
+                    false,
+                    "N/rad per wheel",
+                ),
+                None => c.fail(
+                    &format!("axles[{i}].cornering_stiffness"),
+                    "missing".into(),
+                    why.into(),
+                ),
             }
             if !(a.half_track > 0.0) {
                 c.fail(
@@ -468,24 +495,63 @@ impl Truck3dParams {
                 );
             }
             if let Some(r) = a.steer {
-                c.range(&format!("axles[{i}].steer"), r, -2.0, 2.0, false, "road-wheel angle per steer angle");
+                c.range(
+                    &format!("axles[{i}].steer"),
+                    r,
+                    -2.0,
+                    2.0,
+                    false,
+                    "road-wheel angle per steer angle",
+                );
             }
-            let hu = a.wheel_centre_height_m.unwrap_or(DEFAULT_WHEEL_CENTRE_HEIGHT_M);
+            let hu = a
+                .wheel_centre_height_m
+                .unwrap_or(DEFAULT_WHEEL_CENTRE_HEIGHT_M);
             if let Some(h) = a.wheel_centre_height_m {
-                c.range(&format!("axles[{i}].wheel_centre_height_m"), h, 0.1, 2.0, false, "m above the road");
+                c.range(
+                    &format!("axles[{i}].wheel_centre_height_m"),
+                    h,
+                    0.1,
+                    2.0,
+                    false,
+                    "m above the road",
+                );
             }
             if let Some(h) = a.roll_centre_height_m {
-                c.range(&format!("axles[{i}].roll_centre_height_m"), h, 0.0, 4.0, false, "m above the road");
+                c.range(
+                    &format!("axles[{i}].roll_centre_height_m"),
+                    h,
+                    0.0,
+                    4.0,
+                    false,
+                    "m above the road",
+                );
             }
             let _ = hu;
         }
         for (i, h) in self.hinges.iter().enumerate() {
             if let Some(z) = h.height_m {
-                c.range(&format!("hinges[{i}].height_m"), z, 0.0, 4.0, false, "m above the road");
+                c.range(
+                    &format!("hinges[{i}].height_m"),
+                    z,
+                    0.0,
+                    4.0,
+                    false,
+                    "m above the road",
+                );
             }
         }
-        if self.axles.iter().enumerate().all(|(i, a)| a.steer.unwrap_or(if i == 0 { 1.0 } else { 0.0 }) == 0.0) {
-            c.fail("axles[0].steer", "0".into(), "at least one axle must steer".into());
+        if self
+            .axles
+            .iter()
+            .enumerate()
+            .all(|(i, a)| a.steer.unwrap_or(if i == 0 { 1.0 } else { 0.0 }) == 0.0)
+        {
+            c.fail(
+                "axles[0].steer",
+                "0".into(),
+                "at least one axle must steer".into(),
+            );
         }
     }
 }
@@ -526,7 +592,11 @@ impl Truck3dParams {
         }
         .with_lateral(
             &[(1.6, 1.65e5)],
-            &[(2.13e5, 0.6, false), (4.40e5, 0.75, true), (3.42e5, 0.75, true)],
+            &[
+                (2.13e5, 0.6, false),
+                (4.40e5, 0.75, true),
+                (3.42e5, 0.75, true),
+            ],
             0.0,
         )
     }
@@ -559,7 +629,11 @@ impl Truck3dParams {
             ],
             hinges: Vec::new(),
         }
-        .with_lateral(&[(1.5, 9.0e4)], &[(1.51e5, 0.6, false), (4.28e5, 0.75, true)], 0.0)
+        .with_lateral(
+            &[(1.5, 9.0e4)],
+            &[(1.51e5, 0.6, false), (4.28e5, 0.75, true)],
+            0.0,
+        )
     }
 }
 
@@ -659,10 +733,31 @@ impl DriverParams {
     #[must_use]
     pub fn validate(&self) -> Vec<ParamError> {
         let mut c = Checker::new("vehicle.driver");
-        c.range("preview_time_s", self.preview_time_s, 0.05, 10.0, false, "s");
+        c.range(
+            "preview_time_s",
+            self.preview_time_s,
+            0.05,
+            10.0,
+            false,
+            "s",
+        );
         c.range("min_preview_m", self.min_preview_m, 0.5, 500.0, false, "m");
-        c.range("gain", self.gain, 1e-3, 100.0, false, "× the pure-pursuit gain");
-        c.range("initial_offset_m", self.initial_offset_m, -5.0, 5.0, false, "m");
+        c.range(
+            "gain",
+            self.gain,
+            1e-3,
+            100.0,
+            false,
+            "× the pure-pursuit gain",
+        );
+        c.range(
+            "initial_offset_m",
+            self.initial_offset_m,
+            -5.0,
+            5.0,
+            false,
+            "m",
+        );
         c.finish()
     }
 }

@@ -65,7 +65,14 @@ fn take_lateral(
                         c.range("x_m", x, -30.0, 30.0, false, "m from the body's centre");
                     }
                     c.range("y_m", seat.y_m, -3.0, 3.0, false, "m, + left");
-                    c.range("height_m", seat.height_m, 0.0, 6.0, false, "m above the road");
+                    c.range(
+                        "height_m",
+                        seat.height_m,
+                        0.0,
+                        6.0,
+                        false,
+                        "m above the road",
+                    );
                     errors.extend(c.finish());
                     o.seat = seat;
                 }
@@ -145,9 +152,15 @@ impl VehicleSetup {
         errors.extend(road.validate());
         errors.extend(contact.validate());
         let truck = model.truck_3d();
-        let has_lateral = truck.as_ref().is_some_and(crate::params::Truck3dParams::has_lateral);
+        let has_lateral = truck
+            .as_ref()
+            .is_some_and(crate::params::Truck3dParams::has_lateral);
         for key in &lateral_given {
-            let ok = if *key == "seat" { truck.is_some() } else { has_lateral };
+            let ok = if *key == "seat" {
+                truck.is_some()
+            } else {
+                has_lateral
+            };
             if !ok {
                 errors.push(ParamError {
                     key: format!("vehicle.{key}"),
@@ -176,8 +189,14 @@ impl VehicleSetup {
         }
         if let (true, Some(m)) = (has_lateral, written.as_object_mut()) {
             m.insert("driver".into(), to_value(&lateral.driver));
-            m.insert("tyre_road_friction".into(), lateral.tyre_road_friction.into());
-            m.insert("rolling_resistance".into(), lateral.rolling_resistance.into());
+            m.insert(
+                "tyre_road_friction".into(),
+                lateral.tyre_road_friction.into(),
+            );
+            m.insert(
+                "rolling_resistance".into(),
+                lateral.rolling_resistance.into(),
+            );
             m.insert("seat".into(), to_value(&lateral.seat));
         }
         tables.insert("vehicle".into(), written);

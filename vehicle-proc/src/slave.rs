@@ -280,7 +280,12 @@ impl BuiltinVehicle {
                 }])
             })?;
             let qf = lm.full(&t.q, kappa);
-            let fx = lm.longitudinal_forces(&t.tyres, &t.tyre_normal, &qf, setup.lateral.rolling_resistance);
+            let fx = lm.longitudinal_forces(
+                &t.tyres,
+                &t.tyre_normal,
+                &qf,
+                setup.lateral.rolling_resistance,
+            );
             for (p, (c, w)) in contacts.iter_mut().zip(&vehicle.wheels).enumerate() {
                 let i = w.tyre;
                 let share = if t.tyre_normal[i] > 0.0 {
@@ -294,7 +299,13 @@ impl BuiltinVehicle {
                 c.static_lateral_load_n = l;
                 c.static_longitudinal_load_n = -fx[i] * share;
             }
-            lateral_limits = Some(turn::limits(lm, &statics, &crawl, mu, setup.road.cross_slope_pct));
+            lateral_limits = Some(turn::limits(
+                lm,
+                &statics,
+                &crawl,
+                mu,
+                setup.road.cross_slope_pct,
+            ));
         }
         let modes = vehicle.modes();
         let lateral = vehicle.lateral.is_some();
@@ -367,11 +378,29 @@ impl BuiltinVehicle {
             slope,
             config.gravity_mps2,
         );
-        let law = vehicle
+        let mut law = vehicle
             .lateral
             .as_ref()
             .map(|l| l.steer_law(&kin, &setup.lateral.driver))
             .unwrap_or_default();
+        // The feed-forward of the nonlinear (Fiala, load-transfer) steady turn
+        // on the lane centreline of a flat road, where it exists: the
+        // feedback is then idle in the steady turn on the lane (the linear
+        // feed-forward alone leaves a steady offset where the tyres are no
+        // longer linear).
+        if let (Some(lm), true) = (&vehicle.lateral, setup.lateral.driver.feedforward) {
+            let pushed = kin.field() != 0.0 || kin.curvature != 0.0;
+            if pushed && setup.lateral.driver.model == crate::params::DriverModel::Preview {
+                if let Some(statics) = Statics::new(&vehicle, slope, config.gravity_mps2) {
+                    let flat = vec![0.0; vehicle.wheels.len()];
+                    let mu = setup.lateral.tyre_road_friction;
+                    if let Ok(t) = turn::steady_turn(lm, &statics, &kin, None, &flat, mu, None) {
+                        let qf = lm.full(&t.q, kin.curvature);
+                        law.c0 = t.tyres.steer - law.ce * qf[0] - law.cpsi * qf[1];
+                    }
+                }
+            }
+        }
         let nl = vehicle.lateral.as_ref().map_or(0, |l| l.dofs());
         let mut tyre_points = vec![Vec::new(); vehicle.tyres()];
         for (p, w) in vehicle.wheels.iter().enumerate() {
@@ -767,7 +796,12 @@ impl CoSimSlave for BuiltinVehicle {
             } else if self.slope_force.is_some() {
                 // Held straight on a slope (no driver): the normal gravity only.
                 let f = self.slope_force.clone().expect("checked");
-                self.state.z += self.k_tot.clone().lu().solve(&f).unwrap_or_else(|| DVector::zeros(n));
+                self.state.z += self
+                    .k_tot
+                    .clone()
+                    .lu()
+                    .solve(&f)
+                    .unwrap_or_else(|| DVector::zeros(n));
                 self.initial_forces = Some(f);
             }
             let offset = self.options.driver.initial_offset_m;
@@ -902,7 +936,10 @@ impl CoSimSlave for BuiltinVehicle {
             // (and the road's cross-slope) tilt into its x and y axes.
             let g = self.config.gravity_mps2;
             let b = frame.body;
-            let (theta, theta_dd) = (self.state.z[frame.pitch_dof], self.state.zdd[frame.pitch_dof]);
+            let (theta, theta_dd) = (
+                self.state.z[frame.pitch_dof],
+                self.state.zdd[frame.pitch_dof],
+            );
             let (phi, phi_dd) = (self.state.z[frame.roll_dof], self.state.zdd[frame.roll_dof]);
             let ax = -frame.above_cg * theta_dd + g * theta;
             let ay = qddf[2 * b] + self.kin.centripetal + frame.x * qddf[2 * b + 1]
@@ -1055,7 +1092,6 @@ impl CoSimSlave for BuiltinVehicle {
         self.lifecycle.terminate()
     }
 }
-
 
 /// The road's cross-slope angle, rad (positive falling to the left).
 fn slope_angle(setup: &VehicleSetup) -> f64 {

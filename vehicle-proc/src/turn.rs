@@ -73,7 +73,10 @@ impl<'a> Statics<'a> {
                 rhs[d] += w.stiffness * s[i];
             }
         }
-        let z = self.lu.solve(&rhs).unwrap_or_else(|| DVector::zeros(v.dofs()));
+        let z = self
+            .lu
+            .solve(&rhs)
+            .unwrap_or_else(|| DVector::zeros(v.dofs()));
         let n = v
             .wheels
             .iter()
@@ -178,7 +181,11 @@ pub fn steady_turn(
 pub fn describe_failure(lm: &LateralModel, f: &SteadyFailure) -> String {
     let axle = |i: usize| {
         let t = &lm.tyres[i];
-        (t.axle + 1, lm.bodies[t.body].name.clone(), if t.y >= 0.0 { "left" } else { "right" })
+        (
+            t.axle + 1,
+            lm.bodies[t.body].name.clone(),
+            if t.y >= 0.0 { "left" } else { "right" },
+        )
     };
     match *f {
         SteadyFailure::Slides(i) => {
@@ -229,7 +236,15 @@ pub fn limits(
         }
         while (hi - lo).abs() > 1e-4 {
             let mid = 0.5 * (lo + hi);
-            match steady_turn(lm, statics, &at(mid), None, &flat, mu, Some((&good.0, good.1))) {
+            match steady_turn(
+                lm,
+                statics,
+                &at(mid),
+                None,
+                &flat,
+                mu,
+                Some((&good.0, good.1)),
+            ) {
                 Ok(t) => {
                     lo = mid;
                     good = (t.q, t.tyres.steer);

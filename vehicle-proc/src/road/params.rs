@@ -169,7 +169,14 @@ impl RoadParams {
     #[must_use]
     pub fn validate(&self) -> Vec<ParamError> {
         let mut c = Checker::new("road");
-        c.range("cross_slope_pct", self.cross_slope_pct, -20.0, 20.0, false, "%, positive falling to the left");
+        c.range(
+            "cross_slope_pct",
+            self.cross_slope_pct,
+            -20.0,
+            20.0,
+            false,
+            "%, positive falling to the left",
+        );
         if let Some(cl) = &self.class {
             let ok = ISO_CLASSES.iter().any(|x| x.eq_ignore_ascii_case(cl))
                 || ["very-good", "good", "average", "poor"].contains(&cl.as_str());
