@@ -336,7 +336,7 @@ pub struct RideComfort {
 #[must_use]
 pub fn ride_comfort(axes: &[(&str, Vec<f64>)], dt: f64) -> Option<RideComfort> {
     let n = axes.first().map_or(0, |a| a.1.len());
-    if n < 2 || !(dt > 0.0) {
+    if n < 2 || dt.is_nan() || dt <= 0.0 {
         return None;
     }
     let fs = 1.0 / dt;

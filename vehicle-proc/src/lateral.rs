@@ -184,6 +184,9 @@ impl Kinematics {
     }
 }
 
+/// Reduced lateral coordinates, rates and accelerations `(q, q̇, q̈)`.
+pub type LateralState = (DVector<f64>, DVector<f64>, DVector<f64>);
+
 /// The steer law: `δ = c0 + c_e e_0 + c_ψ ψ_0` (full coordinates of body 0).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SteerLaw {
@@ -594,7 +597,7 @@ impl LateralModel {
 
     /// One Newmark step of the lateral DOFs: Newton on
     /// `M q̈ − Tᵀ Q(q, q̇) = 0` with `q̈ = a0 q − h_m`, `q̇ = a1 q − h_c`.
-    /// Returns `(q, q̇, q̈)` at the end of the step and the Newton iterations.
+    /// Returns `(q, q̇, q̈)` at the end of the step.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &self,
@@ -605,7 +608,7 @@ impl LateralModel {
         fz: &[f64],
         deck_rate: &[f64],
         mu: f64,
-    ) -> Result<(DVector<f64>, DVector<f64>, DVector<f64>), String> {
+    ) -> Result<LateralState, String> {
         let n = self.dofs();
         let (q0, qd0, qdd0) = state;
         let mut hm = DVector::zeros(n);

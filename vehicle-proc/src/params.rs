@@ -487,7 +487,7 @@ impl Truck3dParams {
                     why.into(),
                 ),
             }
-            if !(a.half_track > 0.0) {
+            if a.half_track.is_nan() || a.half_track <= 0.0 {
                 c.fail(
                     &format!("axles[{i}].half_track"),
                     interfaces::validation::number(a.half_track),

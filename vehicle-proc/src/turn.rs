@@ -271,7 +271,7 @@ pub fn limits(
 #[must_use]
 pub fn driver_check(lm: &LateralModel, kin: &Kinematics, driver: &DriverParams) -> Vec<ParamError> {
     let mut c = Checker::new("vehicle.driver");
-    if driver.model == DriverModel::None || !(kin.speed > 0.0) {
+    if driver.model == DriverModel::None || kin.speed.is_nan() || kin.speed <= 0.0 {
         return c.finish();
     }
     let worst = |d: &DriverParams| {
