@@ -18,6 +18,7 @@
 //! * [`observer`], [`output`] — step records, `history.csv`, `summary.json`;
 //! * [`bench`] — transport latency and shm-vs-inproc wall time;
 //! * [`codes`] — design-code impact factors (JTG D60, AASHTO, CSA S6);
+//! * [`comfort`] — ride comfort at the driver's seat per ISO 2631-1;
 //! * [`field`] — measured records beside the model: import and checks,
 //!   alignment, processing, modal identification, comparison, updating;
 //! * [`sweep`] — parameter sweeps and Monte Carlo studies, statistics, regression, reports,
@@ -30,6 +31,7 @@
 pub mod bench;
 pub mod cli;
 pub mod codes;
+pub mod comfort;
 pub mod coupling;
 pub mod field;
 pub mod monolithic;

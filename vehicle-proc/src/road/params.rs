@@ -114,6 +114,16 @@ pub struct RoadParams {
     /// `fft` (default) | `harmonic`: how the harmonic sum is evaluated on the grid.
     #[serde(default, skip_serializing_if = "is_fft")]
     pub synthesis: Synthesis,
+    /// Cross-slope of the road surface, % (rise over run), positive when the
+    /// surface falls toward the left (+y): the superelevation of a curve
+    /// whose centre is on the left (vbi's curved decks). Vehicles with
+    /// lateral dynamics feel its in-plane gravity; default 0.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub cross_slope_pct: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Largest FFT of the `fft` synthesis (2²¹ points, 4 spectra ≈ 134 MB).
@@ -141,6 +151,7 @@ impl Default for RoadParams {
             envelope_length: 0.0,
             grid_spacing: default_grid(),
             synthesis: Synthesis::Fft,
+            cross_slope_pct: 0.0,
         }
     }
 }
@@ -183,6 +194,14 @@ impl RoadParams {
     #[must_use]
     pub fn validate(&self) -> Vec<ParamError> {
         let mut c = Checker::new("road");
+        c.range(
+            "cross_slope_pct",
+            self.cross_slope_pct,
+            -20.0,
+            20.0,
+            false,
+            "%, positive falling to the left",
+        );
         if let Some(cl) = &self.class {
             let ok = ISO_CLASSES.iter().any(|x| x.eq_ignore_ascii_case(cl))
                 || ["very-good", "good", "average", "poor"].contains(&cl.as_str());
