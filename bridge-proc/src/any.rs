@@ -4,7 +4,7 @@ use interfaces::{BridgeConfig, BridgeDescription, ContactLoads, DeckResponse};
 
 use crate::params::BridgeKind;
 use crate::setup::BridgeSetup;
-use crate::{BeamBridge, BuildError, DeckBridge};
+use crate::{BeamBridge, BuildError, DeckBridge, ShellBridge};
 
 /// The bridge slave of any `[bridge] model`.
 #[derive(Debug)]
@@ -13,6 +13,8 @@ pub enum Bridge {
     Beam(Box<BeamBridge>),
     /// `model = "grillage"` or `"imported-modes"`.
     Deck(Box<DeckBridge>),
+    /// `model = "box-girder"` or `"slab-on-girder"`.
+    Shell(Box<ShellBridge>),
 }
 
 impl Bridge {
@@ -23,6 +25,9 @@ impl Bridge {
             BridgeKind::Beam => Self::Beam(Box::new(BeamBridge::with_setup(&setup, config)?)),
             BridgeKind::Grillage | BridgeKind::ImportedModes => {
                 Self::Deck(Box::new(DeckBridge::with_setup(&setup, config)?))
+            }
+            BridgeKind::BoxGirder | BridgeKind::SlabOnGirder => {
+                Self::Shell(Box::new(ShellBridge::with_setup(&setup, config)?))
             }
         })
     }
@@ -35,8 +40,9 @@ impl Bridge {
         match self {
             Bridge::Beam(b) => Some(b.modal_deck()),
             Bridge::Deck(d) => d.modal_deck(),
+            Bridge::Shell(s) => s.modal_deck(),
         }
     }
 }
 
-interfaces::delegate_slave!(Bridge { Beam, Deck }: ContactLoads => DeckResponse, BridgeDescription);
+interfaces::delegate_slave!(Bridge { Beam, Deck, Shell }: ContactLoads => DeckResponse, BridgeDescription);

@@ -23,7 +23,14 @@ use crate::params::{BridgeKind, BridgeSolver};
 use crate::points::Probe;
 use crate::setup::BridgeSetup;
 use crate::slave::BuildError;
-use crate::solver::{rayleigh, Integrator};
+use std::sync::{Arc, Mutex};
+
+use crate::deck::DeckPoint;
+use crate::solver::{
+    dense_flexibility, probe, rayleigh, Basis, FixedId, Flex, Flexibility, Functional, Integrator,
+    DENSE_CORRECTION_DOFS,
+};
+use crate::sparse::Factor;
 
 /// Monitors (station, line), output points and the description of a deck model.
 type Geometry = (Vec<(f64, usize)>, Vec<Probe>, BridgeDescription);
@@ -38,21 +45,15 @@ pub struct DeckBridge {
     deck_shapes: Vec<Vec<f64>>,
     model: Option<FrameModel>,
     integrator: Integrator,
-    monitors: Vec<(f64, usize)>,
     lane_factor: f64,
     loads: ContactLoads,
-    /// Deck nodal quantities (displacement, velocity, acceleration if a
-    /// point needs it), up positive.
-    d: Vec<f64>,
-    dv: Vec<f64>,
-    da: Vec<f64>,
-    /// The named output points.
-    probes: Vec<Probe>,
-    /// Free-DOF load vector (FE) / nodal deck loads (imported).
-    rhs: Vec<f64>,
-    deck_rhs: Vec<f64>,
-    /// Modal forces (modal integrator), reused every step.
-    modal_f: Vec<f64>,
+    /// Per monitor: deflection, moment, torque.
+    monitors: Vec<(FixedId, Option<(FixedId, FixedId)>)>,
+    /// Per support line: its reaction (grillage).
+    reactions: Vec<FixedId>,
+    /// Per output point: its functional and what it reports (0 value,
+    /// 1 rate, 2 acceleration) with the sign (points are downward positive).
+    points: Vec<(FixedId, u8, f64)>,
 }
 
 impl DeckBridge {
@@ -80,10 +81,11 @@ impl DeckBridge {
                 })?;
                 (None, Some(deck))
             }
-            BridgeKind::Beam => {
-                return Err(BuildError::Model(
-                    "the beam is built by BeamBridge, not DeckBridge".into(),
-                ))
+            BridgeKind::Beam | BridgeKind::BoxGirder | BridgeKind::SlabOnGirder => {
+                return Err(BuildError::Model(format!(
+                    "model {:?} is not built by DeckBridge",
+                    p.model
+                )))
             }
         })
     }
@@ -149,6 +151,7 @@ impl DeckBridge {
                 .radius_m
                 .map_or(length_m, |r| length_m * (r - config.lane_offset_m) / r),
             tables: setup.tables.clone(),
+            mesh: None,
         };
         Ok((monitors, probes, info))
     }
@@ -168,7 +171,6 @@ impl DeckBridge {
         let (model, modal_deck) = Self::load(setup)?;
         let (monitors, probes, mut info) =
             Self::geometry(setup, config, model.as_ref(), modal_deck.as_ref())?;
-        let accelerations = probes.iter().any(Probe::needs_acceleration);
         let grid = model.as_ref().map_or_else(
             || modal_deck.as_ref().expect("one of them").grid.clone(),
             |m| m.grid.clone(),
@@ -236,63 +238,149 @@ impl DeckBridge {
             }
             _ => unreachable!("a model or a modal deck"),
         };
-        let integrator = match (p.solver, &model) {
+        let n_space = match &model {
+            Some(m) => m.n_free,
+            None => 3 * grid.nodes(),
+        };
+        // Deck quantity q → DOF of the integrator's space.
+        let space_of = |q: usize| -> usize {
+            match &model {
+                Some(m) => m.deck_dof(q),
+                None => q,
+            }
+        };
+        let mut integrator = match (p.solver, &model) {
             (BridgeSolver::Modal, m) => {
-                let system = m
-                    .as_ref()
-                    .filter(|_| p.static_correction)
-                    .map(FrameModel::system);
-                let fe = match (m, fe_modes) {
-                    (Some(_), Some(modes)) => Some((modes.shapes, system.as_ref())),
+                let basis = match (m, &fe_modes) {
+                    (Some(_), Some(modes)) => Basis::from_matrix(&modes.shapes),
+                    _ => Basis::from_columns(n_space, &deck_shapes),
+                };
+                let flex = match m {
+                    Some(m) if p.static_correction && omega.len() < m.n_free => {
+                        Some(correction(m, &basis, &omega)?)
+                    }
                     _ => None,
                 };
                 // Only an imported model stays modal when quasi-static (FE
                 // models get the static solver from the setup).
-                Integrator::modal(omega.clone(), zeta.clone(), fe, setup.quasi_static)
-                    .map_err(BuildError::Model)?
+                Integrator::modal(
+                    omega.clone(),
+                    zeta.clone(),
+                    Arc::new(basis),
+                    flex,
+                    setup.quasi_static,
+                )
             }
             (BridgeSolver::Direct, Some(m)) => {
                 let (alpha, beta) =
                     rayleigh(omega[0], omega[1.min(omega.len() - 1)], p.damping_ratio);
-                Integrator::direct(m.system(), alpha, beta)
+                Integrator::direct(Arc::new(m.system()), alpha, beta).map_err(BuildError::Model)?
             }
             (BridgeSolver::Static, Some(m)) => {
-                Integrator::quasi_static(&m.system()).map_err(BuildError::Model)?
+                // Influence lines: K⁻¹ by columns, no modes.
+                let basis = Basis {
+                    n: m.n_free,
+                    modes: 0,
+                    rows: Vec::new(),
+                };
+                let flex = correction(m, &basis, &[])?;
+                Integrator::modal(Vec::new(), Vec::new(), Arc::new(basis), Some(flex), false)
             }
             (_, None) => {
                 return Err(BuildError::Model(
                     "an imported modal model can only be integrated by `modal`".into(),
                 ))
             }
-        }
-        .with_accelerations(accelerations && model.is_some());
+        };
+        let deck_functional = |at: &DeckPoint, scale: f64| -> Functional {
+            let mut f: Functional = Vec::new();
+            for i in 0..at.len {
+                let d = space_of(at.index[i]);
+                if d != crate::grillage::FIXED && at.value[i] != 0.0 {
+                    match f.iter_mut().find(|e| e.0 == d) {
+                        Some(e) => e.1 += scale * at.value[i],
+                        None => f.push((d, scale * at.value[i])),
+                    }
+                }
+            }
+            f
+        };
+        let monitors = monitors
+            .iter()
+            .map(|&(s, g)| {
+                let y = grid.offsets_m[g];
+                let w = grid
+                    .locate(s, y)
+                    .map_or_else(Vec::new, |at| deck_functional(&at, -1.0));
+                let forces = model.as_ref().map(|m| {
+                    let cands = m.girder_dofs(g, s);
+                    (
+                        probe(m.n_free, &cands, |u| m.girder_forces(u, g, s).0),
+                        probe(m.n_free, &cands, |u| m.girder_forces(u, g, s).1),
+                    )
+                });
+                (
+                    integrator.register(w),
+                    forces.map(|(mo, t)| (integrator.register(mo), integrator.register(t))),
+                )
+            })
+            .collect();
+        let reactions = model.as_ref().map_or_else(Vec::new, |m| {
+            m.reaction_rows
+                .iter()
+                .map(|row| integrator.register(row.clone()))
+                .collect()
+        });
+        let points = probes
+            .iter()
+            .map(|probe_| match probe_ {
+                Probe::Deck { at, what } => (integrator.register(deck_functional(at, -1.0)), *what, 1.0),
+                Probe::Girder { line, s, what } => {
+                    let m = model.as_ref().expect("girder points need a grillage");
+                    let (line, s) = (*line, *s);
+                    let f = match what {
+                        0 => probe(m.n_free, &m.girder_dofs(line, s), |u| m.girder_forces(u, line, s).0),
+                        1 => probe(m.n_free, &m.girder_dofs(line, s), |u| m.girder_forces(u, line, s).1),
+                        _ => {
+                            // u_n of the line's nodes, linear between stations.
+                            let st = &grid.stations_m;
+                            let k = st.partition_point(|&x| x <= s).clamp(1, st.len() - 1) - 1;
+                            let xi = ((s - st[k]) / (st[k + 1] - st[k])).clamp(0.0, 1.0);
+                            let mut f = Vec::new();
+                            for (kk, wgt) in [(k, 1.0 - xi), (k + 1, xi)] {
+                                let d = m.free_index[6 * grid.node(line, kk) + 1];
+                                if d != crate::grillage::FIXED && wgt != 0.0 {
+                                    f.push((d, wgt));
+                                }
+                            }
+                            f
+                        }
+                    };
+                    (integrator.register(f), 0, 1.0)
+                }
+                Probe::Beam { .. } => unreachable!("deck models have no beam points"),
+            })
+            .collect();
         let lane_factor = grid
             .radius_m
             .map_or(1.0, |r| r / (r - config.lane_offset_m));
-        let n_free = model.as_ref().map_or(0, |m| m.n_free);
         info.dofs = dofs;
         info.frequencies_hz = omega
             .iter()
             .map(|w| w / (2.0 * std::f64::consts::PI))
             .collect();
         info.mode_types = mode_types;
-        let modal = integrator.is_modal();
-        let nq = 3 * grid.nodes();
+        let modal = integrator.is_modal() && !omega.is_empty();
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
-            modal_f: vec![0.0; if modal { omega.len() } else { 0 }],
             deck_shapes: if modal { deck_shapes } else { Vec::new() },
             integrator,
             monitors,
+            reactions,
+            points,
             lane_factor,
             loads: ContactLoads::default(),
-            d: vec![0.0; nq],
-            dv: vec![0.0; nq],
-            da: vec![0.0; if accelerations { nq } else { 0 }],
-            probes,
-            rhs: vec![0.0; n_free],
-            deck_rhs: vec![0.0; nq],
             grid,
             model,
         })
@@ -327,125 +415,39 @@ impl DeckBridge {
         })
     }
 
-    /// Current free-DOF displacement (FE models), m / rad, up positive.
-    #[must_use]
-    pub fn displacement(&self) -> &[f64] {
-        self.integrator.u()
-    }
-
-    /// Locates the contacts and assembles their loads.
-    fn assemble_loads(&mut self) {
-        self.rhs.iter_mut().for_each(|x| *x = 0.0);
-        self.deck_rhs.iter_mut().for_each(|x| *x = 0.0);
-        for (p, &f) in self.loads.points().iter().zip(self.loads.forces()) {
-            let loc = self.grid.locate(p.x_m * self.lane_factor, p.y_m);
-            if let Some(loc) = &loc {
-                for i in 0..loc.len {
-                    // Downward force on an up-positive field.
-                    self.deck_rhs[loc.index[i]] -= f * loc.value[i];
-                }
-            }
-        }
-        if let Some(m) = &self.model {
-            for (q, &val) in self.deck_rhs.iter().enumerate() {
-                if val != 0.0 {
-                    let f = m.deck_dof(q);
-                    if f != crate::grillage::FIXED {
-                        self.rhs[f] += val;
-                    }
-                }
-            }
+    /// The current displacement of node DOF `6 · node + i` of a vbi-built
+    /// grillage (0 where restrained), m or rad.
+    pub fn nodal_displacement(&mut self, node_dof: usize) -> f64 {
+        let f = self.model.as_ref().map_or(crate::grillage::FIXED, |m| m.free_index[node_dof]);
+        if f == crate::grillage::FIXED {
+            0.0
+        } else {
+            self.integrator.at(f).0
         }
     }
 
-    /// The deck nodal fields from the integrator's state: an FE model's
-    /// deck DOFs, or an imported model's shapes times its modal coordinates.
-    fn update_physical(&mut self) {
-        let acc = !self.da.is_empty();
+    /// The integrator's DOF of deck quantity `q`.
+    fn space_of(&self, q: usize) -> usize {
         match &self.model {
-            Some(m) => {
-                let (u, v, a) = (
-                    self.integrator.u(),
-                    self.integrator.v(),
-                    self.integrator.a(),
-                );
-                for q in 0..self.d.len() {
-                    let f = m.deck_dof(q);
-                    (self.d[q], self.dv[q]) = if f == crate::grillage::FIXED {
-                        (0.0, 0.0)
-                    } else {
-                        (u[f], v[f])
-                    };
-                    if acc {
-                        self.da[q] = if f == crate::grillage::FIXED {
-                            0.0
-                        } else {
-                            a[f]
-                        };
-                    }
-                }
-            }
-            None => {
-                self.d.iter_mut().for_each(|x| *x = 0.0);
-                self.dv.iter_mut().for_each(|x| *x = 0.0);
-                self.da.iter_mut().for_each(|x| *x = 0.0);
-                let (x, xd, xdd) = (
-                    self.integrator.q(),
-                    self.integrator.qd(),
-                    self.integrator.qdd(),
-                );
-                for (j, shape) in self.deck_shapes.iter().enumerate() {
-                    let (q, qd, qdd) = (x[j], xd[j], xdd[j]);
-                    for (i, &s) in shape.iter().enumerate() {
-                        self.d[i] += s * q;
-                        self.dv[i] += s * qd;
-                    }
-                    if acc {
-                        for (i, &s) in shape.iter().enumerate() {
-                            self.da[i] += s * qdd;
-                        }
-                    }
-                }
-            }
+            Some(m) => m.deck_dof(q),
+            None => q,
         }
     }
 
-    /// The value of output point `probe` in the current state.
-    fn probe(&self, probe: &Probe) -> f64 {
-        match *probe {
-            Probe::Deck { ref at, what } => {
-                let field = match what {
-                    0 => &self.d,
-                    1 => &self.dv,
-                    _ => &self.da,
-                };
-                // Up-positive nodal fields; points are downward positive.
-                -at.sample(|q| field[q]).0
-            }
-            Probe::Girder { line, s, what } => {
-                let model = self.model.as_ref().expect("girder points need a grillage");
-                let u = self.integrator.u();
-                match what {
-                    0 => model.girder_forces(u, line, s).0,
-                    1 => model.girder_forces(u, line, s).1,
-                    _ => {
-                        // u_n of the line's nodes, linear between stations.
-                        let st = &self.grid.stations_m;
-                        let k = st.partition_point(|&x| x <= s).clamp(1, st.len() - 1) - 1;
-                        let xi = ((s - st[k]) / (st[k + 1] - st[k])).clamp(0.0, 1.0);
-                        let un = |k: usize| model.at(u, 6 * self.grid.node(line, k) + 1);
-                        (1.0 - xi) * un(k) + xi * un(k + 1)
+    /// Locates the contacts and puts their loads into the integrator.
+    fn assemble_loads(&mut self) {
+        self.integrator.loads().clear();
+        for i in 0..self.loads.count as usize {
+            let (p, f) = (self.loads.points[i], self.loads.force_down_n[i]);
+            if let Some(loc) = self.grid.locate(p.x_m * self.lane_factor, p.y_m) {
+                for k in 0..loc.len {
+                    let d = self.space_of(loc.index[k]);
+                    if d != crate::grillage::FIXED {
+                        // Downward force on an up-positive field.
+                        self.integrator.loads().add(d, -f * loc.value[k]);
                     }
                 }
             }
-            Probe::Beam { .. } => unreachable!("deck models have no beam points"),
-        }
-    }
-
-    /// Modal forces `φⱼᵀ F` into `self.modal_f`.
-    fn modal_forces(&mut self) {
-        for (f, s) in self.modal_f.iter_mut().zip(&self.deck_shapes) {
-            *f = s.iter().zip(&self.deck_rhs).map(|(a, b)| a * b).sum();
         }
     }
 }
@@ -506,7 +508,6 @@ impl CoSimSlave for DeckBridge {
     fn enter_initialization_mode(&mut self, start: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.enter_initialization()?;
         self.integrator.reset(start);
-        self.update_physical();
         Ok(StepOutcome::Ok)
     }
 
@@ -514,11 +515,7 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle.exit_initialization()?;
         // At rest, unloaded history: M ẍ₀ = F₀.
         self.assemble_loads();
-        if self.integrator.is_modal() {
-            self.modal_forces();
-        }
-        self.integrator.begin(&self.rhs, &self.modal_f)?;
-        self.update_physical();
+        self.integrator.begin()?;
         Ok(StepOutcome::Ok)
     }
 
@@ -532,11 +529,20 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle.require_io("get_outputs")?;
         out.tick = self.integrator.tick().0;
         out.count = self.loads.count;
-        for (i, p) in self.loads.points().iter().enumerate() {
+        for i in 0..self.loads.count as usize {
+            let p = self.loads.points[i];
             match self.grid.locate(p.x_m * self.lane_factor, p.y_m) {
                 Some(loc) => {
-                    let (w, dw) = loc.sample(|q| self.d[q]);
-                    let (wd, _) = loc.sample(|q| self.dv[q]);
+                    let (mut w, mut wd, mut dw) = (0.0, 0.0, 0.0);
+                    for k in 0..loc.len {
+                        let d = self.space_of(loc.index[k]);
+                        if d != crate::grillage::FIXED {
+                            let (u, v, _) = self.integrator.at(d);
+                            w += loc.value[k] * u;
+                            wd += loc.value[k] * v;
+                            dw += loc.slope[k] * u;
+                        }
+                    }
                     out.deflection_m[i] = -w;
                     out.deflection_rate_mps[i] = -(wd + p.vx_mps * self.lane_factor * dw);
                 }
@@ -547,29 +553,27 @@ impl CoSimSlave for DeckBridge {
             }
         }
         out.monitor_count = self.monitors.len() as u32;
-        for (j, &(s, g)) in self.monitors.iter().enumerate() {
-            let y = self.grid.offsets_m[g];
-            out.monitor_deflection_m[j] = self
-                .grid
-                .locate(s, y)
-                .map_or(0.0, |l| -l.sample(|q| self.d[q]).0);
-            let (m, t) = self.model.as_ref().map_or((0.0, 0.0), |model| {
-                model.girder_forces(self.integrator.u(), g, s)
+        for (j, &(w, forces)) in self.monitors.iter().enumerate() {
+            out.monitor_deflection_m[j] = self.integrator.fixed(w).0;
+            let (m, t) = forces.map_or((0.0, 0.0), |(m, t)| {
+                (self.integrator.fixed(m).0, self.integrator.fixed(t).0)
             });
             out.monitor_moment_nm[j] = m;
             out.monitor_torque_nm[j] = t;
         }
-        out.point_count = self.probes.len() as u32;
-        for (k, p) in self.probes.iter().enumerate() {
-            out.point_value[k] = self.probe(p);
+        out.point_count = self.points.len() as u32;
+        for (k, &(id, what, sign)) in self.points.iter().enumerate() {
+            let (u, v, a) = self.integrator.fixed(id);
+            out.point_value[k] = sign
+                * match what {
+                    0 => u,
+                    1 => v,
+                    _ => a,
+                };
         }
-        match &self.model {
-            Some(model) => {
-                let r = model.reactions(self.integrator.u());
-                out.reaction_count = r.len() as u32;
-                out.reaction_n[..r.len()].copy_from_slice(&r);
-            }
-            None => out.reaction_count = 0,
+        out.reaction_count = self.reactions.len() as u32;
+        for (j, &r) in self.reactions.iter().enumerate() {
+            out.reaction_n[j] = self.integrator.fixed(r).0;
         }
         Ok(())
     }
@@ -578,11 +582,7 @@ impl CoSimSlave for DeckBridge {
         self.lifecycle
             .begin_step(current, self.integrator.tick(), step)?;
         self.assemble_loads();
-        if self.integrator.is_modal() {
-            self.modal_forces();
-        }
-        self.integrator.step(&self.rhs, &self.modal_f, step)?;
-        self.update_physical();
+        self.integrator.step(step)?;
         Ok(StepOutcome::Ok)
     }
 
@@ -594,12 +594,34 @@ impl CoSimSlave for DeckBridge {
 
     fn restore_state(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.require_step_mode("restore_state")?;
-        self.integrator.restore()?;
-        self.update_physical();
-        Ok(())
+        self.integrator.restore()
     }
 
     fn terminate(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.terminate()
     }
+}
+
+/// The residual flexibility of a grillage: dense up to
+/// [`DENSE_CORRECTION_DOFS`] free DOFs, else by columns at the deck DOFs.
+fn correction(m: &FrameModel, basis: &Basis, omega: &[f64]) -> Result<Flex, BuildError> {
+    let system = m.system();
+    let sym = system.symbolic().map_err(BuildError::Model)?;
+    let mut k = Factor::of_combination(&system, &sym, 1.0, 0.0, "K").map_err(BuildError::Model)?;
+    if m.n_free <= DENSE_CORRECTION_DOFS {
+        return Ok(Flex::Dense(dense_flexibility(&mut k, basis, omega)));
+    }
+    let mut domain: Vec<usize> = (0..3 * m.grid.nodes())
+        .map(|q| m.deck_dof(q))
+        .filter(|&d| d != crate::grillage::FIXED)
+        .collect();
+    domain.sort_unstable();
+    domain.dedup();
+    let modal = (!omega.is_empty()).then(|| {
+        (
+            Arc::new(basis.clone()),
+            omega.iter().map(|w| 1.0 / (w * w)).collect(),
+        )
+    });
+    Ok(Flex::Columns(Arc::new(Mutex::new(Flexibility::new(k, domain, modal)))))
 }

@@ -21,16 +21,23 @@
 //!   [`grillage::FrameModel`];
 //! * [`deck`] — the deck surface grid: wheel position → nodal weights;
 //! * [`imported`] — modal deck models read from / written to JSON or CSV;
+//! * [`eigen`] — sparse shift-invert Lanczos for the big models;
 //! * [`modal`] — generalised symmetric eigenproblem (faer), mass-normalised modes;
+//! * [`shell`] — the flat shell element, shell models and their generators;
+//! * [`sparse`] — sparse symmetric matrices on one pattern and their factors;
 //! * [`solver`] — the structural dynamics every slave shares: modal (with the
 //!   static correction), direct Newmark on the sparse system, quasi-static;
 //! * [`slave`] — [`BeamBridge`]; [`deck_slave`] — [`DeckBridge`] (3-D and
-//!   imported); [`any`] — [`Bridge`], either one behind one slave.
+//!   imported); [`shell_slave`] — [`ShellBridge`] (box girders, slabs on
+//!   girders); [`any`] — [`Bridge`], any of them behind one slave;
+//! * [`cache`] — the process-wide cache of prepared bridges.
 
 pub mod any;
 pub mod beam;
+pub mod cache;
 pub mod deck;
 pub mod deck_slave;
+pub mod eigen;
 pub mod frame;
 pub mod grillage;
 pub mod imported;
@@ -38,10 +45,14 @@ pub mod modal;
 pub mod params;
 pub mod points;
 pub mod setup;
+pub mod shell;
+pub mod shell_slave;
 pub mod slave;
 pub mod solver;
+pub mod sparse;
 
 pub use any::Bridge;
 pub use deck_slave::DeckBridge;
+pub use shell_slave::ShellBridge;
 pub use setup::{describe, BridgeSetup};
 pub use slave::{BeamBridge, BuildError, Formulation};

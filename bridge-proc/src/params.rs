@@ -21,6 +21,18 @@ pub enum BridgeKind {
     /// Modes computed elsewhere (ANSYS, ABAQUS, SAP2000, OpenSees, or `vbi modes --export`),
     /// read from `modal_file`.
     ImportedModes,
+    /// A single-cell box girder of shell elements (`[bridge.box_girder]`).
+    BoxGirder,
+    /// A shell deck slab on frame girders (`[bridge.slab_on_girder]`).
+    SlabOnGirder,
+}
+
+impl BridgeKind {
+    /// Whether the model is a shell deck.
+    #[must_use]
+    pub fn is_shell(self) -> bool {
+        matches!(self, BridgeKind::BoxGirder | BridgeKind::SlabOnGirder)
+    }
 }
 
 /// Time integration of the bridge.
@@ -62,6 +74,15 @@ pub struct BridgeParams {
     /// Grillage: girders, slab, cross-beams, curvature, bearings.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grillage: Option<GrillageParams>,
+    /// Box girder: the cross-section, material and masses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub box_girder: Option<crate::shell::params::BoxGirderParams>,
+    /// Slab on girders: the slab, girders, cross-beams and masses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slab_on_girder: Option<crate::shell::params::SlabOnGirderParams>,
+    /// Shell decks: element size and modal cut-off (defaults if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shell: Option<crate::shell::params::ShellMeshParams>,
     /// Imported modes: the modal model file (`.json` or `.csv`, layout in
     /// bridge-proc's `imported` module), relative to the scenario file.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -99,6 +120,9 @@ impl Default for BridgeParams {
             flexural_rigidity: 0.0,
             mass_per_length: 0.0,
             grillage: None,
+            box_girder: None,
+            slab_on_girder: None,
+            shell: None,
             modal_file: None,
             damping_ratio: 0.0,
             elements_per_span: default_elements_per_span(),
@@ -155,6 +179,22 @@ impl BridgeParams {
                     "model = \"grillage\" needs a [bridge.grillage] table".into(),
                 ),
             },
+            BridgeKind::BoxGirder => match &self.box_girder {
+                Some(b) => c.extend(b.validate()),
+                None => c.fail(
+                    "box_girder",
+                    "missing".into(),
+                    "model = \"box-girder\" needs a [bridge.box_girder] table".into(),
+                ),
+            },
+            BridgeKind::SlabOnGirder => match &self.slab_on_girder {
+                Some(g) => c.extend(g.validate(self.length_m())),
+                None => c.fail(
+                    "slab_on_girder",
+                    "missing".into(),
+                    "model = \"slab-on-girder\" needs a [bridge.slab_on_girder] table".into(),
+                ),
+            },
             BridgeKind::ImportedModes => {
                 if self.modal_file.is_none() {
                     c.fail(
@@ -179,6 +219,30 @@ impl BridgeParams {
                 "[bridge.grillage] is only read with model = \"grillage\"".into(),
             );
         }
+        for (given, key, model) in [
+            (self.box_girder.is_some(), "box_girder", BridgeKind::BoxGirder),
+            (self.slab_on_girder.is_some(), "slab_on_girder", BridgeKind::SlabOnGirder),
+        ] {
+            if given && self.model != model {
+                c.fail(
+                    key,
+                    "given".into(),
+                    format!("[bridge.{key}] is only read with model = \"{}\"", key.replace('_', "-")),
+                );
+            }
+        }
+        if let Some(sh) = &self.shell {
+            if !self.model.is_shell() {
+                c.fail(
+                    "shell",
+                    "given".into(),
+                    "[bridge.shell] is only read with the shell models (box-girder, slab-on-girder)".into(),
+                );
+            }
+            let mut sc = Checker::new("bridge");
+            sh.check(&mut sc);
+            c.extend(sc.finish());
+        }
         c.range(
             "damping_ratio",
             self.damping_ratio,
@@ -193,7 +257,7 @@ impl BridgeParams {
             (BridgeKind::Grillage, Some(g)) => 6 * nodes * g.girders.len().max(1),
             _ => 2 * nodes,
         };
-        if dofs > 8000 {
+        if dofs > 8000 && !self.model.is_shell() {
             c.fail(
                 "elements_per_span",
                 format!("{}", self.elements_per_span),
@@ -201,7 +265,7 @@ impl BridgeParams {
             );
         }
         let free = dofs.saturating_sub(self.spans.len() + 1);
-        if self.model != BridgeKind::ImportedModes {
+        if self.model != BridgeKind::ImportedModes && !self.model.is_shell() {
             c.count("modes", self.modes, 1, free.max(1));
         }
         c.finish()

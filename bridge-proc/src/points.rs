@@ -60,6 +60,7 @@ fn describe(p: &OutputPoint, unit: &str, sign: &str) -> PointDescription {
         quantity: p.quantity.clone(),
         unit: unit.into(),
         sign: sign.into(),
+        ..PointDescription::default()
     }
 }
 

@@ -65,5 +65,8 @@ pub fn describe(config: &BridgeConfig) -> Result<BridgeDescription, BuildError> 
         BridgeKind::Grillage | BridgeKind::ImportedModes => {
             crate::DeckBridge::describe(&setup, config)
         }
+        BridgeKind::BoxGirder | BridgeKind::SlabOnGirder => {
+            crate::ShellBridge::describe(&setup, config)
+        }
     }
 }

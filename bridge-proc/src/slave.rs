@@ -10,7 +10,13 @@ use crate::beam::BeamModel;
 use crate::modal::{ModalError, Modes};
 use crate::params::{BridgeKind, BridgeSolver};
 use crate::setup::BridgeSetup;
-use crate::solver::{rayleigh, Integrator, SparseSystem};
+use std::sync::{Arc, Mutex};
+
+use crate::solver::{
+    dense_flexibility, probe, rayleigh, Basis, FixedId, Flex, Flexibility, Functional, Integrator,
+    SparseSystem, DENSE_CORRECTION_DOFS,
+};
+use crate::sparse::Factor;
 
 /// Failure to build a bridge model from its parameters.
 #[derive(thiserror::Error, Debug)]
@@ -83,13 +89,14 @@ pub struct BeamBridge {
     /// Modal damping ratio (modal solver).
     zeta: f64,
     integrator: Integrator,
-    monitors_m: Vec<f64>,
     loads: ContactLoads,
-    /// Free-DOF load vector and modal forces of the current inputs.
-    rhs: Vec<f64>,
-    modal_f: Vec<f64>,
-    /// The named output points.
-    probes: Vec<crate::points::Probe>,
+    /// Per monitor: deflection and moment functionals.
+    monitors: Vec<(FixedId, FixedId)>,
+    /// Per support: its reaction.
+    reactions: Vec<FixedId>,
+    /// Per output point: its functional and what it reports (0 value, 1
+    /// rate, 2 acceleration).
+    points: Vec<(FixedId, u8)>,
 }
 
 impl BeamBridge {
@@ -133,6 +140,7 @@ impl BeamBridge {
             deck_width_m: None,
             path_length_m: beam.length(),
             tables: setup.tables.clone(),
+            ..BridgeDescription::default()
         }
     }
 
@@ -155,7 +163,6 @@ impl BeamBridge {
         let beam = BeamModel::new(p);
         let (probes, point_info) =
             crate::points::beam(&config.points, beam.length()).map_err(BuildError::Invalid)?;
-        let accelerations = probes.iter().any(crate::points::Probe::needs_acceleration);
         let n = beam.n_free;
         // The quasi-static slave (the static reference of every run) needs
         // no modes: no eigen-solve.
@@ -172,36 +179,116 @@ impl BeamBridge {
         } else {
             Modes::solve(&beam.k, &beam.m, n_modes)?
         };
-        let system = SparseSystem::from_dense(&beam.k, &beam.m);
+        let system = Arc::new(SparseSystem::from_dense(&beam.k, &beam.m));
         let singular = |_| BuildError::Singular;
-        let integrator = match p.solver {
-            BridgeSolver::Modal => Integrator::modal(
-                modes.omega.clone(),
-                vec![p.damping_ratio; n_modes],
-                Some((modes.shapes.clone(), p.static_correction.then_some(&system))),
-                false,
-            )
-            .map_err(singular)?,
+        let correction = |basis: &Basis, omega: &[f64]| -> Result<Flex, BuildError> {
+            let sym = system.symbolic().map_err(BuildError::Model)?;
+            let mut k = Factor::of_combination(&system, &sym, 1.0, 0.0, "K").map_err(singular)?;
+            Ok(if n <= DENSE_CORRECTION_DOFS {
+                Flex::Dense(dense_flexibility(&mut k, basis, omega))
+            } else {
+                let modal = (!omega.is_empty()).then(|| {
+                    (
+                        Arc::new(basis.clone()),
+                        omega.iter().map(|w| 1.0 / (w * w)).collect(),
+                    )
+                });
+                Flex::Columns(Arc::new(Mutex::new(Flexibility::new(
+                    k,
+                    (0..n).collect(),
+                    modal,
+                ))))
+            })
+        };
+        let mut integrator = match p.solver {
+            BridgeSolver::Modal => {
+                let basis = Basis::from_matrix(&modes.shapes);
+                let flex = if p.static_correction && n_modes < n {
+                    Some(correction(&basis, &modes.omega)?)
+                } else {
+                    None
+                };
+                Integrator::modal(
+                    modes.omega.clone(),
+                    vec![p.damping_ratio; n_modes],
+                    Arc::new(basis),
+                    flex,
+                    false,
+                )
+            }
             BridgeSolver::Direct => {
                 // Rayleigh damping C = α M + β K with ζ on modes 1 and 2.
                 let (w1, w2) = (modes.omega[0], modes.omega[1.min(modes.omega.len() - 1)]);
                 let (alpha, beta) = rayleigh(w1, w2, p.damping_ratio);
-                Integrator::direct(system, alpha, beta)
+                Integrator::direct(system.clone(), alpha, beta).map_err(BuildError::Model)?
             }
-            BridgeSolver::Static => Integrator::quasi_static(&system).map_err(singular)?,
-        }
-        .with_accelerations(accelerations);
+            BridgeSolver::Static => {
+                // Influence lines: K⁻¹ by columns, no modes.
+                let basis = Basis {
+                    n,
+                    modes: 0,
+                    rows: Vec::new(),
+                };
+                let flex = correction(&basis, &[])?;
+                Integrator::modal(Vec::new(), Vec::new(), Arc::new(basis), Some(flex), false)
+            }
+        };
+        let deflection = |x: f64| -> Functional {
+            beam.locate(x).map_or_else(Vec::new, |l| {
+                (0..4)
+                    .filter(|&k| l.dofs[k] != crate::beam::FIXED && l.n[k] != 0.0)
+                    .map(|k| (l.dofs[k], l.n[k]))
+                    .collect()
+            })
+        };
+        let moment = |x: f64| -> Functional {
+            // The DOFs of the elements on either side of x.
+            let h = 1e-9;
+            let cands: Vec<usize> = [x - h, x, x + h]
+                .iter()
+                .filter_map(|&y| beam.locate(y))
+                .flat_map(|l| l.dofs)
+                .filter(|&d| d != crate::beam::FIXED)
+                .collect();
+            probe(n, &cands, |u| beam.moment_at(u, x))
+        };
+        let monitors = config
+            .monitors_m
+            .iter()
+            .map(|&x| {
+                (
+                    integrator.register(deflection(x)),
+                    integrator.register(moment(x)),
+                )
+            })
+            .collect();
+        let reactions = beam
+            .reaction_rows
+            .iter()
+            .map(|row| integrator.register(row.iter().map(|&(j, k)| (j, -k)).collect()))
+            .collect();
+        let points = probes
+            .iter()
+            .map(|probe| {
+                let crate::points::Probe::Beam { x, what } = *probe else {
+                    unreachable!("beam probes")
+                };
+                match what {
+                    3 => (integrator.register(moment(x)), 0),
+                    w => (integrator.register(deflection(x)), w),
+                }
+            })
+            .collect();
         let info = Self::description(&beam, setup, config, modes.frequencies_hz(), point_info);
         Ok(Self {
             info,
             lifecycle: Lifecycle::default(),
             zeta: p.damping_ratio,
-            modal_f: vec![0.0; if integrator.is_modal() { n_modes } else { 0 }],
             integrator,
-            monitors_m: config.monitors_m.clone(),
             loads: ContactLoads::default(),
-            rhs: vec![0.0; n],
-            probes,
+            monitors,
+            reactions,
+            points,
             beam,
             modes,
         })
@@ -294,22 +381,18 @@ impl BeamBridge {
         }
     }
 
-    /// Consistent nodal load vector of the current inputs into `self.rhs`,
-    /// and the modal forces `φⱼᵀ F` of a modal integrator.
+    /// Consistent nodal loads of the current inputs into the integrator.
     fn assemble_loads(&mut self) {
-        self.rhs.iter_mut().for_each(|x| *x = 0.0);
+        let loads = self.integrator.loads();
+        loads.clear();
         for (p, &f) in self.loads.points().iter().zip(self.loads.forces()) {
-            self.beam.add_point_load(&mut self.rhs, p.x_m, f);
-        }
-        for (j, f) in self.modal_f.iter_mut().enumerate() {
-            *f = self
-                .modes
-                .shapes
-                .column(j)
-                .iter()
-                .zip(&self.rhs)
-                .map(|(a, b)| a * b)
-                .sum();
+            if let Some(loc) = self.beam.locate(p.x_m) {
+                for k in 0..4 {
+                    if loc.dofs[k] != crate::beam::FIXED {
+                        loads.add(loc.dofs[k], f * loc.n[k]);
+                    }
+                }
+            }
         }
     }
 }
@@ -339,7 +422,7 @@ impl CoSimSlave for BeamBridge {
         // Consistent initial acceleration M ẍ₀ = F₀ (at rest: no K, C terms);
         // the truncated modes respond quasi-statically from the start.
         self.assemble_loads();
-        self.integrator.begin(&self.rhs, &self.modal_f)?;
+        self.integrator.begin()?;
         Ok(StepOutcome::Ok)
     }
 
@@ -353,13 +436,21 @@ impl CoSimSlave for BeamBridge {
         self.lifecycle.require_io("get_outputs")?;
         out.tick = self.integrator.tick().0;
         out.count = self.loads.count;
-        let (u, v) = (self.integrator.u(), self.integrator.v());
         for (i, p) in self.loads.points().iter().enumerate() {
             match self.beam.locate(p.x_m) {
                 Some(loc) => {
-                    let fu = loc.field(u);
-                    out.deflection_m[i] = fu.value;
-                    out.deflection_rate_mps[i] = loc.field(v).value + p.vx_mps * fu.slope;
+                    let (mut w, mut wd, mut slope) = (0.0, 0.0, 0.0);
+                    for k in 0..4 {
+                        let d = loc.dofs[k];
+                        if d != crate::beam::FIXED {
+                            let (u, v, _) = self.integrator.at(d);
+                            w += loc.n[k] * u;
+                            wd += loc.n[k] * v;
+                            slope += loc.dn[k] * u;
+                        }
+                    }
+                    out.deflection_m[i] = w;
+                    out.deflection_rate_mps[i] = wd + p.vx_mps * slope;
                 }
                 None => {
                     out.deflection_m[i] = 0.0;
@@ -367,28 +458,24 @@ impl CoSimSlave for BeamBridge {
                 }
             }
         }
-        out.monitor_count = self.monitors_m.len() as u32;
-        for (j, &x) in self.monitors_m.iter().enumerate() {
-            out.monitor_deflection_m[j] = self.beam.locate(x).map_or(0.0, |l| l.field(u).value);
-            out.monitor_moment_nm[j] = self.beam.moment_at(u, x);
+        out.monitor_count = self.monitors.len() as u32;
+        for (j, &(w, m)) in self.monitors.iter().enumerate() {
+            out.monitor_deflection_m[j] = self.integrator.fixed(w).0;
+            out.monitor_moment_nm[j] = self.integrator.fixed(m).0;
             out.monitor_torque_nm[j] = 0.0;
         }
-        let r = self.beam.reactions(u);
-        let nr = r.len().min(MAX_MONITORS);
+        let nr = self.reactions.len().min(MAX_MONITORS);
         out.reaction_count = nr as u32;
-        out.reaction_n[..nr].copy_from_slice(&r[..nr]);
-        out.point_count = self.probes.len() as u32;
-        let a = self.integrator.a();
-        for (k, probe) in self.probes.iter().enumerate() {
-            let crate::points::Probe::Beam { x, what } = *probe else {
-                unreachable!("beam probes")
-            };
-            let field = |f: &[f64]| self.beam.locate(x).map_or(0.0, |l| l.field(f).value);
+        for (j, &r) in self.reactions[..nr].iter().enumerate() {
+            out.reaction_n[j] = self.integrator.fixed(r).0;
+        }
+        out.point_count = self.points.len() as u32;
+        for (k, &(id, what)) in self.points.iter().enumerate() {
+            let (u, v, a) = self.integrator.fixed(id);
             out.point_value[k] = match what {
-                0 => field(u),
-                1 => field(v),
-                2 => field(a),
-                _ => self.beam.moment_at(u, x),
+                0 => u,
+                1 => v,
+                _ => a,
             };
         }
         Ok(())
@@ -398,7 +485,7 @@ impl CoSimSlave for BeamBridge {
         self.lifecycle
             .begin_step(current, self.integrator.tick(), step)?;
         self.assemble_loads();
-        self.integrator.step(&self.rhs, &self.modal_f, step)?;
+        self.integrator.step(step)?;
         Ok(StepOutcome::Ok)
     }
 

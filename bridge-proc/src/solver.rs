@@ -1,112 +1,52 @@
 //! The structural dynamics every bridge slave shares: modal superposition
 //! (with the residual-flexibility static correction), direct Newmark on the
-//! sparse FE system, and quasi-static solves — one implementation for the beam
-//! and the 3-D decks.
+//! sparse FE system, and quasi-static responses — one implementation for the
+//! beam, the grillages, the shell decks and imported modal models.
 //!
-//! A slave assembles its loads (free-DOF vector `F`, and for modal models the
-//! modal forces `φⱼᵀ F`), calls [`Integrator::step`], and reads the state:
-//! modal coordinates ([`Integrator::q`]) or the free-DOF displacement and
-//! velocity ([`Integrator::u`], [`Integrator::v`]) of an FE model. The
-//! integrator owns the dynamic state and its checkpoint; its step path
-//! allocates nothing.
+//! A slave puts its loads into [`Integrator::loads`] (a sparse vector over
+//! the integrator's DOF space: the free DOFs of an FE model, the deck
+//! quantities of an imported one), calls [`Integrator::step`], and reads
+//! responses as **linear functionals** of the displacement (`Σ wᵢ u_{dᵢ}`):
+//! the deflection under a contact, a strain at a point, a moment, a reaction.
+//! Nothing is evaluated over the whole mesh on the step path: a modal
+//! integrator evaluates `u_d = Φ_d q + (R F)_d` only at the DOFs a functional
+//! reads, with the rows `Φ_d` of the modes and the entries `R_db` of the
+//! residual flexibility between those DOFs and the loaded ones; fixed
+//! functionals (monitors, output points, reactions: [`Integrator::register`])
+//! keep their modal row `cᵀΦ` and their correction vector `R c` precomputed.
+//! The step path allocates nothing.
 //!
 //! * Modal: `q̈ⱼ + 2ζⱼωⱼ q̇ⱼ + ωⱼ² qⱼ = φⱼᵀ F` per mode (Newmark average
-//!   acceleration, scalar); with the correction, `u = Φ q + K⁻¹F − Φ Ω⁻² Φᵀ F`
-//!   (the mode-acceleration method: the truncated modes respond
-//!   quasi-statically), whose rate is a backward difference. Quasi-static:
-//!   `qⱼ = φⱼᵀ F / ωⱼ²` (a modal model's static response).
+//!   acceleration, scalar); with the correction, `u = Φ q + R F` with
+//!   `R = K⁻¹ − Φ Ω⁻² Φᵀ` (the mode-acceleration method: the truncated modes
+//!   respond quasi-statically), whose rate is a backward difference.
+//!   `R F` keeps the quasi-static limit exact whatever the accuracy of the
+//!   modes, and because `R` is a fixed matrix, an implicit coupling
+//!   iteration converges to the last bits. Up to
+//!   [`DENSE_CORRECTION_DOFS`] free DOFs `R` is precomputed densely; above,
+//!   its columns at the loadable DOFs are computed from the sparse factor of
+//!   `K` the first time a load touches a DOF and kept
+//!   ([`Flexibility`], shared by every slave of the same bridge).
+//! * Quasi-static: the same with no modes, `u = K⁻¹ F` by influence
+//!   columns (the static reference of every run); an imported modal model's
+//!   `qⱼ = φⱼᵀ F / ωⱼ²`.
 //! * Direct: Newmark average acceleration on `M ü + C u̇ + K u = F` with
-//!   Rayleigh `C = αM + βK`; `K_eff` factorised once per step size (faer
-//!   sparse Cholesky).
-//! * Static: `K u = F` with one sparse factor.
+//!   Rayleigh `C = αM + βK`; `K_eff` factorised once per step size.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{MatMut, Side};
+use std::sync::{Arc, Mutex};
+
 use interfaces::newmark::Newmark;
 use interfaces::{Checkpoint, SlaveError, Ticks};
 use nalgebra::DMatrix;
 
-/// A sparse symmetric matrix with a fast product.
-#[derive(Debug)]
-pub struct Sparse(pub SparseColMat<usize, f64>);
+use crate::sparse::{Factor, Symbolic};
+pub use crate::sparse::SparseSystem;
 
-impl Sparse {
-    /// `y += a · A x`.
-    pub fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
-        let m = self.0.as_ref();
-        let (cp, ri, v) = (m.symbolic().col_ptr(), m.symbolic().row_idx(), m.val());
-        for j in 0..x.len() {
-            let xj = a * x[j];
-            if xj == 0.0 {
-                continue;
-            }
-            for p in cp[j]..cp[j + 1] {
-                y[ri[p]] += v[p] * xj;
-            }
-        }
-    }
-}
+/// Largest model (free DOFs) whose residual flexibility is precomputed densely.
+pub const DENSE_CORRECTION_DOFS: usize = 256;
 
-/// Sparse Cholesky factor of `a` (lower).
-pub fn factor(a: &SparseColMat<usize, f64>, what: &str) -> Result<Llt<usize, f64>, String> {
-    a.sp_cholesky(Side::Lower)
-        .map_err(|e| format!("{what} is not positive definite ({e:?}); check the supports"))
-}
-
-/// Solves in place with a sparse factor.
-pub fn solve(llt: &Llt<usize, f64>, rhs: &mut [f64]) {
-    let n = rhs.len();
-    llt.solve_in_place(MatMut::from_column_major_slice_mut(rhs, n, 1));
-}
-
-/// The stiffness and mass of an FE model over its free DOFs, as element
-/// triplets `(row, column, value)` (duplicates summed on assembly).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SparseSystem {
-    /// Free DOFs.
-    pub n: usize,
-    /// Stiffness triplets, N/m (N·m/rad on rotations).
-    pub k: Vec<(usize, usize, f64)>,
-    /// Mass triplets, kg (kg·m² on rotations).
-    pub m: Vec<(usize, usize, f64)>,
-}
-
-impl SparseSystem {
-    /// The nonzeros of dense `K` and `M`, column by column.
-    #[must_use]
-    pub fn from_dense(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Self {
-        let nz = |a: &DMatrix<f64>| {
-            let mut t = Vec::new();
-            for j in 0..a.ncols() {
-                for i in 0..a.nrows() {
-                    if a[(i, j)] != 0.0 {
-                        t.push((i, j, a[(i, j)]));
-                    }
-                }
-            }
-            t
-        };
-        Self {
-            n: k.nrows(),
-            k: nz(k),
-            m: nz(m),
-        }
-    }
-
-    /// `a K + b M` assembled.
-    #[must_use]
-    pub fn combination(&self, a: f64, b: f64) -> SparseColMat<usize, f64> {
-        let mut t: Vec<Triplet<usize, usize, f64>> = self
-            .k
-            .iter()
-            .map(|&(i, j, v)| Triplet::new(i, j, a * v))
-            .collect();
-        t.extend(self.m.iter().map(|&(i, j, v)| Triplet::new(i, j, b * v)));
-        SparseColMat::try_new_from_triplets(self.n, self.n, &t).expect("triplets are in range")
-    }
-}
+/// A linear functional of the displacement: `Σ w u_d` over `(d, w)`.
+pub type Functional = Vec<(usize, f64)>;
 
 /// Rayleigh coefficients `(α, β)` of `C = αM + βK` with damping ratio `zeta`
 /// at the circular frequencies `w1` and `w2` (stiffness-and-mass proportional
@@ -120,192 +60,455 @@ pub fn rayleigh(w1: f64, w2: f64, zeta: f64) -> (f64, f64) {
     }
 }
 
-#[derive(Debug)]
-struct ModalFe {
-    /// Mode shapes over the free DOFs (one column per mode).
-    phi: DMatrix<f64>,
-    /// The static (residual-flexibility) correction, if on.
-    correction: Option<Correction>,
+/// A sparse load vector over the integrator's DOF space (duplicates summed).
+#[derive(Clone, Debug, Default)]
+pub struct Loads {
+    dense: Vec<f64>,
+    mark: Vec<bool>,
+    touched: Vec<usize>,
 }
 
-/// How the residual flexibility `R = K⁻¹ − Φ Ω⁻² Φᵀ` is applied to a load.
-///
-/// `K⁻¹F − Φ Ω⁻² Φᵀ F` keeps the quasi-static limit exact whatever the
-/// accuracy of the computed modes (`Φ Ω⁻² Φᵀ F + R F = K⁻¹ F`). Small models
-/// precompute `R` densely: one product per evaluation, and `R F` depends on
-/// `F` through one fixed matrix, so an implicit coupling iteration converges
-/// to the last bits (the large quasi-static part `K⁻¹ F` and the modal part
-/// cancel once, at set-up, not at every evaluation). Large models keep the
-/// sparse factor of `K` and evaluate both parts each time.
+impl Loads {
+    fn new(n: usize) -> Self {
+        Self {
+            dense: vec![0.0; n],
+            mark: vec![false; n],
+            touched: Vec::with_capacity(64),
+        }
+    }
+
+    /// Removes every load.
+    pub fn clear(&mut self) {
+        for &d in &self.touched {
+            self.dense[d] = 0.0;
+            self.mark[d] = false;
+        }
+        self.touched.clear();
+    }
+
+    /// Adds `v` at DOF `d`.
+    #[inline]
+    pub fn add(&mut self, d: usize, v: f64) {
+        if v == 0.0 {
+            return;
+        }
+        if !self.mark[d] {
+            self.mark[d] = true;
+            self.touched.push(d);
+        }
+        self.dense[d] += v;
+    }
+
+    /// The loaded DOFs and their values, in first-touch order.
+    pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.touched.iter().map(|&d| (d, self.dense[d]))
+    }
+
+    /// The dense vector.
+    #[must_use]
+    pub fn dense(&self) -> &[f64] {
+        &self.dense
+    }
+}
+
+/// Mode shapes stored by rows: `rows[d · modes + j] = φⱼ(d)`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Basis {
+    /// DOFs.
+    pub n: usize,
+    /// Modes.
+    pub modes: usize,
+    /// Row-major shapes.
+    pub rows: Vec<f64>,
+}
+
+impl Basis {
+    /// From shape columns (`shapes[j][d]`).
+    #[must_use]
+    pub fn from_columns(n: usize, shapes: &[Vec<f64>]) -> Self {
+        let modes = shapes.len();
+        let mut rows = vec![0.0; n * modes];
+        for (j, s) in shapes.iter().enumerate() {
+            for d in 0..n {
+                rows[d * modes + j] = s[d];
+            }
+        }
+        Self { n, modes, rows }
+    }
+
+    /// From a dense column matrix (`n × modes`).
+    #[must_use]
+    pub fn from_matrix(phi: &DMatrix<f64>) -> Self {
+        let (n, modes) = phi.shape();
+        let mut rows = vec![0.0; n * modes];
+        for d in 0..n {
+            for j in 0..modes {
+                rows[d * modes + j] = phi[(d, j)];
+            }
+        }
+        Self { n, modes, rows }
+    }
+
+    /// Row `d`.
+    #[inline]
+    #[must_use]
+    pub fn row(&self, d: usize) -> &[f64] {
+        &self.rows[d * self.modes..(d + 1) * self.modes]
+    }
+
+    /// `cᵀ Φ` of a functional.
+    #[must_use]
+    pub fn project(&self, c: &[(usize, f64)]) -> Vec<f64> {
+        let mut out = vec![0.0; self.modes];
+        for &(d, w) in c {
+            for (o, p) in out.iter_mut().zip(self.row(d)) {
+                *o += w * p;
+            }
+        }
+        out
+    }
+}
+
+/// The columns of `R = K⁻¹ − Φ Ω⁻² Φᵀ` (or of `K⁻¹` without modes) at the
+/// loadable DOFs, computed from the sparse factor of `K` when first needed.
+#[derive(Debug)]
+pub struct Flexibility {
+    factor: Factor,
+    n: usize,
+    /// Loadable DOFs (the entries of every column that are kept).
+    domain: Vec<usize>,
+    /// DOF → index into `domain`, or `usize::MAX`.
+    index: Vec<usize>,
+    columns: Vec<Option<Box<[f64]>>>,
+    /// The modal part subtracted (`Φ`, `1/ω²`), if any.
+    modal: Option<(Arc<Basis>, Vec<f64>)>,
+    work: Vec<f64>,
+    /// Columns computed so far.
+    pub computed: usize,
+}
+
+impl Flexibility {
+    /// Over the free DOFs of `factor`'s matrix (`K`), keeping entries at
+    /// `domain`; with `modal`, the modal part `Φ Ω⁻² Φᵀ` is subtracted.
+    #[must_use]
+    pub fn new(factor: Factor, domain: Vec<usize>, modal: Option<(Arc<Basis>, Vec<f64>)>) -> Self {
+        let n = factor.n();
+        let mut index = vec![usize::MAX; n];
+        for (i, &d) in domain.iter().enumerate() {
+            index[d] = i;
+        }
+        let m = domain.len();
+        Self {
+            factor,
+            n,
+            domain,
+            index,
+            columns: (0..m).map(|_| None).collect(),
+            modal,
+            work: vec![0.0; n],
+            computed: 0,
+        }
+    }
+
+    /// A copy that shares the factor but computes its own columns for a
+    /// different modal part (or none: `K⁻¹`).
+    #[must_use]
+    pub fn with_modal(&self, modal: Option<(Arc<Basis>, Vec<f64>)>) -> Self {
+        Self::new(self.factor.clone(), self.domain.clone(), modal)
+    }
+
+    /// The factor of `K`.
+    pub fn factor_mut(&mut self) -> &mut Factor {
+        &mut self.factor
+    }
+
+    /// Whether `d` is a loadable DOF.
+    #[must_use]
+    pub fn covers(&self, d: usize) -> bool {
+        self.index[d] != usize::MAX
+    }
+
+    /// `R e_b` over the domain (computed and kept the first time).
+    pub fn column(&mut self, b: usize) -> &[f64] {
+        let i = self.index[b];
+        assert!(i != usize::MAX, "load on DOF {b} outside the loadable set");
+        if self.columns[i].is_none() {
+            self.work.iter_mut().for_each(|x| *x = 0.0);
+            self.work[b] = 1.0;
+            self.factor.solve(&mut self.work);
+            let mut col: Vec<f64> = self.domain.iter().map(|&d| self.work[d]).collect();
+            if let Some((basis, inv_w2)) = &self.modal {
+                let rb: Vec<f64> = basis
+                    .row(b)
+                    .iter()
+                    .zip(inv_w2)
+                    .map(|(p, s)| p * s)
+                    .collect();
+                for (c, &d) in col.iter_mut().zip(&self.domain) {
+                    let rd = basis.row(d);
+                    *c -= rd.iter().zip(&rb).map(|(a, b)| a * b).sum::<f64>();
+                }
+            }
+            self.columns[i] = Some(col.into_boxed_slice());
+            self.computed += 1;
+        }
+        self.columns[i].as_deref().expect("just computed")
+    }
+
+    /// `R_db`.
+    pub fn entry(&mut self, d: usize, b: usize) -> f64 {
+        let i = self.index[d];
+        assert!(i != usize::MAX, "response at DOF {d} outside the loadable set");
+        self.column(b)[i]
+    }
+
+    /// `R c` over the domain for a functional `c` (one solve).
+    pub fn apply(&mut self, c: &[(usize, f64)]) -> Vec<f64> {
+        self.work.iter_mut().for_each(|x| *x = 0.0);
+        for &(d, w) in c {
+            self.work[d] += w;
+        }
+        self.factor.solve(&mut self.work);
+        let mut out: Vec<f64> = self.domain.iter().map(|&d| self.work[d]).collect();
+        if let Some((basis, inv_w2)) = &self.modal {
+            let pc = basis.project(c);
+            let s: Vec<f64> = pc.iter().zip(inv_w2).map(|(a, b)| a * b).collect();
+            for (o, &d) in out.iter_mut().zip(&self.domain) {
+                *o -= basis.row(d).iter().zip(&s).map(|(a, b)| a * b).sum::<f64>();
+            }
+        }
+        out
+    }
+
+    /// Dimension of the model.
+    #[must_use]
+    pub fn n(&self) -> usize {
+        self.n
+    }
+}
+
+/// How the correction `R F` is evaluated.
 #[derive(Debug)]
 enum Correction {
-    /// `R`, dense (at most [`DENSE_CORRECTION_DOFS`] free DOFs).
+    /// `R` over all DOFs (small models).
     Dense(DMatrix<f64>),
-    /// The factor of `K`.
-    Factor(Llt<usize, f64>),
+    /// Columns at the loadable DOFs (shared).
+    Columns(Arc<Mutex<Flexibility>>),
 }
 
-/// Largest model (free DOFs) whose residual flexibility is precomputed densely.
-pub const DENSE_CORRECTION_DOFS: usize = 256;
+impl Correction {
+    /// `(R F)_d` over the sparse loads `f`.
+    fn at<'a>(
+        &'a self,
+        d: usize,
+        f: &[(usize, f64)],
+        lock: &mut Option<std::sync::MutexGuard<'a, Flexibility>>,
+    ) -> f64 {
+        match self {
+            Correction::Dense(r) => f.iter().map(|&(b, v)| r[(d, b)] * v).sum(),
+            Correction::Columns(c) => {
+                let g = lock.get_or_insert_with(|| c.lock().expect("flexibility lock"));
+                f.iter().map(|&(b, v)| g.entry(d, b) * v).sum()
+            }
+        }
+    }
 
-// One per slave, built once and never moved on the step path: its size does
-// not matter.
+    /// `R c` as a vector indexed like the loads (dense over all DOFs; zero
+    /// outside the loadable domain).
+    fn apply(&self, c: &[(usize, f64)], n: usize) -> Vec<f64> {
+        match self {
+            Correction::Dense(r) => {
+                let mut out = vec![0.0; n];
+                for &(d, w) in c {
+                    for (b, o) in out.iter_mut().enumerate() {
+                        *o += w * r[(d, b)];
+                    }
+                }
+                out
+            }
+            Correction::Columns(cell) => {
+                let mut g = cell.lock().expect("flexibility lock");
+                let dom = g.apply(c);
+                let mut out = vec![0.0; n];
+                for (&d, v) in g.domain.iter().zip(dom) {
+                    out[d] = v;
+                }
+                out
+            }
+        }
+    }
+}
+
+/// A registered fixed functional (see [`Integrator::register`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FixedId(pub usize);
+
+#[derive(Debug)]
+struct Fixed {
+    functional: Functional,
+    /// Modal: `cᵀΦ`.
+    modal: Vec<f64>,
+    /// Modal with correction: `R c` over all DOFs (zero outside the loadable set).
+    correction: Vec<f64>,
+}
+
+// One per slave, built once and never moved on the step path.
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum Core {
     Modal {
         omega: Vec<f64>,
         zeta: Vec<f64>,
-        /// FE part (a vbi-built model): shapes over free DOFs, the correction.
-        fe: Option<ModalFe>,
+        basis: Arc<Basis>,
+        correction: Option<Correction>,
         /// `qⱼ = φⱼᵀF/ωⱼ²` instead of the dynamics.
         quasi_static: bool,
     },
     Direct {
-        system: SparseSystem,
-        k: Sparse,
-        m: Sparse,
+        system: Arc<SparseSystem>,
+        symbolic: Symbolic,
         alpha: f64,
         beta: f64,
-        factor: Option<(Ticks, Llt<usize, f64>)>,
-    },
-    Static {
-        llt: Llt<usize, f64>,
+        factor: Option<(Ticks, Factor)>,
     },
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug)]
 struct State {
     tick: Ticks,
     x: Vec<f64>,
     xd: Vec<f64>,
     xdd: Vec<f64>,
-    /// Modal solver with static correction: the correction of this step
-    /// (free DOFs) and its rate, by backward difference (empty otherwise).
-    corr: Vec<f64>,
-    corr_rate: Vec<f64>,
+    /// The loads of this state and of the one before (the correction's rate).
+    f_state: Vec<(usize, f64)>,
+    f_before: Vec<(usize, f64)>,
+    /// Step size from the state before, s (0: no rate yet).
+    dt: f64,
+}
+
+impl Clone for State {
+    fn clone(&self) -> Self {
+        Self {
+            tick: self.tick,
+            x: self.x.clone(),
+            xd: self.xd.clone(),
+            xdd: self.xdd.clone(),
+            f_state: self.f_state.clone(),
+            f_before: self.f_before.clone(),
+            dt: self.dt,
+        }
+    }
+
+    /// Reuses the allocations (the checkpoint of every coupling iteration).
+    fn clone_from(&mut self, s: &Self) {
+        self.tick = s.tick;
+        self.x.clone_from(&s.x);
+        self.xd.clone_from(&s.xd);
+        self.xdd.clone_from(&s.xdd);
+        self.f_state.clone_from(&s.f_state);
+        self.f_before.clone_from(&s.f_before);
+        self.dt = s.dt;
+    }
 }
 
 /// The dynamic state of a bridge and how it advances.
 #[derive(Debug)]
 pub struct Integrator {
     core: Core,
+    n: usize,
     state: State,
     checkpoint: Checkpoint<State>,
-    /// Free-DOF displacement and velocity (FE models).
-    u: Vec<f64>,
-    v: Vec<f64>,
-    /// Free-DOF acceleration (FE models, when asked for).
-    a: Vec<f64>,
-    /// Per-step scratch: three free-DOF work vectors.
+    loads: Loads,
+    fixed: Vec<Fixed>,
+    /// Memo of `(u, v, a)` at DOFs for the current state (generation-stamped).
+    memo: Vec<(f64, f64, f64)>,
+    stamp: Vec<u32>,
+    generation: u32,
+    /// Per-step scratch: modal forces; three DOF vectors (direct).
+    modal_f: Vec<f64>,
     work: [Vec<f64>; 3],
 }
 
 impl Integrator {
-    fn with_core(core: Core, dim: usize, n_free: usize, n_corr: usize) -> Self {
+    fn with_core(core: Core, dim: usize, n: usize) -> Self {
         let zero = vec![0.0; dim];
+        let modes = match &core {
+            Core::Modal { omega, .. } => omega.len(),
+            Core::Direct { .. } => 0,
+        };
+        let direct = matches!(core, Core::Direct { .. });
         Self {
             core,
+            n,
             state: State {
                 tick: Ticks::ZERO,
                 x: zero.clone(),
                 xd: zero.clone(),
                 xdd: zero,
-                corr: vec![0.0; n_corr],
-                corr_rate: vec![0.0; n_corr],
+                f_state: Vec::with_capacity(64),
+                f_before: Vec::with_capacity(64),
+                dt: 0.0,
             },
             checkpoint: Checkpoint::default(),
-            u: vec![0.0; n_free],
-            v: vec![0.0; n_free],
-            a: Vec::new(),
-            work: [vec![0.0; n_free], vec![0.0; n_free], vec![0.0; n_free]],
+            loads: Loads::new(n),
+            fixed: Vec::new(),
+            memo: vec![(0.0, 0.0, 0.0); n],
+            stamp: vec![0; n],
+            generation: 1,
+            modal_f: vec![0.0; modes],
+            work: if direct {
+                [vec![0.0; n], vec![0.0; n], vec![0.0; n]]
+            } else {
+                [Vec::new(), Vec::new(), Vec::new()]
+            },
         }
     }
 
-    /// Modal superposition over `omega.len()` modes with ratios `zeta`. For an
-    /// FE model, `phi` holds the shapes over its free DOFs and `correction`
-    /// (if given) the system whose stiffness gives the static correction.
+    /// Modal superposition over the modes `basis` (rows over `n` DOFs) with
+    /// circular frequencies `omega` and ratios `zeta`; `correction` gives the
+    /// residual flexibility (`None`: none). `quasi_static`: `q = φᵀF/ω²`.
+    #[must_use]
     pub fn modal(
         omega: Vec<f64>,
         zeta: Vec<f64>,
-        fe: Option<(DMatrix<f64>, Option<&SparseSystem>)>,
+        basis: Arc<Basis>,
+        correction: Option<Flex>,
         quasi_static: bool,
-    ) -> Result<Self, String> {
-        let (n_free, fe) = match fe {
-            None => (0, None),
-            Some((phi, system)) => {
-                let correction = match system {
-                    Some(s) if phi.ncols() < s.n => {
-                        let llt = factor(&s.combination(1.0, 0.0), "K")?;
-                        Some(if s.n <= DENSE_CORRECTION_DOFS {
-                            Correction::Dense(residual_flexibility(&llt, &phi, &omega))
-                        } else {
-                            Correction::Factor(llt)
-                        })
-                    }
-                    _ => None,
-                };
-                (phi.nrows(), Some(ModalFe { phi, correction }))
-            }
-        };
-        let n_corr = match &fe {
-            Some(ModalFe {
-                correction: Some(_),
-                ..
-            }) => n_free,
-            _ => 0,
-        };
+    ) -> Self {
+        let n = basis.n;
         let dim = omega.len();
-        Ok(Self::with_core(
+        let correction = correction.map(|c| match c {
+            Flex::Dense(r) => Correction::Dense(r),
+            Flex::Columns(c) => Correction::Columns(c),
+        });
+        Self::with_core(
             Core::Modal {
                 omega,
                 zeta,
-                fe,
+                basis,
+                correction,
                 quasi_static,
             },
             dim,
-            n_free,
-            n_corr,
-        ))
+            n,
+        )
     }
 
     /// Direct Newmark on the full system with Rayleigh damping `(α, β)`.
-    #[must_use]
-    pub fn direct(system: SparseSystem, alpha: f64, beta: f64) -> Self {
+    pub fn direct(system: Arc<SparseSystem>, alpha: f64, beta: f64) -> Result<Self, String> {
         let n = system.n;
-        let k = Sparse(system.combination(1.0, 0.0));
-        let m = Sparse(system.combination(0.0, 1.0));
-        Self::with_core(
+        let symbolic = system.symbolic()?;
+        Ok(Self::with_core(
             Core::Direct {
                 system,
-                k,
-                m,
+                symbolic,
                 alpha,
                 beta,
                 factor: None,
             },
             n,
             n,
-            0,
-        )
-    }
-
-    /// `K u = F` at every step.
-    pub fn quasi_static(system: &SparseSystem) -> Result<Self, String> {
-        let llt = factor(&system.combination(1.0, 0.0), "K")?;
-        Ok(Self::with_core(Core::Static { llt }, system.n, system.n, 0))
-    }
-
-    /// Also keeps the free-DOF accelerations ([`Integrator::a`]) of an FE
-    /// model (modal: `Φ q̈`; the quasi-static correction carries none).
-    #[must_use]
-    pub fn with_accelerations(mut self, on: bool) -> Self {
-        self.a = if on {
-            vec![0.0; self.u.len()]
-        } else {
-            Vec::new()
-        };
-        self
+        ))
     }
 
     /// Whether the state is modal coordinates.
@@ -319,7 +522,7 @@ impl Integrator {
     pub fn modal_parameters(&self) -> Option<(&[f64], &[f64])> {
         match &self.core {
             Core::Modal { omega, zeta, .. } => Some((omega, zeta)),
-            _ => None,
+            Core::Direct { .. } => None,
         }
     }
 
@@ -328,14 +531,20 @@ impl Integrator {
     pub fn rayleigh_coefficients(&self) -> Option<(f64, f64)> {
         match &self.core {
             Core::Direct { alpha, beta, .. } => Some((*alpha, *beta)),
-            _ => None,
+            Core::Modal { .. } => None,
         }
     }
 
     /// Whether a modal integrator adds the static correction.
     #[must_use]
     pub fn has_correction(&self) -> bool {
-        !self.state.corr.is_empty()
+        matches!(
+            self.core,
+            Core::Modal {
+                correction: Some(_),
+                ..
+            }
+        )
     }
 
     /// The slave's time.
@@ -344,130 +553,146 @@ impl Integrator {
         self.state.tick
     }
 
-    /// Modal coordinates (modal) or free-DOF displacements (direct, static).
+    /// Modal coordinates (modal) or DOF displacements (direct).
     #[must_use]
     pub fn q(&self) -> &[f64] {
         &self.state.x
     }
 
-    /// Their rates.
-    #[must_use]
-    pub fn qd(&self) -> &[f64] {
-        &self.state.xd
+    /// The loads of the next step (cleared by the slave, then filled).
+    pub fn loads(&mut self) -> &mut Loads {
+        &mut self.loads
     }
 
-    /// Free-DOF displacement of an FE model (m, rad), correction included.
-    #[must_use]
-    pub fn u(&self) -> &[f64] {
-        &self.u
+    /// Registers a fixed functional (a monitor, an output point, a
+    /// reaction): its modal row and correction vector are precomputed.
+    pub fn register(&mut self, functional: Functional) -> FixedId {
+        let (modal, correction) = match &self.core {
+            Core::Modal {
+                basis, correction, ..
+            } => (
+                basis.project(&functional),
+                correction
+                    .as_ref()
+                    .map_or_else(Vec::new, |c| c.apply(&functional, self.n)),
+            ),
+            Core::Direct { .. } => (Vec::new(), Vec::new()),
+        };
+        self.fixed.push(Fixed {
+            functional,
+            modal,
+            correction,
+        });
+        FixedId(self.fixed.len() - 1)
     }
 
-    /// Free-DOF velocity of an FE model.
+    /// Of a modal integrator with correction: the static response of fixed
+    /// functional `id` to the load functional `load` (a unit force), split
+    /// into what the kept modes carry, `Σ (cᵀφⱼ)(φⱼᵀ f)/ωⱼ²`, and the whole,
+    /// `cᵀ K⁻¹ f`.
     #[must_use]
-    pub fn v(&self) -> &[f64] {
-        &self.v
+    pub fn static_split(&self, id: FixedId, load: &[(usize, f64)]) -> Option<(f64, f64)> {
+        let Core::Modal {
+            omega,
+            basis,
+            correction: Some(_),
+            ..
+        } = &self.core
+        else {
+            return None;
+        };
+        let fx = &self.fixed[id.0];
+        let pf = basis.project(load);
+        let modal: f64 = (0..omega.len())
+            .map(|j| fx.modal[j] * pf[j] / (omega[j] * omega[j]))
+            .sum();
+        let rest: f64 = load.iter().map(|&(b, w)| fx.correction[b] * w).sum();
+        Some((modal, modal + rest))
     }
 
-    /// Free-DOF acceleration of an FE model (empty unless
-    /// [`Integrator::with_accelerations`]).
-    #[must_use]
-    pub fn a(&self) -> &[f64] {
-        &self.a
-    }
-
-    /// Modal accelerations (modal) or free-DOF accelerations (direct).
-    #[must_use]
-    pub fn qdd(&self) -> &[f64] {
-        &self.state.xdd
+    fn invalidate(&mut self) {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.stamp.iter_mut().for_each(|s| *s = 0);
+            self.generation = 1;
+        }
     }
 
     /// At rest at `start` (enter initialization mode).
     pub fn reset(&mut self, start: Ticks) {
         let s = &mut self.state;
         s.tick = start;
-        for v in [
-            &mut s.x,
-            &mut s.xd,
-            &mut s.xdd,
-            &mut s.corr,
-            &mut s.corr_rate,
-        ] {
+        for v in [&mut s.x, &mut s.xd, &mut s.xdd] {
             v.iter_mut().for_each(|x| *x = 0.0);
         }
-        self.update_fields();
+        s.f_state.clear();
+        s.f_before.clear();
+        s.dt = 0.0;
+        self.invalidate();
     }
 
-    /// The consistent initial state under the first loads `rhs` (free DOFs)
-    /// and `modal_f` (modal): at rest, unloaded history, `M ẍ₀ = F₀`.
-    pub fn begin(&mut self, rhs: &[f64], modal_f: &[f64]) -> Result<(), SlaveError> {
+    fn modal_forces(&mut self) {
+        if let Core::Modal { basis, .. } = &self.core {
+            self.modal_f.iter_mut().for_each(|f| *f = 0.0);
+            for (d, v) in self.loads.entries() {
+                for (f, p) in self.modal_f.iter_mut().zip(basis.row(d)) {
+                    *f += v * p;
+                }
+            }
+        }
+    }
+
+    /// The consistent initial state under the current loads: at rest,
+    /// unloaded history, `M ẍ₀ = F₀`.
+    pub fn begin(&mut self) -> Result<(), SlaveError> {
+        self.modal_forces();
         match &self.core {
             Core::Modal {
                 omega,
-                fe,
                 quasi_static,
                 ..
             } => {
                 if *quasi_static {
                     for (j, w) in omega.iter().enumerate() {
-                        self.state.x[j] = modal_f[j] / (w * w);
+                        self.state.x[j] = self.modal_f[j] / (w * w);
                     }
                 } else {
-                    self.state.xdd.copy_from_slice(modal_f);
-                }
-                if let Some(ModalFe {
-                    phi,
-                    correction: Some(c),
-                }) = fe
-                {
-                    let mut corr = std::mem::take(&mut self.state.corr);
-                    residual_static(c, phi, omega, rhs, modal_f, &mut corr);
-                    self.state.corr = corr;
+                    self.state.xdd.copy_from_slice(&self.modal_f);
                 }
             }
-            Core::Direct { m, .. } => {
-                let llt = factor(&m.0, "M").map_err(SlaveError::Fatal)?;
-                let mut a = rhs.to_vec();
-                solve(&llt, &mut a);
+            Core::Direct { system, .. } => {
+                let sym = system.symbolic().map_err(SlaveError::Fatal)?;
+                let mut llt = Factor::of_combination(system, &sym, 0.0, 1.0, "M")
+                    .map_err(SlaveError::Fatal)?;
+                let mut a = self.loads.dense().to_vec();
+                llt.solve(&mut a);
                 self.state.xdd = a;
             }
-            Core::Static { llt } => {
-                self.state.x.copy_from_slice(rhs);
-                solve(llt, &mut self.state.x);
-            }
         }
-        self.update_fields();
+        self.state.f_state.clear();
+        self.state.f_state.extend(self.loads.entries());
+        self.state.f_before.clear();
+        self.state.dt = 0.0;
+        self.invalidate();
         Ok(())
     }
 
-    /// Advances from the current tick by `step` under the end-of-step loads
-    /// `rhs` (free DOFs) and `modal_f` (modal forces).
-    pub fn step(&mut self, rhs: &[f64], modal_f: &[f64], step: Ticks) -> Result<(), SlaveError> {
+    /// Advances from the current tick by `step` under the current loads
+    /// (the end-of-step loads).
+    pub fn step(&mut self, step: Ticks) -> Result<(), SlaveError> {
         let nm = Newmark::average_acceleration(step.as_seconds());
+        self.modal_forces();
         match &mut self.core {
             Core::Modal {
                 omega,
                 zeta,
-                fe,
                 quasi_static,
+                ..
             } => {
-                if let Some(ModalFe {
-                    phi,
-                    correction: Some(c),
-                }) = fe
-                {
-                    let mut corr = std::mem::take(&mut self.work[0]);
-                    residual_static(c, phi, omega, rhs, modal_f, &mut corr);
-                    let s = &mut self.state;
-                    for i in 0..corr.len() {
-                        s.corr_rate[i] = (corr[i] - s.corr[i]) / nm.dt;
-                    }
-                    // The old correction becomes the next step's scratch.
-                    self.work[0] = std::mem::replace(&mut s.corr, corr);
-                }
                 let s = &mut self.state;
                 if *quasi_static {
                     for (j, w) in omega.iter().enumerate() {
-                        s.x[j] = modal_f[j] / (w * w);
+                        s.x[j] = self.modal_f[j] / (w * w);
                         s.xd[j] = 0.0;
                     }
                 } else {
@@ -479,7 +704,7 @@ impl Integrator {
                             s.x[j],
                             s.xd[j],
                             s.xdd[j],
-                            modal_f[j],
+                            self.modal_f[j],
                         );
                         (s.x[j], s.xd[j], s.xdd[j]) = (q, qd, qdd);
                     }
@@ -487,15 +712,20 @@ impl Integrator {
             }
             Core::Direct {
                 system,
-                k,
-                m,
+                symbolic,
                 alpha,
                 beta,
                 factor: fac,
             } => {
                 if fac.as_ref().map(|(t, _)| *t) != Some(step) {
-                    let a = system.combination(1.0 + nm.a1 * *beta, nm.a0 + nm.a1 * *alpha);
-                    let llt = factor(&a, "K_eff").map_err(SlaveError::Fatal)?;
+                    let llt = Factor::of_combination(
+                        system,
+                        symbolic,
+                        1.0 + nm.a1 * *beta,
+                        nm.a0 + nm.a1 * *alpha,
+                        "K_eff",
+                    )
+                    .map_err(SlaveError::Fatal)?;
                     *fac = Some((step, llt));
                 }
                 let s = &mut self.state;
@@ -507,10 +737,12 @@ impl Integrator {
                     let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
                     (mh[i], hc[i]) = (a + *alpha * c, c);
                 }
-                r.copy_from_slice(rhs);
-                m.mul_add(1.0, mh, r);
-                k.mul_add(*beta, hc, r);
-                solve(&fac.as_ref().expect("factored above").1, r);
+                r.copy_from_slice(self.loads.dense());
+                system.m_mul_add(1.0, mh, r);
+                if *beta != 0.0 {
+                    system.k_mul_add(*beta, hc, r);
+                }
+                fac.as_mut().expect("factored above").1.solve(r);
                 for i in 0..n {
                     let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], r[i]);
                     s.xd[i] = vn;
@@ -518,14 +750,14 @@ impl Integrator {
                 }
                 std::mem::swap(&mut s.x, r);
             }
-            Core::Static { llt } => {
-                self.state.x.copy_from_slice(rhs);
-                solve(llt, &mut self.state.x);
-                self.state.xd.iter_mut().for_each(|v| *v = 0.0);
-            }
         }
-        self.state.tick = self.state.tick.plus(step);
-        self.update_fields();
+        let s = &mut self.state;
+        std::mem::swap(&mut s.f_before, &mut s.f_state);
+        s.f_state.clear();
+        s.f_state.extend(self.loads.entries());
+        s.dt = nm.dt;
+        s.tick = s.tick.plus(step);
+        self.invalidate();
         Ok(())
     }
 
@@ -537,99 +769,148 @@ impl Integrator {
     /// Restores the checkpoint.
     pub fn restore(&mut self) -> Result<(), SlaveError> {
         self.checkpoint.restore(&mut self.state)?;
-        self.update_fields();
+        self.invalidate();
         Ok(())
     }
 
-    /// Recomputes the free-DOF fields `u`, `v` from the state.
-    fn update_fields(&mut self) {
-        match &self.core {
-            Core::Modal { fe: None, .. } => {}
-            Core::Modal { fe: Some(fe), .. } => {
-                let n = self.u.len();
-                for i in 0..n {
-                    let row = fe.phi.row(i);
-                    let (mut a, mut b) = (0.0, 0.0);
-                    for j in 0..self.state.x.len() {
-                        a += row[j] * self.state.x[j];
-                        b += row[j] * self.state.xd[j];
-                    }
-                    self.u[i] = a;
-                    self.v[i] = b;
+    /// Displacement, velocity and acceleration at DOF `d` in the current
+    /// state (modal: the acceleration of the kept modes).
+    pub fn at(&mut self, d: usize) -> (f64, f64, f64) {
+        if self.stamp[d] == self.generation {
+            return self.memo[d];
+        }
+        let s = &self.state;
+        let r = match &self.core {
+            Core::Direct { .. } => (s.x[d], s.xd[d], s.xdd[d]),
+            Core::Modal {
+                basis, correction, ..
+            } => {
+                let row = basis.row(d);
+                let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
+                for j in 0..row.len() {
+                    u += row[j] * s.x[j];
+                    v += row[j] * s.xd[j];
+                    a += row[j] * s.xdd[j];
                 }
-                if !self.state.corr.is_empty() {
-                    for i in 0..n {
-                        self.u[i] += self.state.corr[i];
-                        self.v[i] += self.state.corr_rate[i];
-                    }
-                }
-                if !self.a.is_empty() {
-                    for i in 0..n {
-                        let row = fe.phi.row(i);
-                        self.a[i] = (0..self.state.xdd.len())
-                            .map(|j| row[j] * self.state.xdd[j])
-                            .sum();
+                if let Some(c) = correction {
+                    let mut lock = None;
+                    let now = c.at(d, &s.f_state, &mut lock);
+                    u += now;
+                    if s.dt > 0.0 {
+                        let before = c.at(d, &s.f_before, &mut lock);
+                        v += (now - before) / s.dt;
                     }
                 }
+                (u, v, a)
             }
-            _ => {
-                self.u.copy_from_slice(&self.state.x);
-                self.v.copy_from_slice(&self.state.xd);
-                if !self.a.is_empty() {
-                    self.a.copy_from_slice(&self.state.xdd);
+        };
+        self.memo[d] = r;
+        self.stamp[d] = self.generation;
+        r
+    }
+
+    /// Value, rate and acceleration of a functional in the current state.
+    pub fn eval(&mut self, f: &[(usize, f64)]) -> (f64, f64, f64) {
+        let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
+        for &(d, w) in f {
+            let (du, dv, da) = self.at(d);
+            u += w * du;
+            v += w * dv;
+            a += w * da;
+        }
+        (u, v, a)
+    }
+
+    /// Value, rate and acceleration of registered functional `id`.
+    #[must_use]
+    pub fn fixed(&self, id: FixedId) -> (f64, f64, f64) {
+        let fx = &self.fixed[id.0];
+        let s = &self.state;
+        match &self.core {
+            Core::Direct { .. } => {
+                let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
+                for &(d, w) in &fx.functional {
+                    u += w * s.x[d];
+                    v += w * s.xd[d];
+                    a += w * s.xdd[d];
                 }
+                (u, v, a)
+            }
+            Core::Modal { .. } => {
+                let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
+                for j in 0..fx.modal.len() {
+                    u += fx.modal[j] * s.x[j];
+                    v += fx.modal[j] * s.xd[j];
+                    a += fx.modal[j] * s.xdd[j];
+                }
+                if !fx.correction.is_empty() {
+                    let now: f64 = s.f_state.iter().map(|&(b, w)| fx.correction[b] * w).sum();
+                    u += now;
+                    if s.dt > 0.0 {
+                        let before: f64 =
+                            s.f_before.iter().map(|&(b, w)| fx.correction[b] * w).sum();
+                        v += (now - before) / s.dt;
+                    }
+                }
+                (u, v, a)
             }
         }
     }
 }
 
-/// `R = K⁻¹ − Φ Ω⁻² Φᵀ`, dense, column by column from the factor of K.
-fn residual_flexibility(llt: &Llt<usize, f64>, phi: &DMatrix<f64>, omega: &[f64]) -> DMatrix<f64> {
-    let n = phi.nrows();
+/// The residual flexibility handed to [`Integrator::modal`].
+#[derive(Debug)]
+pub enum Flex {
+    /// `R` over all DOFs, dense.
+    Dense(DMatrix<f64>),
+    /// Columns at the loadable DOFs, computed on demand (shared).
+    Columns(Arc<Mutex<Flexibility>>),
+}
+
+/// The coefficients of a linear function `f` of a DOF vector of length `n`
+/// that depends only on the `candidates` DOFs (probed with unit vectors).
+pub fn probe(n: usize, candidates: &[usize], f: impl Fn(&[f64]) -> f64) -> Functional {
+    let mut e = vec![0.0; n];
+    let mut out = Vec::new();
+    let mut seen = Vec::new();
+    for &d in candidates {
+        if d >= n || seen.contains(&d) {
+            continue;
+        }
+        seen.push(d);
+        e[d] = 1.0;
+        let v = f(&e);
+        e[d] = 0.0;
+        if v != 0.0 {
+            out.push((d, v));
+        }
+    }
+    out
+}
+
+/// `R = K⁻¹ − Φ Ω⁻² Φᵀ` (or `K⁻¹` with no modes), dense, column by column
+/// from the factor of `K`.
+#[must_use]
+pub fn dense_flexibility(factor: &mut Factor, basis: &Basis, omega: &[f64]) -> DMatrix<f64> {
+    let n = factor.n();
     let mut r = DMatrix::zeros(n, n);
     let mut e = vec![0.0; n];
     for j in 0..n {
         e.iter_mut().for_each(|x| *x = 0.0);
         e[j] = 1.0;
-        solve(llt, &mut e);
+        factor.solve(&mut e);
         r.column_mut(j).copy_from_slice(&e);
     }
     // Symmetric by construction; average out the solve's round-off.
-    let r = (&r + r.transpose()) * 0.5;
-    let mut r = r;
+    let mut r = (&r + r.transpose()) * 0.5;
     for (j, w) in omega.iter().enumerate() {
-        let p = phi.column(j);
-        r.ger(-1.0 / (w * w), &p, &p, 1.0);
+        let s = 1.0 / (w * w);
+        for a in 0..n {
+            let pa = basis.row(a)[j] * s;
+            for b in 0..n {
+                r[(a, b)] -= pa * basis.row(b)[j];
+            }
+        }
     }
     r
-}
-
-/// `R F = K⁻¹F − Φ Ω⁻² Φᵀ F` over the free DOFs into `out` (the modal
-/// forces `Φᵀ F` given).
-fn residual_static(
-    c: &Correction,
-    phi: &DMatrix<f64>,
-    omega: &[f64],
-    rhs: &[f64],
-    modal_f: &[f64],
-    out: &mut [f64],
-) {
-    match c {
-        Correction::Dense(r) => {
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = r.row(i).iter().zip(rhs).map(|(a, b)| a * b).sum();
-            }
-        }
-        Correction::Factor(llt) => {
-            out.copy_from_slice(rhs);
-            solve(llt, out);
-            for (j, w) in omega.iter().enumerate() {
-                let c = modal_f[j] / (w * w);
-                let col = phi.column(j);
-                for i in 0..out.len() {
-                    out[i] -= col[i] * c;
-                }
-            }
-        }
-    }
 }

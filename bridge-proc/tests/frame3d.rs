@@ -247,12 +247,11 @@ fn fork_supported_member_under_midspan_torque() {
     .unwrap();
     let out = static_response(&mut g, &[(l / 2.0, e, p), (l / 2.0, -e, -p)]);
     let t = 2.0 * p * e;
-    let Bridge::Deck(d) = &g else {
+    let Bridge::Deck(d) = &mut g else {
         panic!("deck model")
     };
-    let m = d.model().unwrap();
-    let mid = m.grid.node(0, 10);
-    let twist = m.at(d.displacement(), 6 * mid + 3);
+    let mid = d.model().unwrap().grid.node(0, 10);
+    let twist = d.nodal_displacement(6 * mid + 3);
     // The load at +y pushes down on the left: rotation about +s is negative.
     let expect = -t * l / (4.0 * gj);
     assert!(

@@ -223,7 +223,7 @@ pub struct VehicleDescription {
 /// A partition can also give it before instantiation (`describe`): the
 /// geometry is then complete, the frequencies and mode types (which need the
 /// eigen-solve) are empty.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BridgeDescription {
     /// Model name (e.g. `euler-bernoulli-beam`).
     pub model: String,
@@ -270,10 +270,14 @@ pub struct BridgeDescription {
     /// The partition's tables as it understood them (defaults filled in).
     #[serde(default, skip_serializing_if = "Tables::is_empty")]
     pub tables: Tables,
+    /// The model's mesh and solver, in one line (e.g. nodes, elements,
+    /// element size, DOFs, modes kept), for the summary.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
 }
 
 /// One named output point as the bridge reports it.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PointDescription {
     /// Name.
     pub name: String,
@@ -284,6 +288,11 @@ pub struct PointDescription {
     pub unit: String,
     /// The sign convention, in words (e.g. `downward positive`).
     pub sign: String,
+    /// Of a modal model with the static correction: the fraction of the
+    /// point's static response to a unit load at the point that the kept
+    /// modes carry (the rest is the correction's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_fraction_of_kept_modes: Option<f64>,
 }
 
 /// Why a slave could not be instantiated, as it crosses a process boundary:

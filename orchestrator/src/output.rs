@@ -39,6 +39,9 @@ pub struct BridgeSummary {
     pub deck_width_m: Option<f64>,
     /// Length of the vehicle's path on the deck, m.
     pub path_length_m: f64,
+    /// The model's mesh and solver in one line.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<String>,
 }
 
 impl From<&BridgeDescription> for BridgeSummary {
@@ -56,6 +59,7 @@ impl From<&BridgeDescription> for BridgeSummary {
             radius_m: b.radius_m,
             deck_width_m: b.deck_width_m,
             path_length_m: b.path_length_m,
+            mesh: b.mesh.clone(),
         }
     }
 }
@@ -198,6 +202,9 @@ pub struct PointResult {
     pub impact_factor: f64,
     /// The largest |dynamic value|.
     pub max_abs_dynamic: f64,
+    /// The fraction of the point's static response the kept modes carry.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub static_fraction_of_kept_modes: Option<f64>,
 }
 
 /// Per named point: dynamic and static extremes and the impact factor. The
@@ -241,6 +248,7 @@ pub fn point_results(
                 max_abs_dynamic: records
                     .iter()
                     .fold(0.0f64, |a, r| a.max(r.monitors.point_value[k].abs())),
+                static_fraction_of_kept_modes: p.static_fraction_of_kept_modes,
             }
         })
         .collect()

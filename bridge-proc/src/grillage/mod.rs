@@ -23,7 +23,6 @@
 pub mod params;
 
 use crate::params::BridgeParams;
-use faer::sparse::SparseColMat;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use params::Restraint;
 
@@ -324,20 +323,32 @@ impl FrameModel {
         }
     }
 
-    /// Sparse `a·K + b·M` over the free DOFs.
-    #[must_use]
-    pub fn sparse_combination(&self, a: f64, b: f64) -> SparseColMat<usize, f64> {
-        self.system().combination(a, b)
-    }
-
-    /// The sparse stiffness and mass (element triplets over the free DOFs).
+    /// The sparse stiffness and mass over the free DOFs.
     #[must_use]
     pub fn system(&self) -> crate::solver::SparseSystem {
-        crate::solver::SparseSystem {
-            n: self.n_free,
-            k: self.k_triplets.clone(),
-            m: self.m_triplets.clone(),
+        crate::solver::SparseSystem::from_triplets(self.n_free, &self.k_triplets, &self.m_triplets)
+    }
+
+    /// The free DOFs of the members meeting girder line `g` around station `s`.
+    #[must_use]
+    pub fn girder_dofs(&self, g: usize, s: f64) -> Vec<usize> {
+        let st = &self.grid.stations_m;
+        let k = st.partition_point(|&x| x <= s).clamp(1, st.len() - 1) - 1;
+        let mut out = Vec::new();
+        for kk in k.saturating_sub(1)..(k + 2).min(st.len() - 1) {
+            let i = self.girder_members[g][kk];
+            for &node in &self.members[i].nodes {
+                for d in 0..6 {
+                    let f = self.free_index[6 * node + d];
+                    if f != FIXED {
+                        out.push(f);
+                    }
+                }
+            }
         }
+        out.sort_unstable();
+        out.dedup();
+        out
     }
 
     /// Local end DOFs of member `i` from a free-DOF field.

@@ -70,7 +70,7 @@ impl SectionParams {
         )
     }
 
-    fn check(&self, c: &mut Checker, key: &str, massless_ok: bool) {
+    pub(crate) fn check(&self, c: &mut Checker, key: &str, massless_ok: bool) {
         c.positive(&format!("{key}.e_pa"), self.e_pa, "Pa");
         match (self.g_pa, self.poisson) {
             (Some(g), _) => c.positive(&format!("{key}.g_pa"), g, "Pa"),
