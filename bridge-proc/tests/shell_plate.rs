@@ -111,20 +111,20 @@ fn membrane_patch_test_is_passed_to_round_off() {
     });
     eprintln!("membrane patch: interior error {e:.2e} of the largest DOF");
     assert!(e < 1e-10, "membrane patch error {e:e}");
-    // Strains constant at arbitrary points of every element.
+    // Strains constant at arbitrary points of every element, in global
+    // directions (the element axes of a distorted element are not x, y):
+    // εx = εy = 1e-3, and along the diagonal (εx + εy + γxy)/2 = 1.5e-3.
+    let diagonal = Vector3::new(1.0, 1.0, 0.0).normalize();
     for (i, s) in m.shells.iter().enumerate() {
         for (xi, eta) in [(0.3, -0.6), (-0.9, 0.9), (0.0, 0.0)] {
-            let rows = s.element.strain_rows(xi, eta);
-            let val = |r: usize| -> f64 {
-                (0..24)
-                    .map(|k| rows[r][k] * u[6 * s.nodes[k / 6] + k % 6])
-                    .sum()
-            };
-            for (r, want) in [(0, 1e-3), (1, 1e-3), (2, 1e-3)] {
+            for (dir, want) in [(Vector3::x(), 1e-3), (Vector3::y(), 1e-3), (diagonal, 1.5e-3)] {
+                let (row, _) = s.element.directional_rows(xi, eta, &dir, 0.0);
+                let val: f64 = (0..24)
+                    .map(|k| row[k] * u[6 * s.nodes[k / 6] + k % 6])
+                    .sum();
                 assert!(
-                    (val(r) - want).abs() < 1e-12,
-                    "element {i} strain {r}: {}",
-                    val(r)
+                    (val - want).abs() < 1e-12,
+                    "element {i} at ({xi}, {eta}) strain along {dir:?}: {val}"
                 );
             }
         }
@@ -134,7 +134,7 @@ fn membrane_patch_test_is_passed_to_round_off() {
 #[test]
 fn bending_patch_test_is_passed_to_round_off() {
     // w = ½(a x² + b y² + c x y), rotations of the normal βx = −∂w/∂x = θy,
-    // βy = −∂w/∂y = −θx: constant curvatures κx = −a, κy = −b, κxy = −2c…
+    // βy = −∂w/∂y = −θx: constant curvatures κx = −a, κy = −b, κxy = −c.
     let (a, b, c) = (2e-3, -1e-3, 1.5e-3);
     let (e, m, u) = patch_test(|p| {
         let w = 0.5 * (a * p.x * p.x + b * p.y * p.y + c * p.x * p.y);
@@ -144,17 +144,32 @@ fn bending_patch_test_is_passed_to_round_off() {
     });
     eprintln!("bending patch: interior error {e:.2e} of the largest DOF");
     assert!(e < 1e-10, "bending patch error {e:e}");
-    for s in &m.shells {
+    // Constant plate moments (sagging positive) Mx = D (a + ν b),
+    // My = D (b + ν a) and surface strains z κ (κx = −a) at arbitrary points
+    // of every element.
+    let sec = steel(0.001);
+    let (d, nu, z) = (sec.bending_rigidity(), sec.poisson, sec.thickness_m / 2.0);
+    for (i, s) in m.shells.iter().enumerate() {
         for (xi, eta) in [(0.5, 0.1), (-1.0, 1.0)] {
-            let rows = s.element.strain_rows(xi, eta);
-            let val = |r: usize| -> f64 {
-                (0..24)
-                    .map(|k| rows[r][k] * u[6 * s.nodes[k / 6] + k % 6])
-                    .sum()
-            };
-            // κx = ∂βx/∂x = −a, κy = −b, κxy = −c.
-            for (r, want) in [(3, -a), (4, -b), (5, -c)] {
-                assert!((val(r) - want).abs() < 1e-12 * a.abs().max(1.0), "κ {r}: {}", val(r));
+            for (dir, moment, strain) in [
+                (Vector3::x(), d * (a + nu * b), -z * a),
+                (Vector3::y(), d * (b + nu * a), -z * b),
+            ] {
+                let (srow, mrow) = s.element.directional_rows(xi, eta, &dir, z);
+                let val = |row: &[f64; 24]| -> f64 {
+                    (0..24)
+                        .map(|k| row[k] * u[6 * s.nodes[k / 6] + k % 6])
+                        .sum()
+                };
+                let (mv, sv) = (val(&mrow), val(&srow));
+                assert!(
+                    (mv - moment).abs() < 1e-9 * moment.abs(),
+                    "element {i} moment along {dir:?}: {mv} vs {moment}"
+                );
+                assert!(
+                    (sv - strain).abs() < 1e-9 * strain.abs(),
+                    "element {i} surface strain along {dir:?}: {sv} vs {strain}"
+                );
             }
         }
     }
