@@ -1,0 +1,231 @@
+//! The box-girder shell model and the sparse eigen-solver: the lowest 50
+//! frequencies of shift-invert Lanczos equal the dense solver's on a coarse
+//! box girder where both run; on a ≥ 20 000-DOF box girder the modes' true
+//! residuals ‖Kφ − λMφ‖/‖Kφ‖ stay below 1e-8; the global bending frequency
+//! and the mid-span deflection under a central load against beam theory with
+//! shear (Timoshenko), and the first local deck-slab mode against a plate
+//! strip estimate.
+
+use bridge_proc::eigen::{self, Request};
+use bridge_proc::modal::Modes;
+use bridge_proc::params::{BridgeKind, BridgeParams};
+use bridge_proc::shell::deck::ShellDeck;
+use bridge_proc::shell::generate::box_girder;
+use bridge_proc::shell::params::{BoxGirderParams, Material, ShellMeshParams};
+use bridge_proc::sparse::Factor;
+use std::f64::consts::PI;
+
+/// The 40 m scenario's section (scenarios/box-girder-shell-40m.toml).
+fn section() -> BoxGirderParams {
+    BoxGirderParams {
+        deck_width_m: 11.1,
+        depth_m: 2.4,
+        web_spacing_top_m: 6.5,
+        web_spacing_bottom_m: None,
+        top_slab_thickness_m: 0.25,
+        bottom_slab_thickness_m: 0.22,
+        web_thickness_m: 0.40,
+        diaphragm_thickness_m: 0.8,
+        material: Material::default(),
+        surfacing_kgpm2: 0.0,
+        barrier_kgpm: 0.0,
+        radius_m: None,
+    }
+}
+
+fn generate(span: f64, element: f64, b: &BoxGirderParams) -> ShellDeck {
+    let p = BridgeParams {
+        model: BridgeKind::BoxGirder,
+        spans: vec![span],
+        box_girder: Some(b.clone()),
+        ..BridgeParams::default()
+    };
+    let mesh = ShellMeshParams {
+        element_size_m: element,
+        ..ShellMeshParams::default()
+    };
+    let (deck, _) = box_girder(&p, b, &mesh);
+    assert!(deck.model.degenerate.is_empty());
+    deck
+}
+
+/// Section properties of the box by thin-walled beam theory (mid-surface
+/// dimensions): area, second moment about the centroid, web shear area.
+fn beam_section(b: &BoxGirderParams) -> (f64, f64, f64) {
+    let hw = b.web_height();
+    let at = b.deck_width_m * b.top_slab_thickness_m;
+    let ab = b.web_spacing_bottom() * b.bottom_slab_thickness_m;
+    let aw = 2.0 * hw * b.web_thickness_m;
+    let a = at + ab + aw;
+    let zc = (ab * -hw + aw * -hw / 2.0) / a;
+    let i = at * zc * zc
+        + b.deck_width_m * b.top_slab_thickness_m.powi(3) / 12.0
+        + ab * (hw + zc).powi(2)
+        + b.web_spacing_bottom() * b.bottom_slab_thickness_m.powi(3) / 12.0
+        + aw * (hw / 2.0 + zc).powi(2)
+        + 2.0 * b.web_thickness_m * hw.powi(3) / 12.0;
+    (a, i, aw)
+}
+
+#[test]
+fn sparse_eigen_solver_matches_the_dense_solver() {
+    // A coarse 12 m box (2 m elements): small enough for the dense solver.
+    let b = section();
+    let deck = generate(12.0, 2.0, &b);
+    let s = &deck.model.system;
+    eprintln!("coarse box girder: {} DOFs", s.n);
+    assert!(s.n > 500 && s.n < 3000, "{} DOFs", s.n);
+    let (kd, md) = (s.dense(&s.k), s.dense(&s.m));
+    // Dense reference: the symmetric eigenvalues θ = 1/λ of L⁻¹ M L⁻ᵀ with
+    // K = L Lᵀ (dense Cholesky, Householder tridiagonalisation and QR). A
+    // dense solver's absolute error is ~ ε times the largest eigenvalue: in
+    // this inverse form that is ε/λ₁, so the lowest modes come out to
+    // ε λⱼ/λ₁ relative — the direct form L⁻¹KL⁻ᵀ (bridge_proc::modal) would
+    // carry ε λ_max/λⱼ, 1e-7 for the lowest mode of a shell model.
+    let l = kd.clone().cholesky().expect("K positive definite").l();
+    let x = l.solve_lower_triangular(&md).unwrap();
+    let a = l.solve_lower_triangular(&x.transpose()).unwrap();
+    let a = (&a + a.transpose()) * 0.5;
+    let mut theta: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+    theta.sort_by(|p, q| q.total_cmp(p));
+    let dense: Vec<f64> = theta.iter().take(50).map(|t| 1.0 / t).collect();
+    let direct = Modes::solve(&kd, &md, 1).unwrap();
+    let sym = s.symbolic().unwrap();
+    let sparse = eigen::solve(s, &sym, 0.0, Request::lowest(50)).unwrap();
+    assert_eq!(sparse.lambda.len(), 50);
+    let mut worst = 0.0f64;
+    for j in 0..50 {
+        let e = (sparse.lambda[j] / dense[j] - 1.0).abs();
+        worst = worst.max(e);
+        assert!(
+            e < 1e-10,
+            "mode {}: λ {} (sparse) vs {} (dense)",
+            j + 1,
+            sparse.lambda[j],
+            dense[j]
+        );
+        assert!(sparse.residuals[j] < 1e-8, "residual {}", sparse.residuals[j]);
+    }
+    eprintln!(
+        "largest relative difference of λ to the dense solver {worst:.1e}; the direct dense form's λ₁ is off by {:.1e}",
+        (direct.omega[0].powi(2) / dense[0] - 1.0).abs()
+    );
+    eprintln!(
+        "50 modes, {:.2}–{:.2} Hz: largest relative difference to the dense solver {worst:.1e}, {} solves",
+        sparse.lambda[0].sqrt() / (2.0 * PI),
+        sparse.lambda[49].sqrt() / (2.0 * PI),
+        sparse.solves
+    );
+}
+
+#[test]
+fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
+    // The 40 m box at 0.5 m elements (> 20 000 DOFs).
+    let b = section();
+    let span = 40.0;
+    let deck = generate(span, 0.5, &b);
+    let m = &deck.model;
+    let s = &m.system;
+    eprintln!("40 m box girder: {} nodes, {} shells, {} DOFs", m.nodes.len(), m.shells.len(), s.n);
+    assert!(s.n >= 20_000, "{} DOFs", s.n);
+    let sym = s.symbolic().unwrap();
+    let modes = eigen::solve(s, &sym, 0.0, Request::lowest(50)).unwrap();
+    let worst = modes.residuals.iter().fold(0.0f64, |a, r| a.max(*r));
+    eprintln!(
+        "50 modes up to {:.2} Hz, {} solves, {} restarts, largest residual {worst:.1e}",
+        modes.lambda[49].sqrt() / (2.0 * PI),
+        modes.solves,
+        modes.restarts
+    );
+    assert!(worst < 1e-8, "largest residual {worst:e}");
+
+    // Beam theory with shear: the first vertical bending mode of a simply
+    // supported Timoshenko beam, ω² = ω_EB² / (1 + (π/L)² EI/(κGA_w)).
+    let (area, inertia, shear_area) = beam_section(&b);
+    let mat = b.material;
+    let g = mat.e_pa / (2.0 * (1.0 + mat.poisson));
+    let mass = mat.density_kgpm3 * area;
+    let w_eb = (PI / span).powi(2) * (mat.e_pa * inertia / mass).sqrt();
+    let shear = (PI / span).powi(2) * mat.e_pa * inertia / (g * shear_area);
+    let f_beam = w_eb / (1.0 + shear).sqrt() / (2.0 * PI);
+    // The first mode that moves the webs' tops vertically in phase.
+    let m_diag: Vec<f64> = (0..s.n)
+        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m[p]))
+        .collect();
+    let labels: Vec<String> = (0..modes.lambda.len())
+        .map(|j| {
+            let shape: Vec<f64> = modes.shapes.col(j).iter().copied().collect();
+            bridge_proc::shell::labels::ShellModeMix::of(&deck, &shape, &m_diag).label()
+        })
+        .collect();
+    let first_bending = labels
+        .iter()
+        .position(|l| l == "vertical bending")
+        .expect("a vertical bending mode");
+    let f_shell = modes.lambda[first_bending].sqrt() / (2.0 * PI);
+    eprintln!(
+        "global f1: shell {f_shell:.3} Hz (mode {}), beam with shear {f_beam:.3} Hz, difference {:+.2} %",
+        first_bending + 1,
+        100.0 * (f_shell / f_beam - 1.0)
+    );
+    for (j, l) in labels.iter().enumerate().take(12) {
+        eprintln!("  mode {:>2}: {:7.3} Hz  {l}", j + 1, modes.lambda[j].sqrt() / (2.0 * PI));
+    }
+    // Shear lag (flanges not fully effective) and the section's distortion
+    // make the shell softer than the plane-section beam, by less than 10 %.
+    assert!(first_bending == 0, "the first mode is vertical bending");
+    assert!(f_shell < f_beam && f_shell > 0.9 * f_beam, "f1 {f_shell} vs beam {f_beam}");
+
+    // The first local deck-slab mode against the one-way plate strip
+    // between the webs (span b): f = β/(2π b²) √(D/ρt), with β = π²
+    // (simply supported on the webs) and 22.37 (clamped): the webs restrain
+    // the slab's rotation elastically, so the shell lies between the two.
+    let local = labels
+        .iter()
+        .position(|l| l == "local deck slab")
+        .expect("a local deck-slab mode among the lowest 50");
+    let f_local = modes.lambda[local].sqrt() / (2.0 * PI);
+    let t = b.top_slab_thickness_m;
+    let d = mat.e_pa * t.powi(3) / (12.0 * (1.0 - mat.poisson * mat.poisson));
+    let strip = |beta: f64| {
+        beta / (2.0 * PI * b.web_spacing_top_m.powi(2)) * (d / (mat.density_kgpm3 * t)).sqrt()
+    };
+    let (f_ss, f_cc) = (strip(PI * PI), strip(22.373));
+    eprintln!(
+        "first local deck-slab mode: {f_local:.2} Hz (mode {}); plate strip {f_ss:.2} Hz (simply supported) – {f_cc:.2} Hz (clamped)",
+        local + 1
+    );
+    assert!(f_local > f_ss && f_local < f_cc);
+
+    // Mid-span deflection under a central load P split on the web tops.
+    let p = 1.0e6;
+    let sym_k = s.symbolic().unwrap();
+    let mut k = Factor::of_combination(s, &sym_k, 1.0, 0.0, "K").unwrap();
+    let mut f = vec![0.0; s.n];
+    let mid = span / 2.0;
+    for &j in &deck.web_lines {
+        let y = deck.deck.lines_m[j];
+        let sp = deck.deck.locate(&deck.stations_m, mid, y).unwrap();
+        let (w, _) = deck.vertical_weights(&sp);
+        for (d, v) in w {
+            if d != bridge_proc::shell::model::FIXED {
+                f[d] -= 0.5 * p * v;
+            }
+        }
+    }
+    k.solve(&mut f);
+    let w_fun = deck.line_deflection(0, mid);
+    let w_shell = -w_fun.iter().map(|&(d, c)| c * f[d]).sum::<f64>();
+    let w_bend = p * span.powi(3) / (48.0 * mat.e_pa * inertia);
+    let w_shear = p * span / (4.0 * g * shear_area);
+    eprintln!(
+        "mid-span deflection under {p:.0} N: shell {:.3} mm, beam {:.3} mm (bending {:.3} + shear {:.3}), difference {:+.2} %",
+        1e3 * w_shell,
+        1e3 * (w_bend + w_shear),
+        1e3 * w_bend,
+        1e3 * w_shear,
+        100.0 * (w_shell / (w_bend + w_shear) - 1.0)
+    );
+    let w_beam = w_bend + w_shear;
+    assert!(w_shell > w_beam && w_shell < 1.1 * w_beam, "{w_shell} vs {w_beam}");
+}
