@@ -62,3 +62,26 @@ fn short(key: &str) -> String {
         k
     }
 }
+
+/// The lowest `count` modes of the FE bridge `params` (a beam or a grillage),
+/// solved by `solve` once per distinct bridge and mode count in the process.
+/// The key is the whole parsed `[bridge]` table (defaults filled in) with the
+/// integration keys (solver, damping, correction) left out — they do not
+/// change `K` or `M`; the solve is deterministic, so a cached set is the one
+/// a fresh solve would give, bit for bit.
+pub fn modes<E>(
+    params: &crate::params::BridgeParams,
+    count: usize,
+    solve: impl FnOnce() -> Result<crate::modal::Modes, E>,
+) -> Result<crate::modal::Modes, E> {
+    let mut p = params.clone();
+    p.solver = crate::params::BridgeSolver::Modal;
+    p.damping_ratio = 0.0;
+    p.static_correction = true;
+    p.modes = 0;
+    let key = format!(
+        "modes:{count}:{}",
+        serde_json::to_string(&p).expect("parameters serialise")
+    );
+    get_or_insert(&key, solve).map(|m| (*m).clone())
+}

@@ -191,7 +191,7 @@ impl DeckBridge {
                         shapes: DMatrix::zeros(m.n_free, 0),
                     }
                 } else {
-                    Modes::solve(&m.k, &m.m, count)?
+                    crate::cache::modes(p, count, || Modes::solve(&m.k, &m.m, count))?
                 };
                 let shapes: Vec<Vec<f64>> = (0..count)
                     .map(|j| {
@@ -334,13 +334,19 @@ impl DeckBridge {
         let points = probes
             .iter()
             .map(|probe_| match probe_ {
-                Probe::Deck { at, what } => (integrator.register(deck_functional(at, -1.0)), *what, 1.0),
+                Probe::Deck { at, what } => {
+                    (integrator.register(deck_functional(at, -1.0)), *what, 1.0)
+                }
                 Probe::Girder { line, s, what } => {
                     let m = model.as_ref().expect("girder points need a grillage");
                     let (line, s) = (*line, *s);
                     let f = match what {
-                        0 => probe(m.n_free, &m.girder_dofs(line, s), |u| m.girder_forces(u, line, s).0),
-                        1 => probe(m.n_free, &m.girder_dofs(line, s), |u| m.girder_forces(u, line, s).1),
+                        0 => probe(m.n_free, &m.girder_dofs(line, s), |u| {
+                            m.girder_forces(u, line, s).0
+                        }),
+                        1 => probe(m.n_free, &m.girder_dofs(line, s), |u| {
+                            m.girder_forces(u, line, s).1
+                        }),
                         _ => {
                             // u_n of the line's nodes, linear between stations.
                             let st = &grid.stations_m;
@@ -418,7 +424,10 @@ impl DeckBridge {
     /// The current displacement of node DOF `6 · node + i` of a vbi-built
     /// grillage (0 where restrained), m or rad.
     pub fn nodal_displacement(&mut self, node_dof: usize) -> f64 {
-        let f = self.model.as_ref().map_or(crate::grillage::FIXED, |m| m.free_index[node_dof]);
+        let f = self
+            .model
+            .as_ref()
+            .map_or(crate::grillage::FIXED, |m| m.free_index[node_dof]);
         if f == crate::grillage::FIXED {
             0.0
         } else {
@@ -623,5 +632,7 @@ fn correction(m: &FrameModel, basis: &Basis, omega: &[f64]) -> Result<Flex, Buil
             omega.iter().map(|w| 1.0 / (w * w)).collect(),
         )
     });
-    Ok(Flex::Columns(Arc::new(Mutex::new(Flexibility::new(k, domain, modal)))))
+    Ok(Flex::Columns(Arc::new(Mutex::new(Flexibility::new(
+        k, domain, modal,
+    )))))
 }

@@ -414,7 +414,10 @@ mod tests {
         for (j, l) in modes.lambda.iter().enumerate() {
             let a = (2 * j + 1) as f64 * std::f64::consts::PI / (2.0 * (2 * n + 1) as f64);
             let exact = 4.0 * a.sin().powi(2);
-            assert!((l - exact).abs() < 1e-10 * exact, "mode {j}: {l} vs {exact}");
+            assert!(
+                (l - exact).abs() < 1e-10 * exact,
+                "mode {j}: {l} vs {exact}"
+            );
             assert!(modes.residuals[j] < 1e-8, "residual {}", modes.residuals[j]);
         }
         // All below a frequency: the count of λ below the cut.

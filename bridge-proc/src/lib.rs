@@ -53,6 +53,6 @@ pub mod sparse;
 
 pub use any::Bridge;
 pub use deck_slave::DeckBridge;
-pub use shell_slave::ShellBridge;
 pub use setup::{describe, BridgeSetup};
+pub use shell_slave::ShellBridge;
 pub use slave::{BeamBridge, BuildError, Formulation};

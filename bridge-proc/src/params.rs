@@ -220,14 +220,25 @@ impl BridgeParams {
             );
         }
         for (given, key, model) in [
-            (self.box_girder.is_some(), "box_girder", BridgeKind::BoxGirder),
-            (self.slab_on_girder.is_some(), "slab_on_girder", BridgeKind::SlabOnGirder),
+            (
+                self.box_girder.is_some(),
+                "box_girder",
+                BridgeKind::BoxGirder,
+            ),
+            (
+                self.slab_on_girder.is_some(),
+                "slab_on_girder",
+                BridgeKind::SlabOnGirder,
+            ),
         ] {
             if given && self.model != model {
                 c.fail(
                     key,
                     "given".into(),
-                    format!("[bridge.{key}] is only read with model = \"{}\"", key.replace('_', "-")),
+                    format!(
+                        "[bridge.{key}] is only read with model = \"{}\"",
+                        key.replace('_', "-")
+                    ),
                 );
             }
         }

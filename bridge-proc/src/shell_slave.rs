@@ -141,7 +141,8 @@ impl Prepared {
     }
 
     fn k_factor(&self) -> Result<Factor, BuildError> {
-        Factor::of_combination(&self.system, &self.symbolic, 1.0, 0.0, "K").map_err(BuildError::Model)
+        Factor::of_combination(&self.system, &self.symbolic, 1.0, 0.0, "K")
+            .map_err(BuildError::Model)
     }
 
     /// Influence columns `K⁻¹` at the deck DOFs (shared by static slaves).
@@ -150,11 +151,15 @@ impl Prepared {
         if let Some(f) = &*g {
             return Ok(f.clone());
         }
-        let f = Arc::new(Mutex::new(Flexibility::new(
-            self.k_factor()?,
-            deck_domain(&self.deck),
-            None,
-        )));
+        let mut flex = Flexibility::new(self.k_factor()?, deck_domain(&self.deck), None);
+        let t0 = Instant::now();
+        flex.fill();
+        tracing::info!(
+            "shell deck: {} influence columns K⁻¹ in {:.1} s",
+            flex.computed,
+            t0.elapsed().as_secs_f64()
+        );
+        let f = Arc::new(Mutex::new(flex));
         *g = Some(f.clone());
         Ok(f)
     }
@@ -197,11 +202,14 @@ impl Prepared {
             .map(|s| ShellModeMix::of(&self.deck, s, &m_diag).label())
             .collect();
         let inv_w2 = omega.iter().map(|w| 1.0 / (w * w)).collect();
-        let flex = Arc::new(Mutex::new(Flexibility::new(
+        // Every column now: the step path never solves.
+        let mut flex = Flexibility::new(
             self.k_factor()?,
             deck_domain(&self.deck),
             Some((basis.clone(), inv_w2)),
-        )));
+        );
+        flex.fill();
+        let flex = Arc::new(Mutex::new(flex));
         let set = Arc::new(ModalSet {
             omega,
             basis,
@@ -261,8 +269,16 @@ const QUANTITIES: [(&str, &str, &str); 7] = [
     ("acceleration", "mps2", "downward positive"),
     ("strain_longitudinal", "", "tension positive"),
     ("strain_transverse", "", "tension positive"),
-    ("moment_longitudinal", "Nmpm", "sagging positive (tension at the bottom face)"),
-    ("moment_transverse", "Nmpm", "sagging positive (tension at the bottom face)"),
+    (
+        "moment_longitudinal",
+        "Nmpm",
+        "sagging positive (tension at the bottom face)",
+    ),
+    (
+        "moment_transverse",
+        "Nmpm",
+        "sagging positive (tension at the bottom face)",
+    ),
 ];
 
 /// Resolves the output points on a shell deck (errors name
@@ -367,7 +383,11 @@ fn resolve_points(
                 value: interfaces::validation::number(p.offset_m),
                 allowed: format!(
                     "off the {}: must be within [{}, {}] m",
-                    if surface == "soffit" { "bottom slab" } else { "deck" },
+                    if surface == "soffit" {
+                        "bottom slab"
+                    } else {
+                        "deck"
+                    },
                     interfaces::validation::number(lo),
                     interfaces::validation::number(hi)
                 ),
@@ -408,7 +428,14 @@ fn resolve_points(
         }
         let load = deck
             .deck
-            .locate(&deck.stations_m, p.station_m, p.offset_m.clamp(deck.deck.lines_m[0], *deck.deck.lines_m.last().expect("lines")))
+            .locate(
+                &deck.stations_m,
+                p.station_m,
+                p.offset_m.clamp(
+                    deck.deck.lines_m[0],
+                    *deck.deck.lines_m.last().expect("lines"),
+                ),
+            )
             .map_or_else(Vec::new, |sp| {
                 let (w, _) = deck.vertical_weights(&sp);
                 w.iter()
@@ -439,7 +466,11 @@ fn resolve_points(
 /// The deck slab's largest span between webs or girders, m.
 fn deck_span(deck: &ShellDeck) -> f64 {
     let ys: Vec<f64> = match deck.kind {
-        DeckKind::BoxGirder => deck.web_lines.iter().map(|&j| deck.deck.lines_m[j]).collect(),
+        DeckKind::BoxGirder => deck
+            .web_lines
+            .iter()
+            .map(|&j| deck.deck.lines_m[j])
+            .collect(),
         DeckKind::SlabOnGirder => deck.lines_m.clone(),
     };
     ys.windows(2)
@@ -531,7 +562,8 @@ impl ShellBridge {
         config: &BridgeConfig,
     ) -> Result<BridgeDescription, BuildError> {
         let prep = prepare(&setup.params, config.base_dir.as_deref())?;
-        let (_, points) = resolve_points(&config.points, &prep.deck).map_err(BuildError::Invalid)?;
+        let (_, points) =
+            resolve_points(&config.points, &prep.deck).map_err(BuildError::Invalid)?;
         Self::description(&prep, setup, config, points)
     }
 
@@ -547,7 +579,13 @@ impl ShellBridge {
         let mut info = Self::description(&prep, setup, config, Vec::new())?;
         let mesh = p.shell.clone().unwrap_or_default();
         let n = prep.system.n;
-        let empty = || Arc::new(Basis { n, modes: 0, rows: Vec::new() });
+        let empty = || {
+            Arc::new(Basis {
+                n,
+                modes: 0,
+                rows: Vec::new(),
+            })
+        };
         let (modal, mut integrator) = match p.solver {
             BridgeSolver::Modal => {
                 let set = prep.modes(Request::below(mesh.max_frequency_hz, mesh.max_modes))?;
@@ -570,7 +608,10 @@ impl ShellBridge {
             }
             BridgeSolver::Static => {
                 let flex = Flex::Columns(prep.kinv()?);
-                (None, Integrator::modal(Vec::new(), Vec::new(), empty(), Some(flex), false))
+                (
+                    None,
+                    Integrator::modal(Vec::new(), Vec::new(), empty(), Some(flex), false),
+                )
             }
         };
         let deck = &prep.deck;
@@ -581,7 +622,10 @@ impl ShellBridge {
             .map(|(s, g)| {
                 let mut w = deck.line_deflection(g, s);
                 w.iter_mut().for_each(|x| x.1 = -x.1);
-                (integrator.register(w), integrator.register(deck.line_moment(g, s)))
+                (
+                    integrator.register(w),
+                    integrator.register(deck.line_moment(g, s)),
+                )
             })
             .collect();
         let reactions = deck
@@ -603,7 +647,11 @@ impl ShellBridge {
         info.points = point_info;
         if let Some(set) = &modal {
             if p.solver == BridgeSolver::Modal {
-                info.frequencies_hz = set.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
+                info.frequencies_hz = set
+                    .omega
+                    .iter()
+                    .map(|w| w / (2.0 * std::f64::consts::PI))
+                    .collect();
                 info.mode_types = set.labels.clone();
                 if let Some(m) = &mut info.mesh {
                     m.push_str(&format!(
@@ -615,7 +663,11 @@ impl ShellBridge {
                     ));
                 }
             } else {
-                info.frequencies_hz = set.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect();
+                info.frequencies_hz = set
+                    .omega
+                    .iter()
+                    .map(|w| w / (2.0 * std::f64::consts::PI))
+                    .collect();
                 info.mode_types = set.labels.clone();
             }
         }
@@ -684,7 +736,11 @@ impl ShellBridge {
                 radius_m: deck.radius_m,
             },
             supports_m: deck.supports_m.clone(),
-            frequencies_hz: set.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI)).collect(),
+            frequencies_hz: set
+                .omega
+                .iter()
+                .map(|w| w / (2.0 * std::f64::consts::PI))
+                .collect(),
             damping: zeta.iter().map(|&z| Some(z)).collect(),
             shapes,
             source: format!("vbi {} ({} DOFs)", self.info.model, self.info.dofs),
@@ -703,7 +759,10 @@ impl ShellBridge {
         loads.clear();
         for i in 0..self.loads.count as usize {
             let (p, f) = (self.loads.points[i], self.loads.force_down_n[i]);
-            if let Some(sp) = deck.deck.locate(&deck.stations_m, p.x_m * self.lane_factor, p.y_m) {
+            if let Some(sp) = deck
+                .deck
+                .locate(&deck.stations_m, p.x_m * self.lane_factor, p.y_m)
+            {
                 let (w, _) = deck.vertical_weights(&sp);
                 for (d, v) in w {
                     if d != crate::shell::model::FIXED {
@@ -755,7 +814,10 @@ impl CoSimSlave for ShellBridge {
         let deck = &prep.deck;
         for i in 0..self.loads.count as usize {
             let p = self.loads.points[i];
-            match deck.deck.locate(&deck.stations_m, p.x_m * self.lane_factor, p.y_m) {
+            match deck
+                .deck
+                .locate(&deck.stations_m, p.x_m * self.lane_factor, p.y_m)
+            {
                 Some(sp) => {
                     let (w, dw) = deck.vertical_weights(&sp);
                     let (mut u, mut ud, mut slope) = (0.0, 0.0, 0.0);

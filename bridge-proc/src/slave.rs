@@ -177,7 +177,7 @@ impl BeamBridge {
                 shapes: DMatrix::zeros(n, 0),
             }
         } else {
-            Modes::solve(&beam.k, &beam.m, n_modes)?
+            crate::cache::modes(p, n_modes, || Modes::solve(&beam.k, &beam.m, n_modes))?
         };
         let system = Arc::new(SparseSystem::from_dense(&beam.k, &beam.m));
         let singular = |_| BuildError::Singular;

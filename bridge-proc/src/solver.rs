@@ -39,8 +39,8 @@ use interfaces::newmark::Newmark;
 use interfaces::{Checkpoint, SlaveError, Ticks};
 use nalgebra::DMatrix;
 
-use crate::sparse::{Factor, Symbolic};
 pub use crate::sparse::SparseSystem;
+use crate::sparse::{Factor, Symbolic};
 
 /// Largest model (free DOFs) whose residual flexibility is precomputed densely.
 pub const DENSE_CORRECTION_DOFS: usize = 256;
@@ -255,10 +255,24 @@ impl Flexibility {
         self.columns[i].as_deref().expect("just computed")
     }
 
+    /// Computes every column not yet computed (one solve each, exactly as
+    /// [`Flexibility::column`] does): the step path then never solves (a
+    /// long step would look like a dead peer over shm).
+    pub fn fill(&mut self) {
+        for i in 0..self.domain.len() {
+            if self.columns[i].is_none() {
+                self.column(self.domain[i]);
+            }
+        }
+    }
+
     /// `R_db`.
     pub fn entry(&mut self, d: usize, b: usize) -> f64 {
         let i = self.index[d];
-        assert!(i != usize::MAX, "response at DOF {d} outside the loadable set");
+        assert!(
+            i != usize::MAX,
+            "response at DOF {d} outside the loadable set"
+        );
         self.column(b)[i]
     }
 

@@ -280,7 +280,8 @@ impl Factor {
     ) -> Result<Self, String> {
         let s = &symbolic.0;
         let mut values = vec![0.0; s.len_val()];
-        let mut mem = MemBuffer::new(s.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
+        let mut mem =
+            MemBuffer::new(s.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
         s.factorize_numeric_llt(
             &mut values,
             a,
@@ -322,7 +323,8 @@ impl Factor {
     pub fn solve_block(&mut self, rhs: MatMut<'_, f64>) {
         let k = rhs.ncols();
         if k > self.scratch_cols {
-            self.scratch = MemBuffer::new(self.symbolic.0.solve_in_place_scratch::<f64>(k, Par::Seq));
+            self.scratch =
+                MemBuffer::new(self.symbolic.0.solve_in_place_scratch::<f64>(k, Par::Seq));
             self.scratch_cols = k;
         }
         LltRef::new(&self.symbolic.0, &self.values).solve_in_place_with_conj(

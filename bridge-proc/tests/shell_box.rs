@@ -104,7 +104,11 @@ fn sparse_eigen_solver_matches_the_dense_solver() {
             sparse.lambda[j],
             dense[j]
         );
-        assert!(sparse.residuals[j] < 1e-8, "residual {}", sparse.residuals[j]);
+        assert!(
+            sparse.residuals[j] < 1e-8,
+            "residual {}",
+            sparse.residuals[j]
+        );
     }
     eprintln!(
         "largest relative difference of λ to the dense solver {worst:.1e}; the direct dense form's λ₁ is off by {:.1e}",
@@ -126,7 +130,12 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
     let deck = generate(span, 0.5, &b);
     let m = &deck.model;
     let s = &m.system;
-    eprintln!("40 m box girder: {} nodes, {} shells, {} DOFs", m.nodes.len(), m.shells.len(), s.n);
+    eprintln!(
+        "40 m box girder: {} nodes, {} shells, {} DOFs",
+        m.nodes.len(),
+        m.shells.len(),
+        s.n
+    );
     assert!(s.n >= 20_000, "{} DOFs", s.n);
     let sym = s.symbolic().unwrap();
     let modes = eigen::solve(s, &sym, 0.0, Request::lowest(50)).unwrap();
@@ -138,6 +147,18 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
         modes.restarts
     );
     assert!(worst < 1e-8, "largest residual {worst:e}");
+    // "Every mode below a frequency" returns exactly those of the lowest 50
+    // below it (a cut halfway between modes 30 and 31).
+    let cut_hz = 0.5 * (modes.lambda[29].sqrt() + modes.lambda[30].sqrt()) / (2.0 * PI);
+    let below = eigen::solve(s, &sym, 0.0, Request::below(cut_hz, 300)).unwrap();
+    assert_eq!(below.lambda.len(), 30, "modes below {cut_hz} Hz");
+    for j in 0..30 {
+        assert!(
+            (below.lambda[j] / modes.lambda[j] - 1.0).abs() < 1e-10,
+            "mode {}",
+            j + 1
+        );
+    }
 
     // Beam theory with shear: the first vertical bending mode of a simply
     // supported Timoshenko beam, ω² = ω_EB² / (1 + (π/L)² EI/(κGA_w)).
@@ -169,12 +190,19 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
         100.0 * (f_shell / f_beam - 1.0)
     );
     for (j, l) in labels.iter().enumerate().take(12) {
-        eprintln!("  mode {:>2}: {:7.3} Hz  {l}", j + 1, modes.lambda[j].sqrt() / (2.0 * PI));
+        eprintln!(
+            "  mode {:>2}: {:7.3} Hz  {l}",
+            j + 1,
+            modes.lambda[j].sqrt() / (2.0 * PI)
+        );
     }
     // Shear lag (flanges not fully effective) and the section's distortion
     // make the shell softer than the plane-section beam, by less than 10 %.
     assert!(first_bending == 0, "the first mode is vertical bending");
-    assert!(f_shell < f_beam && f_shell > 0.9 * f_beam, "f1 {f_shell} vs beam {f_beam}");
+    assert!(
+        f_shell < f_beam && f_shell > 0.9 * f_beam,
+        "f1 {f_shell} vs beam {f_beam}"
+    );
 
     // The first local deck-slab mode against the one-way plate strip
     // between the webs (span b): f = β/(2π b²) √(D/ρt), with β = π²
@@ -227,5 +255,8 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
         100.0 * (w_shell / (w_bend + w_shear) - 1.0)
     );
     let w_beam = w_bend + w_shear;
-    assert!(w_shell > w_beam && w_shell < 1.1 * w_beam, "{w_shell} vs {w_beam}");
+    assert!(
+        w_shell > w_beam && w_shell < 1.1 * w_beam,
+        "{w_shell} vs {w_beam}"
+    );
 }

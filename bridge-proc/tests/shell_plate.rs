@@ -117,7 +117,11 @@ fn membrane_patch_test_is_passed_to_round_off() {
     let diagonal = Vector3::new(1.0, 1.0, 0.0).normalize();
     for (i, s) in m.shells.iter().enumerate() {
         for (xi, eta) in [(0.3, -0.6), (-0.9, 0.9), (0.0, 0.0)] {
-            for (dir, want) in [(Vector3::x(), 1e-3), (Vector3::y(), 1e-3), (diagonal, 1.5e-3)] {
+            for (dir, want) in [
+                (Vector3::x(), 1e-3),
+                (Vector3::y(), 1e-3),
+                (diagonal, 1.5e-3),
+            ] {
                 let (row, _) = s.element.directional_rows(xi, eta, &dir, 0.0);
                 let val: f64 = (0..24)
                     .map(|k| row[k] * u[6 * s.nodes[k / 6] + k % 6])
@@ -278,12 +282,28 @@ fn simply_supported_plate_matches_navier_and_converges() {
     let (p, q0, c) = (1000.0, 1000.0, 0.2);
     let terms = 600;
     let odd = |m: usize| if m % 2 == 1 { 1.0 } else { 0.0 };
-    let (w_point, _, _) = navier(a, a, d, nu, None, terms, |m, n| {
-        4.0 * p / (a * a) * (m as f64 * PI / 2.0).sin() * (n as f64 * PI / 2.0).sin()
-    }, a / 2.0, a / 2.0);
-    let (_, mq_point, _) = navier(a, a, d, nu, None, terms, |m, n| {
-        4.0 * p / (a * a) * (m as f64 * PI / 2.0).sin() * (n as f64 * PI / 2.0).sin()
-    }, a / 4.0, a / 2.0);
+    let (w_point, _, _) = navier(
+        a,
+        a,
+        d,
+        nu,
+        None,
+        terms,
+        |m, n| 4.0 * p / (a * a) * (m as f64 * PI / 2.0).sin() * (n as f64 * PI / 2.0).sin(),
+        a / 2.0,
+        a / 2.0,
+    );
+    let (_, mq_point, _) = navier(
+        a,
+        a,
+        d,
+        nu,
+        None,
+        terms,
+        |m, n| 4.0 * p / (a * a) * (m as f64 * PI / 2.0).sin() * (n as f64 * PI / 2.0).sin(),
+        a / 4.0,
+        a / 2.0,
+    );
     let patch_q = |m: usize, n: usize| {
         let (mf, nf) = (m as f64, n as f64);
         16.0 * (p / (c * c)) / (PI * PI * mf * nf)
@@ -318,8 +338,12 @@ fn simply_supported_plate_matches_navier_and_converges() {
             f64::NAN
         };
         // Patch load c × c (element edges on the patch edges).
-        let inside = |x: f64, y: f64| (x - a / 2.0).abs() < c / 2.0 && (y - a / 2.0).abs() < c / 2.0;
-        let u = solve(&m, &pressure(&m, |x, y| if inside(x, y) { p / (c * c) } else { 0.0 }));
+        let inside =
+            |x: f64, y: f64| (x - a / 2.0).abs() < c / 2.0 && (y - a / 2.0).abs() < c / 2.0;
+        let u = solve(
+            &m,
+            &pressure(&m, |x, y| if inside(x, y) { p / (c * c) } else { 0.0 }),
+        );
         let e_wpa = -u[wdof] / w_patch - 1.0;
         let e_mpa = nodal_moments(&m, &u, centre).0 / m_patch - 1.0;
         // Uniform load.
@@ -351,7 +375,10 @@ fn thick_plate_matches_the_mindlin_solution() {
     let uni = |m: usize, n: usize| 16.0 * q0 / (PI * PI * m as f64 * n as f64) * odd(m) * odd(n);
     let (w_m, m_m, _) = navier(a, a, d, sec.poisson, Some(kgh), 400, uni, a / 2.0, a / 2.0);
     let (w_k, _, _) = navier(a, a, d, sec.poisson, None, 400, uni, a / 2.0, a / 2.0);
-    eprintln!("thick plate: Mindlin/Kirchhoff centre deflection {:.4}", w_m / w_k);
+    eprintln!(
+        "thick plate: Mindlin/Kirchhoff centre deflection {:.4}",
+        w_m / w_k
+    );
     let mut errors = Vec::new();
     for ne in [10, 20, 40] {
         let m = rectangular(a, a, ne, ne, sec, Edges::SimplySupported, true);
@@ -367,7 +394,10 @@ fn thick_plate_matches_the_mindlin_solution() {
         errors.push((w / w_m - 1.0, mx / m_m - 1.0));
     }
     let (ew, em) = *errors.last().unwrap();
-    assert!(ew.abs() < 0.01 && em.abs() < 0.01, "thick plate: {ew:e}, {em:e}");
+    assert!(
+        ew.abs() < 0.01 && em.abs() < 0.01,
+        "thick plate: {ew:e}, {em:e}"
+    );
     // And the shear deformation is really there: Kirchhoff is ≥ 10 % off.
     assert!(w_m / w_k > 1.1);
 }
@@ -395,7 +425,12 @@ fn plate_frequencies_match_the_closed_form() {
     for j in 0..6 {
         let w = modes.lambda[j].sqrt();
         let e = w / exact[j] - 1.0;
-        eprintln!("plate mode {}: {:.4} Hz, error {e:+.2e}, residual {:.1e}", j + 1, w / (2.0 * PI), modes.residuals[j]);
+        eprintln!(
+            "plate mode {}: {:.4} Hz, error {e:+.2e}, residual {:.1e}",
+            j + 1,
+            w / (2.0 * PI),
+            modes.residuals[j]
+        );
         assert!(e.abs() < 0.005, "mode {}: error {e:e}", j + 1);
         assert!(modes.residuals[j] < 1e-8);
     }

@@ -133,7 +133,11 @@ impl Surface {
     /// Natural coordinates of `(s, y)` in element `e` of this surface.
     fn locate_in(&self, stations: &[f64], e: usize, s: f64, y: f64) -> (f64, f64) {
         let ns = stations.len();
-        let idx = self.elements.iter().position(|&x| x == e).expect("own element");
+        let idx = self
+            .elements
+            .iter()
+            .position(|&x| x == e)
+            .expect("own element");
         let (j, k) = (idx / (ns - 1), idx % (ns - 1));
         let ds = stations[k + 1] - stations[k];
         let dy = self.lines_m[j + 1] - self.lines_m[j];
@@ -233,7 +237,11 @@ impl ShellDeck {
     #[must_use]
     pub fn line_deflection(&self, line: usize, s: f64) -> Functional {
         let ys: Vec<f64> = match self.kind {
-            DeckKind::BoxGirder => self.web_lines.iter().map(|&j| self.deck.lines_m[j]).collect(),
+            DeckKind::BoxGirder => self
+                .web_lines
+                .iter()
+                .map(|&j| self.deck.lines_m[j])
+                .collect(),
             DeckKind::SlabOnGirder => vec![self.lines_m[line]],
         };
         let mut f: Functional = Vec::new();
@@ -269,7 +277,11 @@ impl ShellDeck {
             }
         };
         let ns = self.stations_m.len();
-        let k = self.stations_m.partition_point(|&x| x <= s).clamp(1, ns - 1) - 1;
+        let k = self
+            .stations_m
+            .partition_point(|&x| x <= s)
+            .clamp(1, ns - 1)
+            - 1;
         // Both sides of a node station are averaged.
         let at_node = self
             .stations_m
@@ -320,8 +332,10 @@ impl ShellDeck {
                         for eta in [-g, g] {
                             let rows = el.strain_rows(xi, eta);
                             let (n, _, deta) = shape(xi, eta);
-                            let pos: Vector3<f64> = (0..4).map(|i| m.nodes[sh.nodes[i]] * n[i]).sum();
-                            let dpos: Vector3<f64> = (0..4).map(|i| m.nodes[sh.nodes[i]] * deta[i]).sum();
+                            let pos: Vector3<f64> =
+                                (0..4).map(|i| m.nodes[sh.nodes[i]] * n[i]).sum();
+                            let dpos: Vector3<f64> =
+                                (0..4).map(|i| m.nodes[sh.nodes[i]] * deta[i]).sum();
                             let width = dpos.norm(); // |∂x/∂η| · 1 (weight 1 of 2)
                             let lever = pos.z - self.centroid_z_m;
                             // Local e1 is the element's longitudinal axis.

@@ -88,7 +88,17 @@ impl ShellSection {
     fn plane(&self, scale: f64) -> Matrix3<f64> {
         let nu = self.poisson;
         let c = scale / (1.0 - nu * nu);
-        Matrix3::new(c, c * nu, 0.0, c * nu, c, 0.0, 0.0, 0.0, c * (1.0 - nu) / 2.0)
+        Matrix3::new(
+            c,
+            c * nu,
+            0.0,
+            c * nu,
+            c,
+            0.0,
+            0.0,
+            0.0,
+            c * (1.0 - nu) / 2.0,
+        )
     }
 }
 
@@ -323,7 +333,9 @@ impl ShellElement {
         let gamma = s.g_pa() * t;
         let mut k = SMatrix::<f64, 28, 28>::zeros();
         for (xi, eta) in gauss() {
-            let (b, r, det) = self.membrane_rows(xi, eta).expect("checked at construction");
+            let (b, r, det) = self
+                .membrane_rows(xi, eta)
+                .expect("checked at construction");
             let bm = SMatrix::<f64, 3, 28>::from_fn(|i, j| b[i][j]);
             let rm = SMatrix::<f64, 1, 28>::from_fn(|_, j| r[j]);
             k += (bm.transpose() * d * bm + rm.transpose() * rm * gamma) * det;
@@ -571,7 +583,8 @@ mod tests {
         let mut p = skewed();
         p[2].z = 0.05; // warped
         let p = p.map(|x| rot * x);
-        let q = [0.0, 0.3, -0.5, 1.2].map(|a: f64| *nalgebra::Rotation3::from_euler_angles(a, 0.2 * a, -a).matrix());
+        let q = [0.0, 0.3, -0.5, 1.2]
+            .map(|a: f64| *nalgebra::Rotation3::from_euler_angles(a, 0.2 * a, -a).matrix());
         let e = ShellElement::new(p, q, section()).unwrap();
         let (k, _) = e.matrices();
         for c in 0..6 {
@@ -593,7 +606,11 @@ mod tests {
                 }
             }
             let f = k * u;
-            assert!(f.norm() < 1e-8 * k.norm(), "rigid mode {c}: {}", f.norm() / k.norm());
+            assert!(
+                f.norm() < 1e-8 * k.norm(),
+                "rigid mode {c}: {}",
+                f.norm() / k.norm()
+            );
         }
         assert!((k - k.transpose()).norm() < 1e-9 * k.norm());
         assert!(e.warping() > 0.0);

@@ -29,7 +29,11 @@ pub fn stations(spans: &[f64], h: f64) -> (Vec<f64>, Vec<usize>) {
     for &l in spans {
         let n = ((l / h) - 1e-9).ceil().max(1.0) as usize;
         for e in 1..=n {
-            st.push(if e == n { x0 + l } else { x0 + l * e as f64 / n as f64 });
+            st.push(if e == n {
+                x0 + l
+            } else {
+                x0 + l * e as f64 / n as f64
+            });
         }
         x0 += l;
         supports.push(st.len() - 1);
@@ -49,7 +53,11 @@ pub fn lines(keys: &[f64], h: f64, even: &[bool]) -> Vec<f64> {
             n += 1;
         }
         for e in 1..=n {
-            out.push(if e == n { w[1] } else { w[0] + gap * e as f64 / n as f64 });
+            out.push(if e == n {
+                w[1]
+            } else {
+                w[0] + gap * e as f64 / n as f64
+            });
         }
     }
     out
@@ -61,7 +69,12 @@ fn place(radius: Option<f64>, s: f64, y: f64, z: f64) -> (Vector3<f64>, Matrix3<
         None => (s, y, 1.0, 0.0),
         Some(r) => {
             let th = s / r;
-            ((r - y) * th.sin(), r - (r - y) * th.cos(), th.cos(), th.sin())
+            (
+                (r - y) * th.sin(),
+                r - (r - y) * th.cos(),
+                th.cos(),
+                th.sin(),
+            )
         }
     };
     (
@@ -156,8 +169,14 @@ pub fn box_girder(
         vec![true]
     };
     let deck_lines = lines(&keys, h, &even);
-    let jr = deck_lines.iter().position(|&y| (y + yt).abs() < 1e-9).expect("web line");
-    let jl = deck_lines.iter().position(|&y| (y - yt).abs() < 1e-9).expect("web line");
+    let jr = deck_lines
+        .iter()
+        .position(|&y| (y + yt).abs() < 1e-9)
+        .expect("web line");
+    let jl = deck_lines
+        .iter()
+        .position(|&y| (y - yt).abs() < 1e-9)
+        .expect("web line");
     let nd = jl - jr;
     let bottom_lines: Vec<f64> = (0..=nd)
         .map(|i| -yb + 2.0 * yb * i as f64 / nd as f64)
@@ -215,7 +234,11 @@ pub fn box_girder(
         for k in 0..ns - 1 {
             let n = |jj: usize, kk: usize| deck_nodes[jj * ns + kk];
             deck_elements.push(m.shells.len());
-            m.shell([n(j, k), n(j, k + 1), n(j + 1, k + 1), n(j + 1, k)], top, part);
+            m.shell(
+                [n(j, k), n(j, k + 1), n(j + 1, k + 1), n(j + 1, k)],
+                top,
+                part,
+            );
         }
     }
     let mut bottom_elements = Vec::new();
@@ -265,7 +288,11 @@ pub fn box_girder(
         for i in 0..nd {
             for l in 0..nw {
                 let g = |ii: usize, ll: usize| grid[ii * (nw + 1) + ll];
-                m.shell([g(i, l), g(i + 1, l), g(i + 1, l + 1), g(i, l + 1)], diaphragm, Part::Diaphragm);
+                m.shell(
+                    [g(i, l), g(i + 1, l), g(i + 1, l + 1), g(i, l + 1)],
+                    diaphragm,
+                    Part::Diaphragm,
+                );
             }
         }
     }
@@ -273,7 +300,14 @@ pub fn box_girder(
         for j in [0, nl - 1] {
             for k in 0..ns - 1 {
                 let (a, c) = (deck_nodes[j * ns + k], deck_nodes[j * ns + k + 1]);
-                m.beam(a, c, Vector3::zeros(), Vector3::zeros(), mass_only(b.barrier_kgpm), BeamKind::LineMass);
+                m.beam(
+                    a,
+                    c,
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    mass_only(b.barrier_kgpm),
+                    BeamKind::LineMass,
+                );
             }
         }
     }
@@ -386,7 +420,11 @@ pub fn slab_on_girder(
         for k in 0..ns - 1 {
             let n = |jj: usize, kk: usize| deck_nodes[jj * ns + kk];
             deck_elements.push(m.shells.len());
-            m.shell([n(j, k), n(j, k + 1), n(j + 1, k + 1), n(j + 1, k)], slab, part);
+            m.shell(
+                [n(j, k), n(j, k + 1), n(j + 1, k + 1), n(j + 1, k)],
+                slab,
+                part,
+            );
         }
     }
     for (gi, gd) in girders.iter().enumerate() {
@@ -431,7 +469,14 @@ pub fn slab_on_girder(
         for j in [0, nl - 1] {
             for k in 0..ns - 1 {
                 let (a, c) = (deck_nodes[j * ns + k], deck_nodes[j * ns + k + 1]);
-                m.beam(a, c, Vector3::zeros(), Vector3::zeros(), mass_only(g.barrier_kgpm), BeamKind::LineMass);
+                m.beam(
+                    a,
+                    c,
+                    Vector3::zeros(),
+                    Vector3::zeros(),
+                    mass_only(g.barrier_kgpm),
+                    BeamKind::LineMass,
+                );
             }
         }
     }

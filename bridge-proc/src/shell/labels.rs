@@ -53,7 +53,13 @@ impl ShellModeMix {
                 .map_or("mixed", |x| x.1)
                 .into();
         }
-        let names = ["local deck slab", "local cantilever", "local web", "local bottom slab", "distortion"];
+        let names = [
+            "local deck slab",
+            "local cantilever",
+            "local web",
+            "local bottom slab",
+            "distortion",
+        ];
         let (i, v) = self
             .local
             .iter()
@@ -149,7 +155,11 @@ impl ShellModeMix {
                 mix.local[part[n]] += mz * rz * rz + my * ry * ry;
             }
         }
-        let total = mix.bending + mix.torsion + mix.lateral + mix.longitudinal + mix.local.iter().sum::<f64>();
+        let total = mix.bending
+            + mix.torsion
+            + mix.lateral
+            + mix.longitudinal
+            + mix.local.iter().sum::<f64>();
         if total > 0.0 {
             mix.bending /= total;
             mix.torsion /= total;

@@ -179,9 +179,8 @@ impl ShellBuilder {
                 n_free += 1;
             }
         }
-        let shell_dofs = |s: &Shell| -> [usize; 24] {
-            std::array::from_fn(|k| 6 * s.nodes[k / 6] + k % 6)
-        };
+        let shell_dofs =
+            |s: &Shell| -> [usize; 24] { std::array::from_fn(|k| 6 * s.nodes[k / 6] + k % 6) };
         let beam_dofs =
             |b: &Beam| -> [usize; 12] { std::array::from_fn(|k| 6 * b.nodes[k / 6] + k % 6) };
         let free = |d: usize| free_index[d];
@@ -195,29 +194,30 @@ impl ShellBuilder {
         let mut k = vec![0.0; pattern.nnz()];
         let mut m = vec![0.0; pattern.nnz()];
         let mut reaction_rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); lines];
-        let mut scatter = |dofs: &[usize], ke: &dyn Fn(usize, usize) -> f64, me: &dyn Fn(usize, usize) -> f64| {
-            for (a, &da) in dofs.iter().enumerate() {
-                let fa = free_index[da];
-                for (b, &db) in dofs.iter().enumerate() {
-                    let fb = free_index[db];
-                    if fb == FIXED {
-                        continue;
-                    }
-                    if fa == FIXED {
-                        if let Some(l) = line_of[da] {
-                            let v = ke(a, b);
-                            if v != 0.0 {
-                                reaction_rows[l].push((fb, v));
-                            }
+        let mut scatter =
+            |dofs: &[usize], ke: &dyn Fn(usize, usize) -> f64, me: &dyn Fn(usize, usize) -> f64| {
+                for (a, &da) in dofs.iter().enumerate() {
+                    let fa = free_index[da];
+                    for (b, &db) in dofs.iter().enumerate() {
+                        let fb = free_index[db];
+                        if fb == FIXED {
+                            continue;
                         }
-                        continue;
+                        if fa == FIXED {
+                            if let Some(l) = line_of[da] {
+                                let v = ke(a, b);
+                                if v != 0.0 {
+                                    reaction_rows[l].push((fb, v));
+                                }
+                            }
+                            continue;
+                        }
+                        let p = pattern.position(fa, fb).expect("in the pattern");
+                        k[p] += ke(a, b);
+                        m[p] += me(a, b);
                     }
-                    let p = pattern.position(fa, fb).expect("in the pattern");
-                    k[p] += ke(a, b);
-                    m[p] += me(a, b);
                 }
-            }
-        };
+            };
         for s in &self.shells {
             let (ke, me) = s.element.matrices();
             scatter(&shell_dofs(s), &|a, b| ke[(a, b)], &|a, b| me[(a, b)]);

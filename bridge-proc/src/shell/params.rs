@@ -68,10 +68,31 @@ impl Default for ShellMeshParams {
 impl ShellMeshParams {
     /// Range checks.
     pub fn check(&self, c: &mut Checker) {
-        c.range("shell.element_size_m", self.element_size_m, 0.02, 10.0, false, "m");
-        c.range("shell.max_frequency_hz", self.max_frequency_hz, 0.1, 1000.0, false, "Hz");
+        c.range(
+            "shell.element_size_m",
+            self.element_size_m,
+            0.02,
+            10.0,
+            false,
+            "m",
+        );
+        c.range(
+            "shell.max_frequency_hz",
+            self.max_frequency_hz,
+            0.1,
+            1000.0,
+            false,
+            "Hz",
+        );
         c.count("shell.max_modes", self.max_modes, 1, 5000);
-        c.range("shell.max_factor_gb", self.max_factor_gb, 0.001, 1000.0, false, "GB");
+        c.range(
+            "shell.max_factor_gb",
+            self.max_factor_gb,
+            0.001,
+            1000.0,
+            false,
+            "GB",
+        );
     }
 }
 
@@ -266,11 +287,19 @@ impl SlabOnGirderParams {
     pub fn validate(&self, length_m: f64) -> Vec<ParamError> {
         let mut c = Checker::new("bridge.slab_on_girder");
         c.range("deck_width_m", self.deck_width_m, 1.0, 60.0, false, "m");
-        c.range("slab_thickness_m", self.slab_thickness_m, 0.02, 2.0, false, "m");
+        c.range(
+            "slab_thickness_m",
+            self.slab_thickness_m,
+            0.02,
+            2.0,
+            false,
+            "m",
+        );
         self.material.check(&mut c, "material");
         c.count("girders", self.girders.len(), 1, 32);
         for (i, g) in self.girders.iter().enumerate() {
-            g.section.check(&mut c, &format!("girders[{i}].section"), true);
+            g.section
+                .check(&mut c, &format!("girders[{i}].section"), true);
             c.range(
                 &format!("girders[{i}].offset_m"),
                 g.offset_m,
@@ -304,7 +333,14 @@ impl SlabOnGirderParams {
                 (Some(n), true) => c.count("cross_beams.count", n, 2, 1000),
                 (None, false) => {
                     for (i, &s) in x.stations_m.iter().enumerate() {
-                        c.range(&format!("cross_beams.stations_m[{i}]"), s, 0.0, length_m, false, "m");
+                        c.range(
+                            &format!("cross_beams.stations_m[{i}]"),
+                            s,
+                            0.0,
+                            length_m,
+                            false,
+                            "m",
+                        );
                     }
                 }
                 _ => c.fail(

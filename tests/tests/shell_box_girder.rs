@@ -1,0 +1,116 @@
+//! The shipped 40 m box girder in shell elements, end to end through `vbi
+//! run`: local (L1–L6) and global (G1) impact factors in summary.json and
+//! point columns in history.csv, the same over shared memory (separate
+//! processes) as in-process, bit for bit; and the modal solution (every mode
+//! below 40 Hz plus the static correction) against direct Newmark on the
+//! sparse system, within 1 % on every point's dynamic peak — undamped, so
+//! that the two damping models (modal ζ on every mode, Rayleigh ζ on the
+//! first two) do not enter, and on a 24 m span of the same section to keep
+//! the direct run short (the 40 m figures are in docs/shell-decks.md).
+
+use std::path::Path;
+use std::process::Command;
+
+use vbi_tests::{bin, repo_root};
+
+const SCENARIO: &str = "scenarios/box-girder-shell-40m.toml";
+const POINTS: [(&str, &str); 8] = [
+    ("L1", "strain_transverse"),
+    ("L2", "strain_transverse"),
+    ("L3", "strain_transverse"),
+    ("L4", "strain_transverse"),
+    ("L5", "strain_transverse"),
+    ("L6", "strain_transverse"),
+    ("G1", "strain_longitudinal"),
+    ("G1", "deflection"),
+];
+
+fn run(out: &Path, transport: &str, set: &[&str]) -> serde_json::Value {
+    let mut c = Command::new(bin("vbi"));
+    c.current_dir(repo_root())
+        .args(["run", SCENARIO, "--transport", transport, "--out"])
+        .arg(out);
+    for s in set {
+        c.args(["--set", s]);
+    }
+    let o = c.output().unwrap();
+    assert!(
+        o.status.success(),
+        "{transport} {set:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn point<'a>(s: &'a serde_json::Value, name: &str, quantity: &str) -> &'a serde_json::Value {
+    s["points"]
+        .as_array()
+        .expect("points in summary.json")
+        .iter()
+        .find(|p| p["name"] == name && p["quantity"] == quantity)
+        .unwrap_or_else(|| panic!("no point {name} {quantity}"))
+}
+
+fn num(v: &serde_json::Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"))
+}
+
+#[test]
+fn box_girder_local_and_global_impact_factors_modal_direct_and_transports() {
+    let dir = std::env::temp_dir().join(format!("vbi-shell-box-{}", std::process::id()));
+    let modal = run(&dir.join("modal"), "inproc", &[]);
+    let shm = run(&dir.join("shm"), "shm", &[]);
+    let short = ["bridge.damping_ratio=0", "bridge.spans=[24.0]"];
+    let modal_short = run(&dir.join("modal-24"), "inproc", &short);
+    let direct = run(
+        &dir.join("direct-24"),
+        "inproc",
+        &[short[0], short[1], "bridge.solver=direct"],
+    );
+    assert_eq!(modal["bridge"]["model"], "box-girder-shell");
+    let history = std::fs::read_to_string(dir.join("modal/history.csv")).unwrap();
+    let header: Vec<&str> = history.lines().next().unwrap().split(',').collect();
+    eprintln!("24 m, undamped: point  quantity  IM (modal)  IM (direct)  peak modal/direct − 1  kept-mode static share");
+    for (name, quantity) in POINTS {
+        let (m, d) = (
+            point(&modal_short, name, quantity),
+            point(&direct, name, quantity),
+        );
+        let (pm, pd) = (num(m, "max_dynamic"), num(d, "max_dynamic"));
+        let (im, id) = (num(m, "impact_factor"), num(d, "impact_factor"));
+        eprintln!(
+            "{name:<6} {quantity:<20} {im:>10.4} {id:>12.4} {:>22.2e} {:>10.3}",
+            pm / pd - 1.0,
+            num(m, "static_fraction_of_kept_modes")
+        );
+        // Tension / downward responses: positive peaks.
+        assert!(pm > 0.0 && pd > 0.0, "{name} {quantity}: {pm} {pd}");
+        assert!(
+            (pm / pd - 1.0).abs() <= 0.01,
+            "{name} {quantity}: modal {pm} vs direct {pd}"
+        );
+        let shipped = num(point(&modal, name, quantity), "impact_factor");
+        assert!(
+            shipped.is_finite() && shipped > -1.0,
+            "{name} {quantity}: IM {shipped}"
+        );
+        // Every point is a history.csv column.
+        assert!(
+            header
+                .iter()
+                .any(|h| h.starts_with(name) && h.contains(quantity)),
+            "no history.csv column for {name} {quantity} in {header:?}"
+        );
+    }
+    // The separate processes over shared memory: the same numbers, bit for bit.
+    let strip = |mut v: serde_json::Value| {
+        v.as_object_mut().unwrap().remove("wall_time_s");
+        v.as_object_mut().unwrap().remove("transport");
+        v
+    };
+    assert_eq!(strip(modal.clone())["points"], strip(shm.clone())["points"]);
+    assert_eq!(
+        std::fs::read_to_string(dir.join("modal/history.csv")).unwrap(),
+        std::fs::read_to_string(dir.join("shm/history.csv")).unwrap()
+    );
+}
