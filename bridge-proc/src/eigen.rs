@@ -295,9 +295,7 @@ pub fn solve(
             Par::Seq,
         );
         // The residual direction continues the basis.
-        for i in 0..n {
-            tmp[i] = w[i];
-        }
+        tmp.copy_from_slice(&w);
         let nr = m_norm(&tmp, &mut mw);
         for i in 0..n {
             nv[(i, keep)] = if nr > 0.0 { tmp[i] / nr } else { 0.0 };

@@ -2,11 +2,10 @@
 //! run`: local (L1–L6) and global (G1) impact factors in summary.json and
 //! point columns in history.csv, the same over shared memory (separate
 //! processes) as in-process, bit for bit; and the modal solution (every mode
-//! below 40 Hz plus the static correction) against direct Newmark on the
+//! below 80 Hz plus the static correction) against direct Newmark on the
 //! sparse system, within 1 % on every point's dynamic peak — undamped, so
 //! that the two damping models (modal ζ on every mode, Rayleigh ζ on the
-//! first two) do not enter, and on a 24 m span of the same section to keep
-//! the direct run short (the 40 m figures are in docs/shell-decks.md).
+//! first two) do not enter.
 
 use std::path::Path;
 use std::process::Command;
@@ -60,20 +59,20 @@ fn box_girder_local_and_global_impact_factors_modal_direct_and_transports() {
     let dir = std::env::temp_dir().join(format!("vbi-shell-box-{}", std::process::id()));
     let modal = run(&dir.join("modal"), "inproc", &[]);
     let shm = run(&dir.join("shm"), "shm", &[]);
-    let short = ["bridge.damping_ratio=0", "bridge.spans=[24.0]"];
-    let modal_short = run(&dir.join("modal-24"), "inproc", &short);
+    let undamped = "bridge.damping_ratio=0";
+    let modal_undamped = run(&dir.join("modal-undamped"), "inproc", &[undamped]);
     let direct = run(
-        &dir.join("direct-24"),
+        &dir.join("direct-undamped"),
         "inproc",
-        &[short[0], short[1], "bridge.solver=direct"],
+        &[undamped, "bridge.solver=direct"],
     );
     assert_eq!(modal["bridge"]["model"], "box-girder-shell");
     let history = std::fs::read_to_string(dir.join("modal/history.csv")).unwrap();
     let header: Vec<&str> = history.lines().next().unwrap().split(',').collect();
-    eprintln!("24 m, undamped: point  quantity  IM (modal)  IM (direct)  peak modal/direct − 1  kept-mode static share");
+    eprintln!("undamped: point  quantity  IM (modal)  IM (direct)  peak modal/direct − 1  kept-mode static share");
     for (name, quantity) in POINTS {
         let (m, d) = (
-            point(&modal_short, name, quantity),
+            point(&modal_undamped, name, quantity),
             point(&direct, name, quantity),
         );
         let (pm, pd) = (num(m, "max_dynamic"), num(d, "max_dynamic"));
