@@ -142,7 +142,9 @@ pub fn solve(
     // Basis size: twice the wanted count (at least 20 more), within n.
     let mut p = (2 * wanted_max).max(wanted_max + 20).min(n);
     if theta_cut.is_some() {
-        p = p.min((wanted_max + 40).max(60)).min(n);
+        // How many modes lie below the cut is unknown: start small, the
+        // basis doubles while the wanted ones fill more than half of it.
+        p = p.min(80).min(n);
     }
     let mut solves = 0usize;
     let mut mw = vec![0.0; n];
