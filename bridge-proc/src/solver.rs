@@ -99,7 +99,13 @@ impl Loads {
         self.dense[d] += v;
     }
 
-    /// The loaded DOFs and their values, in first-touch order.
+    /// Puts the loaded DOFs in ascending order (sums over them then run in
+    /// the order of a dense product over all DOFs).
+    fn sort(&mut self) {
+        self.touched.sort_unstable();
+    }
+
+    /// The loaded DOFs and their values (ascending after a step begins).
     pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         self.touched.iter().map(|&d| (d, self.dense[d]))
     }
@@ -646,6 +652,7 @@ impl Integrator {
     }
 
     fn modal_forces(&mut self) {
+        self.loads.sort();
         if let Core::Modal { basis, .. } = &self.core {
             self.modal_f.iter_mut().for_each(|f| *f = 0.0);
             for (d, v) in self.loads.entries() {
@@ -917,12 +924,13 @@ pub fn dense_flexibility(factor: &mut Factor, basis: &Basis, omega: &[f64]) -> D
     }
     // Symmetric by construction; average out the solve's round-off.
     let mut r = (&r + r.transpose()) * 0.5;
+    // r += (−1/ω²) φ φᵀ, rounded as a rank-one update column by column.
     for (j, w) in omega.iter().enumerate() {
-        let s = 1.0 / (w * w);
-        for a in 0..n {
-            let pa = basis.row(a)[j] * s;
-            for b in 0..n {
-                r[(a, b)] -= pa * basis.row(b)[j];
+        let alpha = -1.0 / (w * w);
+        for b in 0..n {
+            let val = alpha * basis.row(b)[j];
+            for a in 0..n {
+                r[(a, b)] += val * basis.row(a)[j];
             }
         }
     }
