@@ -399,6 +399,8 @@ struct SpinBudget {
     loaded_until: Option<Instant>,
     /// Length of the current loaded window.
     loaded_for: Duration,
+    /// The last two contended yields (older first).
+    recent_contention: [Option<Instant>; 2],
     /// Waits that ended in the spin / after blocking / spins ended by
     /// contention (for `vbi bench`).
     spun: u64,
@@ -411,6 +413,12 @@ impl SpinBudget {
     /// after a window, up to [`SpinBudget::LOADED_MAX`].
     const LOADED_MIN: Duration = Duration::from_millis(200);
     const LOADED_MAX: Duration = Duration::from_secs(3);
+    /// Two contended yields within this time open a loaded window. A
+    /// single slow yield is no evidence of load: three processes polling on
+    /// two cores (the orchestrator and both slaves) see one now and then
+    /// (measured: ~5 per second and process, up to 4 ms); a CPU-bound
+    /// neighbour makes every yield slow.
+    const CONTENTION_BURST: Duration = Duration::from_millis(50);
 
     fn budget(&mut self, cap: Duration, now: Instant) -> Duration {
         if let Some(until) = self.loaded_until {
@@ -437,11 +445,18 @@ impl SpinBudget {
         }
         self.blocked += 1;
         if contended {
-            // Sticky: a successful spin between two contended ones would
-            // otherwise hand a neighbour a time slice every few messages.
             self.contended += 1;
-            self.loaded_for = (self.loaded_for * 2).clamp(Self::LOADED_MIN, Self::LOADED_MAX);
-            self.loaded_until = Some(Instant::now() + self.loaded_for);
+            let now = Instant::now();
+            let burst = self.recent_contention[1]
+                .is_some_and(|t| now.duration_since(t) < Self::CONTENTION_BURST);
+            self.recent_contention = [self.recent_contention[1], Some(now)];
+            if burst {
+                // Sticky: a successful spin between two contended ones would
+                // otherwise hand a neighbour a time slice every few messages.
+                self.loaded_for = (self.loaded_for * 2).clamp(Self::LOADED_MIN, Self::LOADED_MAX);
+                self.loaded_until = Some(now + self.loaded_for);
+                self.recent_contention = [None, None];
+            }
         } else if !spin_for.is_zero() {
             self.misses += 1;
             if self.misses >= 2 {
@@ -1072,5 +1087,45 @@ where
                 Err(f) => announce_failure(&f),
             }
         };
+    }
+}
+
+#[cfg(test)]
+mod wait_policy_tests {
+    use super::*;
+
+    #[test]
+    fn one_slow_yield_is_no_load_three_in_a_burst_are() {
+        let cap = Duration::from_micros(200);
+        let mut b = SpinBudget::default();
+        let now = Instant::now();
+        // A single contended yield ends that spin only.
+        b.record(false, cap, true);
+        assert_eq!(b.budget(cap, now), cap);
+        b.record(true, cap, false);
+        // Another within the burst time: two in 50 ms open the window.
+        b.record(false, cap, true);
+        assert_eq!(b.budget(cap, Instant::now()), Duration::ZERO);
+        assert!(b.loaded_for >= SpinBudget::LOADED_MIN);
+        // After the window, a successful spin closes it for good.
+        let later = Instant::now() + SpinBudget::LOADED_MAX + Duration::from_secs(1);
+        assert_eq!(b.budget(cap, later), cap);
+        b.record(true, cap, false);
+        assert_eq!(b.loaded_for, Duration::ZERO);
+    }
+
+    #[test]
+    fn a_slow_peer_is_waited_for_by_blocking_then_probed_again() {
+        let cap = Duration::from_micros(200);
+        let mut b = SpinBudget::default();
+        let now = Instant::now();
+        b.record(false, cap, false);
+        assert_eq!(b.budget(cap, now), cap);
+        b.record(false, cap, false);
+        // Two misses: the next 16 waits block without spinning, then probe.
+        for _ in 0..16 {
+            assert_eq!(b.budget(cap, now), Duration::ZERO);
+        }
+        assert_eq!(b.budget(cap, now), cap);
     }
 }
