@@ -176,6 +176,20 @@ fn shm_sweep_reuses_one_process_pair_per_worker_and_equals_inproc() {
     assert_eq!(rows(&shm), rows(&inproc), "shm sweep differs from inproc");
 }
 
+/// A study of the quickstart over `run.free_vibration` (s) = `values`, in `dir`.
+fn free_vibration_study(dir: &Path, name: &str, values: &str) -> PathBuf {
+    let study = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &study,
+        format!(
+            "base = {:?}\n[[axis]]\nkey = \"run.free_vibration\"\nvalues = {values}\n",
+            scenario_path("quickstart.toml").to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    study
+}
+
 #[test]
 fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     use vbi_tests::{children_of, process_alive, shm_entries_of_orchestrator};
@@ -183,15 +197,7 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     std::fs::create_dir_all(&dir).unwrap();
     // Three runs on one worker; the first is long (300 s of free vibration),
     // and its vehicle process is killed while it runs.
-    let study = dir.join("study.toml");
-    std::fs::write(
-        &study,
-        format!(
-            "base = {:?}\n[[axis]]\nkey = \"run.free_vibration\"\nvalues = [300, 1, 2]\n",
-            scenario_path("quickstart.toml").to_str().unwrap()
-        ),
-    )
-    .unwrap();
+    let study = free_vibration_study(&dir, "study", "[300, 1, 2]");
     let out = dir.join("out");
     let child = Command::new(bin("vbi"))
         .args(["sweep", study.to_str().unwrap(), "--out"])
@@ -251,15 +257,7 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     let left = shm_entries_of_orchestrator(pid);
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
     // The surviving runs equal their in-process twins (a study of those two).
-    let twins = dir.join("twins.toml");
-    std::fs::write(
-        &twins,
-        format!(
-            "base = {:?}\n[[axis]]\nkey = \"run.free_vibration\"\nvalues = [1, 2]\n",
-            scenario_path("quickstart.toml").to_str().unwrap()
-        ),
-    )
-    .unwrap();
+    let twins = free_vibration_study(&dir, "twins", "[1, 2]");
     let reference = dir.join("inproc");
     let o = Command::new(bin("vbi"))
         .args(["sweep", twins.to_str().unwrap(), "--out"])
