@@ -15,7 +15,8 @@ fi
 export VBI_CHROMIUM="$(command -v chromium)"
 "$VBI_CHROMIUM" --version
 
-echo "== report: the browser tests"
+echo "== report: the browser tests (vbi and the slave processes its sweeps start)"
+cargo build -q -p orchestrator -p vehicle-proc -p bridge-proc --bins
 cargo test -q -p vbi-tests --test report
 
 echo "== report: screenshots of a run and a sweep report"

@@ -13,8 +13,8 @@ TARGET="${CARGO_TARGET_DIR:-$PWD/target}"
 echo "== slurm: single-node cluster"
 bash .ci/slurm-cluster.sh
 
-echo "== slurm: vbi (debug build)"
-cargo build -q -p orchestrator
+echo "== slurm: vbi and its slave processes (debug build; sweeps run over shm)"
+cargo build -q -p orchestrator -p vehicle-proc -p bridge-proc --bins
 VBI="$TARGET/debug/vbi"
 STUDY=scenarios/sweep-quickstart.toml
 D="$TARGET/ci-slurm"

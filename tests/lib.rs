@@ -149,3 +149,49 @@ pub fn shm_entries_of_orchestrator(pid: u32) -> Vec<String> {
         })
         .unwrap_or_default()
 }
+
+/// A fresh (removed if present) directory `<tmp>/vbi-<prefix>-<name>-<pid>`.
+#[must_use]
+pub fn fresh_dir(prefix: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("vbi-{prefix}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Runs `vbi ARGS` in the repository root; panics with its stderr unless it
+/// succeeds; its stdout.
+pub fn vbi_ok(args: &[&str]) -> String {
+    let o = std::process::Command::new(bin("vbi"))
+        .args(args)
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi starts");
+    assert!(
+        o.status.success(),
+        "vbi {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).expect("UTF-8 output")
+}
+
+/// The rows of a sweep's results.csv without the wall-time column (the one
+/// field that differs between equal runs), sorted.
+#[must_use]
+pub fn results_rows(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("results.csv")).expect("results.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let wall = header
+        .iter()
+        .position(|h| *h == "wall_time_s")
+        .expect("a wall_time_s column");
+    let mut out: Vec<String> = lines
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(wall);
+            f.join(",")
+        })
+        .collect();
+    out.sort();
+    out
+}

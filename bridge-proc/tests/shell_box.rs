@@ -4,7 +4,8 @@
 //! residuals ‖Kφ − λMφ‖/‖Kφ‖ stay below 1e-8; the global bending frequency
 //! and the mid-span deflection under a central load against beam theory with
 //! shear (Timoshenko), and the first local deck-slab mode against a plate
-//! strip estimate.
+//! strip estimate; curved decks against the straight deck they tend to as
+//! 1/R → 0.
 
 use bridge_proc::eigen::{self, Request};
 use bridge_proc::modal::Modes;
@@ -259,4 +260,84 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
         w_shell > w_beam && w_shell < 1.1 * w_beam,
         "{w_shell} vs {w_beam}"
     );
+}
+
+/// The lowest `n` eigenvalues (rad²/s²) of `deck` and their mode labels.
+fn lowest_modes(deck: &ShellDeck, n: usize) -> (Vec<f64>, Vec<String>) {
+    let s = &deck.model.system;
+    let sym = s.symbolic().unwrap();
+    let modes = eigen::solve(s, &sym, 0.0, Request::lowest(n)).unwrap();
+    let m_diag: Vec<f64> = (0..s.n)
+        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m[p]))
+        .collect();
+    let labels = (0..modes.lambda.len())
+        .map(|j| {
+            let shape: Vec<f64> = modes.shapes.col(j).iter().copied().collect();
+            bridge_proc::shell::labels::ShellModeMix::of(deck, &shape, &m_diag).label()
+        })
+        .collect();
+    (modes.lambda, labels)
+}
+
+#[test]
+fn curved_box_girders_tend_to_the_straight_one() {
+    let b = section();
+    let hz = |l: f64| l.sqrt() / (2.0 * PI);
+    let (single, single_labels) = lowest_modes(&generate(24.0, 2.0, &b), 12);
+
+    // Plan curvature: the curved deck must tend to the straight one as
+    // 1/R → 0. The deck is not mirror-symmetric (the lateral and the
+    // longitudinal bearings sit under the right web), so curving it left or
+    // right gives two different bridges: a frequency has a first-order term
+    // in 1/R that is odd in its sign, and an even remainder O((L/R)²)
+    // (5.8e-8 at R = 1e5 m over 24 m). Asserted: the even part vanishes to
+    // 1e-6, the odd part is small and first order (R = 1e4 m gives ten times
+    // R = 1e5 m's, to 10 %: the O((L/R)²) share at 1e4 m is a few per cent).
+    // An error in the curved geometry or the rotated nodal frames would
+    // leave an offset that does not scale so.
+    let modes_at = |r: f64| {
+        let c = BoxGirderParams {
+            radius_m: Some(r),
+            ..b.clone()
+        };
+        lowest_modes(&generate(24.0, 2.0, &c), 6).0
+    };
+    let (left, right, left_tight) = (modes_at(1.0e5), modes_at(-1.0e5), modes_at(1.0e4));
+    for j in 0..6 {
+        let rel = |l: f64| (l / single[j]).sqrt() - 1.0;
+        let (even, odd) = (
+            0.5 * (rel(left[j]) + rel(right[j])),
+            0.5 * (rel(left[j]) - rel(right[j])),
+        );
+        let scale = rel(left_tight[j]) / rel(left[j]);
+        eprintln!(
+            "mode {}: f {:.4} Hz; R = ±1e5 m: even {even:+.1e}, odd {odd:+.1e}; R = 1e4 m / 1e5 m: {scale:.3}",
+            j + 1,
+            hz(single[j])
+        );
+        assert!(even.abs() < 1e-6, "mode {}: even part {even:e}", j + 1);
+        assert!(odd.abs() < 1e-3, "mode {}: odd part {odd:e}", j + 1);
+        assert!(
+            (9.0..11.0).contains(&scale),
+            "mode {}: first-order scaling {scale}",
+            j + 1
+        );
+    }
+    // A real curve (R = 60 m, 24 m span, 23° of arc) couples bending and
+    // torsion and lowers the first bending frequency (curved-beam theory).
+    let tight = BoxGirderParams {
+        radius_m: Some(60.0),
+        ..b.clone()
+    };
+    let (tight_modes, _) = lowest_modes(&generate(24.0, 2.0, &tight), 12);
+    let f1_single = single_labels
+        .iter()
+        .position(|l| l == "vertical bending")
+        .map(|j| hz(single[j]))
+        .expect("a vertical bending mode");
+    eprintln!(
+        "24 m box girder: f1 straight {f1_single:.4} Hz; lowest mode at R = 60 m {:.4} Hz",
+        hz(tight_modes[0])
+    );
+    assert!(hz(tight_modes[0]) < f1_single);
 }

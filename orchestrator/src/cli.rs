@@ -979,6 +979,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             limit: a.limit,
             progress,
             transport: a.transport,
+            slaves: crate::sweep::SlaveBinaries::default(),
         },
     )?;
     if a.json {

@@ -80,7 +80,12 @@ impl Frame {
             self.w - self.ml - self.mr,
             self.h - self.mt - self.mb
         );
-        for k in 0..=5 {
+        // No grid where a range is undefined (e.g. a sweep whose runs all
+        // failed has no finite value to scale by): never a NaN coordinate.
+        let finite = [self.x0, self.x1, self.y0, self.y1]
+            .iter()
+            .all(|v| v.is_finite());
+        for k in (0..=5).filter(|_| finite) {
             let x = self.x0 + (self.x1 - self.x0) * k as f64 / 5.0;
             let y = self.y0 + (self.y1 - self.y0) * k as f64 / 5.0;
             if x_ticks {

@@ -299,7 +299,8 @@ fn sweep_size(py: Python<'_>, study: String, shard: Option<(usize, usize)>) -> P
 
 /// Runs (or resumes) a sweep, as `vbi sweep STUDY --out OUT`; the summary JSON.
 #[pyfunction]
-#[pyo3(signature = (study, out, jobs, shard=None, limit=None))]
+#[pyo3(signature = (study, out, jobs, shard=None, limit=None, vehicle_proc=None, bridge_proc=None))]
+#[allow(clippy::too_many_arguments)]
 fn sweep_run(
     py: Python<'_>,
     study: String,
@@ -307,6 +308,8 @@ fn sweep_run(
     jobs: usize,
     shard: Option<(usize, usize)>,
     limit: Option<usize>,
+    vehicle_proc: Option<String>,
+    bridge_proc: Option<String>,
 ) -> PyResult<String> {
     if let Some((i, n)) = shard {
         if !(n >= 1 && (1..=n).contains(&i)) {
@@ -326,6 +329,10 @@ fn sweep_run(
                 limit,
                 progress: false,
                 transport: None,
+                slaves: sweep::SlaveBinaries {
+                    vehicle_proc: vehicle_proc.map(PathBuf::from),
+                    bridge_proc: bridge_proc.map(PathBuf::from),
+                },
             },
         )
     });

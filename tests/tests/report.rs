@@ -8,27 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use vbi_tests::{bin, repo_root, scenario_path};
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("vbi-report-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn vbi(args: &[&str]) -> String {
-    let o = Command::new(bin("vbi"))
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "vbi {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
+use vbi_tests::{bin, scenario_path, vbi_ok};
 
 /// Every `src="…"` / `href="…"` value of the page.
 fn references(html: &str) -> Vec<String> {
@@ -145,7 +125,7 @@ fn run_report_is_self_contained_and_has_every_figure() {
     let out = tmpdir("run");
     let o = out.to_str().unwrap();
     let rough = scenario_path("quickstart-rough.toml");
-    vbi(&[
+    vbi_ok(&[
         "run",
         rough.to_str().unwrap(),
         "--out",
@@ -154,7 +134,7 @@ fn run_report_is_self_contained_and_has_every_figure() {
         "inproc",
         "--json",
     ]);
-    let j: serde_json::Value = serde_json::from_str(&vbi(&["report", o, "--json"])).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&vbi_ok(&["report", o, "--json"])).unwrap();
     assert_eq!(j["kind"], "run");
     let page = out.join("report.html");
     assert_eq!(j["report"], page.to_str().unwrap());
@@ -187,7 +167,7 @@ fn grillage_run_report_has_the_girders() {
     let out = tmpdir("grillage");
     let o = out.to_str().unwrap();
     let s = scenario_path("t-beam-25m.toml");
-    vbi(&[
+    vbi_ok(&[
         "run",
         s.to_str().unwrap(),
         "--out",
@@ -200,7 +180,7 @@ fn grillage_run_report_has_the_girders() {
         "run.time_step=0.004",
         "--json",
     ]);
-    vbi(&["report", o]);
+    vbi_ok(&["report", o]);
     let page = out.join("report.html");
     check_page(&page, &["fig-deflection", "fig-girders", "fig-iterations"]);
     std::fs::remove_dir_all(&out).unwrap();
@@ -218,7 +198,7 @@ fn sweep_report_and_a_png_beside_every_svg() {
     let out = tmpdir("sweep");
     let o = out.to_str().unwrap();
     let study = scenario_path("sweep-quickstart.toml");
-    vbi(&["sweep", study.to_str().unwrap(), "--out", o, "--jobs", "2"]);
+    vbi_ok(&["sweep", study.to_str().unwrap(), "--out", o, "--jobs", "2"]);
     let mut svgs = 0;
     for e in std::fs::read_dir(&out).unwrap().flatten() {
         let p = e.path();
@@ -245,7 +225,7 @@ fn sweep_report_and_a_png_beside_every_svg() {
         }
     }
     assert!(svgs >= 4, "{svgs} figures");
-    let j: serde_json::Value = serde_json::from_str(&vbi(&["report", o, "--json"])).unwrap();
+    let j: serde_json::Value = serde_json::from_str(&vbi_ok(&["report", o, "--json"])).unwrap();
     assert_eq!(j["kind"], "sweep");
     let page = out.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();
@@ -284,4 +264,8 @@ fn a_directory_without_results_is_refused_by_name() {
         "{e}"
     );
     std::fs::remove_dir_all(&d).unwrap();
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    vbi_tests::fresh_dir("report", name)
 }

@@ -10,48 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use vbi_tests::{bin, repo_root, scenario_path};
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("vbi-slurm-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn vbi(args: &[&str]) -> String {
-    let o = Command::new(bin("vbi"))
-        .args(args)
-        .current_dir(repo_root())
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "vbi {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8(o.stdout).unwrap()
-}
-
-/// results.csv rows without the wall-time column, sorted.
-fn rows(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let wall = header.iter().position(|h| *h == "wall_time_s").unwrap();
-    let mut out: Vec<String> = lines
-        .map(|l| {
-            let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(wall);
-            f.join(",")
-        })
-        .collect();
-    out.sort();
-    out
-}
+use vbi_tests::{bin, results_rows, scenario_path, vbi_ok};
 
 fn unsharded(dir: &Path) -> Vec<String> {
     let study = scenario_path("sweep-quickstart.toml");
-    vbi(&[
+    vbi_ok(&[
         "sweep",
         study.to_str().unwrap(),
         "--out",
@@ -59,7 +22,7 @@ fn unsharded(dir: &Path) -> Vec<String> {
         "--jobs",
         "2",
     ]);
-    let r = rows(dir);
+    let r = results_rows(dir);
     assert_eq!(r.len(), 8);
     assert!(r.iter().all(|l| l.ends_with(",true,ok")));
     r
@@ -80,7 +43,7 @@ fn write_scripts(out: &Path, extra: &[&str]) -> serde_json::Value {
         "--json",
     ];
     args.extend_from_slice(extra);
-    serde_json::from_str(&vbi(&args)).unwrap()
+    serde_json::from_str(&vbi_ok(&args)).unwrap()
 }
 
 /// Runs an sbatch script with bash, as a task of an array would run.
@@ -156,7 +119,7 @@ fn array_tasks_run_the_shards_resume_and_merge_to_the_unsharded_sweep() {
     let log = run_task(&array, Some(3));
     assert!(log.contains("2 already done, 0 run now"), "{log}");
     run_task(&merge, None);
-    assert_eq!(rows(&out), want, "merged = unsharded");
+    assert_eq!(results_rows(&out), want, "merged = unsharded");
     assert!(
         out.join("report.html").exists(),
         "the merge job writes the report"
@@ -239,9 +202,17 @@ fn on_slurm_the_four_task_array_and_its_merge_equal_the_unsharded_sweep() {
         "merge job ran: {:?}",
         std::fs::read_dir(out.join("slurm/logs")).map(|d| d.count())
     );
-    assert_eq!(rows(&out), want, "merged = unsharded");
+    assert_eq!(results_rows(&out), want, "merged = unsharded");
     for i in 1..=4 {
-        assert_eq!(rows(&out.join(format!("shards/{i}"))).len(), 2, "shard {i}");
+        assert_eq!(
+            results_rows(&out.join(format!("shards/{i}"))).len(),
+            2,
+            "shard {i}"
+        );
     }
     let _ = std::fs::remove_dir_all(&out);
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    vbi_tests::fresh_dir("slurm", name)
 }

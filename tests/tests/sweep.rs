@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use vbi_tests::{bin, repo_root, scenario_path};
+use vbi_tests::{bin, repo_root, results_rows, scenario_path};
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vbi-sweep-{name}-{}", std::process::id()));
@@ -27,34 +27,17 @@ fn sweep(out: &Path, extra: &[&str]) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// Rows of results.csv without the wall-time column, sorted by key.
-fn rows(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let wall = header.iter().position(|h| *h == "wall_time_s").unwrap();
-    let mut out: Vec<String> = lines
-        .map(|l| {
-            let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(wall);
-            f.join(",")
-        })
-        .collect();
-    out.sort();
-    out
-}
-
 #[test]
 fn interrupted_sweep_resumes_to_the_full_result() {
     let full = tmpdir("full");
     sweep(&full, &["--jobs", "2"]);
-    let want = rows(&full);
+    let want = results_rows(&full);
     assert_eq!(want.len(), 8);
     assert!(want.iter().all(|r| r.ends_with(",true,ok")));
     // Interrupted after 3 runs, and killed in the middle of writing a line.
     let part = tmpdir("part");
     sweep(&part, &["--jobs", "1", "--limit", "3"]);
-    assert_eq!(rows(&part).len(), 3);
+    assert_eq!(results_rows(&part).len(), 3);
     let mut f = std::fs::OpenOptions::new()
         .append(true)
         .open(part.join("results.csv"))
@@ -63,7 +46,7 @@ fn interrupted_sweep_resumes_to_the_full_result() {
     drop(f);
     sweep(&part, &["--jobs", "1"]);
     assert_eq!(
-        rows(&part),
+        results_rows(&part),
         want,
         "resumed sweep differs from the uninterrupted one"
     );
@@ -85,7 +68,7 @@ fn three_shards_merge_to_the_unsharded_sweep() {
     for (i, d) in shards.iter().enumerate() {
         sweep(d, &["--shard", &format!("{}/3", i + 1), "--jobs", "1"]);
     }
-    let total: usize = shards.iter().map(|d| rows(d).len()).sum();
+    let total: usize = shards.iter().map(|d| results_rows(d).len()).sum();
     assert_eq!(total, 8, "shards must partition the runs");
     let merged = tmpdir("merged");
     let mut cmd = Command::new(bin("vbi"));
@@ -95,7 +78,7 @@ fn three_shards_merge_to_the_unsharded_sweep() {
     }
     let o = cmd.arg("--out").arg(&merged).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(rows(&merged), rows(&full));
+    assert_eq!(results_rows(&merged), results_rows(&full));
     let a: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(merged.join("stats.json")).unwrap()).unwrap();
     let b: serde_json::Value =
@@ -173,7 +156,11 @@ fn shm_sweep_reuses_one_process_pair_per_worker_and_equals_inproc() {
     let inproc = tmpdir("pool-inproc");
     let k = sweep_json(&inproc, &["--jobs", "2", "--transport", "inproc"]);
     assert_eq!(k["processes_started"], 0);
-    assert_eq!(rows(&shm), rows(&inproc), "shm sweep differs from inproc");
+    assert_eq!(
+        results_rows(&shm),
+        results_rows(&inproc),
+        "shm sweep differs from inproc"
+    );
 }
 
 /// A study of the quickstart over `run.free_vibration` (s) = `values`, in `dir`.

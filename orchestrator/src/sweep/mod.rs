@@ -29,7 +29,7 @@ pub mod store;
 
 use std::path::{Path, PathBuf};
 
-pub use runner::{merge, run_job, run_sweep, SweepOptions, SweepSummary};
+pub use runner::{merge, run_job, run_sweep, SlaveBinaries, SweepOptions, SweepSummary};
 pub use spec::{job_scenario, jobs, Axis, Job, RegressionSpec, SweepFile};
 pub use stats::{analyse, correlation, fit, Analysis, CellStats, Regression, Stats};
 pub use store::{read_results, ResultRow, METRICS};

@@ -19,11 +19,18 @@ use crate::run;
 use crate::transport::{ShmOptions, TransportKind};
 
 /// Runs one job; failures become a row with their status. Over `shm` the
+/// slave binaries are `slaves`' (default: next to the executable) and the
 /// calling thread's pooled slave processes are reused (see
 /// [`ShmOptions::reuse_processes`]); call [`crate::transport::shm::drain_pool`]
 /// when the thread is done.
 #[must_use]
-pub fn run_job(s: &SweepFile, base: &Path, job: &Job, transport: TransportKind) -> ResultRow {
+pub fn run_job(
+    s: &SweepFile,
+    base: &Path,
+    job: &Job,
+    transport: TransportKind,
+    slaves: &SlaveBinaries,
+) -> ResultRow {
     let started = Instant::now();
     let mut row = ResultRow {
         key: job.key.clone(),
@@ -39,6 +46,8 @@ pub fn run_job(s: &SweepFile, base: &Path, job: &Job, transport: TransportKind) 
         let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
         let opts = ShmOptions {
             reuse_processes: true,
+            vehicle_proc: slaves.vehicle_proc.clone(),
+            bridge_proc: slaves.bridge_proc.clone(),
             ..ShmOptions::default()
         };
         let outcome = run::run(&sc, transport, &opts).map_err(|e| e.to_string())?;
@@ -84,7 +93,7 @@ pub fn run_job(s: &SweepFile, base: &Path, job: &Job, transport: TransportKind) 
 }
 
 /// How a sweep is run.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct SweepOptions {
     /// Parallel workers.
     pub jobs: usize,
@@ -96,6 +105,20 @@ pub struct SweepOptions {
     pub progress: bool,
     /// Transport for every run (default: the sweep file's `transport`).
     pub transport: Option<TransportKind>,
+    /// The slave processes of the `shm` runs.
+    pub slaves: SlaveBinaries,
+}
+
+/// Where the `shm` runs of a sweep find their slave processes: `None` is
+/// the default of [`ShmOptions`] (next to the running executable, or
+/// `$VBI_VEHICLE_PROC` / `$VBI_BRIDGE_PROC`) — a host that is not `vbi`
+/// (the Python package) passes its own.
+#[derive(Clone, Debug, Default)]
+pub struct SlaveBinaries {
+    /// The vehicle process.
+    pub vehicle_proc: Option<PathBuf>,
+    /// The bridge process.
+    pub bridge_proc: Option<PathBuf>,
 }
 
 /// What a sweep did.
@@ -213,12 +236,12 @@ pub fn run_sweep(
     std::thread::scope(|scope| -> Result<(), SweepError> {
         for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
             let tx = tx.clone();
-            let (todo, next, s, base) = (&todo, &next, &s, &base);
+            let (todo, next, s, base, slaves) = (&todo, &next, &s, &base, &opts.slaves);
             scope.spawn(move || {
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(job) = todo.get(i) else { break };
-                    if tx.send(run_job(s, base, job, transport)).is_err() {
+                    if tx.send(run_job(s, base, job, transport, slaves)).is_err() {
                         break;
                     }
                 }

@@ -125,6 +125,11 @@ pub fn fit(
         .collect::<Result<_, _>>()?;
     let n = y.len();
     let m = terms.len();
+    if n < m.max(1) {
+        return Err(format!(
+            "{n} successful runs cannot fit {m} regression terms (need at least {m})"
+        ));
+    }
     let mut a = nalgebra::DMatrix::zeros(n, m);
     for (i, v) in vars.iter().enumerate() {
         for (k, t) in parsed.iter().enumerate() {
@@ -278,6 +283,16 @@ pub fn analyse_rows(
         }
     }
     let regression = match sweep.and_then(|s| s.regression.as_ref()) {
+        // Too few successful runs (e.g. all failed): no fit, and the sweep's
+        // rows and statistics stand.
+        Some(spec) if ok.len() < spec.terms.len().max(1) => {
+            tracing::warn!(
+                "regression skipped: {} successful runs for {} terms",
+                ok.len(),
+                spec.terms.len()
+            );
+            None
+        }
         Some(spec) => {
             let mut vars = Vec::new();
             let mut y = Vec::new();
@@ -358,6 +373,13 @@ mod tests {
         }
         assert!(fit.r2 > 1.0 - 1e-12);
         assert!(parse_term("r^x").is_err());
+        // No rows (every run of the sweep failed), or fewer rows than terms:
+        // an error that says so, not a panic or a minimum-norm guess.
+        assert!(super::fit(&terms, &[], &[])
+            .unwrap_err()
+            .contains("0 successful runs"));
+        assert!(super::fit(&terms, &vars[..8], &y[..8]).is_err());
+        assert!(super::fit(&terms, &vars[..9], &y[..9]).is_ok());
     }
 
     #[test]

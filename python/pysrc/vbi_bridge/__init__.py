@@ -304,10 +304,15 @@ def sweep(
     results = out_p / "results.csv"
     done_before = _rows_done(results)
     outcome: Dict[str, Any] = {}
+    # The wheel's slave processes, for the runs over shared memory (the
+    # sweep file's transport; the default is shm).
+    vp, bp = (str(p) for p in slave_binaries())
 
     def work() -> None:
         try:
-            outcome["summary"] = _native.sweep_run(study, os.fspath(out_p), int(jobs), shard, limit)
+            outcome["summary"] = _native.sweep_run(
+                study, os.fspath(out_p), int(jobs), shard, limit, vp, bp
+            )
         except BaseException as e:  # re-raised in the caller's thread
             outcome["error"] = e
 
