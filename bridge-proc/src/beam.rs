@@ -231,10 +231,18 @@ impl BeamModel {
 /// not by accumulating increments, so supports sit exactly at the span ends.
 #[must_use]
 pub fn span_stations(spans: &[f64], ne: usize) -> (Vec<f64>, Vec<usize>) {
+    span_stations_by(spans, |_| ne)
+}
+
+/// As [`span_stations`], with `elements(span)` equal elements in each span
+/// (the shell decks: as many as keep elements no longer than the mesh size).
+#[must_use]
+pub fn span_stations_by(spans: &[f64], elements: impl Fn(f64) -> usize) -> (Vec<f64>, Vec<usize>) {
     let mut stations = vec![0.0];
     let mut supports = vec![0usize];
     let mut x0 = 0.0;
     for &span in spans {
+        let ne = elements(span);
         for e in 1..=ne {
             stations.push(if e == ne {
                 x0 + span

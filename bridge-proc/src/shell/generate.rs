@@ -23,22 +23,7 @@ use crate::shell::params::{BoxGirderParams, ShellMeshParams, SlabOnGirderParams}
 /// the support stations' indices.
 #[must_use]
 pub fn stations(spans: &[f64], h: f64) -> (Vec<f64>, Vec<usize>) {
-    let mut st = vec![0.0];
-    let mut supports = vec![0];
-    let mut x0 = 0.0;
-    for &l in spans {
-        let n = ((l / h) - 1e-9).ceil().max(1.0) as usize;
-        for e in 1..=n {
-            st.push(if e == n {
-                x0 + l
-            } else {
-                x0 + l * e as f64 / n as f64
-            });
-        }
-        x0 += l;
-        supports.push(st.len() - 1);
-    }
-    (st, supports)
+    crate::beam::span_stations_by(spans, |l| ((l / h) - 1e-9).ceil().max(1.0) as usize)
 }
 
 /// Offsets dividing each interval between consecutive `keys` into equal
