@@ -140,7 +140,8 @@ pub fn solve(
         .max_hz
         .map(|f| 1.0 / ((2.0 * std::f64::consts::PI * f).powi(2) - shift));
     // Basis size: twice the wanted count (at least 20 more), within n.
-    let mut p = (2 * wanted_max).max(wanted_max + 20).min(n);
+    let p_max = (2 * wanted_max).max(wanted_max + 20).min(n);
+    let mut p = p_max;
     if theta_cut.is_some() {
         // How many modes lie below the cut is unknown: start small, the
         // basis doubles while the wanted ones fill more than half of it.
@@ -275,8 +276,10 @@ pub fn solve(
                 restarts,
             });
         }
-        // Grow the basis when a cut-off asks for more than it can hold.
-        let grow = theta_cut.is_some() && wanted + 20 > p / 2 && p < n;
+        // Grow the basis when a cut-off asks for more than it can hold, up
+        // to the size a request of the lowest `count` starts with (beyond
+        // it, the Gram–Schmidt cost grows faster than restarts do).
+        let grow = theta_cut.is_some() && wanted + 20 > p / 2 && p < p_max;
         // Thick restart: keep the wanted Ritz vectors and half of the rest
         // of the converged ones (ARPACK's heuristic).
         let keep = (wanted + lead.min((p - wanted) / 2)).clamp(1, p - 1);
@@ -286,7 +289,7 @@ pub fn solve(
                 yk[(r, c)] = y[(r, i)];
             }
         }
-        let new_p = if grow { (2 * p).min(n) } else { p };
+        let new_p = if grow { (2 * p).min(p_max) } else { p };
         let mut nv = Mat::<f64>::zeros(n, new_p);
         matmul(
             nv.as_mut().subcols_mut(0, keep),

@@ -180,7 +180,7 @@ impl BridgeParams {
                 ),
             },
             BridgeKind::BoxGirder => match &self.box_girder {
-                Some(b) => c.extend(b.validate()),
+                Some(b) => c.extend(b.validate(self.spans.len() + 1)),
                 None => c.fail(
                     "box_girder",
                     "missing".into(),

@@ -70,9 +70,11 @@ const FIELDS: [(&str, &str); 3] = [
     ("acceleration", "mps2"),
 ];
 
-/// Common checks: count, names, surface, station. Returns the errors.
-fn common(points: &[OutputPoint], length_m: f64) -> Vec<ParamError> {
+/// Common checks: count, names, surface, station. Returns the errors and
+/// each point's station, m (0 where it is in error).
+fn common(points: &[OutputPoint], length_m: f64) -> (Vec<ParamError>, Vec<f64>) {
     let mut e = Vec::new();
+    let mut stations = Vec::with_capacity(points.len());
     if points.len() > MAX_POINTS {
         e.push(ParamError {
             key: "output.points".into(),
@@ -109,18 +111,15 @@ fn common(points: &[OutputPoint], length_m: f64) -> Vec<ParamError> {
                 allowed: "only plate and shell models have surfaces".into(),
             });
         }
-        if !(p.station_m.is_finite() && (0.0..=length_m).contains(&p.station_m)) {
-            e.push(ParamError {
-                key: format!("output.points[{i}].station_m"),
-                value: interfaces::validation::number(p.station_m),
-                allowed: format!(
-                    "must be in [0, {}] (m along the deck)",
-                    interfaces::validation::number(length_m)
-                ),
-            });
+        match p.station(i, length_m) {
+            Ok(x) => stations.push(x),
+            Err(err) => {
+                e.push(err);
+                stations.push(0.0);
+            }
         }
     }
-    e
+    (e, stations)
 }
 
 /// Resolves the points of a planar beam of length `length_m`.
@@ -128,7 +127,7 @@ pub fn beam(
     points: &[OutputPoint],
     length_m: f64,
 ) -> Result<(Vec<Probe>, Vec<PointDescription>), Vec<ParamError>> {
-    let mut e = common(points, length_m);
+    let (mut e, stations) = common(points, length_m);
     let mut probes = Vec::new();
     let mut desc = Vec::new();
     for (i, p) in points.iter().enumerate() {
@@ -147,7 +146,7 @@ pub fn beam(
         match found {
             Some((what, unit, sign)) => {
                 probes.push(Probe::Beam {
-                    x: p.station_m,
+                    x: stations[i],
                     what,
                 });
                 desc.push(describe(p, unit, sign));
@@ -174,7 +173,7 @@ pub fn deck(
     deck_width_m: Option<f64>,
     girders: bool,
 ) -> Result<(Vec<Probe>, Vec<PointDescription>), Vec<ParamError>> {
-    let mut e = common(points, grid.length_m());
+    let (mut e, stations) = common(points, grid.length_m());
     let mut probes = Vec::new();
     let mut desc = Vec::new();
     for (i, p) in points.iter().enumerate() {
@@ -189,7 +188,7 @@ pub fn deck(
             }
         }
         if let Some(k) = FIELDS.iter().position(|(q, _)| *q == p.quantity) {
-            match grid.locate(p.station_m, p.offset_m) {
+            match grid.locate(stations[i], p.offset_m) {
                 Some(at) => {
                     probes.push(Probe::Deck {
                         at: Box::new(at),
@@ -199,7 +198,7 @@ pub fn deck(
                 }
                 None => e.push(ParamError {
                     key: format!("output.points[{i}].station_m"),
-                    value: interfaces::validation::number(p.station_m),
+                    value: interfaces::validation::number(stations[i]),
                     allowed: "off the deck".into(),
                 }),
             }
@@ -222,7 +221,7 @@ pub fn deck(
                     Some(line) => {
                         probes.push(Probe::Girder {
                             line,
-                            s: p.station_m,
+                            s: stations[i],
                             what: k as u8,
                         });
                         let (_, unit, sign) = [

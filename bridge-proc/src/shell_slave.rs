@@ -332,17 +332,13 @@ fn resolve_points(
             });
             continue;
         };
-        if !(p.station_m.is_finite() && (0.0..=length).contains(&p.station_m)) {
-            e.push(ParamError {
-                key: key("station_m"),
-                value: interfaces::validation::number(p.station_m),
-                allowed: format!(
-                    "must be in [0, {}] (m along the deck)",
-                    interfaces::validation::number(length)
-                ),
-            });
-            continue;
-        }
+        let station = match p.station(i, length) {
+            Ok(x) => x,
+            Err(err) => {
+                e.push(err);
+                continue;
+            }
+        };
         let surface = p.surface.as_deref().unwrap_or("mid");
         let (plate, z): (&Surface, f64) = match surface {
             "top" | "bottom" | "mid" => {
@@ -394,7 +390,7 @@ fn resolve_points(
             });
             continue;
         }
-        let at: Vec<SurfacePoint> = plate.around(&deck.stations_m, p.station_m, p.offset_m);
+        let at: Vec<SurfacePoint> = plate.around(&deck.stations_m, station, p.offset_m);
         let field = match q {
             0..=2 => Field::Vertical,
             3 => Field::StrainLongitudinal,
@@ -421,7 +417,7 @@ fn resolve_points(
                 continue;
             }
         }
-        let mut functional = deck.functional(&at, field, z, p.station_m);
+        let mut functional = deck.functional(&at, field, z, station);
         let sign = if field == Field::Vertical { -1.0 } else { 1.0 };
         if sign < 0.0 {
             functional.iter_mut().for_each(|x| x.1 = -x.1);
@@ -430,7 +426,7 @@ fn resolve_points(
             .deck
             .locate(
                 &deck.stations_m,
-                p.station_m,
+                station,
                 p.offset_m.clamp(
                     deck.deck.lines_m[0],
                     *deck.deck.lines_m.last().expect("lines"),

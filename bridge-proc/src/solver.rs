@@ -175,6 +175,9 @@ impl Basis {
     }
 }
 
+/// Columns per block solve in [`Flexibility::fill`].
+pub const FILL_BLOCK: usize = 64;
+
 /// The columns of `R = K⁻¹ − Φ Ω⁻² Φᵀ` (or of `K⁻¹` without modes) at the
 /// loadable DOFs, computed from the sparse factor of `K` when first needed.
 #[derive(Debug)]
@@ -261,13 +264,52 @@ impl Flexibility {
         self.columns[i].as_deref().expect("just computed")
     }
 
-    /// Computes every column not yet computed (one solve each, exactly as
-    /// [`Flexibility::column`] does): the step path then never solves (a
-    /// long step would look like a dead peer over shm).
+    /// Computes every column not yet computed: the step path then never
+    /// solves (a long step would look like a dead peer over shm). Columns
+    /// go [`FILL_BLOCK`] at a time through one block solve (the factor is
+    /// read once per block, not once per column) and the modal part is
+    /// one matrix product per block; the same numbers as
+    /// [`Flexibility::column`] to round-off, and the same bits on every
+    /// run (the blocks do not depend on the machine).
     pub fn fill(&mut self) {
-        for i in 0..self.domain.len() {
-            if self.columns[i].is_none() {
-                self.column(self.domain[i]);
+        let todo: Vec<usize> = (0..self.domain.len())
+            .filter(|&i| self.columns[i].is_none())
+            .collect();
+        if todo.is_empty() {
+            return;
+        }
+        let (n, dn) = (self.n, self.domain.len());
+        // The modal rows at the domain, scaled columns built per block.
+        let phi_d = self.modal.as_ref().map(|(basis, _)| {
+            faer::Mat::<f64>::from_fn(dn, basis.modes, |r, j| basis.row(self.domain[r])[j])
+        });
+        let mut rhs = faer::Mat::<f64>::zeros(n, FILL_BLOCK);
+        for chunk in todo.chunks(FILL_BLOCK) {
+            let k = chunk.len();
+            let mut block = rhs.as_mut().subcols_mut(0, k);
+            block.fill(0.0);
+            for (c, &i) in chunk.iter().enumerate() {
+                block[(self.domain[i], c)] = 1.0;
+            }
+            self.factor.solve_block(block.as_mut());
+            let mut cols = faer::Mat::<f64>::from_fn(dn, k, |r, c| block[(self.domain[r], c)]);
+            if let (Some((basis, inv_w2)), Some(phi_d)) = (&self.modal, &phi_d) {
+                // R e_b = K⁻¹ e_b − Φ_D Ω⁻² φ(b)ᵀ for the block's b.
+                let scaled = faer::Mat::<f64>::from_fn(basis.modes, k, |j, c| {
+                    basis.row(self.domain[chunk[c]])[j] * inv_w2[j]
+                });
+                faer::linalg::matmul::matmul(
+                    cols.as_mut(),
+                    faer::Accum::Add,
+                    phi_d.as_ref(),
+                    scaled.as_ref(),
+                    -1.0,
+                    faer::Par::Seq,
+                );
+            }
+            for (c, &i) in chunk.iter().enumerate() {
+                self.columns[i] = Some(cols.col(c).iter().copied().collect());
+                self.computed += 1;
             }
         }
     }

@@ -5,14 +5,17 @@
 //! and the mid-span deflection under a central load against beam theory with
 //! shear (Timoshenko), and the first local deck-slab mode against a plate
 //! strip estimate; curved decks against the straight deck they tend to as
-//! 1/R → 0.
+//! 1/R → 0; two continuous spans against one (beam theory: the same first
+//! bending frequency, once the longitudinal restraint sits at the centroid).
 
 use bridge_proc::eigen::{self, Request};
 use bridge_proc::modal::Modes;
 use bridge_proc::params::{BridgeKind, BridgeParams};
 use bridge_proc::shell::deck::ShellDeck;
 use bridge_proc::shell::generate::box_girder;
-use bridge_proc::shell::params::{BoxGirderParams, Material, ShellMeshParams};
+use bridge_proc::shell::params::{
+    BoxGirderParams, LongitudinalRestraint, Material, ShellMeshParams,
+};
 use bridge_proc::sparse::Factor;
 use std::f64::consts::PI;
 
@@ -31,13 +34,19 @@ fn section() -> BoxGirderParams {
         surfacing_kgpm2: 0.0,
         barrier_kgpm: 0.0,
         radius_m: None,
+        fixed_bearing_support: 0,
+        longitudinal_restraint: LongitudinalRestraint::Bearing,
     }
 }
 
 fn generate(span: f64, element: f64, b: &BoxGirderParams) -> ShellDeck {
+    generate_spans(&[span], element, b)
+}
+
+fn generate_spans(spans: &[f64], element: f64, b: &BoxGirderParams) -> ShellDeck {
     let p = BridgeParams {
         model: BridgeKind::BoxGirder,
-        spans: vec![span],
+        spans: spans.to_vec(),
         box_girder: Some(b.clone()),
         ..BridgeParams::default()
     };
@@ -340,4 +349,56 @@ fn curved_box_girders_tend_to_the_straight_one() {
         hz(tight_modes[0])
     );
     assert!(hz(tight_modes[0]) < f1_single);
+}
+
+#[test]
+fn two_continuous_spans_bend_first_at_the_single_spans_frequency() {
+    // Beam theory: the first mode of two equal continuous spans is
+    // antisymmetric, with no moment and no reaction at the pier, so each
+    // span vibrates as the simply supported span does — the same f1. That
+    // holds for the shell model once the one longitudinal restraint sits at
+    // the section's centroid (`longitudinal_restraint = "centroid"`); at the
+    // bearing under the web (the default, and real) it is eccentric, and the
+    // deck's longitudinal inertia — twice as much with two spans — joins the
+    // bending mode and lowers it.
+    let hz = |l: f64| l.sqrt() / (2.0 * PI);
+    let first_bending = |spans: &[f64], r: LongitudinalRestraint, fixed: usize| {
+        let b = BoxGirderParams {
+            longitudinal_restraint: r,
+            fixed_bearing_support: fixed,
+            ..section()
+        };
+        let (l, labels) = lowest_modes(&generate_spans(spans, 1.0, &b), 8);
+        let j = labels
+            .iter()
+            .position(|s| s == "vertical bending")
+            .unwrap_or_else(|| panic!("no vertical bending mode in {labels:?}"));
+        hz(l[j])
+    };
+    let centroid = LongitudinalRestraint::Centroid;
+    let (one, two) = (
+        first_bending(&[24.0], centroid, 0),
+        first_bending(&[24.0, 24.0], centroid, 0),
+    );
+    // The restraint on the pier instead of the abutment changes nothing.
+    let two_pier = first_bending(&[24.0, 24.0], centroid, 1);
+    let bearing = LongitudinalRestraint::Bearing;
+    let (one_b, two_b) = (
+        first_bending(&[24.0], bearing, 0),
+        first_bending(&[24.0, 24.0], bearing, 0),
+    );
+    eprintln!(
+        "f1, centroid restraint: one span {one:.4} Hz, two spans {two:.4} Hz ({:+.2e}), fixed on the pier {two_pier:.4} Hz; \
+         at the bearing: one span {one_b:.4} Hz, two spans {two_b:.4} Hz ({:+.2e})",
+        two / one - 1.0,
+        two_b / one_b - 1.0
+    );
+    // Measured: +3.2e-3 at 1 m elements, +3.5e-3 at 0.75 m (not a mesh
+    // effect; the diaphragms' rotary inertia — three for two spans, two for
+    // one — accounts for +0.3e-3 of it by Rayleigh's quotient; the rest is
+    // the shell's own response near the supports, beyond beam theory).
+    assert!((two / one - 1.0).abs() < 5e-3, "{two} vs {one}");
+    assert!((two_pier / two - 1.0).abs() < 1e-4, "{two_pier} vs {two}");
+    // An eccentric restraint only adds inertia to the bending mode.
+    assert!(one_b <= one * (1.0 + 1e-9) && two_b <= two * (1.0 + 1e-9));
 }

@@ -13,6 +13,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::ParamError;
 use serde::{Deserialize, Serialize};
 
 /// Standard gravity, m/s².
@@ -106,8 +107,15 @@ impl PathGeometry {
 pub struct OutputPoint {
     /// Name (a column of history.csv, e.g. `L1`).
     pub name: String,
-    /// Station along the reference line, m from the left end.
-    pub station_m: f64,
+    /// Station along the reference line, m from the left end (give this or
+    /// `station_fraction`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station_m: Option<f64>,
+    /// Station as a fraction of the deck length along the reference line
+    /// (0 left end, 0.5 mid-length, 1 right end), instead of `station_m`: a
+    /// point that stays at mid-span when a sweep changes the span.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station_fraction: Option<f64>,
     /// Lateral offset from the reference line, m (positive left).
     #[serde(default)]
     pub offset_m: f64,
@@ -116,6 +124,47 @@ pub struct OutputPoint {
     pub surface: Option<String>,
     /// The response, e.g. `deflection`, `moment`, `acceleration`.
     pub quantity: String,
+}
+
+impl OutputPoint {
+    /// The point's station, m from the left end, on a deck `length_m` long:
+    /// `station_m`, or `station_fraction × length_m`; the error (for point
+    /// `i`) names the key and the allowed range.
+    pub fn station(&self, i: usize, length_m: f64) -> Result<f64, ParamError> {
+        let bad = |field: &str, value: String, allowed: String| ParamError {
+            key: format!("output.points[{i}].{field}"),
+            value,
+            allowed,
+        };
+        match (self.station_m, self.station_fraction) {
+            (Some(_), Some(_)) => Err(bad(
+                "station_fraction",
+                "given with station_m".into(),
+                "either station_m (m) or station_fraction (of the deck length), not both".into(),
+            )),
+            (None, None) => Err(bad(
+                "station_m",
+                "missing".into(),
+                "station_m (m from the left end) or station_fraction (0 … 1 of the deck length)"
+                    .into(),
+            )),
+            (Some(x), None) if x.is_finite() && (0.0..=length_m).contains(&x) => Ok(x),
+            (Some(x), None) => Err(bad(
+                "station_m",
+                crate::validation::number(x),
+                format!(
+                    "must be in [0, {}] (m along the deck)",
+                    crate::validation::number(length_m)
+                ),
+            )),
+            (None, Some(f)) if f.is_finite() && (0.0..=1.0).contains(&f) => Ok(f * length_m),
+            (None, Some(f)) => Err(bad(
+                "station_fraction",
+                crate::validation::number(f),
+                "must be in [0, 1] (of the deck length)".into(),
+            )),
+        }
+    }
 }
 
 /// What the bridge slave is built from.
@@ -171,5 +220,35 @@ impl BridgeConfig {
     #[must_use]
     pub fn resolve(&self, path: &str) -> PathBuf {
         resolve_path(self.base_dir.as_deref(), path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::OutputPoint;
+
+    fn point(station_m: Option<f64>, station_fraction: Option<f64>) -> OutputPoint {
+        OutputPoint {
+            name: "P".into(),
+            station_m,
+            station_fraction,
+            offset_m: 0.0,
+            surface: None,
+            quantity: "deflection".into(),
+        }
+    }
+
+    #[test]
+    fn a_station_is_given_in_metres_or_as_a_fraction_of_the_deck() {
+        assert_eq!(point(Some(12.5), None).station(0, 40.0).unwrap(), 12.5);
+        assert_eq!(point(None, Some(0.25)).station(0, 40.0).unwrap(), 10.0);
+        let both = point(Some(1.0), Some(0.5)).station(3, 40.0).unwrap_err();
+        assert_eq!(both.key, "output.points[3].station_fraction");
+        let neither = point(None, None).station(1, 40.0).unwrap_err();
+        assert_eq!(neither.key, "output.points[1].station_m");
+        let off = point(Some(41.0), None).station(0, 40.0).unwrap_err();
+        assert!(off.allowed.contains("[0, 40]"), "{}", off.allowed);
+        let frac = point(None, Some(1.5)).station(2, 40.0).unwrap_err();
+        assert_eq!(frac.key, "output.points[2].station_fraction");
     }
 }

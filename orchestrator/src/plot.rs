@@ -246,7 +246,9 @@ pub fn histogram(v: &[f64], xlabel: &str) -> String {
         y1: cmax * 1.05,
     };
     let mut s = f.open(&format!("histogram of {} runs", v.len()), xlabel, "runs");
-    for (k, &c) in counts.iter().enumerate() {
+    // Empty bins draw nothing (a zero-height rectangle is invalid SVG for
+    // the rasteriser).
+    for (k, &c) in counts.iter().enumerate().filter(|(_, &c)| c > 0) {
         let xa = f.px(lo + width * k as f64);
         let xb = f.px(lo + width * (k + 1) as f64);
         let _ = writeln!(
@@ -835,7 +837,9 @@ pub fn histogram_marked(v: &[f64], xlabel: &str, marks: &[Level]) -> String {
         &escape(xlabel),
         "runs",
     );
-    for (k, &c) in counts.iter().enumerate() {
+    // Empty bins draw nothing (a zero-height rectangle is invalid SVG for
+    // the rasteriser).
+    for (k, &c) in counts.iter().enumerate().filter(|(_, &c)| c > 0) {
         let xa = f.px(lo + width * k as f64);
         let xb = f.px(lo + width * (k + 1) as f64);
         let _ = writeln!(

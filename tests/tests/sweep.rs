@@ -1,5 +1,6 @@
 //! Sweeps: a killed/limited sweep resumes to exactly the uninterrupted result;
-//! shards merge to the unsharded sweep; results do not depend on --jobs.
+//! shards merge to the unsharded sweep; results do not depend on --jobs; a
+//! sweep over scenario files keeps every run's named points (points.csv).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -273,4 +274,162 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
             );
         }
     }
+}
+
+/// The quickstart on a `span_m` simply supported beam, with named points at
+/// mid-span (`station_fraction`, deflection and moment) and at a quarter of
+/// the span, written to `dir/beam-<span>.toml`; its file name.
+fn beam_with_points(dir: &Path, span_m: f64) -> String {
+    let text = std::fs::read_to_string(scenario_path("quickstart.toml"))
+        .unwrap()
+        .replace("spans = [30.0]", &format!("spans = [{span_m:?}]"))
+        .replace("point = 15.0", "")
+        .replace("free_vibration = 0.5", "free_vibration = 0.2");
+    let name = format!("beam-{span_m}.toml");
+    std::fs::write(
+        dir.join(&name),
+        text + "\n[[output.points]]\nname = \"mid\"\nstation_fraction = 0.5\nquantity = \"deflection\"\n\
+               [[output.points]]\nname = \"mid\"\nstation_fraction = 0.5\nquantity = \"moment\"\n\
+               [[output.points]]\nname = \"quarter\"\nstation_fraction = 0.25\nquantity = \"deflection\"\n",
+    )
+    .unwrap();
+    name
+}
+
+/// The rows of a CSV as maps from header name to field.
+fn csv_maps(path: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    lines
+        .map(|l| {
+            let f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            assert_eq!(f.len(), header.len(), "{}: row {l}", path.display());
+            header.iter().cloned().zip(f).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn a_sweep_over_scenario_files_keeps_every_runs_named_points() {
+    let dir = tmpdir("points");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (short, long) = (beam_with_points(&dir, 20.0), beam_with_points(&dir, 30.0));
+    let study = dir.join("study.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "base = {short:?}\ntransport = \"inproc\"\n[[axis]]\nkey = \"base\"\nvalues = [{short:?}, {long:?}]\n\
+             [[axis]]\nkey = \"run.speed\"\nvalues = [20.0, 30.0]\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (study_s, out_s) = (study.to_str().unwrap(), out.to_str().unwrap());
+    // Interrupted after two runs, killed while writing a point row, resumed.
+    vbi_tests::vbi_ok(&["sweep", study_s, "--out", out_s, "--limit", "2"]);
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(out.join("points.csv"))
+        .unwrap();
+    std::io::Write::write_all(&mut f, b"c2s0,2,0,1,beam-30.0.toml,20.0,mid,defl").unwrap();
+    drop(f);
+    vbi_tests::vbi_ok(&["sweep", study_s, "--out", out_s]);
+
+    let runs = csv_maps(&out.join("results.csv"));
+    let points = csv_maps(&out.join("points.csv"));
+    assert_eq!(runs.len(), 4);
+    assert_eq!(points.len(), 4 * 3, "three points per run, none twice");
+    let (g, ei) = (9.81, 5.0e10);
+    let weight_n = 20_000.0 * g;
+    for run in &runs {
+        let mine: Vec<_> = points.iter().filter(|p| p["key"] == run["key"]).collect();
+        assert_eq!(mine.len(), 3, "run {}", run["key"]);
+        // The same job through `vbi run`: the sweep's points are its summary's.
+        let base = dir.join(&run["base"]);
+        let one = dir.join(format!("run-{}", run["key"]));
+        vbi_tests::vbi_ok(&[
+            "run",
+            base.to_str().unwrap(),
+            "--out",
+            one.to_str().unwrap(),
+            "--transport",
+            "inproc",
+            "--set",
+            &format!("run.speed={}", run["run.speed"]),
+        ]);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(one.join("summary.json")).unwrap())
+                .unwrap();
+        for p in &mine {
+            let s = summary["points"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| {
+                    s["name"] == p["point"].as_str() && s["quantity"] == p["quantity"].as_str()
+                })
+                .unwrap_or_else(|| panic!("{} {} in summary.json", p["point"], p["quantity"]));
+            for k in ["max_dynamic", "max_static", "impact_factor"] {
+                let csv: f64 = p[k].parse().unwrap();
+                assert_eq!(
+                    csv,
+                    s[k].as_f64().unwrap(),
+                    "{} {} {k}",
+                    p["key"],
+                    p["point"]
+                );
+            }
+        }
+        // station_fraction follows each file's span: the static mid-span
+        // deflection is W L³ / 48 EI of that span (the crawl-speed pass
+        // puts the weight at mid-span to within a step).
+        let span: f64 = if run["base"] == short { 20.0 } else { 30.0 };
+        let mid = mine
+            .iter()
+            .find(|p| p["point"] == "mid" && p["quantity"] == "deflection")
+            .unwrap();
+        let exact = weight_n * span.powi(3) / (48.0 * ei);
+        let got: f64 = mid["max_static"].parse().unwrap();
+        assert!(
+            (got / exact - 1.0).abs() < 1e-4,
+            "span {span}: static mid-span deflection {got} vs W L³/48EI {exact}"
+        );
+    }
+    // stats.json: each point's IM statistics per scenario file are those of
+    // points.csv.
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    let quarter = stats["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["point"] == "quarter")
+        .unwrap();
+    for file in [&short, &long] {
+        let ims: Vec<f64> = points
+            .iter()
+            .filter(|p| p["point"] == "quarter" && &p["base"] == file)
+            .map(|p| p["impact_factor"].parse().unwrap())
+            .collect();
+        let mean = ims.iter().sum::<f64>() / ims.len() as f64;
+        let by_file = quarter["marginals"]["base"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|g| g[0] == file.as_str())
+            .unwrap();
+        assert_eq!(by_file[1]["n"], 2);
+        assert!((by_file[1]["mean"].as_f64().unwrap() - mean).abs() <= 1e-15 * mean.abs().max(1.0));
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Named output points") && md.contains("By `base`"),
+        "{md}"
+    );
 }

@@ -17,7 +17,9 @@ use crate::params::BridgeParams;
 use crate::shell::deck::{DeckKind, ShellDeck, Surface};
 use crate::shell::element::ShellSection;
 use crate::shell::model::{BeamKind, Part, ShellBuilder};
-use crate::shell::params::{BoxGirderParams, ShellMeshParams, SlabOnGirderParams};
+use crate::shell::params::{
+    BoxGirderParams, LongitudinalRestraint, ShellMeshParams, SlabOnGirderParams,
+};
 
 /// Stations of each span divided into equal elements no longer than `h`, and
 /// the support stations' indices.
@@ -167,7 +169,29 @@ pub fn box_girder(
         .map(|i| -yb + 2.0 * yb * i as f64 / nd as f64)
         .collect();
     let web_len = (hw * hw + (yt - yb).powi(2)).sqrt();
-    let nw = ((web_len / h) - 1e-9).ceil().max(2.0) as usize;
+    // Section centroid (elastic, one material), below the deck mid-surface.
+    let a_top = b.deck_width_m * b.top_slab_thickness_m;
+    let a_bot = 2.0 * yb * b.bottom_slab_thickness_m;
+    let a_web = 2.0 * web_len * b.web_thickness_m;
+    let zc = (a_bot * -hw + a_web * (-hw / 2.0)) / (a_top + a_bot + a_web);
+    // Web node levels as fractions of the web height, deck (0) to bottom
+    // slab (1); a centroid restraint gets a node row at the centroid.
+    let mut levels: Vec<f64> = {
+        let n = ((web_len / h) - 1e-9).ceil().max(2.0) as usize;
+        (0..=n).map(|l| l as f64 / n as f64).collect()
+    };
+    let centroid_level = (b.longitudinal_restraint == LongitudinalRestraint::Centroid).then(|| {
+        let f = -zc / hw;
+        match levels.iter().position(|&l| (l - f).abs() < 1e-9) {
+            Some(l) => l,
+            None => {
+                let l = levels.partition_point(|&x| x < f);
+                levels.insert(l, f);
+                l
+            }
+        }
+    });
+    let nw = levels.len() - 1;
     let mat = b.material;
     let sec = |t: f64, added: f64| ShellSection {
         thickness_m: t,
@@ -204,7 +228,7 @@ pub fn box_girder(
             webs[side][nw * ns + k] = bottom_nodes[jb * ns + k];
             let (y0, y1) = (deck_lines[jd], bottom_lines[jb]);
             for l in 1..nw {
-                let f = l as f64 / nw as f64;
+                let f = levels[l];
                 webs[side][l * ns + k] = add(&mut m, k, y0 + f * (y1 - y0), -f * hw);
             }
         }
@@ -264,7 +288,7 @@ pub fn box_girder(
                 } else if i == nd {
                     webs[1][l * ns + k]
                 } else {
-                    let f = l as f64 / nw as f64;
+                    let f = levels[l];
                     let (y0, y1) = (deck_lines[jr + i], bottom_lines[i]);
                     add(&mut m, k, y0 + f * (y1 - y0), -f * hw)
                 };
@@ -297,21 +321,20 @@ pub fn box_girder(
         }
     }
     // Bearings under the webs: vertical at both, lateral under the right
-    // web, longitudinal under the right web of the first line.
+    // web; longitudinal under the right web of the fixed line (or on that
+    // web at the centroid).
     for (line, &k) in supports.iter().enumerate() {
         let (r, l) = (bottom_nodes[k], bottom_nodes[nd * ns + k]);
         m.restrain(r, 2, Some(line));
         m.restrain(l, 2, Some(line));
         m.restrain(r, 1, None);
-        if line == 0 {
-            m.restrain(r, 0, None);
+        if line == b.fixed_bearing_support {
+            match centroid_level {
+                None => m.restrain(r, 0, None),
+                Some(lc) => m.restrain(webs[0][lc * ns + k], 0, None),
+            }
         }
     }
-    // Section centroid (elastic, one material).
-    let a_top = b.deck_width_m * b.top_slab_thickness_m;
-    let a_bot = 2.0 * yb * b.bottom_slab_thickness_m;
-    let a_web = 2.0 * web_len * b.web_thickness_m;
-    let zc = (a_bot * -hw + a_web * (-hw / 2.0)) / (a_top + a_bot + a_web);
     let model = m.assemble();
     let deck = ShellDeck {
         model,

@@ -165,6 +165,29 @@ pub struct BoxGirderParams {
     /// on the left).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius_m: Option<f64>,
+    /// The support line (0-based, left to right) whose right-web bearing
+    /// holds the deck longitudinally (default 0, the left abutment; e.g. 1
+    /// for the first pier of a continuous girder).
+    #[serde(default)]
+    pub fixed_bearing_support: usize,
+    /// Where that longitudinal restraint acts: `bearing` (default: the
+    /// bearing under the right web, at the bottom slab — the real layout,
+    /// which couples the deck's longitudinal motion with its bending) or
+    /// `centroid` (the right web at the section's centroid height, a node
+    /// row added there — beam theory's idealisation, no such coupling).
+    #[serde(default)]
+    pub longitudinal_restraint: LongitudinalRestraint,
+}
+
+/// Where a box girder's longitudinal restraint acts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LongitudinalRestraint {
+    /// At the bearing, under the web at the bottom slab.
+    #[default]
+    Bearing,
+    /// On the web at the section's centroid height.
+    Centroid,
 }
 
 fn default_diaphragm() -> f64 {
@@ -184,10 +207,21 @@ impl BoxGirderParams {
         self.depth_m - 0.5 * (self.top_slab_thickness_m + self.bottom_slab_thickness_m)
     }
 
-    /// Range checks.
+    /// Range checks (`supports`: the number of support lines, spans + 1).
     #[must_use]
-    pub fn validate(&self) -> Vec<ParamError> {
+    pub fn validate(&self, supports: usize) -> Vec<ParamError> {
         let mut c = Checker::new("bridge.box_girder");
+        if self.fixed_bearing_support >= supports {
+            c.fail(
+                "fixed_bearing_support",
+                self.fixed_bearing_support.to_string(),
+                format!(
+                    "a support line 0 … {} (left to right; bridge.spans has {} spans)",
+                    supports.saturating_sub(1),
+                    supports.saturating_sub(1)
+                ),
+            );
+        }
         c.range("deck_width_m", self.deck_width_m, 1.0, 60.0, false, "m");
         c.range("depth_m", self.depth_m, 0.3, 20.0, false, "m");
         c.range(

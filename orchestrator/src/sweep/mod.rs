@@ -15,8 +15,9 @@
 //!
 //! * [`spec`] — the sweep file, its jobs and their scenarios;
 //! * [`runner`] — running (and resuming, sharding, merging) a sweep;
-//! * [`store`] — `results.csv`;
-//! * [`stats`] — statistics per cell and per axis value, correlation, regression;
+//! * [`store`] — `results.csv` and `points.csv`;
+//! * [`stats`] — statistics per cell and per axis value (of the headline IM
+//!   and of every named output point's), correlation, regression;
 //! * [`report`] — stats.json, stats.csv, plots and report.md;
 //! * [`slurm`] — sbatch job-array and merge scripts (`--slurm`, `--submit`).
 
@@ -29,10 +30,10 @@ pub mod store;
 
 use std::path::{Path, PathBuf};
 
-pub use runner::{merge, run_job, run_sweep, SlaveBinaries, SweepOptions, SweepSummary};
+pub use runner::{merge, run_job, run_sweep, JobOutput, SlaveBinaries, SweepOptions, SweepSummary};
 pub use spec::{job_scenario, jobs, Axis, Job, RegressionSpec, SweepFile};
-pub use stats::{analyse, correlation, fit, Analysis, CellStats, Regression, Stats};
-pub use store::{read_results, ResultRow, METRICS};
+pub use stats::{analyse, correlation, fit, Analysis, CellStats, PointStats, Regression, Stats};
+pub use store::{read_points, read_results, PointRow, ResultRow, METRICS};
 
 use crate::scenario::ScenarioError;
 

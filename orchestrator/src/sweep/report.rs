@@ -114,6 +114,10 @@ fn write_outputs(
     }
     let p = out.join("stats.csv");
     std::fs::write(&p, csv).map_err(io(&p))?;
+    if !a.points.is_empty() {
+        let p = out.join("point_stats.csv");
+        std::fs::write(&p, point_stats_csv(a)).map_err(io(&p))?;
+    }
     // Plots.
     let mut figures: Vec<String> = Vec::new();
     if let Some(svg) = im_vs_axis(a) {
@@ -136,6 +140,27 @@ fn write_outputs(
         )
         .map_err(io(&p))?;
         figures.push(name);
+    }
+    if !a.points.is_empty() {
+        let p = out.join("im_by_point.svg");
+        plot::write_figure(
+            &p,
+            &plot::mean_std_by_value(
+                "output point",
+                &a.points
+                    .iter()
+                    .map(|ps| {
+                        (
+                            format!("{} {}", ps.point, ps.quantity),
+                            ps.im.mean,
+                            ps.im.std,
+                        )
+                    })
+                    .collect::<Vec<_>>(),
+            ),
+        )
+        .map_err(io(&p))?;
+        figures.push("im_by_point.svg".into());
     }
     if let Some((hist, psd)) = example_run {
         let p = out.join("example_history.svg");
@@ -225,10 +250,95 @@ fn write_outputs(
             let _ = writeln!(md, "- `{t}`: {c:.6e}");
         }
     }
+    md.push_str(&point_tables(a));
     for f in figures {
         let _ = writeln!(md, "\n![{f}]({f})");
     }
     let p = out.join("report.md");
     std::fs::write(&p, md).map_err(io(&p))?;
     Ok(())
+}
+
+/// `point_stats.csv`: per point and quantity, the IM statistics over all
+/// runs (`axis` = `all`) and per axis value.
+fn point_stats_csv(a: &Analysis) -> String {
+    let mut csv = String::from("point,quantity,axis,value,n,im_mean,im_std,im_cov,im_min,im_max\n");
+    for ps in &a.points {
+        let all = [("all".to_owned(), vec![(String::new(), ps.im.clone())])];
+        let groups = all.iter().cloned().chain(
+            ps.marginals
+                .iter()
+                .map(|(axis, g)| (axis.clone(), g.clone())),
+        );
+        for (axis, g) in groups {
+            for (v, st) in g {
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{},{},{},{},{}",
+                    csv_field(&ps.point),
+                    csv_field(&ps.quantity),
+                    csv_field(&axis),
+                    csv_field(&v),
+                    st.n,
+                    st.mean,
+                    st.std,
+                    st.cov,
+                    st.min,
+                    st.max
+                );
+            }
+        }
+    }
+    csv
+}
+
+/// report.md's tables of the named output points: mean IM (std) per point
+/// and value of each axis.
+fn point_tables(a: &Analysis) -> String {
+    let mut md = String::new();
+    if a.points.is_empty() {
+        return md;
+    }
+    let _ = writeln!(
+        md,
+        "\n## Named output points\n\nImpact factor of each point (its dynamic over its static extreme − 1), mean over the runs (std):\n"
+    );
+    md.push_str("| point | quantity | n | mean IM | std | max |\n|---|---|---|---|---|---|\n");
+    for ps in &a.points {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.4} | {:.4} | {:.4} |",
+            ps.point, ps.quantity, ps.im.n, ps.im.mean, ps.im.std, ps.im.max
+        );
+    }
+    for axis in &a.axes {
+        let values: Vec<String> = a.points[0]
+            .marginals
+            .get(axis)
+            .map(|g| g.iter().map(|(v, _)| v.clone()).collect())
+            .unwrap_or_default();
+        let _ = write!(md, "\nBy `{axis}`:\n\n| point | quantity |");
+        for v in &values {
+            let _ = write!(md, " {} |", v.trim_matches('"'));
+        }
+        md.push_str("\n|---|---|");
+        for _ in &values {
+            md.push_str("---|");
+        }
+        md.push('\n');
+        for ps in &a.points {
+            let _ = write!(md, "| {} | {} |", ps.point, ps.quantity);
+            let g = ps.marginals.get(axis);
+            for v in &values {
+                match g.and_then(|g| g.iter().find(|(x, _)| x == v)) {
+                    Some((_, st)) => {
+                        let _ = write!(md, " {:.4} ({:.4}) |", st.mean, st.std);
+                    }
+                    None => md.push_str(" — |"),
+                }
+            }
+            md.push('\n');
+        }
+    }
+    md
 }

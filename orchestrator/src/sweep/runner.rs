@@ -12,11 +12,24 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::spec::{job_scenario, jobs, Job, SweepFile};
-use super::store::{display_value, header, read_results, row_line, ResultRow, METRICS};
+use super::store::{
+    display_value, header, point_line, points_header, read_points, read_results, row_line,
+    PointRow, ResultRow, METRICS,
+};
 use super::{io, report, SweepError};
 use crate::codes::jtg_test_impact;
 use crate::run;
 use crate::transport::{ShmOptions, TransportKind};
+
+/// What one job gives: its `results.csv` row and, for a successful run, one
+/// `points.csv` row per named output point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobOutput {
+    /// The run's row.
+    pub row: ResultRow,
+    /// Its named output points (empty for a failed run).
+    pub points: Vec<PointRow>,
+}
 
 /// Runs one job; failures become a row with their status. Over `shm` the
 /// slave binaries are `slaves`' (default: next to the executable) and the
@@ -30,8 +43,9 @@ pub fn run_job(
     job: &Job,
     transport: TransportKind,
     slaves: &SlaveBinaries,
-) -> ResultRow {
+) -> JobOutput {
     let started = Instant::now();
+    let mut points = Vec::new();
     let mut row = ResultRow {
         key: job.key.clone(),
         cell: job.cell,
@@ -57,6 +71,27 @@ pub fn run_job(
             return Err(f.to_string());
         }
         let c = run::postprocess(&sc, outcome).map_err(|e| e.to_string())?;
+        let values: Vec<String> = job.values.iter().map(|v| display_value(v)).collect();
+        points = crate::output::point_results(
+            &c.outcome.history.records,
+            &c.stat,
+            &c.outcome.bridge.points,
+        )
+        .into_iter()
+        .map(|p| PointRow {
+            key: job.key.clone(),
+            cell: job.cell,
+            sample: job.sample,
+            seed: job.seed,
+            values: values.clone(),
+            point: p.name,
+            quantity: p.quantity,
+            unit: p.unit,
+            max_dynamic: p.max_dynamic,
+            max_static: p.max_static,
+            impact_factor: p.impact_factor,
+        })
+        .collect();
         let (out, im) = (c.outcome, c.impact);
         let t: Vec<f64> = out.history.records.iter().map(|r| r.t).collect();
         let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
@@ -86,10 +121,13 @@ pub fn run_job(
     })();
     row.status = match result {
         Ok(()) => "ok".into(),
-        Err(e) => e.replace([',', '\n', '"'], ";"),
+        Err(e) => {
+            points.clear();
+            e.replace([',', '\n', '"'], ";")
+        }
     };
     row.metrics[METRICS.len() - 1] = started.elapsed().as_secs_f64();
-    row
+    JobOutput { row, points }
 }
 
 /// How a sweep is run.
@@ -176,6 +214,7 @@ pub fn run_sweep(
     .map_err(io(&copy_path))?;
     let axes: Vec<String> = s.axes.iter().map(|a| a.key.clone()).collect();
     let results = out.join("results.csv");
+    let points_path = out.join("points.csv");
     let mut done: HashSet<String> = HashSet::new();
     if results.exists() {
         let (have_axes, rows) = read_results(&results)?;
@@ -195,8 +234,16 @@ pub fn run_sweep(
         let tmp = out.join("results.csv.tmp");
         std::fs::write(&tmp, text).map_err(io(&tmp))?;
         std::fs::rename(&tmp, &results).map_err(io(&results))?;
+        // Point rows of runs without a results row (killed between the two
+        // writes) would be written again: drop them.
+        let kept: Vec<PointRow> = read_points(&points_path)?
+            .into_iter()
+            .filter(|p| done.contains(&p.key))
+            .collect();
+        write_points(&points_path, &axes, &kept)?;
     } else {
         std::fs::write(&results, header(&axes) + "\n").map_err(io(&results))?;
+        std::fs::write(&points_path, points_header(&axes) + "\n").map_err(io(&points_path))?;
     }
     let mine: Vec<Job> = all
         .into_iter()
@@ -215,6 +262,10 @@ pub fn run_sweep(
         .append(true)
         .open(&results)
         .map_err(io(&results))?;
+    let mut points_file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&points_path)
+        .map_err(io(&points_path))?;
     let bar = if opts.progress {
         let b = indicatif::ProgressBar::new(todo.len() as u64);
         b.set_style(
@@ -230,7 +281,7 @@ pub fn run_sweep(
     let transport = opts.transport.unwrap_or(s.transport);
     let counted = crate::transport::shm::counters();
     let next = AtomicUsize::new(0);
-    let (tx, rx) = mpsc::channel::<ResultRow>();
+    let (tx, rx) = mpsc::channel::<JobOutput>();
     let mut failed = 0;
     let mut ran = 0;
     std::thread::scope(|scope| -> Result<(), SweepError> {
@@ -250,9 +301,19 @@ pub fn run_sweep(
             });
         }
         drop(tx);
-        for row in rx {
+        for JobOutput { row, points } in rx {
             // One complete line per finished run, flushed at once: nothing
-            // finished is lost if the sweep is killed.
+            // finished is lost if the sweep is killed. Its points go first,
+            // so that a run in results.csv has them.
+            let mut lines = String::new();
+            for p in &points {
+                lines.push_str(&point_line(p));
+                lines.push('\n');
+            }
+            points_file
+                .write_all(lines.as_bytes())
+                .and_then(|()| points_file.flush())
+                .map_err(io(&points_path))?;
             writeln!(file, "{}", row_line(&row))
                 .and_then(|()| file.flush())
                 .map_err(io(&results))?;
@@ -285,6 +346,18 @@ pub fn run_sweep(
     })
 }
 
+/// Writes `points.csv` whole (through a temporary file).
+fn write_points(path: &Path, axes: &[String], rows: &[PointRow]) -> Result<(), SweepError> {
+    let mut text = points_header(axes) + "\n";
+    for r in rows {
+        text.push_str(&point_line(r));
+        text.push('\n');
+    }
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, text).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
 /// Merges the results of several sweep directories (shards) into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
     let mut axes: Option<Vec<String>> = None;
@@ -314,6 +387,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
     }
     let p = out.join("results.csv");
     std::fs::write(&p, text).map_err(io(&p))?;
+    // Each run's points from the shard its row came from.
+    let mut points: Vec<PointRow> = Vec::new();
+    let mut taken: HashSet<String> = HashSet::new();
+    for d in dirs {
+        let mine: Vec<PointRow> = read_points(&d.join("points.csv"))?
+            .into_iter()
+            .filter(|p| rows.contains_key(&p.key) && !taken.contains(&p.key))
+            .collect();
+        taken.extend(mine.iter().map(|p| p.key.clone()));
+        points.extend(mine);
+    }
+    points.sort_by_key(|p| (p.cell, p.sample));
+    write_points(&out.join("points.csv"), &axes, &points)?;
     let sweep = dirs
         .first()
         .map(|d| d.join("sweep.toml"))

@@ -14,7 +14,11 @@ use crate::transport::TransportKind;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Axis {
-    /// Scenario key (dotted), e.g. `run.speed_kmh`, `road.class`, `vehicle.mass_scale`.
+    /// Scenario key (dotted), e.g. `run.speed_kmh`, `road.class`,
+    /// `vehicle.mass_scale`; or `base`: the values are scenario files
+    /// (relative to the directory of the sweep's `base`) that replace the
+    /// base scenario, e.g. one bridge per file — `set` and the other axes
+    /// apply to each of them.
     pub key: String,
     /// Values (TOML values: numbers, strings, arrays).
     pub values: Vec<toml::Value>,
@@ -92,6 +96,11 @@ impl SweepFile {
             )));
         }
         for (i, a) in s.axes.iter().enumerate() {
+            if a.key == BASE_AXIS && !a.values.iter().all(toml::Value::is_str) {
+                return Err(err(format!(
+                    "key `axis[{i}].values` (base): scenario files as strings, e.g. [\"a.toml\", \"b.toml\"]"
+                )));
+            }
             if a.values.is_empty() {
                 return Err(err(format!(
                     "key `axis[{i}].values` ({}) is empty: give at least one value",
@@ -176,14 +185,40 @@ pub fn job_overrides(s: &SweepFile, job: &Job) -> Vec<String> {
     let mut overrides = vec![format!("{}={}", s.sample_key, job.seed)];
     overrides.extend(s.set.iter().cloned());
     for (a, v) in s.axes.iter().zip(&job.values) {
-        overrides.push(format!("{}={v}", a.key));
+        if a.key != BASE_AXIS {
+            overrides.push(format!("{}={v}", a.key));
+        }
     }
     overrides
 }
 
+/// The axis key whose values are scenario files.
+pub const BASE_AXIS: &str = "base";
+
+/// The base scenario of one job: the `base` axis's file (relative to the
+/// directory of the sweep's `base`), or `base`.
+#[must_use]
+pub fn job_base(s: &SweepFile, base: &Path, job: &Job) -> std::path::PathBuf {
+    s.axes
+        .iter()
+        .zip(&job.values)
+        .find(|(a, _)| a.key == BASE_AXIS)
+        .map_or_else(
+            || base.to_owned(),
+            |(_, v)| {
+                base.parent()
+                    .unwrap_or(Path::new("."))
+                    .join(v.trim_matches('"'))
+            },
+        )
+}
+
 /// Builds the scenario of one job.
 pub fn job_scenario(s: &SweepFile, base: &Path, job: &Job) -> Result<Scenario, SweepError> {
-    Ok(Scenario::load(base, &job_overrides(s, job))?)
+    Ok(Scenario::load(
+        &job_base(s, base, job),
+        &job_overrides(s, job),
+    )?)
 }
 
 #[cfg(test)]

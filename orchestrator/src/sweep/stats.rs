@@ -8,7 +8,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::spec::SweepFile;
-use super::store::{read_results, ResultRow};
+use super::store::{read_points, read_results, PointRow, ResultRow};
 use super::SweepError;
 use crate::codes::Provisions;
 use crate::run;
@@ -178,6 +178,85 @@ pub struct Analysis {
     pub codes: Option<Provisions>,
     /// Response surface, if requested.
     pub regression: Option<Regression>,
+    /// Per named output point (`points.csv`): its IM statistics over all
+    /// runs, per axis value and per cell.
+    pub points: Vec<PointStats>,
+}
+
+/// The impact-factor statistics of one named output point.
+#[derive(Clone, Debug, Serialize)]
+pub struct PointStats {
+    /// Point name.
+    pub point: String,
+    /// Quantity.
+    pub quantity: String,
+    /// Over every successful run.
+    pub im: Stats,
+    /// Per axis and value.
+    pub marginals: BTreeMap<String, Vec<(String, Stats)>>,
+    /// Per cell, in cell order.
+    pub cells: Vec<(usize, Stats)>,
+}
+
+/// Groups `xs` by `key`, in order of first appearance.
+fn grouped<K: PartialEq + Clone>(items: impl Iterator<Item = (K, f64)>) -> Vec<(K, Stats)> {
+    let mut groups: Vec<(K, Vec<f64>)> = Vec::new();
+    for (k, x) in items {
+        match groups.iter_mut().find(|(g, _)| *g == k) {
+            Some(g) => g.1.push(x),
+            None => groups.push((k, vec![x])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|(k, xs)| (k, Stats::of(&xs)))
+        .collect()
+}
+
+/// Statistics per point of the point rows of successful runs (`ok` keys).
+fn point_stats(axes: &[String], rows: &[PointRow], ok: &[&ResultRow]) -> Vec<PointStats> {
+    let keys: std::collections::HashSet<&str> = ok.iter().map(|r| r.key.as_str()).collect();
+    let mut rows: Vec<&PointRow> = rows
+        .iter()
+        .filter(|p| keys.contains(p.key.as_str()))
+        .collect();
+    // Statistics must not depend on the order runs finished in.
+    rows.sort_by_key(|p| (p.cell, p.sample));
+    let mut names: Vec<(String, String)> = Vec::new();
+    for p in &rows {
+        let id = (p.point.clone(), p.quantity.clone());
+        if !names.contains(&id) {
+            names.push(id);
+        }
+    }
+    names
+        .into_iter()
+        .map(|(point, quantity)| {
+            let mine: Vec<&PointRow> = rows
+                .iter()
+                .copied()
+                .filter(|p| p.point == point && p.quantity == quantity)
+                .collect();
+            let ims: Vec<f64> = mine.iter().map(|p| p.impact_factor).collect();
+            let marginals = axes
+                .iter()
+                .enumerate()
+                .map(|(ai, a)| {
+                    (
+                        a.clone(),
+                        grouped(mine.iter().map(|p| (p.values[ai].clone(), p.impact_factor))),
+                    )
+                })
+                .collect();
+            PointStats {
+                im: Stats::of(&ims),
+                marginals,
+                cells: grouped(mine.iter().map(|p| (p.cell, p.impact_factor))),
+                point,
+                quantity,
+            }
+        })
+        .collect()
 }
 
 /// Statistics of one cell.
@@ -260,19 +339,9 @@ pub fn analyse_rows(
     let mut marginals = BTreeMap::new();
     let mut correlations = BTreeMap::new();
     for (ai, a) in axes.iter().enumerate() {
-        let mut groups: Vec<(String, Vec<f64>)> = Vec::new();
-        for r in &ok {
-            match groups.iter_mut().find(|(v, _)| *v == r.values[ai]) {
-                Some(g) => g.1.push(r.metrics[0]),
-                None => groups.push((r.values[ai].clone(), vec![r.metrics[0]])),
-            }
-        }
         marginals.insert(
             a.clone(),
-            groups
-                .iter()
-                .map(|(v, xs)| (v.clone(), Stats::of(xs)))
-                .collect(),
+            grouped(ok.iter().map(|r| (r.values[ai].clone(), r.metrics[0]))),
         );
         let xs: Option<Vec<f64>> = ok.iter().map(|r| numeric(&r.values[ai])).collect();
         if let Some(xs) = xs {
@@ -326,7 +395,9 @@ pub fn analyse_rows(
         }
         None => None,
     };
+    let points = point_stats(&axes, &read_points(&out.join("points.csv"))?, &ok);
     let analysis = Analysis {
+        points,
         axes: axes.clone(),
         runs: ok.len(),
         failed: rows.len() - ok.len(),

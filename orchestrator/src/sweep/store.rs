@@ -1,6 +1,9 @@
 //! `results.csv`: one row per finished run (key, cell, sample, seed, axis
 //! values, metrics, converged, status), appended as runs finish and read back
-//! tolerantly (a line cut short by a kill is ignored).
+//! tolerantly (a line cut short by a kill is ignored); `points.csv`: one row
+//! per finished run and named output point (`[[output.points]]`), written
+//! before the run's `results.csv` row, so that a run in `results.csv` has its
+//! points (a resumed sweep drops the point rows of runs it does not have).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -26,6 +29,114 @@ pub struct ResultRow {
     pub converged: bool,
     /// `ok` or the failure.
     pub status: String,
+}
+
+/// One named output point of one run (one row of `points.csv`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PointRow {
+    /// Job key.
+    pub key: String,
+    /// Cell.
+    pub cell: usize,
+    /// Sample.
+    pub sample: usize,
+    /// Road seed.
+    pub seed: u64,
+    /// Axis values.
+    pub values: Vec<String>,
+    /// Point name (`output.points[i].name`).
+    pub point: String,
+    /// Quantity, e.g. `strain_transverse`.
+    pub quantity: String,
+    /// Unit (empty for a strain).
+    pub unit: String,
+    /// Dynamic extreme in the direction of the static one (signed).
+    pub max_dynamic: f64,
+    /// Static extreme (signed).
+    pub max_static: f64,
+    /// `max_dynamic / max_static − 1`.
+    pub impact_factor: f64,
+}
+
+/// The point columns of `points.csv` after the axes.
+pub const POINT_COLUMNS: [&str; 6] = [
+    "point",
+    "quantity",
+    "unit",
+    "max_dynamic",
+    "max_static",
+    "impact_factor",
+];
+
+pub(crate) fn points_header(axes: &[String]) -> String {
+    let mut h = String::from("key,cell,sample,seed");
+    for a in axes.iter().map(String::as_str).chain(POINT_COLUMNS) {
+        h.push(',');
+        h.push_str(a);
+    }
+    h
+}
+
+pub(crate) fn point_line(r: &PointRow) -> String {
+    let mut l = format!("{},{},{},{}", r.key, r.cell, r.sample, r.seed);
+    for v in r.values.iter().chain([&r.point, &r.quantity, &r.unit]) {
+        l.push(',');
+        l.push_str(&csv_field(v));
+    }
+    let _ = write!(l, ",{},{},{}", r.max_dynamic, r.max_static, r.impact_factor);
+    l
+}
+
+/// Reads `points.csv` (absent: no rows): its complete rows (a partial last
+/// line of a killed sweep is dropped).
+pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let mut lines = text.split_inclusive('\n');
+    let cols = split_csv(lines.next().unwrap_or("").trim_end());
+    if cols.len() < 4 + POINT_COLUMNS.len()
+        || cols[..4] != ["key", "cell", "sample", "seed"]
+        || cols[cols.len() - POINT_COLUMNS.len()..] != POINT_COLUMNS
+    {
+        return Err(SweepError::Results {
+            path: path.to_owned(),
+            message: "not a vbi sweep points file".into(),
+        });
+    }
+    let n_axes = cols.len() - 4 - POINT_COLUMNS.len();
+    let mut rows = Vec::new();
+    for line in lines {
+        if !line.ends_with('\n') {
+            break; // cut short by a kill
+        }
+        let f = split_csv(line.trim_end());
+        if f.len() != cols.len() {
+            continue;
+        }
+        let num = |s: &str| s.parse().unwrap_or(f64::NAN);
+        let a = 4 + n_axes;
+        let parse = || -> Option<PointRow> {
+            Some(PointRow {
+                key: f[0].clone(),
+                cell: f[1].parse().ok()?,
+                sample: f[2].parse().ok()?,
+                seed: f[3].parse().ok()?,
+                values: f[4..a].to_vec(),
+                point: f[a].clone(),
+                quantity: f[a + 1].clone(),
+                unit: f[a + 2].clone(),
+                max_dynamic: num(&f[a + 3]),
+                max_static: num(&f[a + 4]),
+                impact_factor: num(&f[a + 5]),
+            })
+        };
+        if let Some(r) = parse() {
+            rows.push(r);
+        }
+    }
+    Ok(rows)
 }
 
 /// Metric columns of `results.csv`.

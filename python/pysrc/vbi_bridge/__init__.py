@@ -226,12 +226,16 @@ def code(frequency_hz: float, span_m: float, axles: int = 3) -> dict:
 class Sweep:
     """A sweep's outcome: ``summary`` (jobs, skipped, ran, failed,
     wall_time_s), ``results`` (results.csv: DataFrame or structured array),
-    ``stats`` (stats.json) and ``out``."""
+    ``points`` (points.csv, one row per run and named output point; None
+    for a sweep without points), ``stats`` (stats.json) and ``out``."""
 
     def __init__(self, summary: dict, out: Path, pandas: Optional[bool]):
         self.summary = summary
         self.out = out
         self.results = read_csv(out / "results.csv", pandas)
+        points = out / "points.csv"
+        has_points = points.exists() and len(points.read_text().splitlines()) > 1
+        self.points = read_csv(points, pandas) if has_points else None
         stats = out / "stats.json"
         self.stats = json.loads(stats.read_text()) if stats.exists() else {}
 
