@@ -7,7 +7,9 @@
 //!
 //! NODES.csv: `mode,frequency_hz,damping_ratio,x_m,y_m,uz[,rx,ry]` — one row per
 //! mode and deck node (z up; the deck's reference line starts at the origin
-//! heading +X, curving left with radius RADIUS_M if given). See
+//! heading +X, curving left with radius RADIUS_M if given) — optionally with
+//! modal surface-strain columns in deck directions (`strain_longitudinal_top`,
+//! …, passed through; docs/shell-decks.md tells how to print them). See
 //! `bridge_proc::imported::from_global_table`.
 
 use std::process::ExitCode;

@@ -8,6 +8,13 @@
 //! the lane has radius `R − y_lane`, so the reference-line station is
 //! `s = x R / (R − y_lane)` and the station rate `ṡ = ẋ R / (R − y_lane)`;
 //! the total derivative of the deflection along the path is `∂w/∂t + ṡ ∂w/∂s`.
+//!
+//! An imported model's integrator space is its deck quantities (`3 · nodes`:
+//! `w`, `θt`, `θn`) followed by the nodal surface strains its file carries
+//! (`nodes` per component): a strain point is then a linear functional like
+//! a deflection, `Σ ψⱼ qⱼ` by modal superposition. An imported model has no
+//! stiffness matrix, so no static correction: a strain is as converged as
+//! the file's modes make it.
 
 use interfaces::{
     BridgeConfig, BridgeDescription, CoSimSlave, ContactLoads, DeckResponse, InterfaceData,
@@ -43,6 +50,8 @@ pub struct DeckBridge {
     grid: DeckGrid,
     /// Mode shapes on the deck grid (modal integrator; empty otherwise).
     deck_shapes: Vec<Vec<f64>>,
+    /// The kept modes' surface strains (imported models whose file has them).
+    deck_strains: [Option<Vec<Vec<f64>>>; 4],
     model: Option<FrameModel>,
     integrator: Integrator,
     lane_factor: f64,
@@ -99,11 +108,19 @@ impl DeckBridge {
         modal_deck: Option<&ModalDeck>,
     ) -> Result<Geometry, BuildError> {
         let grid = model.map_or_else(|| &modal_deck.expect("one of them").grid, |m| &m.grid);
+        let offered = modal_deck.map(ModalDeck::strain_components);
+        let strains = offered
+            .as_deref()
+            .map(|offered| crate::points::FileStrains {
+                file: setup.params.modal_file.as_deref().unwrap_or_default(),
+                offered,
+            });
         let (probes, points) = crate::points::deck(
             &config.points,
             grid,
             setup.params.grillage.as_ref().map(|g| g.deck_width_m),
             model.is_some(),
+            strains,
         )
         .map_err(BuildError::Invalid)?;
         let girders = grid.offsets_m.len();
@@ -238,10 +255,40 @@ impl DeckBridge {
             }
             _ => unreachable!("a model or a modal deck"),
         };
+        // Imported: the deck quantities, then the kept modes' strains by
+        // component (`strain_slot` of each).
+        let nn = grid.nodes();
+        let (deck_strains, strain_slot) = match &modal_deck {
+            Some(d) => {
+                let count = deck_shapes.len();
+                let kept: [Option<Vec<Vec<f64>>>; 4] =
+                    std::array::from_fn(|c| d.strains[c].as_ref().map(|v| v[..count].to_vec()));
+                let mut slot = [usize::MAX; 4];
+                for (k, c) in d.strain_components().into_iter().enumerate() {
+                    slot[c as usize] = k;
+                }
+                (kept, slot)
+            }
+            None => (Default::default(), [usize::MAX; 4]),
+        };
+        let n_strains = strain_slot.iter().filter(|&&k| k != usize::MAX).count();
         let n_space = match &model {
             Some(m) => m.n_free,
-            None => 3 * grid.nodes(),
+            None => (3 + n_strains) * nn,
         };
+        let columns: Vec<Vec<f64>> = deck_shapes
+            .iter()
+            .enumerate()
+            .map(|(j, shape)| {
+                let mut col = shape.clone();
+                for c in crate::imported::StrainComponent::ALL {
+                    if let Some(v) = &deck_strains[c as usize] {
+                        col.extend_from_slice(&v[j]);
+                    }
+                }
+                col
+            })
+            .collect();
         // Deck quantity q → DOF of the integrator's space.
         let space_of = |q: usize| -> usize {
             match &model {
@@ -253,7 +300,7 @@ impl DeckBridge {
             (BridgeSolver::Modal, m) => {
                 let basis = match (m, &fe_modes) {
                     (Some(_), Some(modes)) => Basis::from_matrix(&modes.shapes),
-                    _ => Basis::from_columns(n_space, &deck_shapes),
+                    _ => Basis::from_columns(n_space, &columns),
                 };
                 let flex = match m {
                     Some(m) if p.static_correction && omega.len() < m.n_free => {
@@ -364,6 +411,16 @@ impl DeckBridge {
                     };
                     (integrator.register(f), 0, 1.0)
                 }
+                Probe::Strain { nodes, parts } => {
+                    let mut f: Functional = Vec::new();
+                    for &(c, factor) in parts {
+                        let base = (3 + strain_slot[c as usize]) * nn;
+                        for &(node, wgt) in nodes {
+                            f.push((base + node, factor * wgt));
+                        }
+                    }
+                    (integrator.register(f), 0, 1.0)
+                }
                 Probe::Beam { .. } => unreachable!("deck models have no beam points"),
             })
             .collect();
@@ -381,6 +438,7 @@ impl DeckBridge {
             info,
             lifecycle: Lifecycle::default(),
             deck_shapes: if modal { deck_shapes } else { Vec::new() },
+            deck_strains,
             integrator,
             monitors,
             reactions,
@@ -417,6 +475,7 @@ impl DeckBridge {
                 .collect(),
             damping: zeta.iter().map(|&z| Some(z)).collect(),
             shapes: self.deck_shapes.clone(),
+            strains: self.deck_strains.clone(),
             source: format!("vbi {} ({} DOFs)", self.info.model, self.info.dofs),
         })
     }

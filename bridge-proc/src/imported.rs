@@ -1,6 +1,7 @@
 //! Modal deck models: natural frequencies, modal damping and mass-normalised
-//! mode shapes sampled on a deck grid — computed by vbi's own grillage, or
-//! imported from ANSYS, ABAQUS, SAP2000, OpenSees … and written back out.
+//! mode shapes sampled on a deck grid — computed by vbi's own grillage or
+//! shell decks, or imported from ANSYS, ABAQUS, SAP2000, OpenSees … and
+//! written back out.
 //!
 //! # File layouts
 //!
@@ -14,19 +15,46 @@
 //! the neighbouring nodes (central differences), which is what a w-only export
 //! from a shell model gives.
 //!
+//! **Surface strains** (optional, any subset of the four, each for every mode
+//! or for none): the normal strains of the deck plate in deck directions at
+//! its faces, per node — `strain_longitudinal_top`,
+//! `strain_longitudinal_bottom` (along the reference line's tangent),
+//! `strain_transverse_top`, `strain_transverse_bottom` (across, along the left
+//! normal). **Tension positive**; *top* is the face on the upward side of the
+//! plate's mid-surface (`z = +t/2`), *bottom* the other (`z = −t/2`): the
+//! quantities and surfaces of a shell deck's output points. They are the
+//! strains of the mass-normalised shape — strain per unit modal coordinate,
+//! in 1/(m·√kg) — so a plate in bending has `ε_top = −(t/2) ∂²φ/∂x²` and
+//! `ε_bottom = +(t/2) ∂²φ/∂x²` (φ up positive; `y` for the transverse ones).
+//! Output points `strain_longitudinal` / `strain_transverse` on an imported
+//! deck superpose them (bilinear on the grid cell); with no stiffness matrix
+//! in the file there is **no static (residual-flexibility) correction**: the
+//! truncated modes' quasi-static part of a local strain is missing, and the
+//! file must hold enough modes for the strain wanted.
+//!
 //! **JSON** (`.json`):
 //! ```json
 //! { "format": "vbi-modal-deck/1", "source": "…", "radius_m": null,
 //!   "stations_m": [0.0, 1.25, …], "offsets_m": [-3.0, 3.0], "supports_m": [0.0, 50.0],
 //!   "modes": [ { "frequency_hz": 1.83, "damping_ratio": 0.01,
 //!                "w": [ line 0 at every station, then line 1, … ],
-//!                "twist": [ … ], "rot_n": [ … ] } ] }
+//!                "twist": [ … ], "rot_n": [ … ],
+//!                "strain_longitudinal_top": [ … ], "strain_longitudinal_bottom": [ … ],
+//!                "strain_transverse_top": [ … ], "strain_transverse_bottom": [ … ] } ] }
 //! ```
 //! **CSV** (`.csv`), one row per mode and node, header required, `#` comments:
-//! `mode,frequency_hz,damping_ratio,offset_m,station_m,w[,twist,rot_n]`
-//! (`damping_ratio` may be empty: the scenario's `bridge.damping_ratio` is
-//! used). A `# radius_m = R` comment line gives a curved reference line and
-//! `# supports_m = 0 35 70` the support stations.
+//! `mode,frequency_hz,damping_ratio,offset_m,station_m,w[,twist,rot_n]`, then
+//! optionally any of the strain columns (by header name; a strain column holds
+//! a value in every row). Unknown or repeated columns are refused (a misspelt
+//! strain column would otherwise vanish). `damping_ratio` may be empty: the
+//! scenario's `bridge.damping_ratio` is used. A `# radius_m = R` comment line
+//! gives a curved reference line and `# supports_m = 0 35 70` the support
+//! stations.
+//!
+//! The strains are an optional extension of `vbi-modal-deck/1`: files
+//! without them are unchanged (written and read as before), so the tag stays.
+//! A vbi older than the strains refuses a JSON file that has them (unknown
+//! field) and ignores the CSV columns — neither can report strain points.
 
 use std::path::{Path, PathBuf};
 
@@ -50,8 +78,76 @@ pub struct ModalDeck {
     pub damping: Vec<Option<f64>>,
     /// Per mode: nodal quantities (node · 3 + {W, TWIST, ROT_N}).
     pub shapes: Vec<Vec<f64>>,
+    /// Modal deck-surface strains, by [`StrainComponent`] (`[c as usize]`):
+    /// per mode the nodal values (node order as `w`: line 0 at every
+    /// station, then line 1, …), strain per unit modal coordinate, 1/(m·√kg);
+    /// `None` where the model does not carry the component.
+    pub strains: [Option<Vec<Vec<f64>>>; 4],
     /// Free text (where the modes came from).
     pub source: String,
+}
+
+/// A deck-surface strain component a modal model may carry at its nodes:
+/// the normal strain in a deck direction at the top or bottom face of the
+/// deck plate, tension positive — the quantities `strain_longitudinal` and
+/// `strain_transverse` of a shell deck's output points at `surface = "top"`
+/// or `"bottom"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StrainComponent {
+    /// `strain_longitudinal_top`: along the reference line's tangent, top face.
+    LongitudinalTop = 0,
+    /// `strain_longitudinal_bottom`: along the tangent, bottom face.
+    LongitudinalBottom = 1,
+    /// `strain_transverse_top`: across the deck (the left normal), top face.
+    TransverseTop = 2,
+    /// `strain_transverse_bottom`: across the deck, bottom face.
+    TransverseBottom = 3,
+}
+
+impl StrainComponent {
+    /// Every component, in the order of [`ModalDeck::strains`] and of the
+    /// written columns.
+    pub const ALL: [Self; 4] = [
+        Self::LongitudinalTop,
+        Self::LongitudinalBottom,
+        Self::TransverseTop,
+        Self::TransverseBottom,
+    ];
+
+    /// Its JSON key and CSV column.
+    #[must_use]
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::LongitudinalTop => "strain_longitudinal_top",
+            Self::LongitudinalBottom => "strain_longitudinal_bottom",
+            Self::TransverseTop => "strain_transverse_top",
+            Self::TransverseBottom => "strain_transverse_bottom",
+        }
+    }
+
+    /// The component of an output point's `quantity` at a `surface` (`top`
+    /// or `bottom`); `None` for anything else.
+    #[must_use]
+    pub fn of(quantity: &str, surface: &str) -> Option<Self> {
+        Some(match (quantity, surface) {
+            ("strain_longitudinal", "top") => Self::LongitudinalTop,
+            ("strain_longitudinal", "bottom") => Self::LongitudinalBottom,
+            ("strain_transverse", "top") => Self::TransverseTop,
+            ("strain_transverse", "bottom") => Self::TransverseBottom,
+            _ => return None,
+        })
+    }
+}
+
+impl ModalDeck {
+    /// The strain components the model carries.
+    #[must_use]
+    pub fn strain_components(&self) -> Vec<StrainComponent> {
+        StrainComponent::ALL
+            .into_iter()
+            .filter(|c| self.strains[*c as usize].is_some())
+            .collect()
+    }
 }
 
 /// Why a modal model file could not be read.
@@ -86,6 +182,26 @@ struct JsonMode {
     twist: Option<Vec<f64>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     rot_n: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    strain_longitudinal_top: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    strain_longitudinal_bottom: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    strain_transverse_top: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    strain_transverse_bottom: Option<Vec<f64>>,
+}
+
+impl JsonMode {
+    /// The strain arrays, in [`StrainComponent::ALL`] order.
+    fn strains(&self) -> [&Option<Vec<f64>>; 4] {
+        [
+            &self.strain_longitudinal_top,
+            &self.strain_longitudinal_bottom,
+            &self.strain_transverse_top,
+            &self.strain_transverse_bottom,
+        ]
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -151,12 +267,21 @@ impl ModalDeck {
                     .shapes
                     .iter()
                     .enumerate()
-                    .map(|(j, s)| JsonMode {
-                        frequency_hz: self.frequencies_hz[j],
-                        damping_ratio: self.damping[j],
-                        w: pick(s, W),
-                        twist: Some(pick(s, TWIST)),
-                        rot_n: Some(pick(s, ROT_N)),
+                    .map(|(j, s)| {
+                        let strain = |c: StrainComponent| {
+                            self.strains[c as usize].as_ref().map(|v| v[j].clone())
+                        };
+                        JsonMode {
+                            frequency_hz: self.frequencies_hz[j],
+                            damping_ratio: self.damping[j],
+                            w: pick(s, W),
+                            twist: Some(pick(s, TWIST)),
+                            rot_n: Some(pick(s, ROT_N)),
+                            strain_longitudinal_top: strain(StrainComponent::LongitudinalTop),
+                            strain_longitudinal_bottom: strain(StrainComponent::LongitudinalBottom),
+                            strain_transverse_top: strain(StrainComponent::TransverseTop),
+                            strain_transverse_bottom: strain(StrainComponent::TransverseBottom),
+                        }
                     })
                     .collect(),
             };
@@ -172,7 +297,13 @@ impl ModalDeck {
                 let s: Vec<String> = self.supports_m.iter().map(|x| format!("{x:?}")).collect();
                 let _ = writeln!(t, "# supports_m = {}", s.join(" "));
             }
-            t.push_str("mode,frequency_hz,damping_ratio,offset_m,station_m,w,twist,rot_n\n");
+            t.push_str("mode,frequency_hz,damping_ratio,offset_m,station_m,w,twist,rot_n");
+            let strains = self.strain_components();
+            for c in &strains {
+                t.push(',');
+                t.push_str(c.key());
+            }
+            t.push('\n');
             let ns = self.grid.stations_m.len();
             for (j, s) in self.shapes.iter().enumerate() {
                 let d = self.damping[j]
@@ -181,7 +312,7 @@ impl ModalDeck {
                 for (g, &y) in self.grid.offsets_m.iter().enumerate() {
                     for (k, &st) in self.grid.stations_m.iter().enumerate() {
                         let n = g * ns + k;
-                        let _ = writeln!(
+                        let _ = write!(
                             t,
                             "{},{:?},{},{:?},{:?},{:?},{:?},{:?}",
                             j + 1,
@@ -193,6 +324,11 @@ impl ModalDeck {
                             s[3 * n + TWIST],
                             s[3 * n + ROT_N]
                         );
+                        for &c in &strains {
+                            let v = self.strains[c as usize].as_ref().expect("present")[j][n];
+                            let _ = write!(t, ",{v:?}");
+                        }
+                        t.push('\n');
                     }
                 }
             }
@@ -255,6 +391,19 @@ impl ModalDeck {
                 return Err(format!("mode {}: non-finite shape value", j + 1));
             }
         }
+        for c in self.strain_components() {
+            let v = self.strains[c as usize].as_ref().expect("present");
+            if v.len() != self.shapes.len() || v.iter().any(|m| m.len() != g.nodes()) {
+                return Err(format!(
+                    "`{}`: one array of {} nodal values per mode is needed",
+                    c.key(),
+                    g.nodes()
+                ));
+            }
+            if let Some(j) = v.iter().position(|m| m.iter().any(|x| !x.is_finite())) {
+                return Err(format!("mode {}: non-finite `{}` value", j + 1, c.key()));
+            }
+        }
         if let Some(r) = g.radius_m {
             if !(r.is_finite() && r > g.offsets_m.last().copied().unwrap_or(0.0)) {
                 return Err(format!(
@@ -281,10 +430,40 @@ fn from_json(j: JsonDeck) -> Result<ModalDeck, String> {
         frequencies_hz: Vec::new(),
         damping: Vec::new(),
         shapes: Vec::new(),
+        strains: Default::default(),
         source: j.source,
         grid,
     };
+    // A component is carried by every mode or by none: which, mode 1 says.
+    if let Some(first) = j.modes.first() {
+        for (c, v) in StrainComponent::ALL.into_iter().zip(first.strains()) {
+            if v.is_some() {
+                deck.strains[c as usize] = Some(Vec::with_capacity(j.modes.len()));
+            }
+        }
+    }
     for (i, m) in j.modes.into_iter().enumerate() {
+        for (c, v) in StrainComponent::ALL.into_iter().zip(m.strains()) {
+            len_ok_strain(v, c.key(), i, n)?;
+            match (&mut deck.strains[c as usize], v) {
+                (Some(all), Some(v)) => all.push(v.clone()),
+                (None, None) => {}
+                (Some(_), None) => {
+                    return Err(format!(
+                        "mode {}: lacks `{}`, which mode 1 has (a strain component is given for every mode or for none)",
+                        i + 1,
+                        c.key()
+                    ))
+                }
+                (None, Some(_)) => {
+                    return Err(format!(
+                        "mode {}: has `{}`, which mode 1 lacks (a strain component is given for every mode or for none)",
+                        i + 1,
+                        c.key()
+                    ))
+                }
+            }
+        }
         let len_ok = |v: &Option<Vec<f64>>, what: &str| match v {
             Some(v) if v.len() != n => Err(format!(
                 "mode {}: `{what}` has {} values; the grid has {n} nodes (lines × stations)",
@@ -306,6 +485,18 @@ fn from_json(j: JsonDeck) -> Result<ModalDeck, String> {
         ));
     }
     Ok(deck)
+}
+
+/// Checks the length of a mode's strain array.
+fn len_ok_strain(v: &Option<Vec<f64>>, what: &str, mode: usize, n: usize) -> Result<(), String> {
+    match v {
+        Some(v) if v.len() != n => Err(format!(
+            "mode {}: `{what}` has {} values; the grid has {n} nodes (lines × stations)",
+            mode + 1,
+            v.len()
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// Nodal quantities from components, estimating missing rotations.
@@ -343,6 +534,18 @@ fn assemble(grid: &DeckGrid, w: &[f64], twist: Option<&[f64]>, rot_n: Option<&[f
     q
 }
 
+/// The CSV columns besides the strain components.
+const CSV_COLUMNS: [&str; 8] = [
+    "mode",
+    "frequency_hz",
+    "damping_ratio",
+    "offset_m",
+    "station_m",
+    "w",
+    "twist",
+    "rot_n",
+];
+
 fn parse_csv(text: &str) -> Result<ModalDeck, String> {
     let mut radius = None;
     let mut supports = Vec::new();
@@ -356,7 +559,10 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
         w: f64,
         t: Option<f64>,
         r: Option<f64>,
+        /// Values of `strain_cols`, in their order.
+        e: Vec<f64>,
     }
+    let mut strain_cols: Vec<StrainComponent> = Vec::new();
     let mut rows = Vec::new();
     for (ln, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -389,11 +595,32 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
             for need in ["mode", "frequency_hz", "offset_m", "station_m", "w"] {
                 if !h.iter().any(|c| c == need) {
                     return Err(format!(
-                        "line {}: header lacks column `{need}` (needs mode, frequency_hz, damping_ratio, offset_m, station_m, w[, twist, rot_n])",
+                        "line {}: header lacks column `{need}` (needs mode, frequency_hz, damping_ratio, offset_m, station_m, w[, twist, rot_n][, strain columns])",
                         ln + 1
                     ));
                 }
             }
+            // A misspelt column would silently drop what it holds (a strain
+            // component the points then lack): every column must be known.
+            for (i, c) in h.iter().enumerate() {
+                let known = CSV_COLUMNS.contains(&c.as_str())
+                    || StrainComponent::ALL.iter().any(|s| s.key() == c);
+                if !known {
+                    return Err(format!(
+                        "line {}: unknown column `{c}` (known: {}, {})",
+                        ln + 1,
+                        CSV_COLUMNS.join(", "),
+                        StrainComponent::ALL.map(StrainComponent::key).join(", ")
+                    ));
+                }
+                if h[..i].contains(c) {
+                    return Err(format!("line {}: column `{c}` appears twice", ln + 1));
+                }
+            }
+            strain_cols = StrainComponent::ALL
+                .into_iter()
+                .filter(|s| h.iter().any(|c| c == s.key()))
+                .collect();
             header = Some(h);
             continue;
         };
@@ -426,6 +653,20 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
             w: req("w")?,
             t: get("twist")?,
             r: get("rot_n")?,
+            // A strain column holds a value in every row (a component is
+            // given at every node of every mode, or not at all).
+            e: strain_cols
+                .iter()
+                .map(|c| {
+                    get(c.key())?.ok_or_else(|| {
+                        format!(
+                            "line {}: `{}` is empty (a strain column needs a value in every row)",
+                            ln + 1,
+                            c.key()
+                        )
+                    })
+                })
+                .collect::<Result<_, _>>()?,
         });
     }
     if rows.is_empty() {
@@ -452,6 +693,7 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
     let mut w = vec![vec![f64::NAN; ng * ns]; n_modes];
     let mut t = vec![vec![f64::NAN; ng * ns]; n_modes];
     let mut r = vec![vec![f64::NAN; ng * ns]; n_modes];
+    let mut e = vec![vec![vec![f64::NAN; ng * ns]; n_modes]; strain_cols.len()];
     let mut f = vec![f64::NAN; n_modes];
     let mut d = vec![None; n_modes];
     for row in &rows {
@@ -476,15 +718,22 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
         w[m][n] = row.w;
         t[m][n] = row.t.unwrap_or(f64::NAN);
         r[m][n] = row.r.unwrap_or(f64::NAN);
+        for (c, v) in row.e.iter().enumerate() {
+            e[c][m][n] = *v;
+        }
     }
     let mut deck = ModalDeck {
         supports_m: supports,
         frequencies_hz: Vec::new(),
         damping: Vec::new(),
         shapes: Vec::new(),
+        strains: Default::default(),
         source: "CSV import".into(),
         grid,
     };
+    for (c, values) in strain_cols.iter().zip(e) {
+        deck.strains[*c as usize] = Some(values);
+    }
     for m in 0..n_modes {
         if f[m].is_nan() {
             return Err(format!(
@@ -521,13 +770,18 @@ fn parse_csv(text: &str) -> Result<ModalDeck, String> {
 /// `y` (positive left); rotations are turned into the line's frame (`twist`
 /// about the tangent, `rot_n` about the left normal). Nodes must lie on lines
 /// of constant offset at common stations (a girder-line / deck-line mesh).
+/// Surface-strain columns (`strain_longitudinal_top`, …) are passed through:
+/// they must already be in the deck's directions (an FE program's strains in
+/// a local coordinate system along the deck — `RSYS` in ANSYS, an
+/// `*ORIENTATION` in ABAQUS).
 pub fn from_global_table(text: &str, radius_m: Option<f64>) -> Result<ModalDeck, String> {
     use std::fmt::Write as _;
     let mut out = String::new();
     if let Some(r) = radius_m {
         let _ = writeln!(out, "# radius_m = {r:?}");
     }
-    out.push_str("mode,frequency_hz,damping_ratio,offset_m,station_m,w,twist,rot_n\n");
+    out.push_str("mode,frequency_hz,damping_ratio,offset_m,station_m,w,twist,rot_n");
+    let mut strain_cols: Vec<StrainComponent> = Vec::new();
     let mut header: Option<Vec<String>> = None;
     for (ln, line) in text.lines().enumerate() {
         let line = line.trim();
@@ -542,6 +796,15 @@ pub fn from_global_table(text: &str, radius_m: Option<f64>) -> Result<ModalDeck,
                     return Err(format!("line {}: header lacks column `{need}`", ln + 1));
                 }
             }
+            strain_cols = StrainComponent::ALL
+                .into_iter()
+                .filter(|c| h.iter().any(|x| x == c.key()))
+                .collect();
+            for c in &strain_cols {
+                out.push(',');
+                out.push_str(c.key());
+            }
+            out.push('\n');
             header = Some(h);
             continue;
         };
@@ -575,13 +838,17 @@ pub fn from_global_table(text: &str, radius_m: Option<f64>) -> Result<ModalDeck,
         let d = get("damping_ratio")?
             .map(|d| format!("{d:?}"))
             .unwrap_or_default();
-        let _ = writeln!(
+        let _ = write!(
             out,
             "{},{:?},{d},{off:?},{s:?},{:?},{twist},{rot_n}",
             req("mode")?,
             req("frequency_hz")?,
             req("uz")?
         );
+        for c in &strain_cols {
+            let _ = write!(out, ",{:?}", req(c.key())?);
+        }
+        out.push('\n');
     }
     let mut deck = parse_csv(&out)?;
     deck.source = "converted from a global nodal table".into();
@@ -597,9 +864,11 @@ mod tests {
     fn global_nodal_tables_convert_to_the_deck_layout() {
         // A curved deck's modes written as an FE program would (global X, Y,
         // rotations about X and Y), converted back: the same deck.
-        let d = sample();
+        let d = sample_with_strains();
         let r = d.grid.radius_m.unwrap();
-        let mut t = String::from("mode,frequency_hz,damping_ratio,x_m,y_m,uz,rx,ry\n");
+        let mut t = String::from(
+            "mode,frequency_hz,damping_ratio,x_m,y_m,uz,rx,ry,strain_longitudinal_top,strain_transverse_bottom\n",
+        );
         let ns = d.grid.stations_m.len();
         for (j, shape) in d.shapes.iter().enumerate() {
             for (g, &y) in d.grid.offsets_m.iter().enumerate() {
@@ -611,11 +880,14 @@ mod tests {
                     // Rotation vector = tw·t + rn·n with t = (cos, sin), n = (−sin, cos).
                     let (rx, ry) = (tw * th.cos() - rn * th.sin(), tw * th.sin() + rn * th.cos());
                     let damping = d.damping[j].map(|z| format!("{z}")).unwrap_or_default();
+                    let e = |c: StrainComponent| d.strains[c as usize].as_ref().unwrap()[j][n];
                     t.push_str(&format!(
-                        "{},{},{damping},{gx},{gy},{},{rx},{ry}\n",
+                        "{},{},{damping},{gx},{gy},{},{rx},{ry},{:?},{:?}\n",
                         j + 1,
                         d.frequencies_hz[j],
-                        shape[3 * n + W]
+                        shape[3 * n + W],
+                        e(StrainComponent::LongitudinalTop),
+                        e(StrainComponent::TransverseBottom)
                     ));
                 }
             }
@@ -633,6 +905,9 @@ mod tests {
                 assert!((a - b).abs() < 1e-12, "{a} vs {b}");
             }
         }
+        // Strains in deck directions pass through (the nodes sorted back
+        // into the deck's order).
+        assert_eq!(back.strains, d.strains);
         assert!(from_global_table("mode,x_m\n", None)
             .unwrap_err()
             .contains("frequency_hz"));
@@ -657,24 +932,52 @@ mod tests {
                     .map(|i| (i as f64 * 0.11).cos() / 700.0)
                     .collect(),
             ],
+            strains: Default::default(),
             source: "unit test".into(),
             grid,
         }
     }
 
+    /// `sample()` with two of the four strain components (a subset).
+    fn sample_with_strains() -> ModalDeck {
+        let mut d = sample();
+        let n = d.grid.nodes();
+        let field = |a: f64| {
+            (0..2)
+                .map(|j| {
+                    (0..n)
+                        .map(|i| (a * (i + 7 * j) as f64).sin() * 1e-5 / 3.0)
+                        .collect()
+                })
+                .collect()
+        };
+        d.strains[StrainComponent::LongitudinalTop as usize] = Some(field(0.71));
+        d.strains[StrainComponent::TransverseBottom as usize] = Some(field(1.3));
+        d
+    }
+
     #[test]
     fn json_and_csv_round_trip_bit_for_bit() {
-        let d = sample();
         let dir = std::env::temp_dir().join(format!("vbi-modal-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for name in ["m.json", "m.csv"] {
-            let p = dir.join(name);
-            d.write(&p).unwrap();
-            let back = ModalDeck::read(&p).unwrap();
-            assert_eq!(back.grid, d.grid, "{name}");
-            assert_eq!(back.frequencies_hz, d.frequencies_hz, "{name}");
-            assert_eq!(back.damping, d.damping, "{name}");
-            assert_eq!(back.shapes, d.shapes, "{name}");
+        for d in [sample(), sample_with_strains()] {
+            for name in ["m.json", "m.csv"] {
+                let p = dir.join(name);
+                d.write(&p).unwrap();
+                let back = ModalDeck::read(&p).unwrap();
+                assert_eq!(back.grid, d.grid, "{name}");
+                assert_eq!(back.frequencies_hz, d.frequencies_hz, "{name}");
+                assert_eq!(back.damping, d.damping, "{name}");
+                assert_eq!(back.shapes, d.shapes, "{name}");
+                assert_eq!(back.strains, d.strains, "{name}");
+                let text = std::fs::read_to_string(&p).unwrap();
+                assert_eq!(
+                    text.contains("strain_longitudinal_top"),
+                    d.strains[0].is_some(),
+                    "{name}: strain columns only where the model has strains"
+                );
+                assert!(!text.contains("strain_longitudinal_bottom"), "{name}");
+            }
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -709,6 +1012,31 @@ mod tests {
                 "f.csv",
                 "mode,frequency_hz,damping_ratio,offset_m,station_m,w\n1,5,,0,0,1\n1,5,,0,5,1\n2,3,,0,0,1\n2,3,,0,5,1\n",
                 "ascending frequency",
+            ),
+            (
+                "g.csv",
+                "mode,frequency_hz,damping_ratio,offset_m,station_m,w,strain_longitudinal_tpo\n1,2,,0,0,1,0\n",
+                "unknown column `strain_longitudinal_tpo`",
+            ),
+            (
+                "h.csv",
+                "mode,frequency_hz,damping_ratio,offset_m,station_m,w,strain_transverse_top,strain_transverse_top\n1,2,,0,0,1,0,0\n",
+                "column `strain_transverse_top` appears twice",
+            ),
+            (
+                "i.csv",
+                "mode,frequency_hz,damping_ratio,offset_m,station_m,w,strain_transverse_bottom\n1,2,,0,0,1,1e-6\n1,2,,0,5,1,\n",
+                "line 3: `strain_transverse_bottom` is empty",
+            ),
+            (
+                "j.json",
+                r#"{"format":"vbi-modal-deck/1","stations_m":[0,5],"offsets_m":[0],"modes":[{"frequency_hz":2,"w":[0,1],"strain_transverse_top":[0,1]},{"frequency_hz":3,"w":[1,0]}]}"#,
+                "mode 2: lacks `strain_transverse_top`, which mode 1 has",
+            ),
+            (
+                "k.json",
+                r#"{"format":"vbi-modal-deck/1","stations_m":[0,5],"offsets_m":[0],"modes":[{"frequency_hz":2,"w":[0,1],"strain_longitudinal_bottom":[0]}]}"#,
+                "`strain_longitudinal_bottom` has 1 values; the grid has 2 nodes",
             ),
         ];
         for (name, text, expect) in cases {

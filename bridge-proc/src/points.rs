@@ -10,10 +10,20 @@
 //! | beam | `moment` | N·m | sagging positive |
 //! | grillage (on a girder line) | `moment`, `torque` | N·m | sagging; right-hand about the direction of travel |
 //! | grillage (on a girder line) | `lateral_deflection` | m | positive left |
+//! | imported modes (file with surface strains) | `strain_longitudinal`, `strain_transverse` at `surface = "top"`, `"bottom"` or `"mid"` (their mean, the default) | — (strain) | tension positive |
+//!
+//! An imported model's strains are the modal superposition `Σ ψⱼ qⱼ` of the
+//! file's nodal modal strains `ψⱼ`, interpolated bilinearly on the grid cell
+//! ([`DeckGrid::bilinear`]: the nodal value at a node); with no stiffness
+//! matrix there is no static correction of the truncated modes.
 
 use interfaces::{OutputPoint, ParamError, PointDescription, MAX_POINTS};
 
 use crate::deck::{DeckGrid, DeckPoint};
+use crate::imported::StrainComponent;
+
+/// The strain quantities of a deck plate (as the shell decks name them).
+const STRAINS: [&str; 2] = ["strain_longitudinal", "strain_transverse"];
 
 /// What a point evaluates, resolved at instantiation.
 #[derive(Clone, Debug)]
@@ -31,6 +41,15 @@ pub enum Probe {
         at: Box<DeckPoint>,
         /// Field.
         what: u8,
+    },
+    /// A surface strain of an imported modal model:
+    /// `Σ_nodes weight · Σ_parts factor · ψ_component(node)`.
+    Strain {
+        /// Grid nodes and their bilinear weights.
+        nodes: Vec<(usize, f64)>,
+        /// Strain components and their factors (one at a face; the mean of
+        /// top and bottom at mid-surface).
+        parts: Vec<(StrainComponent, f64)>,
     },
     /// A girder-line quantity (0 moment, 1 torque, 2 lateral deflection).
     Girder {
@@ -102,7 +121,8 @@ fn common(points: &[OutputPoint], length_m: f64) -> Vec<ParamError> {
                 allowed: "each name and quantity once".into(),
             });
         }
-        if p.surface.is_some() {
+        // A strain names its surface; `deck` checks it against the model.
+        if p.surface.is_some() && !STRAINS.contains(&p.quantity.as_str()) {
             e.push(ParamError {
                 key: format!("output.points[{i}].surface"),
                 value: format!("{:?}", p.surface.as_deref().unwrap_or_default()),
@@ -166,13 +186,99 @@ pub fn beam(
     }
 }
 
+/// The surface strains of an imported modal model: its file (for messages)
+/// and the components it carries.
+#[derive(Clone, Copy, Debug)]
+pub struct FileStrains<'a> {
+    /// The modal model file.
+    pub file: &'a str,
+    /// The strain components it carries.
+    pub offered: &'a [StrainComponent],
+}
+
+/// Resolves a strain point `i` on an imported model.
+fn strain_probe(
+    i: usize,
+    p: &OutputPoint,
+    grid: &DeckGrid,
+    strains: FileStrains<'_>,
+) -> Result<Option<Probe>, ParamError> {
+    let surface = p.surface.as_deref().unwrap_or("mid");
+    let parts: Vec<(StrainComponent, f64)> = match surface {
+        "top" | "bottom" => vec![(
+            StrainComponent::of(&p.quantity, surface).expect("a strain quantity"),
+            1.0,
+        )],
+        // Plate and shell theory: strain is linear through the thickness.
+        "mid" => ["top", "bottom"]
+            .iter()
+            .map(|f| {
+                (
+                    StrainComponent::of(&p.quantity, f).expect("a strain quantity"),
+                    0.5,
+                )
+            })
+            .collect(),
+        other => {
+            return Err(ParamError {
+                key: format!("output.points[{i}].surface"),
+                value: format!("{other:?}"),
+                allowed: "top, bottom or mid (their mean; default) of the deck plate whose strains the modal file gives".into(),
+            })
+        }
+    };
+    let offered: Vec<&str> = strains.offered.iter().map(|c| c.key()).collect();
+    let offers = if offered.is_empty() {
+        "it has no surface strains (an imported model without them reports deflection, velocity, acceleration)".to_owned()
+    } else {
+        format!("it offers {}", offered.join(", "))
+    };
+    if let Some((missing, _)) = parts.iter().find(|(c, _)| !strains.offered.contains(c)) {
+        // The quantity when the file has none of it; else its surface.
+        let has_quantity = strains
+            .offered
+            .iter()
+            .any(|c| c.key().starts_with(p.quantity.as_str()));
+        return Err(ParamError {
+            key: format!(
+                "output.points[{i}].{}",
+                if has_quantity { "surface" } else { "quantity" }
+            ),
+            value: format!("{:?} at surface {surface:?}", p.quantity),
+            allowed: format!(
+                "needs `{}` from the modal file `{}`; {offers}",
+                missing.key(),
+                strains.file
+            ),
+        });
+    }
+    if !(0.0..=grid.length_m()).contains(&p.station_m) {
+        // Reported by the common checks.
+        return Ok(None);
+    }
+    match grid.bilinear(p.station_m, p.offset_m) {
+        Some(nodes) => Ok(Some(Probe::Strain { nodes, parts })),
+        None => Err(ParamError {
+            key: format!("output.points[{i}].offset_m"),
+            value: interfaces::validation::number(p.offset_m),
+            allowed: format!(
+                "a strain point must lie between the outermost lines of the modal file ({} to {} m): its strains are known only there",
+                grid.offsets_m[0],
+                grid.offsets_m[grid.offsets_m.len() - 1]
+            ),
+        }),
+    }
+}
+
 /// Resolves the points of a deck model: its grid, deck width (None: no
-/// limit) and whether it has girder members (a vbi-built grillage).
+/// limit), whether it has girder members (a vbi-built grillage) and, for an
+/// imported model, the surface strains its file carries.
 pub fn deck(
     points: &[OutputPoint],
     grid: &DeckGrid,
     deck_width_m: Option<f64>,
     girders: bool,
+    strains: Option<FileStrains<'_>>,
 ) -> Result<(Vec<Probe>, Vec<PointDescription>), Vec<ParamError>> {
     let mut e = common(points, grid.length_m());
     let mut probes = Vec::new();
@@ -202,6 +308,17 @@ pub fn deck(
                     value: interfaces::validation::number(p.station_m),
                     allowed: "off the deck".into(),
                 }),
+            }
+            continue;
+        }
+        if let (true, Some(strains)) = (STRAINS.contains(&p.quantity.as_str()), strains) {
+            match strain_probe(i, p, grid, strains) {
+                Ok(Some(probe)) => {
+                    probes.push(probe);
+                    desc.push(describe(p, "", "tension positive"));
+                }
+                Ok(None) => {}
+                Err(err) => e.push(err),
             }
             continue;
         }
@@ -253,7 +370,7 @@ pub fn deck(
                 allowed: if girders {
                     "a grillage reports deflection, velocity, acceleration; on a girder line moment, torque, lateral_deflection".into()
                 } else {
-                    "an imported modal model reports deflection, velocity, acceleration".into()
+                    "an imported modal model reports deflection, velocity, acceleration; strain_longitudinal, strain_transverse if its file has surface strains".into()
                 },
             }),
         }

@@ -696,7 +696,11 @@ impl ShellBridge {
 
     /// The modal model on the deck surface grid (modal solver): the deck
     /// lines × stations with `w` and the rotations (`θt = ∂w/∂y`,
-    /// `θn = −∂w/∂s`) of every kept mode — what `vbi modes --export` writes.
+    /// `θn = −∂w/∂s`) of every kept mode, and the deck slab's surface strains
+    /// at every node (top and bottom face, longitudinal and transverse,
+    /// tension positive: exactly what an output point `strain_longitudinal`
+    /// / `strain_transverse` at that node and surface reads, the mean over
+    /// the elements meeting there) — what `vbi modes --export` writes.
     #[must_use]
     pub fn modal_deck(&self) -> Option<crate::imported::ModalDeck> {
         let set = self.modal.as_ref()?;
@@ -729,6 +733,31 @@ impl ShellBridge {
                 q
             })
             .collect();
+        // Modal strains ψⱼ = cᵀφⱼ of each node's output-point functional c.
+        let t = deck.deck.thickness_m;
+        let mut strains: [Option<Vec<Vec<f64>>>; 4] = Default::default();
+        for c in crate::imported::StrainComponent::ALL {
+            use crate::imported::StrainComponent as C;
+            let (field, z) = match c {
+                C::LongitudinalTop => (Field::StrainLongitudinal, t / 2.0),
+                C::LongitudinalBottom => (Field::StrainLongitudinal, -t / 2.0),
+                C::TransverseTop => (Field::StrainTransverse, t / 2.0),
+                C::TransverseBottom => (Field::StrainTransverse, -t / 2.0),
+            };
+            let mut per_mode = vec![vec![0.0; nl * ns]; set.omega.len()];
+            for line in 0..nl {
+                for (k, &s) in deck.stations_m.iter().enumerate() {
+                    let at = deck
+                        .deck
+                        .around(&deck.stations_m, s, deck.deck.lines_m[line]);
+                    let psi = set.basis.project(&deck.functional(&at, field, z, s));
+                    for (j, v) in psi.into_iter().enumerate() {
+                        per_mode[j][line * ns + k] = v;
+                    }
+                }
+            }
+            strains[c as usize] = Some(per_mode);
+        }
         Some(crate::imported::ModalDeck {
             grid: crate::deck::DeckGrid {
                 stations_m: deck.stations_m.clone(),
@@ -743,6 +772,7 @@ impl ShellBridge {
                 .collect(),
             damping: zeta.iter().map(|&z| Some(z)).collect(),
             shapes,
+            strains,
             source: format!("vbi {} ({} DOFs)", self.info.model, self.info.dofs),
         })
     }

@@ -343,6 +343,8 @@ impl BeamBridge {
             frequencies_hz: self.modes.frequencies_hz(),
             damping: vec![Some(zeta); self.modes.omega.len()],
             shapes,
+            // A beam has no deck plate.
+            strains: Default::default(),
             source: format!("vbi euler-bernoulli-beam ({} DOFs)", b.n_free),
         }
     }
