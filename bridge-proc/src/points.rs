@@ -199,6 +199,7 @@ pub struct FileStrains<'a> {
 fn strain_probe(
     i: usize,
     p: &OutputPoint,
+    station_m: Option<f64>,
     grid: &DeckGrid,
     strains: FileStrains<'_>,
 ) -> Result<Option<Probe>, ParamError> {
@@ -251,11 +252,11 @@ fn strain_probe(
             ),
         });
     }
-    if !(0.0..=grid.length_m()).contains(&p.station_m) {
+    let Some(x) = station_m else {
         // Reported by the common checks.
         return Ok(None);
-    }
-    match grid.bilinear(p.station_m, p.offset_m) {
+    };
+    match grid.bilinear(x, p.offset_m) {
         Some(nodes) => Ok(Some(Probe::Strain { nodes, parts })),
         None => Err(ParamError {
             key: format!("output.points[{i}].offset_m"),
@@ -311,7 +312,7 @@ pub fn deck(
             continue;
         }
         if let (true, Some(strains)) = (STRAINS.contains(&p.quantity.as_str()), strains) {
-            match strain_probe(i, p, grid, strains) {
+            match strain_probe(i, p, p.station(i, grid.length_m()).ok(), grid, strains) {
                 Ok(Some(probe)) => {
                     probes.push(probe);
                     desc.push(describe(p, "", "tension positive"));
