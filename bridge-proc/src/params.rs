@@ -188,7 +188,7 @@ impl BridgeParams {
                 ),
             },
             BridgeKind::SlabOnGirder => match &self.slab_on_girder {
-                Some(g) => c.extend(g.validate(self.length_m())),
+                Some(g) => c.extend(g.validate(self.length_m(), self.spans.len() + 1)),
                 None => c.fail(
                     "slab_on_girder",
                     "missing".into(),

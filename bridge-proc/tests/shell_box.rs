@@ -402,3 +402,19 @@ fn two_continuous_spans_bend_first_at_the_single_spans_frequency() {
     // An eccentric restraint only adds inertia to the bending mode.
     assert!(one_b <= one * (1.0 + 1e-9) && two_b <= two * (1.0 + 1e-9));
 }
+
+#[test]
+fn a_fixed_bearing_off_the_supports_is_refused_with_its_key() {
+    let b = BoxGirderParams {
+        fixed_bearing_support: 2,
+        ..section()
+    };
+    // One span: support lines 0 and 1.
+    let e = b.validate(2);
+    let bad = e
+        .iter()
+        .find(|e| e.key == "bridge.box_girder.fixed_bearing_support")
+        .unwrap_or_else(|| panic!("no error for the bearing line: {e:?}"));
+    assert!(bad.allowed.contains("0 … 1"), "{}", bad.allowed);
+    assert!(b.validate(3).is_empty(), "two spans have line 2");
+}

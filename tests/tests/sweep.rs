@@ -433,3 +433,96 @@ fn a_sweep_over_scenario_files_keeps_every_runs_named_points() {
         "{md}"
     );
 }
+
+#[test]
+fn sweep_rows_carry_each_runs_ride_comfort() {
+    let out = tmpdir("comfort");
+    sweep(&out, &["--jobs", "2", "--transport", "inproc"]);
+    let runs = csv_maps(&out.join("results.csv"));
+    assert_eq!(runs.len(), 8);
+    // Two runs again through `vbi run` with the job's overrides (sample
+    // seed, the sweep's `set`, the axis values): the sweep's a_v and VDV are
+    // the summary's ISO 2631-1 figures, bit for bit.
+    for run in runs.iter().filter(|r| r["sample"] == "1").take(2) {
+        let one = out.join(format!("run-{}", run["key"]));
+        let sets = [
+            format!("road.seed={}", run["seed"]),
+            "run.free_vibration=0".into(),
+            "road.harmonics=300".into(),
+            "run.approach_length=20".into(),
+            format!("run.speed_kmh={}", run["run.speed_kmh"]),
+            format!("road.class=\"{}\"", run["road.class"]),
+        ];
+        let mut args = vec![
+            "run".to_owned(),
+            scenario_path("quickstart-rough.toml")
+                .to_str()
+                .unwrap()
+                .to_owned(),
+            "--out".into(),
+            one.to_str().unwrap().to_owned(),
+            "--transport".into(),
+            "inproc".into(),
+        ];
+        for s in &sets {
+            args.push("--set".into());
+            args.push(s.clone());
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        vbi_tests::vbi_ok(&args);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(one.join("summary.json")).unwrap())
+                .unwrap();
+        let c = &summary["ride_comfort"];
+        assert_eq!(
+            run["impact_factor"].parse::<f64>().unwrap(),
+            summary["impact_factor"].as_f64().unwrap(),
+            "the same job"
+        );
+        for (col, key) in [
+            ("comfort_vector_sum_mps2", "vector_sum_mps2"),
+            ("comfort_vdv_total_mps175", "vdv_total_mps175"),
+        ] {
+            let v: f64 = run[col].parse().unwrap();
+            assert!(v > 0.0, "{col} {v}");
+            assert_eq!(v, c[key].as_f64().unwrap(), "{} {col}", run["key"]);
+        }
+    }
+    // Per cell, stats.json's comfort statistics are those of the rows.
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("stats.json")).unwrap()).unwrap();
+    for cell in stats["cells"].as_array().unwrap() {
+        let index = cell["cell"].as_u64().unwrap().to_string();
+        let mine: Vec<f64> = runs
+            .iter()
+            .filter(|r| r["cell"] == index)
+            .map(|r| r["comfort_vector_sum_mps2"].parse().unwrap())
+            .collect();
+        let mean = mine.iter().sum::<f64>() / mine.len() as f64;
+        let got = cell["comfort_vector_sum_mps2"]["mean"].as_f64().unwrap();
+        assert!((got - mean).abs() <= 1e-15 * mean, "{got} vs {mean}");
+    }
+    // A results.csv written before the comfort columns existed resumes: its
+    // rows are read by header name (comfort empty), nothing is re-run.
+    let old = tmpdir("comfort-old");
+    std::fs::create_dir_all(&old).unwrap();
+    let text = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let drop: Vec<usize> = ["comfort_vector_sum_mps2", "comfort_vdv_total_mps175"]
+        .iter()
+        .map(|c| header.iter().position(|h| h == c).unwrap())
+        .collect();
+    let strip = |l: &str| {
+        l.split(',')
+            .enumerate()
+            .filter(|(i, _)| !drop.contains(i))
+            .map(|(_, f)| f)
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let legacy: String = text.lines().map(|l| strip(l) + "\n").collect();
+    std::fs::write(old.join("results.csv"), legacy).unwrap();
+    let j = sweep_json(&old, &["--transport", "inproc"]);
+    assert_eq!(j["skipped"], 8, "{j}");
+    assert_eq!(j["ran"], 0, "{j}");
+}

@@ -489,13 +489,14 @@ pub fn slab_on_girder(
         }
     }
     // Bearings under every girder: vertical and lateral fixed, longitudinal
-    // fixed on the first line (the grillage's defaults).
+    // fixed on one line (`fixed_bearing_support`, default the first: the
+    // grillage's layout).
     for (line, &k) in supports.iter().enumerate() {
         for &j in &gl {
             let n = deck_nodes[j * ns + k];
             m.restrain(n, 2, Some(line));
             m.restrain(n, 1, None);
-            if line == 0 {
+            if line == g.fixed_bearing_support {
                 m.restrain(n, 0, None);
             }
         }

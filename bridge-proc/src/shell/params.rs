@@ -305,6 +305,11 @@ pub struct SlabOnGirderParams {
     /// Horizontal radius of the reference line, m (absent = straight).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius_m: Option<f64>,
+    /// The support line (0-based, left to right) whose bearings hold the
+    /// deck longitudinally (under every girder, at the slab; default 0, the
+    /// left abutment).
+    #[serde(default)]
+    pub fixed_bearing_support: usize,
 }
 
 impl SlabOnGirderParams {
@@ -318,8 +323,19 @@ impl SlabOnGirderParams {
 
     /// Range checks.
     #[must_use]
-    pub fn validate(&self, length_m: f64) -> Vec<ParamError> {
+    pub fn validate(&self, length_m: f64, supports: usize) -> Vec<ParamError> {
         let mut c = Checker::new("bridge.slab_on_girder");
+        if self.fixed_bearing_support >= supports {
+            c.fail(
+                "fixed_bearing_support",
+                self.fixed_bearing_support.to_string(),
+                format!(
+                    "a support line 0 … {} (left to right; bridge.spans has {} spans)",
+                    supports.saturating_sub(1),
+                    supports.saturating_sub(1)
+                ),
+            );
+        }
         c.range("deck_width_m", self.deck_width_m, 1.0, 60.0, false, "m");
         c.range(
             "slab_thickness_m",

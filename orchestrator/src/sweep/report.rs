@@ -91,15 +91,23 @@ fn write_outputs(
     for ax in &a.axes {
         let _ = write!(csv, ",{ax}");
     }
-    csv.push_str(",n,im_mean,im_std,im_cov,im_min,im_max,im_moment_mean,im_moment_std,im_jtg_test_mean,im_jtg_test_std\n");
+    csv.push_str(",n,im_mean,im_std,im_cov,im_min,im_max,im_moment_mean,im_moment_std,im_jtg_test_mean,im_jtg_test_std,comfort_vector_sum_mean_mps2,comfort_vector_sum_max_mps2\n");
     for c in &a.cells {
         let _ = write!(csv, "{}", c.cell);
         for v in &c.values {
             let _ = write!(csv, ",{}", csv_field(v));
         }
+        let comfort = &c.comfort_vector_sum_mps2;
+        let blank = |x: f64| {
+            if x.is_finite() {
+                x.to_string()
+            } else {
+                String::new()
+            }
+        };
         let _ = writeln!(
             csv,
-            ",{},{},{},{},{},{},{},{},{},{}",
+            ",{},{},{},{},{},{},{},{},{},{},{},{}",
             c.im.n,
             c.im.mean,
             c.im.std,
@@ -109,7 +117,9 @@ fn write_outputs(
             c.im_moment.mean,
             c.im_moment.std,
             c.im_jtg_test.mean,
-            c.im_jtg_test.std
+            c.im_jtg_test.std,
+            blank(comfort.mean),
+            blank(comfort.max)
         );
     }
     let p = out.join("stats.csv");
@@ -203,8 +213,8 @@ fn write_outputs(
     for ax in &a.axes {
         let _ = write!(md, " {ax} |");
     }
-    md.push_str(" n | mean IM | std | COV | max | IM (JTG test) | mean exceeds |\n|");
-    for _ in 0..a.axes.len() + 7 {
+    md.push_str(" n | mean IM | std | COV | max | IM (JTG test) | a_v (m/s², ISO 2631-1) | mean exceeds |\n|");
+    for _ in 0..a.axes.len() + 8 {
         md.push_str("---|");
     }
     md.push('\n');
@@ -213,15 +223,25 @@ fn write_outputs(
         for v in &c.values {
             let _ = write!(md, " {} |", v.trim_matches('"'));
         }
+        let a_v = &c.comfort_vector_sum_mps2;
         let _ = writeln!(
             md,
-            " {} | {:.4} | {:.4} | {:.3} | {:.4} | {:.4} | {} |",
+            " {} | {:.4} | {:.4} | {:.3} | {:.4} | {:.4} | {} | {} |",
             c.im.n,
             c.im.mean,
             c.im.std,
             c.im.cov,
             c.im.max,
             c.im_jtg_test.mean,
+            if a_v.n > 0 {
+                format!(
+                    "{:.3} ({})",
+                    a_v.mean,
+                    crate::comfort::comfort_bands(a_v.mean).join(" / ")
+                )
+            } else {
+                "—".to_owned()
+            },
             if c.exceeds.is_empty() {
                 "—".to_owned()
             } else {

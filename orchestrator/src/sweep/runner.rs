@@ -92,6 +92,7 @@ pub fn run_job(
             impact_factor: p.impact_factor,
         })
         .collect();
+        let dt = c.plan.step.as_seconds();
         let (out, im) = (c.outcome, c.impact);
         let t: Vec<f64> = out.history.records.iter().map(|r| r.t).collect();
         let w: Vec<f64> = out.history.records.iter().map(|r| r.deflection_m).collect();
@@ -101,6 +102,8 @@ pub fn run_job(
             .first()
             .copied()
             .unwrap_or(f64::NAN);
+        let comfort =
+            crate::output::ride_comfort(&out.history.records, &out.vehicle.motion_monitors, dt);
         row.metrics = vec![
             im.impact_factor,
             im.impact_factor_moment,
@@ -111,6 +114,8 @@ pub fn run_job(
             im.max_static_moment_nm,
             out.coupling.iterations_mean,
             out.coupling.iterations_max as f64,
+            comfort.as_ref().map_or(f64::NAN, |c| c.vector_sum_mps2),
+            comfort.as_ref().map_or(f64::NAN, |c| c.vdv_total_mps175),
             0.0,
         ];
         row.converged = out.failure.is_none();

@@ -1,5 +1,6 @@
 //! Statistics of a sweep's results: per cell (IM by deflection, by moment,
-//! by the JTG test definition; code values exceeded), per axis value,
+//! by the JTG test definition; code values exceeded; ISO 2631-1 ride
+//! comfort), per axis value,
 //! correlation of IM with numeric axes, and a polynomial response surface.
 
 use std::collections::BTreeMap;
@@ -8,7 +9,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::spec::SweepFile;
-use super::store::{read_points, read_results, PointRow, ResultRow};
+use super::store::{read_points, read_results, PointRow, ResultRow, COMFORT_METRIC};
 use super::SweepError;
 use crate::codes::Provisions;
 use crate::run;
@@ -272,6 +273,9 @@ pub struct CellStats {
     pub im_moment: Stats,
     /// IM by the JTG/T J21-01 test definition.
     pub im_jtg_test: Stats,
+    /// ISO 2631-1 comfort vector sum `a_v` at the driver's seat, m/s²
+    /// (n = 0 where the vehicle reports no seat point).
+    pub comfort_vector_sum_mps2: Stats,
     /// Codes whose value the mean deflection IM exceeds.
     pub exceeds: Vec<String>,
 }
@@ -332,6 +336,7 @@ pub fn analyse_rows(
                 im,
                 im_moment: Stats::of(&metric(rs, 1)),
                 im_jtg_test: Stats::of(&metric(rs, 2)),
+                comfort_vector_sum_mps2: Stats::of(&metric(rs, COMFORT_METRIC)),
                 exceeds,
             }
         })

@@ -139,8 +139,9 @@ pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
     Ok(rows)
 }
 
-/// Metric columns of `results.csv`.
-pub const METRICS: [&str; 10] = [
+/// Metric columns of `results.csv` (the ride-comfort ones are empty where
+/// the vehicle reports no driver-seat point; the wall time stays last).
+pub const METRICS: [&str; 12] = [
     "impact_factor",
     "impact_factor_moment",
     "impact_factor_jtg_test",
@@ -150,8 +151,13 @@ pub const METRICS: [&str; 10] = [
     "max_static_moment_nm",
     "iterations_mean",
     "iterations_max",
+    "comfort_vector_sum_mps2",
+    "comfort_vdv_total_mps175",
     "wall_time_s",
 ];
+
+/// Index of the ISO 2631-1 comfort vector sum `a_v` in [`METRICS`].
+pub const COMFORT_METRIC: usize = 9;
 
 pub(crate) fn header(axes: &[String]) -> String {
     let mut h = String::from("key,cell,sample,seed");
@@ -192,7 +198,12 @@ pub(crate) fn row_line(r: &ResultRow) -> String {
         l.push_str(&csv_field(v));
     }
     for m in &r.metrics {
-        let _ = write!(l, ",{m}");
+        // NaN (a metric the run has not) is an empty field.
+        if m.is_nan() {
+            l.push(',');
+        } else {
+            let _ = write!(l, ",{m}");
+        }
     }
     let _ = write!(l, ",{},{}", r.converged, r.status);
     l
@@ -229,11 +240,21 @@ pub fn read_results(path: &Path) -> Result<(Vec<String>, Vec<ResultRow>), SweepE
         path: path.to_owned(),
         message,
     };
-    if cols.len() < 4 + METRICS.len() + 2 || cols[..4] != ["key", "cell", "sample", "seed"] {
+    // Columns by name: the axes lie between `seed` and the first metric, and
+    // a file written before a metric existed reads it as NaN.
+    let first = cols.iter().position(|c| c == METRICS[0]);
+    let tail_ok = cols.len() >= 2 && cols[cols.len() - 2..] == ["converged", "status"];
+    let Some(first) =
+        first.filter(|&f| f >= 4 && tail_ok && cols[..4] == ["key", "cell", "sample", "seed"])
+    else {
         return Err(bad("not a vbi sweep results file".into()));
-    }
-    let n_axes = cols.len() - 4 - METRICS.len() - 2;
-    let axes = cols[4..4 + n_axes].to_vec();
+    };
+    let n_axes = first - 4;
+    let axes = cols[4..first].to_vec();
+    let metric_at: Vec<Option<usize>> = METRICS
+        .iter()
+        .map(|m| cols[first..].iter().position(|c| c == m).map(|i| first + i))
+        .collect();
     let mut rows = Vec::new();
     for line in lines {
         if !line.ends_with('\n') {
@@ -250,9 +271,9 @@ pub fn read_results(path: &Path) -> Result<(Vec<String>, Vec<ResultRow>), SweepE
                 sample: f[2].parse().ok()?,
                 seed: f[3].parse().ok()?,
                 values: f[4..4 + n_axes].to_vec(),
-                metrics: f[4 + n_axes..4 + n_axes + METRICS.len()]
+                metrics: metric_at
                     .iter()
-                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .map(|i| i.map_or(f64::NAN, |i| f[i].parse().unwrap_or(f64::NAN)))
                     .collect(),
                 converged: f[f.len() - 2] == "true",
                 status: f[f.len() - 1].clone(),
