@@ -432,6 +432,25 @@ fn a_sweep_over_scenario_files_keeps_every_runs_named_points() {
         md.contains("## Named output points") && md.contains("By `base`"),
         "{md}"
     );
+    // Each cell is held against its own bridge's code values: f1 of the
+    // file's span (π/2L² √(EI/m)) and JTG D60-2015's μ = 0.1767 ln f − 0.0157.
+    for cell in stats["cells"].as_array().unwrap() {
+        let span: f64 = if cell["values"][0] == short.as_str() {
+            20.0
+        } else {
+            30.0
+        };
+        let codes = &cell["codes"];
+        let f1 = std::f64::consts::PI / (2.0 * span * span) * (ei / 12_000.0f64).sqrt();
+        let got = codes["frequency_hz"].as_f64().unwrap();
+        assert!(
+            (got / f1 - 1.0).abs() < 1e-4,
+            "span {span}: f1 {got} vs {f1}"
+        );
+        assert_eq!(codes["span_m"].as_f64().unwrap(), span);
+        let jtg = 0.1767 * got.ln() - 0.0157;
+        assert!((codes["jtg_d60_2015"].as_f64().unwrap() - jtg).abs() < 1e-12);
+    }
 }
 
 #[test]

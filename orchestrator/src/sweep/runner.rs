@@ -116,6 +116,12 @@ pub fn run_job(
             out.coupling.iterations_max as f64,
             comfort.as_ref().map_or(f64::NAN, |c| c.vector_sum_mps2),
             comfort.as_ref().map_or(f64::NAN, |c| c.vdv_total_mps175),
+            f1,
+            match out.bridge.supports_m.as_slice() {
+                [a, b, ..] => b - a,
+                _ => out.bridge.length_m,
+            },
+            out.vehicle.static_axle_loads_n.len() as f64,
             0.0,
         ];
         row.converged = out.failure.is_none();

@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::spec::SweepFile;
-use super::store::{read_points, read_results, PointRow, ResultRow, COMFORT_METRIC};
+use super::store::{read_points, read_results, PointRow, ResultRow, BRIDGE_METRIC, COMFORT_METRIC};
 use super::SweepError;
 use crate::codes::Provisions;
 use crate::run;
@@ -278,6 +278,9 @@ pub struct CellStats {
     pub comfort_vector_sum_mps2: Stats,
     /// Codes whose value the mean deflection IM exceeds.
     pub exceeds: Vec<String>,
+    /// The code provisions of this cell's bridge (its f₁ and first span, as
+    /// the runs found them), which `exceeds` compares with.
+    pub codes: Option<Provisions>,
 }
 
 fn numeric(v: &str) -> Option<f64> {
@@ -320,7 +323,16 @@ pub fn analyse_rows(
         .iter()
         .map(|(c, rs)| {
             let im = Stats::of(&metric(rs, 0));
-            let exceeds = codes
+            // The cell's own bridge (a `base` axis changes it), else the base's.
+            let (f1, span, axles) = (
+                rs[0].metrics[BRIDGE_METRIC],
+                rs[0].metrics[BRIDGE_METRIC + 1],
+                rs[0].metrics[BRIDGE_METRIC + 2],
+            );
+            let own = (f1.is_finite() && span.is_finite() && axles.is_finite())
+                .then(|| Provisions::new(f1, span, axles as usize));
+            let cell_codes = own.or_else(|| codes.clone());
+            let exceeds = cell_codes
                 .as_ref()
                 .map(|p| {
                     p.design_values()
@@ -337,6 +349,7 @@ pub fn analyse_rows(
                 im_moment: Stats::of(&metric(rs, 1)),
                 im_jtg_test: Stats::of(&metric(rs, 2)),
                 comfort_vector_sum_mps2: Stats::of(&metric(rs, COMFORT_METRIC)),
+                codes: cell_codes,
                 exceeds,
             }
         })

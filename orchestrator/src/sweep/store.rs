@@ -140,8 +140,10 @@ pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
 }
 
 /// Metric columns of `results.csv` (the ride-comfort ones are empty where
-/// the vehicle reports no driver-seat point; the wall time stays last).
-pub const METRICS: [&str; 12] = [
+/// the vehicle reports no driver-seat point; the bridge's f₁, first span and
+/// the vehicle's axles let each cell be held against its own code values;
+/// the wall time stays last).
+pub const METRICS: [&str; 15] = [
     "impact_factor",
     "impact_factor_moment",
     "impact_factor_jtg_test",
@@ -153,8 +155,16 @@ pub const METRICS: [&str; 12] = [
     "iterations_max",
     "comfort_vector_sum_mps2",
     "comfort_vdv_total_mps175",
+    "bridge_f1_hz",
+    "span_m",
+    "axles",
     "wall_time_s",
 ];
+
+/// Index of the bridge's first frequency in [`METRICS`] (then the first
+/// span and the vehicle's axles: what the code provisions of the run's
+/// bridge need).
+pub const BRIDGE_METRIC: usize = 11;
 
 /// Index of the ISO 2631-1 comfort vector sum `a_v` in [`METRICS`].
 pub const COMFORT_METRIC: usize = 9;
