@@ -103,23 +103,7 @@ fn code_provisions_from_the_cli() {
 
 /// Rows of results.csv as maps from header name to field.
 fn table(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
-    let text = std::fs::read_to_string(dir.join("results.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_owned)
-        .collect();
-    lines
-        .map(|l| {
-            header
-                .iter()
-                .cloned()
-                .zip(l.split(',').map(str::to_owned))
-                .collect()
-        })
-        .collect()
+    csv_maps(&dir.join("results.csv"))
 }
 
 fn sweep_json(out: &Path, extra: &[&str]) -> serde_json::Value {

@@ -190,6 +190,21 @@ pub enum LongitudinalRestraint {
     Centroid,
 }
 
+/// `fixed_bearing_support` must name one of the `supports` lines.
+fn check_fixed_bearing(c: &mut Checker, line: usize, supports: usize) {
+    if line >= supports {
+        c.fail(
+            "fixed_bearing_support",
+            line.to_string(),
+            format!(
+                "a support line 0 … {} (left to right; bridge.spans has {} spans)",
+                supports.saturating_sub(1),
+                supports.saturating_sub(1)
+            ),
+        );
+    }
+}
+
 fn default_diaphragm() -> f64 {
     0.8
 }
@@ -211,17 +226,7 @@ impl BoxGirderParams {
     #[must_use]
     pub fn validate(&self, supports: usize) -> Vec<ParamError> {
         let mut c = Checker::new("bridge.box_girder");
-        if self.fixed_bearing_support >= supports {
-            c.fail(
-                "fixed_bearing_support",
-                self.fixed_bearing_support.to_string(),
-                format!(
-                    "a support line 0 … {} (left to right; bridge.spans has {} spans)",
-                    supports.saturating_sub(1),
-                    supports.saturating_sub(1)
-                ),
-            );
-        }
+        check_fixed_bearing(&mut c, self.fixed_bearing_support, supports);
         c.range("deck_width_m", self.deck_width_m, 1.0, 60.0, false, "m");
         c.range("depth_m", self.depth_m, 0.3, 20.0, false, "m");
         c.range(
@@ -325,17 +330,7 @@ impl SlabOnGirderParams {
     #[must_use]
     pub fn validate(&self, length_m: f64, supports: usize) -> Vec<ParamError> {
         let mut c = Checker::new("bridge.slab_on_girder");
-        if self.fixed_bearing_support >= supports {
-            c.fail(
-                "fixed_bearing_support",
-                self.fixed_bearing_support.to_string(),
-                format!(
-                    "a support line 0 … {} (left to right; bridge.spans has {} spans)",
-                    supports.saturating_sub(1),
-                    supports.saturating_sub(1)
-                ),
-            );
-        }
+        check_fixed_bearing(&mut c, self.fixed_bearing_support, supports);
         c.range("deck_width_m", self.deck_width_m, 1.0, 60.0, false, "m");
         c.range(
             "slab_thickness_m",
