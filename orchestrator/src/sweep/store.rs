@@ -107,14 +107,7 @@ pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
     }
     let n_axes = cols.len() - 4 - POINT_COLUMNS.len();
     let mut rows = Vec::new();
-    for line in lines {
-        if !line.ends_with('\n') {
-            break; // cut short by a kill
-        }
-        let f = split_csv(line.trim_end());
-        if f.len() != cols.len() {
-            continue;
-        }
+    for f in records(lines, cols.len()) {
         let num = |s: &str| s.parse().unwrap_or(f64::NAN);
         let a = 4 + n_axes;
         let parse = || -> Option<PointRow> {
@@ -219,6 +212,18 @@ pub(crate) fn row_line(r: &ResultRow) -> String {
     l
 }
 
+/// The complete records after the header: a line cut short by a kill ends
+/// the file, a record of another width is skipped.
+fn records<'a>(
+    lines: impl Iterator<Item = &'a str> + 'a,
+    width: usize,
+) -> impl Iterator<Item = Vec<String>> + 'a {
+    lines
+        .take_while(|l| l.ends_with('\n'))
+        .map(|l| split_csv(l.trim_end()))
+        .filter(move |f| f.len() == width)
+}
+
 fn split_csv(line: &str) -> Vec<String> {
     let mut out = Vec::new();
     let mut cur = String::new();
@@ -266,14 +271,7 @@ pub fn read_results(path: &Path) -> Result<(Vec<String>, Vec<ResultRow>), SweepE
         .map(|m| cols[first..].iter().position(|c| c == m).map(|i| first + i))
         .collect();
     let mut rows = Vec::new();
-    for line in lines {
-        if !line.ends_with('\n') {
-            break; // cut short by a kill
-        }
-        let f = split_csv(line.trim_end());
-        if f.len() != cols.len() {
-            continue;
-        }
+    for f in records(lines, cols.len()) {
         let parse = || -> Option<ResultRow> {
             Some(ResultRow {
                 key: f[0].clone(),
