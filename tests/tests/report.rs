@@ -72,7 +72,12 @@ fn chromium() -> Option<PathBuf> {
 /// what its load handler wrote on `<body>`: figures decoded, script errors;
 /// the browser's console (`--enable-logging=stderr`) must be empty.
 fn in_chromium(chromium: &Path, page: &Path, figures: usize) {
-    let profile = tmpdir("chromium-profile");
+    // One profile per call: the tests of this binary run in parallel
+    // threads of one process, and two browsers on one profile refuse to
+    // start (its SingletonLock).
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let profile = tmpdir(&format!("chromium-profile-{call}"));
     std::fs::create_dir_all(&profile).unwrap();
     let url = format!("file://{}", std::fs::canonicalize(page).unwrap().display());
     let o = Command::new(chromium)
