@@ -358,3 +358,50 @@ fn an_imported_modal_model_has_a_quasi_static_reference() {
     assert!((peak / fe_peak - 1.0).abs() < 0.02, "{peak} vs {fe_peak}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_infinite_radius_is_the_straight_deck() {
+    // A radius sweep (R = 100 … ∞) needs ∞ as a value: `radius_m = inf`
+    // (TOML) gives exactly the deck without the key, over both transports.
+    let dir = vbi_tests::fresh_dir("bridge3d", "radius-inf");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(scenario_path("curved-composite-3x35m.toml")).unwrap();
+    assert!(text.contains("radius_m = 180.0"));
+    let straight = dir.join("straight.toml");
+    std::fs::write(&straight, text.replace("radius_m = 180.0", "")).unwrap();
+    let curved = scenario_path("curved-composite-3x35m.toml");
+    let summary = |path: &std::path::Path, name: &str, transport: &str, set: &[&str]| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "run",
+            path.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--transport",
+            transport,
+        ];
+        for s in set {
+            args.extend(["--set", s]);
+        }
+        vbi_tests::vbi_ok(&args);
+        let mut s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        for k in ["wall_time_s", "transport", "scenario", "scenario_file"] {
+            s.as_object_mut().unwrap().remove(k);
+        }
+        (s, std::fs::read_to_string(out.join("history.csv")).unwrap())
+    };
+    let want = summary(&straight, "straight", "inproc", &[]);
+    assert!(want.0["bridge"]["radius_m"].is_null());
+    for transport in ["inproc", "shm"] {
+        let got = summary(
+            &curved,
+            &format!("inf-{transport}"),
+            transport,
+            &["bridge.grillage.radius_m=inf"],
+        );
+        assert_eq!(got.0, want.0, "{transport}: summary");
+        assert_eq!(got.1, want.1, "{transport}: history.csv");
+    }
+}
