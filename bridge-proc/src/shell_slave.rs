@@ -46,6 +46,9 @@ pub struct Prepared {
     pub warnings: Vec<String>,
     /// Seconds to generate and assemble.
     pub build_s: f64,
+    /// Horizontal wheel forces applied (`horizontal_wheel_forces`): the
+    /// loadable set includes the deck nodes' in-plane DOFs and rotations.
+    pub horizontal: bool,
     /// The factor of `K` and its influence columns `K⁻¹` (static slaves),
     /// made when first needed.
     kinv: Mutex<Option<Arc<Mutex<Flexibility>>>>,
@@ -70,13 +73,16 @@ pub struct ModalSet {
     pub solve_s: f64,
 }
 
-/// The deck DOFs (vertical DOFs of the deck surface nodes): where loads go.
-fn deck_domain(deck: &ShellDeck) -> Vec<usize> {
+/// The deck DOFs where loads go: the vertical DOFs of the deck surface
+/// nodes, and with `horizontal` wheel forces their in-plane displacements
+/// and the rotations the top-face eccentricity loads.
+fn deck_domain(deck: &ShellDeck, horizontal: bool) -> Vec<usize> {
+    let kinds: &[usize] = if horizontal { &[0, 1, 2, 3, 4] } else { &[2] };
     let mut d: Vec<usize> = deck
         .deck
         .nodes
         .iter()
-        .map(|&n| deck.model.dof(n, 2))
+        .flat_map(|&n| kinds.iter().map(move |&k| deck.model.dof(n, k)))
         .filter(|&f| f != crate::shell::model::FIXED)
         .collect();
     d.sort_unstable();
@@ -129,12 +135,16 @@ impl Prepared {
             system.n,
             gb
         );
+        let horizontal = mesh
+            .horizontal_wheel_forces
+            .unwrap_or(deck.radius_m.is_some());
         Ok(Self {
             deck,
             system,
             symbolic,
             warnings,
             build_s: t0.elapsed().as_secs_f64(),
+            horizontal,
             kinv: Mutex::new(None),
             modal: Mutex::new(Vec::new()),
         })
@@ -151,7 +161,11 @@ impl Prepared {
         if let Some(f) = &*g {
             return Ok(f.clone());
         }
-        let mut flex = Flexibility::new(self.k_factor()?, deck_domain(&self.deck), None);
+        let mut flex = Flexibility::new(
+            self.k_factor()?,
+            deck_domain(&self.deck, self.horizontal),
+            None,
+        );
         let t0 = Instant::now();
         flex.fill();
         tracing::info!(
@@ -205,7 +219,7 @@ impl Prepared {
         // Every column now: the step path never solves.
         let mut flex = Flexibility::new(
             self.k_factor()?,
-            deck_domain(&self.deck),
+            deck_domain(&self.deck, self.horizontal),
             Some((basis.clone(), inv_w2)),
         );
         flex.fill();
@@ -263,7 +277,7 @@ struct PointPlan {
     load: Functional,
 }
 
-const QUANTITIES: [(&str, &str, &str); 7] = [
+const QUANTITIES: [(&str, &str, &str); 10] = [
     ("deflection", "m", "downward positive"),
     ("velocity", "mps", "downward positive"),
     ("acceleration", "mps2", "downward positive"),
@@ -279,7 +293,13 @@ const QUANTITIES: [(&str, &str, &str); 7] = [
         "Nmpm",
         "sagging positive (tension at the bottom face)",
     ),
+    ("lateral_deflection", "m", "positive left"),
+    ("lateral_velocity", "mps", "positive left"),
+    ("lateral_acceleration", "mps2", "positive left"),
 ];
+
+/// First of the lateral quantities in [`QUANTITIES`].
+const LATERAL: usize = 7;
 
 /// Resolves the output points on a shell deck (errors name
 /// `output.points[i].…`).
@@ -396,9 +416,10 @@ fn resolve_points(
             3 => Field::StrainLongitudinal,
             4 => Field::StrainTransverse,
             5 => Field::MomentLongitudinal,
-            _ => Field::MomentTransverse,
+            6 => Field::MomentTransverse,
+            _ => Field::Lateral,
         };
-        if q >= 3 {
+        if (3..LATERAL).contains(&q) {
             // A local quantity needs elements small against the slab's span
             // between webs or girders (and against a tyre patch).
             let span = deck_span(deck);
@@ -422,6 +443,9 @@ fn resolve_points(
         if sign < 0.0 {
             functional.iter_mut().for_each(|x| x.1 = -x.1);
         }
+        // The static fraction of a lateral quantity: under a unit lateral
+        // load at the point itself.
+        let lateral_load = (q >= LATERAL).then(|| functional.clone());
         let load = deck
             .deck
             .locate(
@@ -439,9 +463,14 @@ fn resolve_points(
                     .map(|&(d, v)| (d, -v))
                     .collect()
             });
+        let load = lateral_load.unwrap_or(load);
         plans.push(PointPlan {
             functional,
-            what: if q <= 2 { q as u8 } else { 0 },
+            what: match q {
+                0..=2 => q as u8,
+                _ if q >= LATERAL => (q - LATERAL) as u8,
+                _ => 0,
+            },
             load,
         });
         desc.push(PointDescription {
@@ -580,9 +609,14 @@ impl ShellBridge {
                 m.n_free,
                 prep.symbolic.factor_entries() as f64 * 8e-9
             )),
-            // Vertical wheel loads only (the in-plane wheel forces on the
-            // shell surface are not applied yet).
-            contact_interface: interfaces::ContactInterface::default(),
+            // Horizontal wheel forces on the slab's top face, its
+            // horizontal motion and rotation answered (unless switched off).
+            contact_interface: interfaces::ContactInterface {
+                lateral_force: prep.horizontal,
+                longitudinal_force: prep.horizontal,
+                lateral_motion: prep.horizontal,
+                rotation: prep.horizontal,
+            },
         })
     }
 
@@ -820,6 +854,14 @@ impl ShellBridge {
         loads.clear();
         for i in 0..self.loads.count as usize {
             let (p, f) = (self.loads.points[i], self.loads.force_down_n[i]);
+            let (fl, fx) = if self.prepared.horizontal {
+                (
+                    self.loads.force_lateral_n[i],
+                    self.loads.force_longitudinal_n[i],
+                )
+            } else {
+                (0.0, 0.0)
+            };
             let (samples, n) = contact_samples(&p, self.lane_factor, self.pressure);
             for &(s, y, share) in &samples[..n] {
                 if let Some(sp) = deck.deck.locate(&deck.stations_m, s, y) {
@@ -827,6 +869,17 @@ impl ShellBridge {
                     for (d, v) in w {
                         if d != crate::shell::model::FIXED {
                             loads.add(d, -f * share * v);
+                        }
+                    }
+                    if fl == 0.0 && fx == 0.0 {
+                        continue;
+                    }
+                    let at = deck.in_plane_weights(&sp);
+                    for (list, force) in [(&at.lateral, fl), (&at.longitudinal, fx)] {
+                        for &(d, v, _) in list {
+                            if d != crate::shell::model::FIXED {
+                                loads.add(d, force * share * v);
+                            }
                         }
                     }
                 }
@@ -878,6 +931,8 @@ impl CoSimSlave for ShellBridge {
             // The cell's mean motion (the transpose of the load spreading);
             // a sample off the deck moves 0.
             let (mut u, mut ud, mut slope) = (0.0, 0.0, 0.0);
+            let (mut lat, mut lat_rate, mut rot) = (0.0, 0.0, 0.0);
+            let sdot = p.vx_mps * self.lane_factor;
             let mut on_deck = false;
             let (samples, n) = contact_samples(&p, self.lane_factor, self.pressure);
             for &(s, y, share) in &samples[..n] {
@@ -893,11 +948,29 @@ impl CoSimSlave for ShellBridge {
                             slope += share * dw[k] * a;
                         }
                     }
+                    if self.prepared.horizontal {
+                        let at = deck.in_plane_weights(&sp);
+                        for &(d, w, dw) in &at.lateral {
+                            if d != crate::shell::model::FIXED {
+                                let (a, b, _) = self.integrator.at(d);
+                                lat += share * w * a;
+                                lat_rate += share * (w * b + sdot * dw * a);
+                            }
+                        }
+                        for &(d, w) in &at.rotation {
+                            if d != crate::shell::model::FIXED {
+                                rot += share * w * self.integrator.at(d).0;
+                            }
+                        }
+                    }
                 }
             }
+            out.lateral_deflection_m[i] = lat;
+            out.lateral_deflection_rate_mps[i] = lat_rate;
+            out.rotation_rad[i] = rot;
             if on_deck {
                 out.deflection_m[i] = -u;
-                out.deflection_rate_mps[i] = -(ud + p.vx_mps * self.lane_factor * slope);
+                out.deflection_rate_mps[i] = -(ud + sdot * slope);
             } else {
                 out.deflection_m[i] = 0.0;
                 out.deflection_rate_mps[i] = 0.0;

@@ -78,7 +78,7 @@ use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;

@@ -193,6 +193,15 @@ pub struct ContactLayout {
     /// balances it at crawl speed). Since v5.
     #[serde(default)]
     pub static_longitudinal_load_n: f64,
+    /// The steady turn at the run speed on the configured path: the
+    /// contact's (down, lateral + left, longitudinal + forward) force, N —
+    /// the crawl state plus the centripetal load and its load transfer,
+    /// which is the quasi-static reference of an IM that does not count
+    /// the steady centrifugal effects as dynamic. `None` where the vehicle
+    /// has no lateral model or the path is straight (it is then the crawl
+    /// state). Since v7.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steady_turn_loads_n: Option<[f64; 3]>,
 }
 
 /// Which components of the contact vectors a partition models (protocol

@@ -140,7 +140,12 @@ impl Summary {
             output_girder: (!offsets.is_empty()).then_some(c.headline),
             girders: girder_results(records, &c.stat, &offsets),
             max_reactions_n: max_reactions(records, &c.stat),
-            points: point_results(records, &c.stat, &c.outcome.bridge.points),
+            points: point_results(
+                records,
+                &c.stat,
+                c.steady.as_deref(),
+                &c.outcome.bridge.points,
+            ),
             steps: records.len().saturating_sub(1) as u64,
             time_step_s: c.plan.step.as_seconds(),
             simulated_time_s: records.last().map_or(0.0, |r| r.t),
@@ -213,6 +218,7 @@ pub fn write_run(
         ]
         .concat(),
         &c.outcome.bridge.points,
+        c.steady.as_deref(),
     )
     .map_err(|e| (hp.clone(), e))?;
     if diagnostics {
@@ -248,34 +254,62 @@ pub struct PointResult {
     /// The fraction of the point's static response the kept modes carry.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub static_fraction_of_kept_modes: Option<f64>,
+    /// The steady-turn extreme (signed; a steering vehicle on a curved
+    /// path): the quasi-static response to the steady turn at the run
+    /// speed, its centripetal load and load transfer included.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_steady_turn: Option<f64>,
+    /// The dynamic extreme in the direction of the steady-turn one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_dynamic_vs_steady_turn: Option<f64>,
+    /// `max_dynamic_vs_steady_turn / max_steady_turn − 1`: the IM that
+    /// counts the steady centrifugal effects as static (NaN → null where
+    /// the steady response is 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub impact_factor_steady_turn: Option<f64>,
+}
+
+/// The reference extreme of point `k` (the largest |value|, signed) and the
+/// dynamic extreme in its direction.
+fn extremes(records: &[StepRecord], reference: &[MonitorSample], k: usize) -> (f64, f64) {
+    let st = reference
+        .iter()
+        .map(|s| s.point_value[k])
+        .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
+    let sign = if st < 0.0 { -1.0 } else { 1.0 };
+    let dyn_ext = records
+        .iter()
+        .map(|r| sign * r.monitors.point_value[k])
+        .fold(f64::NEG_INFINITY, f64::max)
+        * sign;
+    (st, dyn_ext)
+}
+
+fn ratio_im(dynamic: f64, reference: f64) -> f64 {
+    if reference != 0.0 {
+        dynamic / reference - 1.0
+    } else {
+        f64::NAN
+    }
 }
 
 /// Per named point: dynamic and static extremes and the impact factor. The
 /// extremes are taken in the direction of the static response's extreme, so
-/// that a hogging or compressive response gets its IM like a sagging one.
+/// that a hogging or compressive response gets its IM like a sagging one;
+/// with a `steady` (steady-turn) reference, the same against it.
 #[must_use]
 pub fn point_results(
     records: &[StepRecord],
     stat: &[MonitorSample],
+    steady: Option<&[MonitorSample]>,
     points: &[interfaces::PointDescription],
 ) -> Vec<PointResult> {
     points
         .iter()
         .enumerate()
         .map(|(k, p)| {
-            let st = stat.iter().map(|s| s.point_value[k]).fold(0.0f64, |a, b| {
-                if b.abs() > a.abs() {
-                    b
-                } else {
-                    a
-                }
-            });
-            let sign = if st < 0.0 { -1.0 } else { 1.0 };
-            let dyn_ext = records
-                .iter()
-                .map(|r| sign * r.monitors.point_value[k])
-                .fold(f64::NEG_INFINITY, f64::max)
-                * sign;
+            let (st, dyn_ext) = extremes(records, stat, k);
+            let steady = steady.map(|s| extremes(records, s, k));
             PointResult {
                 name: p.name.clone(),
                 quantity: p.quantity.clone(),
@@ -283,35 +317,30 @@ pub fn point_results(
                 sign: p.sign.clone(),
                 max_dynamic: dyn_ext,
                 max_static: st,
-                impact_factor: if st != 0.0 {
-                    dyn_ext / st - 1.0
-                } else {
-                    f64::NAN
-                },
+                impact_factor: ratio_im(dyn_ext, st),
                 max_abs_dynamic: records
                     .iter()
                     .fold(0.0f64, |a, r| a.max(r.monitors.point_value[k].abs())),
                 static_fraction_of_kept_modes: p.static_fraction_of_kept_modes,
+                max_steady_turn: steady.map(|s| s.0),
+                max_dynamic_vs_steady_turn: steady.map(|s| s.1),
+                impact_factor_steady_turn: steady.map(|(st, d)| ratio_im(d, st)),
             }
         })
         .collect()
 }
 
-/// The history.csv column of a point: `<name>_<quantity>[_<unit>]`, and
-/// with `static_` before the quantity for the static reference.
+/// The history.csv column of a point: `<name>_<reference><quantity>[_<unit>]`
+/// with `reference` empty for the dynamic run, `static_` for the static
+/// reference and `steady_turn_` for the steady-turn one.
 #[must_use]
-pub fn point_column(p: &interfaces::PointDescription, static_ref: bool) -> String {
+pub fn point_column(p: &interfaces::PointDescription, reference: &str) -> String {
     let unit = if p.unit.is_empty() {
         String::new()
     } else {
         format!("_{}", p.unit)
     };
-    format!(
-        "{}_{}{}{unit}",
-        p.name,
-        if static_ref { "static_" } else { "" },
-        p.quantity
-    )
+    format!("{}_{}{}{unit}", p.name, reference, p.quantity)
 }
 
 /// One girder's result (3-D bridges).
@@ -416,6 +445,7 @@ pub fn write_history(
     tyres_horizontal: &[crate::run::TyreHorizontal],
     vehicle_monitors: &[String],
     points: &[interfaces::PointDescription],
+    steady: Option<&[MonitorSample]>,
 ) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     let body: Vec<_> = BODY_COLUMNS
@@ -471,8 +501,11 @@ pub fn write_history(
     }
     header.extend((0..n_react).map(|j| format!("reaction{j}_N")));
     for p in points {
-        header.push(point_column(p, false));
-        header.push(point_column(p, true));
+        header.push(point_column(p, ""));
+        header.push(point_column(p, "static_"));
+        if steady.is_some() {
+            header.push(point_column(p, "steady_turn_"));
+        }
     }
     writeln!(w, "{}", header.join(","))?;
     // `{}` on f64 prints the shortest text that reads back to the same bits.
@@ -515,9 +548,13 @@ pub fn write_history(
             ]);
         }
         row.extend((0..n_react).map(|j| num(m.reaction_n[j])));
+        let sty = steady.and_then(|s| s.get(i));
         for k in 0..points.len() {
             row.push(num(m.point_value[k]));
             row.push(opt(st.map(|s| s.point_value[k])));
+            if steady.is_some() {
+                row.push(opt(sty.map(|s| s.point_value[k])));
+            }
         }
         debug_assert_eq!(row.len(), header.len(), "history.csv row {i} is ragged");
         writeln!(w, "{}", row.join(","))?;

@@ -315,6 +315,10 @@ pub struct Crossing {
     pub outcome: RunOutcome,
     /// The static reference at every record.
     pub stat: Vec<MonitorSample>,
+    /// The steady-turn reference at every record (a steering vehicle on a
+    /// curved path): the quasi-static response to the steady turn at the
+    /// run speed, centripetal load and load transfer included.
+    pub steady: Option<Vec<MonitorSample>>,
     /// Peaks and impact factors at the headline monitor.
     pub impact: ImpactFactor,
     /// The headline monitor (the governing girder of a 3-D bridge unless
@@ -326,12 +330,14 @@ pub struct Crossing {
 pub fn postprocess(s: &Scenario, outcome: RunOutcome) -> Result<Crossing, RunError> {
     let plan = RunPlan::new(s);
     let stat = static_reference(&plan, &outcome.vehicle, &outcome.history.records)?;
+    let steady = steady_turn_reference(&plan, &outcome.vehicle, &outcome.history.records)?;
     let impact = ImpactFactor::compute(&outcome.history.records, &stat, &plan);
     let headline = headline_monitor(&plan, &stat);
     Ok(Crossing {
         plan,
         outcome,
         stat,
+        steady,
         impact,
         headline,
     })
@@ -599,6 +605,49 @@ pub fn static_reference(
     vehicle: &VehicleDescription,
     records: &[StepRecord],
 ) -> Result<Vec<MonitorSample>, RunError> {
+    // The crawl-speed state on the same path: cross-slope and rolling
+    // resistance, no centripetal part.
+    quasi_static_pass(plan, vehicle, records, |c| {
+        [
+            c.static_load_n,
+            c.static_lateral_load_n,
+            c.static_longitudinal_load_n,
+        ]
+    })
+}
+
+/// The steady-turn reference: the vehicle's contact forces of the steady
+/// turn at the run speed on the path (`ContactLayout::steady_turn_loads_n`)
+/// at each recorded position, solved statically — the reference of an IM
+/// that counts the steady centrifugal load as static. `None` unless every
+/// contact has them (a steering vehicle on a curved path).
+pub fn steady_turn_reference(
+    plan: &RunPlan,
+    vehicle: &VehicleDescription,
+    records: &[StepRecord],
+) -> Result<Option<Vec<MonitorSample>>, RunError> {
+    if vehicle.contacts.is_empty()
+        || vehicle
+            .contacts
+            .iter()
+            .any(|c| c.steady_turn_loads_n.is_none())
+    {
+        return Ok(None);
+    }
+    quasi_static_pass(plan, vehicle, records, |c| {
+        c.steady_turn_loads_n.expect("checked above")
+    })
+    .map(Some)
+}
+
+/// The quasi-static responses to the contact forces `loads` of each
+/// contact (down, lateral, longitudinal) at every recorded position.
+fn quasi_static_pass(
+    plan: &RunPlan,
+    vehicle: &VehicleDescription,
+    records: &[StepRecord],
+    loads_of: impl Fn(&interfaces::ContactLayout) -> [f64; 3],
+) -> Result<Vec<MonitorSample>, RunError> {
     let mut cfg = plan.bridge.clone();
     cfg.quasi_static = true;
     let mut bridge =
@@ -617,11 +666,10 @@ pub fn static_reference(
             loads.points[i].y_m = c.y_m;
             loads.points[i].wheel_id = c.wheel_id;
             loads.points[i].cell_m = c.cell_m;
-            loads.force_down_n[i] = c.static_load_n;
-            // The crawl-speed state on the same path: cross-slope and
-            // rolling resistance, no centripetal part.
-            loads.force_lateral_n[i] = c.static_lateral_load_n;
-            loads.force_longitudinal_n[i] = c.static_longitudinal_load_n;
+            let [down, lateral, longitudinal] = loads_of(c);
+            loads.force_down_n[i] = down;
+            loads.force_lateral_n[i] = lateral;
+            loads.force_longitudinal_n[i] = longitudinal;
         }
     };
     let mut out = Vec::with_capacity(records.len());

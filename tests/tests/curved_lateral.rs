@@ -231,3 +231,94 @@ fn a_curve_the_truck_cannot_follow_is_refused_at_load_with_the_numbers() {
     let s = shipped(SCENARIO, &["run.speed_kmh=90"]);
     assert!(s.path().curvature_1pm > 0.0);
 }
+
+#[test]
+fn the_steady_turn_reference_carries_the_centripetal_load_and_is_the_smooth_deck_limit() {
+    // The vehicle describes, beside its crawl state, the steady turn at the
+    // run speed: Σ F_y on the deck = −m v²/R of the lane, the weight the same,
+    // and load moved onto the outer (right) wheels.
+    let (v_kmh, r_lane) = (60.0, 180.0 + 1.75);
+    let speed = format!("run.speed_kmh={v_kmh}");
+    let s = shipped(SCENARIO, &["road.profile=\"smooth\"", &speed]);
+    let o = run_inproc(&s);
+    let v = s.run.speed_mps();
+    let m = o.vehicle.total_mass_kg;
+    let contacts = &o.vehicle.contacts;
+    let steady: Vec<[f64; 3]> = contacts
+        .iter()
+        .map(|c| c.steady_turn_loads_n.expect("steady-turn loads on a curve"))
+        .collect();
+    let sum = |k: usize| steady.iter().map(|f| f[k]).sum::<f64>();
+    let weight: f64 = contacts.iter().map(|c| c.static_load_n).sum();
+    let centripetal = m * v * v / r_lane;
+    assert!(
+        (sum(1) + centripetal).abs() < 1e-6 * centripetal,
+        "Σ steady F_y {} N vs −m v²/R {} N",
+        sum(1),
+        -centripetal
+    );
+    assert!(
+        (sum(0) - weight).abs() < 1e-9 * weight,
+        "{} vs {weight}",
+        sum(0)
+    );
+    let right = |f: &dyn Fn(usize) -> f64| {
+        (0..contacts.len())
+            .filter(|&i| contacts[i].y_m < -1.75)
+            .map(f)
+            .sum::<f64>()
+    };
+    let transfer = right(&|i| steady[i][0]) - right(&|i| contacts[i].static_load_n);
+    assert!(transfer > 0.0, "load onto the outer wheels: {transfer} N");
+    // On a smooth deck at a speed parameter v/(2 f L) ≈ 0.04 the dynamic
+    // response is the quasi-static one of the loads it carries: the outer
+    // girder's lateral deflection peaks at the steady-turn static within
+    // 1 %, while the crawl reference (no centripetal load) is tens of times
+    // smaller; the vertical deflection's two IMs agree.
+    let c = orchestrator::run::postprocess(&s, o).unwrap();
+    let points = orchestrator::output::point_results(
+        &c.outcome.history.records,
+        &c.stat,
+        c.steady.as_deref(),
+        &c.outcome.bridge.points,
+    );
+    let point = |name: &str| points.iter().find(|p| p.name == name).unwrap();
+    let lateral = point("outer_lateral");
+    let im_steady = lateral.impact_factor_steady_turn.unwrap();
+    eprintln!(
+        "outer_lateral: dynamic {:.4e} m, steady turn {:.4e} m (IM {im_steady:.4}), crawl {:.4e} m (IM {:.1})",
+        lateral.max_dynamic_vs_steady_turn.unwrap(),
+        lateral.max_steady_turn.unwrap(),
+        lateral.max_static,
+        lateral.impact_factor
+    );
+    assert!(lateral.max_steady_turn.unwrap() < 0.0, "outwards");
+    assert!(im_steady.abs() < 0.01, "steady-turn IM {im_steady}");
+    assert!(
+        lateral.impact_factor > 10.0,
+        "crawl IM {}",
+        lateral.impact_factor
+    );
+    let mid = point("mid_deflection");
+    assert!(
+        (mid.impact_factor_steady_turn.unwrap() - mid.impact_factor).abs() < 0.01,
+        "{mid:?}"
+    );
+    // history.csv gets the steady-turn column beside the static one.
+    let dir = vbi_tests::fresh_dir("curved-lateral", "steady");
+    let summary = orchestrator::output::Summary::of(&s, &c, SCENARIO, "inproc");
+    orchestrator::output::write_run(&dir, &c, &summary, false).unwrap();
+    let json = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(
+        json.contains("\"impact_factor_steady_turn\""),
+        "summary.json"
+    );
+    let history = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    let header = history.lines().next().unwrap();
+    assert!(
+        header
+            .split(',')
+            .any(|h| h == "outer_lateral_steady_turn_lateral_deflection_m"),
+        "{header}"
+    );
+}

@@ -5,7 +5,11 @@
 //! below 80 Hz plus the static correction) against direct Newmark on the
 //! sparse system, within 1 % on every point's dynamic peak — undamped, so
 //! that the two damping models (modal ζ on every mode, Rayleigh ζ on the
-//! first two) do not enter.
+//! first two) do not enter. The same girder curved in plan
+//! (`box-girder-shell-curved-40m.toml`, R = 150 m) with the truck steering
+//! round it: its tyres' horizontal forces on the deck slab's top face bend
+//! the box outward (the lateral deflection at mid-span is negative, to the
+//! right of a left turn), modal against direct within 1 % there too.
 
 use std::path::Path;
 use std::process::Command;
@@ -13,6 +17,7 @@ use std::process::Command;
 use vbi_tests::{bin, repo_root};
 
 const SCENARIO: &str = "scenarios/box-girder-shell-40m.toml";
+const CURVED: &str = "scenarios/box-girder-shell-curved-40m.toml";
 const POINTS: [(&str, &str); 8] = [
     ("L1", "strain_transverse"),
     ("L2", "strain_transverse"),
@@ -24,10 +29,10 @@ const POINTS: [(&str, &str); 8] = [
     ("G1", "deflection"),
 ];
 
-fn run(out: &Path, transport: &str, set: &[&str]) -> serde_json::Value {
+fn run(scenario: &str, out: &Path, transport: &str, set: &[&str]) -> serde_json::Value {
     let mut c = Command::new(bin("vbi"));
     c.current_dir(repo_root())
-        .args(["run", SCENARIO, "--transport", transport, "--out"])
+        .args(["run", scenario, "--transport", transport, "--out"])
         .arg(out);
     for s in set {
         c.args(["--set", s]);
@@ -56,13 +61,30 @@ fn num(v: &serde_json::Value, k: &str) -> f64 {
 
 #[test]
 fn box_girder_local_and_global_impact_factors_modal_direct_and_transports() {
-    let dir = std::env::temp_dir().join(format!("vbi-shell-box-{}", std::process::id()));
-    let modal = run(&dir.join("modal"), "inproc", &[]);
-    let shm = run(&dir.join("shm"), "shm", &[]);
+    check(SCENARIO, "straight", &POINTS);
+}
+
+#[test]
+fn curved_box_girder_bends_outward_under_the_steering_truck_modal_direct_and_transports() {
+    let mut points = POINTS.to_vec();
+    points.push(("G2", "lateral_deflection"));
+    check(CURVED, "curved", &points);
+}
+
+/// Runs `scenario` modal (inproc, shm), and undamped modal and direct:
+/// every point's peak modal vs direct ≤ 1 %, downward / tension peaks
+/// positive and lateral ones outward (negative), every point a history.csv
+/// column, shm = inproc bit for bit.
+fn check(scenario: &str, tag: &str, points: &[(&str, &str)]) {
+    let dir = std::env::temp_dir().join(format!("vbi-shell-box-{tag}-{}", std::process::id()));
+    let run =
+        |out: &str, transport: &str, set: &[&str]| run(scenario, &dir.join(out), transport, set);
+    let modal = run("modal", "inproc", &[]);
+    let shm = run("shm", "shm", &[]);
     let undamped = "bridge.damping_ratio=0";
-    let modal_undamped = run(&dir.join("modal-undamped"), "inproc", &[undamped]);
+    let modal_undamped = run("modal-undamped", "inproc", &[undamped]);
     let direct = run(
-        &dir.join("direct-undamped"),
+        "direct-undamped",
         "inproc",
         &[undamped, "bridge.solver=direct"],
     );
@@ -70,7 +92,7 @@ fn box_girder_local_and_global_impact_factors_modal_direct_and_transports() {
     let history = std::fs::read_to_string(dir.join("modal/history.csv")).unwrap();
     let header: Vec<&str> = history.lines().next().unwrap().split(',').collect();
     eprintln!("undamped: point  quantity  IM (modal)  IM (direct)  peak modal/direct − 1  kept-mode static share");
-    for (name, quantity) in POINTS {
+    for &(name, quantity) in points {
         let (m, d) = (
             point(&modal_undamped, name, quantity),
             point(&direct, name, quantity),
@@ -82,8 +104,13 @@ fn box_girder_local_and_global_impact_factors_modal_direct_and_transports() {
             pm / pd - 1.0,
             num(m, "static_fraction_of_kept_modes")
         );
-        // Tension / downward responses: positive peaks.
-        assert!(pm > 0.0 && pd > 0.0, "{name} {quantity}: {pm} {pd}");
+        if quantity.starts_with("lateral") {
+            // Outward on the left turn: to the right, negative.
+            assert!(pm < 0.0 && pd < 0.0, "{name} {quantity}: {pm} {pd}");
+        } else {
+            // Tension / downward responses: positive peaks.
+            assert!(pm > 0.0 && pd > 0.0, "{name} {quantity}: {pm} {pd}");
+        }
         assert!(
             (pm / pd - 1.0).abs() <= 0.01,
             "{name} {quantity}: modal {pm} vs direct {pd}"

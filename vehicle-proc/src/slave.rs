@@ -252,6 +252,7 @@ impl BuiltinVehicle {
                 static_load_n: w.static_load_n,
                 static_lateral_load_n: 0.0,
                 static_longitudinal_load_n: 0.0,
+                steady_turn_loads_n: None,
             })
             .collect::<Vec<_>>();
         let slope = slope_angle(setup);
@@ -280,25 +281,47 @@ impl BuiltinVehicle {
                     ),
                 }])
             })?;
-            let qf = lm.full(&t.q, kappa);
-            let fx = lm.longitudinal_forces(
-                &t.tyres,
-                &t.tyre_normal,
-                &qf,
-                setup.lateral.rolling_resistance,
-            );
-            for (p, (c, w)) in contacts.iter_mut().zip(&vehicle.wheels).enumerate() {
-                let i = w.tyre;
-                let share = if t.tyre_normal[i] > 0.0 {
-                    t.normal[p] / t.tyre_normal[i]
-                } else {
-                    0.0
-                };
-                let (v, l) = resolve(t.normal[p], t.tyres.force[i] * share, slope);
-                c.y_m += lm.tyre_offset(i, &qf, kappa);
+            // Each contact's (down, lateral, longitudinal) force of a steady
+            // turn, and the tyre offsets from the path of its body positions.
+            let contact_forces = |t: &turn::Turn| {
+                let qf = lm.full(&t.q, kappa);
+                let fx = lm.longitudinal_forces(
+                    &t.tyres,
+                    &t.tyre_normal,
+                    &qf,
+                    setup.lateral.rolling_resistance,
+                );
+                vehicle
+                    .wheels
+                    .iter()
+                    .enumerate()
+                    .map(|(p, w)| {
+                        let i = w.tyre;
+                        let share = if t.tyre_normal[i] > 0.0 {
+                            t.normal[p] / t.tyre_normal[i]
+                        } else {
+                            0.0
+                        };
+                        let (v, l) = resolve(t.normal[p], t.tyres.force[i] * share, slope);
+                        ([v, l, -fx[i] * share], lm.tyre_offset(i, &qf, kappa))
+                    })
+                    .collect::<Vec<_>>()
+            };
+            for (c, ([v, l, x], dy)) in contacts.iter_mut().zip(contact_forces(&t)) {
+                c.y_m += dy;
                 c.static_load_n = v;
                 c.static_lateral_load_n = l;
-                c.static_longitudinal_load_n = -fx[i] * share;
+                c.static_longitudinal_load_n = x;
+            }
+            // The steady turn at the run speed (a speed it cannot hold is
+            // refused at load, from the limits below): the reference of the
+            // steady-turn IMs.
+            if kappa != 0.0 {
+                if let Ok(at_speed) = turn::steady_turn(lm, &statics, &run, None, &flat, mu, None) {
+                    for (c, (f, _)) in contacts.iter_mut().zip(contact_forces(&at_speed)) {
+                        c.steady_turn_loads_n = Some(f);
+                    }
+                }
             }
             lateral_limits = Some(turn::limits(
                 lm,

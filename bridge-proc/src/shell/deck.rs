@@ -42,6 +42,19 @@ pub struct SurfacePoint {
     pub dxi_ds: f64,
 }
 
+/// The top-face horizontal motion weights of a surface point
+/// ([`ShellDeck::in_plane_weights`]); on the stack (every contact, every
+/// iteration).
+#[derive(Clone, Copy, Debug)]
+pub struct InPlaneWeights {
+    /// Lateral displacement (+ left): `(dof, weight, ∂weight/∂s)`.
+    pub lateral: [(usize, f64, f64); 8],
+    /// Longitudinal displacement (+ along the stations).
+    pub longitudinal: [(usize, f64, f64); 8],
+    /// Rotation about the tangent (left side up): `(dof, weight)`.
+    pub rotation: [(usize, f64); 4],
+}
+
 /// What kind of shell deck.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DeckKind {
@@ -153,6 +166,9 @@ impl Surface {
 pub enum Field {
     /// Vertical displacement, up positive (m).
     Vertical,
+    /// Horizontal displacement across the deck (along the node frames' left
+    /// normal) at the offset `z` from the mid-surface, left positive (m).
+    Lateral,
     /// Normal strain along the deck (tangent).
     StrainLongitudinal,
     /// Normal strain across the deck.
@@ -187,6 +203,37 @@ impl ShellDeck {
         (w, d)
     }
 
+    /// Weights of the deck slab's **top-face** horizontal motion at a
+    /// surface point, by free DOF `(dof, weight, ∂weight/∂s)`: lateral
+    /// (along the node frames' left normal) `u_y − (t/2) θ_x`, longitudinal
+    /// (along the tangent) `u_x + (t/2) θ_y` — the wheel stands on the top
+    /// face, `t/2` above the mid-surface the DOFs live on, so a horizontal
+    /// force there also bends the slab (`θ × (t/2) e_z`), and loading and
+    /// answering with the same weights does no spurious work — and the
+    /// slab's rotation about the tangent `θ_x` (left side up). Restrained
+    /// DOFs carry weight 0 on [`FIXED`].
+    #[must_use]
+    pub fn in_plane_weights(&self, p: &SurfacePoint) -> InPlaneWeights {
+        let (n, dxi, _) = shape(p.xi, p.eta);
+        let nodes = self.model.shells[p.element].nodes;
+        let h = 0.5 * self.deck.thickness_m;
+        let mut out = InPlaneWeights {
+            lateral: [(FIXED, 0.0, 0.0); 8],
+            longitudinal: [(FIXED, 0.0, 0.0); 8],
+            rotation: [(FIXED, 0.0); 4],
+        };
+        for i in 0..4 {
+            let (w, dw) = (n[i], dxi[i] * p.dxi_ds);
+            let dof = |k: usize| self.model.dof(nodes[i], k);
+            out.lateral[2 * i] = (dof(1), w, dw);
+            out.lateral[2 * i + 1] = (dof(3), -h * w, -h * dw);
+            out.longitudinal[2 * i] = (dof(0), w, dw);
+            out.longitudinal[2 * i + 1] = (dof(4), h * w, h * dw);
+            out.rotation[i] = (dof(3), w);
+        }
+        out
+    }
+
     /// The functional of `field` at the surface points `at` (averaged),
     /// at the offset `z` from the mid-surface (along the element normal).
     #[must_use]
@@ -210,6 +257,16 @@ impl ShellDeck {
                     let (w, _) = self.vertical_weights(p);
                     for (d, v) in w {
                         push(d, scale * v);
+                    }
+                }
+                Field::Lateral => {
+                    // v + z βy with βy = −θx (the element's through-thickness
+                    // kinematics in the node frame).
+                    let (n, _, _) = shape(p.xi, p.eta);
+                    let nodes = self.model.shells[p.element].nodes;
+                    for i in 0..4 {
+                        push(self.model.dof(nodes[i], 1), scale * n[i]);
+                        push(self.model.dof(nodes[i], 3), -z * scale * n[i]);
                     }
                 }
                 _ => {

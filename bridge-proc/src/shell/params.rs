@@ -52,15 +52,27 @@ pub struct ShellMeshParams {
     /// estimate before factorising.
     #[serde(default = "default_max_factor_gb")]
     pub max_factor_gb: f64,
-    /// How a contact point's force reaches the slab: `points` (default: at
-    /// the point, by the element's shape functions) or `patch-pressure`
-    /// (uniformly over the patch cell the point stands for, 3 × 3 Gauss
-    /// points; the deck answers the cell's mean motion). A point load
+    /// How a contact point's force reaches the slab: `patch-pressure`
+    /// (default: uniformly over the patch cell the point stands for, 3 × 3
+    /// Gauss points; the deck answers the cell's mean motion) or `points`
+    /// (at the point, by the element's shape functions). A single-point
+    /// contact has no cell and loads its point either way. A point load
     /// crossing elements has nodal loads with kinks at every element edge,
     /// which excite the slab's local modes at multiples of v/h; the pressure
     /// over a cell smooths them.
     #[serde(default)]
     pub wheel_load: WheelLoad,
+    /// Apply the tyres' lateral and longitudinal forces on the slab's top
+    /// face and answer its horizontal motion and rotation: `true`, `false`
+    /// (vertical components only), default on a curved deck and off on a
+    /// straight one. Where they are on, the modal solver's static correction
+    /// also covers the deck nodes' in-plane DOFs and rotations (5 × the
+    /// influence columns), which makes a crossing ≈ 2.6 × slower; on a
+    /// straight deck a straight-running truck's horizontal forces are its
+    /// rolling resistance, whose effect on the IMs is below 1e-3
+    /// (docs/shell-decks.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizontal_wheel_forces: Option<bool>,
 }
 
 /// How wheel contact forces are applied to a shell deck.
@@ -68,9 +80,10 @@ pub struct ShellMeshParams {
 #[serde(rename_all = "kebab-case")]
 pub enum WheelLoad {
     /// Each contact point's force at the point.
-    #[default]
     Points,
-    /// Each contact point's force as a uniform pressure over its patch cell.
+    /// Each contact point's force as a uniform pressure over its patch cell
+    /// (a tyre's contact pressure).
+    #[default]
     PatchPressure,
 }
 
@@ -82,6 +95,7 @@ impl Default for ShellMeshParams {
             max_modes: default_max_modes(),
             max_factor_gb: default_max_factor_gb(),
             wheel_load: WheelLoad::default(),
+            horizontal_wheel_forces: None,
         }
     }
 }

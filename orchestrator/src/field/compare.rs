@@ -689,7 +689,7 @@ pub fn compare(
         let sim_rec_peak = sim_rec.peaks.expect("crossing").dynamic_peak;
         let (rms, corr, n) = agreement(&measured.corrected[..ys_rec.len()], &ys_rec);
         let pd = &c.outcome.bridge.points[k];
-        let column = crate::output::point_column(pd, false);
+        let column = crate::output::point_column(pd, "");
         let plot = format!("{}.svg", point_name(&sn.name));
         let series_m: Vec<(f64, f64)> = rec
             .time_s

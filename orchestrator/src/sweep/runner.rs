@@ -75,6 +75,7 @@ pub fn run_job(
         points = crate::output::point_results(
             &c.outcome.history.records,
             &c.stat,
+            c.steady.as_deref(),
             &c.outcome.bridge.points,
         )
         .into_iter()
@@ -90,6 +91,8 @@ pub fn run_job(
             max_dynamic: p.max_dynamic,
             max_static: p.max_static,
             impact_factor: p.impact_factor,
+            max_steady_turn: p.max_steady_turn.unwrap_or(f64::NAN),
+            impact_factor_steady_turn: p.impact_factor_steady_turn.unwrap_or(f64::NAN),
         })
         .collect();
         let dt = c.plan.step.as_seconds();

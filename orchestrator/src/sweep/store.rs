@@ -56,16 +56,23 @@ pub struct PointRow {
     pub max_static: f64,
     /// `max_dynamic / max_static − 1`.
     pub impact_factor: f64,
+    /// Steady-turn extreme (signed; NaN where the run has no steady-turn
+    /// reference: a straight path).
+    pub max_steady_turn: f64,
+    /// The IM against the steady-turn reference.
+    pub impact_factor_steady_turn: f64,
 }
 
 /// The point columns of `points.csv` after the axes.
-pub const POINT_COLUMNS: [&str; 6] = [
+pub const POINT_COLUMNS: [&str; 8] = [
     "point",
     "quantity",
     "unit",
     "max_dynamic",
     "max_static",
     "impact_factor",
+    "max_steady_turn",
+    "impact_factor_steady_turn",
 ];
 
 pub(crate) fn points_header(axes: &[String]) -> String {
@@ -83,7 +90,15 @@ pub(crate) fn point_line(r: &PointRow) -> String {
         l.push(',');
         l.push_str(&csv_field(v));
     }
-    let _ = write!(l, ",{},{},{}", r.max_dynamic, r.max_static, r.impact_factor);
+    let _ = write!(
+        l,
+        ",{},{},{},{},{}",
+        r.max_dynamic,
+        r.max_static,
+        r.impact_factor,
+        r.max_steady_turn,
+        r.impact_factor_steady_turn
+    );
     l
 }
 
@@ -102,7 +117,10 @@ pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
     {
         return Err(SweepError::Results {
             path: path.to_owned(),
-            message: "not a vbi sweep points file".into(),
+            message: format!(
+                "not a points file of this vbi version (it ends with the columns {})",
+                POINT_COLUMNS.join(",")
+            ),
         });
     }
     let n_axes = cols.len() - 4 - POINT_COLUMNS.len();
@@ -123,6 +141,8 @@ pub fn read_points(path: &Path) -> Result<Vec<PointRow>, SweepError> {
                 max_dynamic: num(&f[a + 3]),
                 max_static: num(&f[a + 4]),
                 impact_factor: num(&f[a + 5]),
+                max_steady_turn: num(&f[a + 6]),
+                impact_factor_steady_turn: num(&f[a + 7]),
             })
         };
         if let Some(r) = parse() {

@@ -180,6 +180,7 @@ fn description(
             static_load_n: f,
             static_lateral_load_n: 0.0,
             static_longitudinal_load_n: 0.0,
+            steady_turn_loads_n: None,
         })
         .collect();
     let axles = map.iter().map(|c| c.axle as usize + 1).max().unwrap_or(0);
