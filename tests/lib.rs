@@ -195,3 +195,40 @@ pub fn results_rows(dir: &Path) -> Vec<String> {
     out.sort();
     out
 }
+
+/// A contact of [`static_response`]: station, lateral offset (m), patch
+/// cell (m, along and across; `[0, 0]` a point) and forces (down, lateral
+/// + left, longitudinal + forward), N.
+pub type StaticContact = (f64, f64, [f64; 2], [f64; 3]);
+
+/// The response of a bridge configured `quasi_static` to `contacts`, through
+/// the slave lifecycle (initialise with the loads, one step, outputs,
+/// terminate).
+pub fn static_response(
+    b: &mut bridge_proc::Bridge,
+    contacts: &[StaticContact],
+) -> interfaces::DeckResponse {
+    use interfaces::{CoSimSlave, ContactLoads, DeckResponse, Ticks};
+    let mut l = ContactLoads {
+        count: contacts.len() as u32,
+        ..ContactLoads::default()
+    };
+    for (i, &(s, y, cell, [down, lateral, longitudinal])) in contacts.iter().enumerate() {
+        l.points[i].x_m = s;
+        l.points[i].y_m = y;
+        l.points[i].cell_m = cell;
+        l.force_down_n[i] = down;
+        l.force_lateral_n[i] = lateral;
+        l.force_longitudinal_n[i] = longitudinal;
+    }
+    let _ = b.enter_initialization_mode(Ticks::ZERO).unwrap();
+    b.set_inputs(&l).unwrap();
+    let _ = b.exit_initialization_mode().unwrap();
+    let _ = b
+        .do_step(Ticks::ZERO, Ticks::from_seconds(0.01).unwrap())
+        .unwrap();
+    let mut out = DeckResponse::default();
+    b.get_outputs(&mut out).unwrap();
+    let _ = b.terminate();
+    out
+}

@@ -4,32 +4,17 @@
 //! cell's mean deflection.
 
 use bridge_proc::Bridge;
-use interfaces::{CoSimSlave, ContactLoads, DeckResponse, Ticks};
+use interfaces::DeckResponse;
 use orchestrator::run::RunPlan;
 use vbi_tests::shipped;
 
-/// The static response to contacts `(s, y, cell, F)`.
+/// The static response to vertical contacts `(s, y, cell, F)`.
 fn statics(b: &mut Bridge, contacts: &[(f64, f64, [f64; 2], f64)]) -> DeckResponse {
-    let mut l = ContactLoads {
-        count: contacts.len() as u32,
-        ..ContactLoads::default()
-    };
-    for (i, &(s, y, cell, f)) in contacts.iter().enumerate() {
-        l.points[i].x_m = s;
-        l.points[i].y_m = y;
-        l.points[i].cell_m = cell;
-        l.force_down_n[i] = f;
-    }
-    let _ = b.enter_initialization_mode(Ticks::ZERO).unwrap();
-    b.set_inputs(&l).unwrap();
-    let _ = b.exit_initialization_mode().unwrap();
-    let _ = b
-        .do_step(Ticks::ZERO, Ticks::from_seconds(0.01).unwrap())
-        .unwrap();
-    let mut out = DeckResponse::default();
-    b.get_outputs(&mut out).unwrap();
-    let _ = b.terminate();
-    out
+    let c: Vec<vbi_tests::StaticContact> = contacts
+        .iter()
+        .map(|&(s, y, cell, f)| (s, y, cell, [f, 0.0, 0.0]))
+        .collect();
+    vbi_tests::static_response(b, &c)
 }
 
 #[test]

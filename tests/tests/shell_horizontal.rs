@@ -17,39 +17,9 @@
 //!   contacts), with the loads spread over their patch cells.
 
 use bridge_proc::Bridge;
-use interfaces::{CoSimSlave, ContactLoads, DeckResponse, Ticks};
+use interfaces::CoSimSlave;
 use orchestrator::run::RunPlan;
-use vbi_tests::shipped;
-
-/// A contact: station, lateral offset, patch cell, and forces (down,
-/// lateral + left, longitudinal + forward), N.
-type Contact = (f64, f64, [f64; 2], [f64; 3]);
-
-/// The static response to `contacts`.
-fn statics(b: &mut Bridge, contacts: &[Contact]) -> DeckResponse {
-    let mut l = ContactLoads {
-        count: contacts.len() as u32,
-        ..ContactLoads::default()
-    };
-    for (i, &(s, y, cell, [down, lateral, longitudinal])) in contacts.iter().enumerate() {
-        l.points[i].x_m = s;
-        l.points[i].y_m = y;
-        l.points[i].cell_m = cell;
-        l.force_down_n[i] = down;
-        l.force_lateral_n[i] = lateral;
-        l.force_longitudinal_n[i] = longitudinal;
-    }
-    let _ = b.enter_initialization_mode(Ticks::ZERO).unwrap();
-    b.set_inputs(&l).unwrap();
-    let _ = b.exit_initialization_mode().unwrap();
-    let _ = b
-        .do_step(Ticks::ZERO, Ticks::from_seconds(0.01).unwrap())
-        .unwrap();
-    let mut out = DeckResponse::default();
-    b.get_outputs(&mut out).unwrap();
-    let _ = b.terminate();
-    out
-}
+use vbi_tests::{shipped, static_response as statics};
 
 fn static_box_girder(horizontal: Option<bool>) -> impl Fn() -> Bridge {
     let set = horizontal.map(|h| format!("bridge.shell.horizontal_wheel_forces={h}"));
