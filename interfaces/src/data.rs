@@ -38,6 +38,9 @@ pub const MAX_POINTS: usize = 32;
 pub trait InterfaceData: Copy {
     /// Copies the header and the valid entries of `src` into `self`.
     fn copy_valid_from(&mut self, src: &Self);
+    /// Whether the header and the valid entries of `self` and `other` are
+    /// equal (what [`InterfaceData::copy_valid_from`] would carry over).
+    fn valid_eq(&self, other: &Self) -> bool;
 }
 
 /// One point where a tyre touches the deck.
@@ -169,6 +172,18 @@ impl InterfaceData for ContactLoads {
         self.slip_angle_rad[..n].copy_from_slice(&src.slip_angle_rad[..n]);
         self.monitor = src.monitor;
     }
+
+    fn valid_eq(&self, o: &Self) -> bool {
+        let n = (self.count as usize).min(MAX_CONTACTS);
+        self.tick == o.tick
+            && self.count == o.count
+            && self.points[..n] == o.points[..n]
+            && self.force_down_n[..n] == o.force_down_n[..n]
+            && self.force_lateral_n[..n] == o.force_lateral_n[..n]
+            && self.force_longitudinal_n[..n] == o.force_longitudinal_n[..n]
+            && self.slip_angle_rad[..n] == o.slip_angle_rad[..n]
+            && self.monitor == o.monitor
+    }
 }
 
 impl ContactLoads {
@@ -294,6 +309,28 @@ impl InterfaceData for DeckResponse {
         self.lateral_deflection_rate_mps[..n]
             .copy_from_slice(&src.lateral_deflection_rate_mps[..n]);
         self.rotation_rad[..n].copy_from_slice(&src.rotation_rad[..n]);
+    }
+
+    fn valid_eq(&self, o: &Self) -> bool {
+        let n = (self.count as usize).min(MAX_CONTACTS);
+        let m = (self.monitor_count as usize).min(MAX_MONITORS);
+        let r = (self.reaction_count as usize).min(MAX_MONITORS);
+        let p = (self.point_count as usize).min(MAX_POINTS);
+        self.tick == o.tick
+            && self.count == o.count
+            && self.monitor_count == o.monitor_count
+            && self.reaction_count == o.reaction_count
+            && self.point_count == o.point_count
+            && self.deflection_m[..n] == o.deflection_m[..n]
+            && self.deflection_rate_mps[..n] == o.deflection_rate_mps[..n]
+            && self.monitor_deflection_m[..m] == o.monitor_deflection_m[..m]
+            && self.monitor_moment_nm[..m] == o.monitor_moment_nm[..m]
+            && self.monitor_torque_nm[..m] == o.monitor_torque_nm[..m]
+            && self.reaction_n[..r] == o.reaction_n[..r]
+            && self.point_value[..p] == o.point_value[..p]
+            && self.lateral_deflection_m[..n] == o.lateral_deflection_m[..n]
+            && self.lateral_deflection_rate_mps[..n] == o.lateral_deflection_rate_mps[..n]
+            && self.rotation_rad[..n] == o.rotation_rad[..n]
     }
 }
 

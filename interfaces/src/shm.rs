@@ -78,7 +78,7 @@ use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 7;
+pub const PROTOCOL_VERSION: u32 = 8;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -197,6 +197,16 @@ pub struct Request<I: ZeroCopySend> {
     pub current: u64,
     /// `step` ticks (Step).
     pub step: u64,
+    /// Step only, non-zero: after a successful step, send the outputs as a
+    /// `Step` request straight to the peer of the slave's relay port
+    /// (`--relay-to ROLE`), with sequence number `relay_seq`, flags
+    /// `relay_flags | FLAG_INPUT` and the same `current` and `step`, before
+    /// replying. Nothing is relayed when the step fails.
+    pub relay: u32,
+    /// Flags of the relayed request (see `relay`).
+    pub relay_flags: u32,
+    /// Sequence number of the relayed request (see `relay`).
+    pub relay_seq: u64,
     /// The sender's layout (Hello).
     pub layout: Layout,
     /// Inputs, applied first when `flags & FLAG_INPUT`.
@@ -502,6 +512,41 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     }
 }
 
+/// A publish–subscribe service of this protocol. Every side opens it with
+/// the same settings; two publishers, because a `request` service is written
+/// by the orchestrator and by a peer slave's relay port ([`Relay`]).
+fn pubsub<T: ZeroCopySend + std::fmt::Debug + 'static>(
+    node: &Node<ipc::Service>,
+    run_id: &str,
+    role: &str,
+    kind: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    ShmError,
+> {
+    node.service_builder(&service_name(run_id, role, kind)?)
+        .publish_subscribe::<T>()
+        .max_publishers(2)
+        .max_subscribers(1)
+        .history_size(0)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(iox(kind))
+}
+
+/// The event service that goes with the publish–subscribe service `kind`.
+fn event(
+    node: &Node<ipc::Service>,
+    run_id: &str,
+    role: &str,
+    kind: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ShmError> {
+    node.service_builder(&service_name(run_id, role, &format!("{kind}-event"))?)
+        .event()
+        .open_or_create()
+        .map_err(iox("event"))
+}
+
 impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::Debug + 'static>
     Endpoint<S, R>
 {
@@ -515,34 +560,10 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         recv_kind: &str,
         policy: WaitPolicy,
     ) -> Result<Self, ShmError> {
-        let tx = node
-            .service_builder(&service_name(run_id, role, send_kind)?)
-            .publish_subscribe::<S>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .history_size(0)
-            .subscriber_max_buffer_size(4)
-            .open_or_create()
-            .map_err(iox(send_kind))?;
-        let rx = node
-            .service_builder(&service_name(run_id, role, recv_kind)?)
-            .publish_subscribe::<R>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .history_size(0)
-            .subscriber_max_buffer_size(4)
-            .open_or_create()
-            .map_err(iox(recv_kind))?;
-        let tx_ev = node
-            .service_builder(&service_name(run_id, role, &format!("{send_kind}-event"))?)
-            .event()
-            .open_or_create()
-            .map_err(iox("event"))?;
-        let rx_ev = node
-            .service_builder(&service_name(run_id, role, &format!("{recv_kind}-event"))?)
-            .event()
-            .open_or_create()
-            .map_err(iox("event"))?;
+        let tx = pubsub::<S>(node, run_id, role, send_kind)?;
+        let rx = pubsub::<R>(node, run_id, role, recv_kind)?;
+        let tx_ev = event(node, run_id, role, send_kind)?;
+        let rx_ev = event(node, run_id, role, recv_kind)?;
         Ok(Self {
             publisher: tx.publisher_builder().create().map_err(iox("publisher"))?,
             subscriber: rx
@@ -656,6 +677,74 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     }
 }
 
+/// A slave's relay port: publishes `Step` requests carrying its outputs on
+/// the `request` service of a peer role in the same run (the vehicle's
+/// contact loads straight to the bridge, so a serial coupling iteration
+/// needs three hand-offs instead of four; see [`Request::relay`]). The peer
+/// answers the orchestrator, which chose the relayed sequence number and
+/// flags, as if the orchestrator had sent the request.
+pub struct Relay<T: ZeroCopySend + std::fmt::Debug + 'static> {
+    publisher: Publisher<ipc::Service, Request<T>, ()>,
+    notifier: Notifier<ipc::Service>,
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + 'static> std::fmt::Debug for Relay<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Relay").finish_non_exhaustive()
+    }
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
+    /// Opens (or creates) the relay port onto `peer_role`'s requests in run `run_id`.
+    pub fn open(
+        node: &Node<ipc::Service>,
+        run_id: &str,
+        peer_role: &str,
+    ) -> Result<Self, ShmError> {
+        let tx = pubsub::<Request<T>>(node, run_id, peer_role, "request")?;
+        let ev = event(node, run_id, peer_role, "request")?;
+        Ok(Self {
+            publisher: tx
+                .publisher_builder()
+                .create()
+                .map_err(iox("relay publisher"))?,
+            notifier: ev
+                .notifier_builder()
+                .create()
+                .map_err(iox("relay notifier"))?,
+        })
+    }
+
+    /// Sends `input` to the peer as the `Step` request `seq` with `flags`.
+    fn send(
+        &self,
+        seq: u64,
+        flags: u32,
+        current: u64,
+        step: u64,
+        input: &T,
+    ) -> Result<(), ShmError> {
+        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
+        // SAFETY: as in `Endpoint::send_with` (plain-old-data payload in
+        // always-initialised shared memory).
+        let mut sample = unsafe { sample.assume_init() };
+        let r = sample.payload_mut();
+        r.seq = seq;
+        r.op = Op::Step as u32;
+        r.flags = flags | FLAG_INPUT;
+        r.current = current;
+        r.step = step;
+        r.relay = 0;
+        r.relay_flags = 0;
+        r.relay_seq = 0;
+        r.layout = Layout::default();
+        r.input.copy_valid_from(input);
+        sample.send().map_err(iox("send"))?;
+        self.notifier.notify().map_err(iox("notify"))?;
+        Ok(())
+    }
+}
+
 /// The slave side: subscribes to requests, publishes replies.
 pub type SlaveEndpoint<I, O> = Endpoint<Reply<O>, Request<I>>;
 /// The orchestrator side: publishes requests, subscribes to replies.
@@ -685,10 +774,12 @@ fn write_result<O: ZeroCopySend>(r: &mut Reply<O>, res: Result<StepOutcome, Slav
 }
 
 /// Serves `slave` over `endpoint` until `Terminate` or until the orchestrator
-/// is gone (`parent_alive` cleared by the stdin watcher).
+/// is gone (`parent_alive` cleared by the stdin watcher). A `Step` request
+/// with [`Request::relay`] set also sends the outputs through `relay`.
 pub fn serve<S>(
     slave: &mut S,
     endpoint: &SlaveEndpoint<S::Input, S::Output>,
+    relay: Option<&Relay<S::Output>>,
     parent_alive: &Arc<AtomicBool>,
     layout_override: Option<Layout>,
 ) -> Result<(), ShmError>
@@ -766,6 +857,26 @@ where
                                     slave.get_outputs(&mut rep.output)?;
                                     Ok(out)
                                 });
+                        // The relayed request goes out before this reply:
+                        // it is the next hop of the iteration.
+                        let r = match (r, req.relay != 0, relay) {
+                            (Ok(out), true, Some(relay)) => relay
+                                .send(
+                                    req.relay_seq,
+                                    req.relay_flags,
+                                    req.current,
+                                    req.step,
+                                    &rep.output,
+                                )
+                                .map(|()| out)
+                                .map_err(|e| SlaveError::Fatal(format!("relay: {e}"))),
+                            (Ok(_), true, None) => Err(SlaveError::Fatal(
+                                "relay requested, but this process has no relay port \
+                                 (started without --relay-to)"
+                                    .into(),
+                            )),
+                            (r, _, _) => r,
+                        };
                         write_result(rep, r);
                     }
                     Op::SaveState => {
@@ -857,6 +968,9 @@ pub struct SlaveArgs {
     /// `--echo`: no model; answer `u64` pings on `vbi/ID/echo/ping` with
     /// pongs (the raw iceoryx2 round trip for `vbi bench`, see [`echo`]).
     pub echo: bool,
+    /// `--relay-to ROLE`: open a [`Relay`] port onto `ROLE`'s requests in
+    /// the same run (the orchestrator starts the vehicle with `--relay-to bridge`).
+    pub relay_to: Option<String>,
 }
 
 impl SlaveArgs {
@@ -867,6 +981,13 @@ impl SlaveArgs {
         while let Some(a) = it.next() {
             match a.as_str() {
                 "--run-id" => out.run_id = it.next().ok_or("--run-id needs a value")?,
+                "--relay-to" => {
+                    let role = it.next().ok_or("--relay-to needs a role")?;
+                    if !valid_run_id(&role) {
+                        return Err(format!("bad --relay-to `{role}`"));
+                    }
+                    out.relay_to = Some(role);
+                }
                 "--describe" => out.describe = true,
                 "--pure-spin" => out.pure_spin = true,
                 "--echo" => out.echo = true,
@@ -883,7 +1004,7 @@ impl SlaveArgs {
                 }
                 "--help" | "-h" => {
                     return Err(
-                        "usage: <slave> --run-id ID [--spin-us N] [--pure-spin] | --describe   (started by \
+                        "usage: <slave> --run-id ID [--spin-us N] [--pure-spin] [--relay-to ROLE] | --describe   (started by \
                          `vbi`; reads its JSON configuration lines from stdin, see interfaces::shm)"
                             .into(),
                     )
@@ -1064,6 +1185,15 @@ where
         Ok(e) => e,
         Err(e) => return fail(plain(e.to_string())),
     };
+    let relay = match args
+        .relay_to
+        .as_deref()
+        .map(|peer| Relay::<S::Output>::open(&node, &args.run_id, peer))
+        .transpose()
+    {
+        Ok(r) => r,
+        Err(e) => return fail(plain(e.to_string())),
+    };
     let layout = args.protocol_version.map(|v| Layout {
         protocol_version: v,
         ..Layout::of::<S::Input, S::Output>()
@@ -1072,7 +1202,7 @@ where
         let info = serde_json::to_string(slave.info()).expect("info serialises");
         println!("READY {info}");
         let _ = std::io::stdout().flush();
-        if let Err(e) = serve(&mut slave, &endpoint, &pipe.alive, layout) {
+        if let Err(e) = serve(&mut slave, &endpoint, relay.as_ref(), &pipe.alive, layout) {
             eprintln!("{role}-proc: {e}");
             return ExitCode::from(2);
         }

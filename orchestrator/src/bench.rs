@@ -4,12 +4,14 @@
 //!   the same wait policy as the transport) — the floor of any exchange;
 //! * one interface exchange with a slave process (deck response out, contact
 //!   loads back) and the same call in-process;
-//! * hand-offs (messages between processes) per coupling iteration;
+//! * hand-offs between processes per coupling iteration, with and without the
+//!   vehicle → bridge relay (see [`crate::transport::ShmOptions::relay`]);
 //! * the per-step cost split: vehicle and bridge compute (timed around the
 //!   in-process slave calls), coupling (the rest of the in-process step) and
 //!   transport (shm minus in-process);
-//! * shm / in-process wall time of the coupled crossing, on the idle machine
-//!   and with one CPU-bound neighbour (a busy thread of this process) per core.
+//! * shm (relay on and off) / in-process wall time of the coupled crossing, on
+//!   the idle machine and with one CPU-bound neighbour (a busy thread of this
+//!   process) per core.
 
 use std::cell::Cell;
 use std::rc::Rc;
@@ -35,10 +37,15 @@ pub struct WallTimes {
     pub neighbours: usize,
     /// Wall time of the coupled time loop over shm (median of repeats), s.
     pub shm_wall_time_s: f64,
+    /// Same over shm without the vehicle → bridge relay (every iteration
+    /// through the orchestrator: four hand-offs instead of three), s.
+    pub shm_no_relay_wall_time_s: f64,
     /// Same in-process, s.
     pub inproc_wall_time_s: f64,
     /// shm / inproc.
     pub ratio: f64,
+    /// shm without relay / inproc.
+    pub ratio_no_relay: f64,
     /// Replies the orchestrator found while spinning / after blocking, and
     /// spins it ended because another program held the core (shm runs).
     pub replies_spun: u64,
@@ -83,8 +90,14 @@ pub struct BenchReport {
     pub steps: u64,
     /// Mean coupling iterations per step.
     pub iterations_mean: f64,
-    /// Messages between processes per coupling iteration (shm).
+    /// Hand-offs between processes on the path of a coupling iteration
+    /// (shm, relay on): requests sent, relayed and replies waited for.
     pub handoffs_per_iteration: f64,
+    /// Same without the relay.
+    pub handoffs_per_iteration_no_relay: f64,
+    /// Replies read off the path per iteration (the vehicle's reply to a
+    /// relayed step: the orchestrator observes the loads).
+    pub observed_replies_per_iteration: f64,
     /// Per-step cost split.
     pub split: StepSplit,
     /// Idle machine.
@@ -228,6 +241,7 @@ fn timed_inproc(s: &Scenario, plan: &RunPlan) -> Result<(f64, f64, f64), RunErro
             spent: b_spent.clone(),
         }),
         run_id: None,
+        relay: None,
     };
     let o = run::simulate(s, plan, &mut slaves, &mut []);
     if let Some(f) = o.failure {
@@ -277,51 +291,75 @@ impl Drop for Neighbours {
     }
 }
 
+/// Messages of one shm crossing: hand-offs on the path, replies observed
+/// off it, and the crossing's coupling iterations.
+#[derive(Clone, Copy, Debug, Default)]
+struct Messages {
+    handoffs: u64,
+    handoffs_no_relay: u64,
+    observed: u64,
+    iterations: f64,
+}
+
 fn wall_times(
     s: &Scenario,
     opts: &ShmOptions,
     repeats: usize,
     neighbours: usize,
-) -> Result<(WallTimes, u64, f64), RunError> {
+) -> Result<(WallTimes, Messages), RunError> {
     let _load = (neighbours > 0).then(|| Neighbours::start(neighbours));
-    let mut shm_wall = Vec::new();
-    let mut inproc_wall = Vec::new();
-    let mut handoffs = 0;
-    let mut iterations = 0.0;
+    let no_relay = ShmOptions {
+        relay: false,
+        ..opts.clone()
+    };
+    let mut walls: [Vec<f64>; 3] = Default::default();
+    let mut m = Messages::default();
     let before = transport::shm::counters();
     for _ in 0..repeats.max(1) {
-        // Alternate so that machine load affects both alike.
-        for kind in [TransportKind::Shm, TransportKind::Inproc] {
+        // Alternate so that machine load affects all alike.
+        for (i, (kind, o)) in [
+            (TransportKind::Shm, opts),
+            (TransportKind::Shm, &no_relay),
+            (TransportKind::Inproc, opts),
+        ]
+        .into_iter()
+        .enumerate()
+        {
             let c0 = transport::shm::counters();
-            let o = run::run(s, kind, opts)?;
-            if let Some(f) = o.failure {
+            let out = run::run(s, kind, o)?;
+            if let Some(f) = out.failure {
                 return Err(f.into());
             }
-            if kind == TransportKind::Shm {
-                handoffs = transport::shm::counters().handoffs - c0.handoffs;
-                iterations = o.coupling.iterations_total as f64;
-                shm_wall.push(o.wall_time_s);
-            } else {
-                inproc_wall.push(o.wall_time_s);
+            let c1 = transport::shm::counters();
+            match i {
+                0 => {
+                    m.handoffs = c1.handoffs - c0.handoffs;
+                    m.observed = c1.observed_replies - c0.observed_replies;
+                    m.iterations = out.coupling.iterations_total as f64;
+                }
+                1 => m.handoffs_no_relay = c1.handoffs - c0.handoffs,
+                _ => {}
             }
+            walls[i].push(out.wall_time_s);
         }
     }
     let after = transport::shm::counters();
-    shm_wall.sort_by(f64::total_cmp);
-    inproc_wall.sort_by(f64::total_cmp);
-    let shm_wall_time_s = percentile(&shm_wall, 0.5);
-    let inproc_wall_time_s = percentile(&inproc_wall, 0.5);
+    let [shm, shm_no_relay, inproc] = walls.map(|mut w| {
+        w.sort_by(f64::total_cmp);
+        percentile(&w, 0.5)
+    });
     Ok((
         WallTimes {
             neighbours,
-            shm_wall_time_s,
-            inproc_wall_time_s,
-            ratio: shm_wall_time_s / inproc_wall_time_s,
+            shm_wall_time_s: shm,
+            shm_no_relay_wall_time_s: shm_no_relay,
+            inproc_wall_time_s: inproc,
+            ratio: shm / inproc,
+            ratio_no_relay: shm_no_relay / inproc,
             replies_spun: after.replies_spun - before.replies_spun,
             replies_blocked: after.replies_blocked - before.replies_blocked,
         },
-        handoffs,
-        iterations,
+        m,
     ))
 }
 
@@ -340,7 +378,8 @@ pub fn bench(
         .map_err(|e| RunError::Transport(e.into()))?;
     let shm_times = time_exchanges(TransportKind::Shm, &plan, opts, exchanges)?;
     let inproc_times = time_exchanges(TransportKind::Inproc, &plan, opts, exchanges)?;
-    let (idle, handoffs, iterations) = wall_times(s, opts, repeats, 0)?;
+    let (idle, m) = wall_times(s, opts, repeats, 0)?;
+    let iterations = m.iterations;
     let loaded = if loaded {
         Some(wall_times(s, opts, repeats, cores)?.0)
     } else {
@@ -369,7 +408,9 @@ pub fn bench(
         simulated_time_s: s.duration_s(),
         steps,
         iterations_mean: iterations / steps.max(1) as f64,
-        handoffs_per_iteration: handoffs as f64 / iterations.max(1.0),
+        handoffs_per_iteration: m.handoffs as f64 / iterations.max(1.0),
+        handoffs_per_iteration_no_relay: m.handoffs_no_relay as f64 / iterations.max(1.0),
+        observed_replies_per_iteration: m.observed as f64 / iterations.max(1.0),
         split: StepSplit {
             vehicle_us: per_step(best.1),
             bridge_us: per_step(best.2),

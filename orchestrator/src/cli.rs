@@ -780,8 +780,11 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
         r.exchange_inproc_median_us
     );
     out!(
-        "  hand-offs (messages between processes) per coupling iteration: {:.2}",
-        r.handoffs_per_iteration
+        "  hand-offs between processes per coupling iteration: {:.2} with the vehicle → bridge relay \
+         (+ {:.2} reply read off the path), {:.2} without",
+        r.handoffs_per_iteration,
+        r.observed_replies_per_iteration,
+        r.handoffs_per_iteration_no_relay
     );
     out!(
         "  per step: vehicle {:.2} µs, bridge {:.2} µs, coupling {:.2} µs, transport (shm − inproc) {:.2} µs",
@@ -793,15 +796,17 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
     out!("  coupled crossing wall time (median of {}):", r.repeats);
     for w in std::iter::once(&r.idle).chain(r.loaded.as_ref()) {
         out!(
-            "    {:<28} shm {:>8.4} s   inproc {:>8.4} s   ratio {:.2}",
+            "    {:<26} shm {:>7.4} s (no relay {:>7.4} s)   inproc {:>7.4} s   ratio {:.2} (no relay {:.2})",
             if w.neighbours == 0 {
                 "idle".to_string()
             } else {
                 format!("{} CPU-bound neighbours", w.neighbours)
             },
             w.shm_wall_time_s,
+            w.shm_no_relay_wall_time_s,
             w.inproc_wall_time_s,
-            w.ratio
+            w.ratio,
+            w.ratio_no_relay
         );
     }
     Ok(())

@@ -266,6 +266,7 @@ fn advance(
     match coupler.step(
         slaves.vehicle.as_mut(),
         slaves.bridge.as_mut(),
+        slaves.relay.as_ref(),
         index,
         current,
         step,

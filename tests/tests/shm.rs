@@ -343,3 +343,82 @@ fn shm_is_bit_identical_to_inproc_with_patches_and_separation() {
         ],
     );
 }
+
+/// The vehicle → bridge relay (serial-implicit iterations: the vehicle process
+/// hands its loads straight to the bridge process): `vbi bench` counts three
+/// hand-offs on the path of an iteration with it and four without, the
+/// vehicle's reply read off the path once per iteration; and the results are
+/// the same bits with the relay off, where every iteration passes the
+/// orchestrator (several iterations with checkpoint restores every step).
+#[test]
+fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
+    let o = Command::new(bin("vbi"))
+        .args([
+            "bench",
+            scenario_path("quickstart.toml").to_str().unwrap(),
+            "--json",
+            "--no-loaded",
+            "--exchanges",
+            "200",
+            "--repeats",
+            "1",
+            "--simulated-time",
+            "0.5",
+        ])
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi bench runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let h = r["handoffs_per_iteration"].as_f64().unwrap();
+    let h0 = r["handoffs_per_iteration_no_relay"].as_f64().unwrap();
+    let seen = r["observed_replies_per_iteration"].as_f64().unwrap();
+    // Initialization and the end of the run add a few messages to the count.
+    assert!(
+        (3.0..3.05).contains(&h),
+        "relay: {h} hand-offs per iteration"
+    );
+    assert!(
+        (4.0..4.05).contains(&h0),
+        "no relay: {h0} hand-offs per iteration"
+    );
+    assert!((0.99..=1.0).contains(&seen), "observed replies: {seen}");
+
+    let extra = [
+        "--set",
+        "coupling.tolerance=1e-13",
+        "--set",
+        "coupling.acceleration={ kind = \"aitken\", initial_relaxation = 0.5 }",
+    ];
+    let s = scenario_path("cao-guanying-south.toml");
+    let (a, b) = (tmpdir("relay-on"), tmpdir("relay-off"));
+    let oa = vbi_run(&s, &a, "shm", &extra);
+    assert!(
+        oa.status.success(),
+        "{}",
+        String::from_utf8_lossy(&oa.stderr)
+    );
+    let ob = Command::new(bin("vbi"))
+        .args(["run", s.to_str().unwrap(), "--out", b.to_str().unwrap()])
+        .args(["--transport", "shm"])
+        .args(extra)
+        .env("VBI_NO_RELAY", "1")
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert!(
+        ob.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ob.stderr)
+    );
+    assert!(
+        numbers(&a)["coupling"]["iterations_mean"].as_f64().unwrap() >= 3.0,
+        "the case should iterate"
+    );
+    assert!(
+        std::fs::read(a.join("history.csv")).unwrap()
+            == std::fs::read(b.join("history.csv")).unwrap(),
+        "history.csv differs between relay on and off"
+    );
+    assert_eq!(numbers(&a), numbers(&b));
+}

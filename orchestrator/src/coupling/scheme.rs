@@ -358,10 +358,14 @@ impl Coupler {
     }
 
     /// Advances both slaves by one step, `current → current + step`.
+    /// `relay`: the transport can hand the vehicle's loads straight to the
+    /// bridge (shm); the serial scheme arms it before each vehicle step,
+    /// since it feeds the bridge exactly those loads.
     pub fn step(
         &mut self,
         vehicle: &mut dyn VehicleSlave,
         bridge: &mut dyn BridgeSlave,
+        relay: Option<&crate::transport::RelayArm>,
         index: u64,
         current: Ticks,
         step: Ticks,
@@ -433,6 +437,9 @@ impl Coupler {
                 note(ctx.wrap(B, "do_step", b_done)?, B, &mut report.warnings);
                 ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
             } else {
+                if let Some(r) = relay {
+                    r.arm();
+                }
                 note(
                     ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
                     V,

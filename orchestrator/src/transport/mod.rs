@@ -8,7 +8,7 @@
 
 pub mod shm;
 
-pub use self::shm::ShmOptions;
+pub use self::shm::{RelayArm, ShmOptions};
 
 use interfaces::{BridgeConfig, BridgeSlave, VehicleConfig, VehicleSlave};
 use serde::{Deserialize, Serialize};
@@ -60,6 +60,9 @@ pub struct Slaves {
     pub bridge: Box<dyn BridgeSlave>,
     /// The shm run id (`None` in-process).
     pub run_id: Option<String>,
+    /// The vehicle process may hand its loads straight to the bridge
+    /// process (shm, see [`ShmOptions::relay`]); `None` in-process.
+    pub relay: Option<RelayArm>,
 }
 
 impl std::fmt::Debug for Slaves {
@@ -93,13 +96,15 @@ pub fn connect(
                 }
             })?,
             run_id: None,
+            relay: None,
         }),
         TransportKind::Shm => {
-            let (v, b, run_id) = shm::connect(vehicle, bridge, opts)?;
+            let (v, b, run_id, relay) = shm::connect(vehicle, bridge, opts)?;
             Ok(Slaves {
                 vehicle: Box::new(v),
                 bridge: Box::new(b),
                 run_id: Some(run_id),
+                relay,
             })
         }
     }

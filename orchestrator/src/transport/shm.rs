@@ -56,6 +56,12 @@ pub struct ShmOptions {
     /// Spin in place instead of yielding between polls (for machines with a
     /// core for every process; `$VBI_PURE_SPIN=1` sets it).
     pub pure_spin: bool,
+    /// Serial-implicit iterations: the vehicle process hands its contact
+    /// loads straight to the bridge process (three hand-offs per iteration
+    /// instead of four; the orchestrator reads the loads from the vehicle's
+    /// reply). Default on; `$VBI_NO_RELAY=1` turns it off. Results are
+    /// bit-identical either way.
+    pub relay: bool,
 }
 
 impl Default for ShmOptions {
@@ -69,6 +75,7 @@ impl Default for ShmOptions {
             slave_spin_us: None,
             master_spin_us: None,
             pure_spin: false,
+            relay: true,
         }
     }
 }
@@ -96,6 +103,12 @@ impl ShmOptions {
             .unwrap_or(DEFAULT_SPIN_US)
     }
 
+    /// Whether the vehicle relays its loads to the bridge ([`ShmOptions::relay`]).
+    #[must_use]
+    pub fn effective_relay(&self) -> bool {
+        self.relay && !std::env::var("VBI_NO_RELAY").is_ok_and(|v| v == "1")
+    }
+
     /// Whether waiters spin in place rather than yield.
     #[must_use]
     pub fn effective_pure_spin(&self) -> bool {
@@ -106,8 +119,14 @@ impl ShmOptions {
 /// Counters of the shm transport in this process (for `vbi bench`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TransportCounters {
-    /// Messages between processes: requests sent plus replies received.
+    /// Hand-offs between processes on the coupling's path: requests sent,
+    /// requests relayed slave to slave, replies waited for.
     pub handoffs: u64,
+    /// Replies read off the path: the vehicle's reply to a relayed step,
+    /// which the orchestrator reads after the bridge's (it observes the loads).
+    pub observed_replies: u64,
+    /// Requests the vehicle relayed to the bridge.
+    pub relayed: u64,
     /// Replies found while the orchestrator was spinning.
     pub replies_spun: u64,
     /// Replies that needed a blocking wait (a wake-up).
@@ -119,6 +138,8 @@ pub struct TransportCounters {
 }
 
 static HANDOFFS: AtomicU64 = AtomicU64::new(0);
+static OBSERVED_REPLIES: AtomicU64 = AtomicU64::new(0);
+static RELAYED: AtomicU64 = AtomicU64::new(0);
 static REPLIES_SPUN: AtomicU64 = AtomicU64::new(0);
 static REPLIES_BLOCKED: AtomicU64 = AtomicU64::new(0);
 static REINSTANTIATIONS: AtomicU64 = AtomicU64::new(0);
@@ -129,6 +150,8 @@ static PROCESSES_STARTED: AtomicU64 = AtomicU64::new(0);
 pub fn counters() -> TransportCounters {
     TransportCounters {
         handoffs: HANDOFFS.load(Ordering::Relaxed),
+        observed_replies: OBSERVED_REPLIES.load(Ordering::Relaxed),
+        relayed: RELAYED.load(Ordering::Relaxed),
         replies_spun: REPLIES_SPUN.load(Ordering::Relaxed),
         replies_blocked: REPLIES_BLOCKED.load(Ordering::Relaxed),
         reinstantiations: REINSTANTIATIONS.load(Ordering::Relaxed),
@@ -491,10 +514,19 @@ pub struct ShmSlave<
     process: Option<SlaveProcess<I, O>>,
     info: N,
     seq: u64,
-    pending: Option<I>,
+    /// Inputs for the next request (valid when `has_pending`): copied in
+    /// place, only their valid entries.
+    pending: Box<I>,
+    has_pending: bool,
     /// `save_state` / `restore_state` not yet sent: they travel as flags on the
     /// next request (one round trip per coupling iteration).
     pending_flags: u32,
+    /// The vehicle side of a relay link: its steps may relay their outputs.
+    relay_source: Option<Rc<RefCell<RelayLink<O>>>>,
+    /// The bridge side: its next step may have been relayed to it.
+    relay_sink: Option<Rc<RefCell<RelayLink<I>>>>,
+    /// Relay fields of the next request (`relay_seq`, `relay_flags`).
+    relay_next: Option<(u64, u32)>,
     /// A `Step` request sent by `start_step` whose reply is not yet read.
     in_flight: Option<u64>,
     output: O,
@@ -644,8 +676,12 @@ where
             process: Some(process),
             info,
             seq: 0,
-            pending: None,
+            pending: Box::default(),
+            has_pending: false,
             pending_flags: 0,
+            relay_source: None,
+            relay_sink: None,
+            relay_next: None,
             in_flight: None,
             output: O::default(),
             output_valid: false,
@@ -672,20 +708,28 @@ where
         };
         self.seq += 1;
         let seq = self.seq;
-        let pending = self.pending.take();
+        let with_input = std::mem::take(&mut self.has_pending);
         let flags = std::mem::take(&mut self.pending_flags);
-        process.endpoint.send_with(|r: &mut Request<I>| {
+        let relay = self.relay_next.take();
+        let pending = &self.pending;
+        let sent = process.endpoint.send_with(|r: &mut Request<I>| {
             r.seq = seq;
             r.op = op as u32;
             r.flags = flags;
             r.current = current;
             r.step = step;
+            let (relay_seq, relay_flags) = relay.unwrap_or((0, 0));
+            r.relay = u32::from(relay.is_some());
+            r.relay_seq = relay_seq;
+            r.relay_flags = relay_flags;
             r.layout = Layout::of::<I, O>();
-            if let Some(input) = &pending {
+            if with_input {
                 r.flags |= FLAG_INPUT;
-                r.input.copy_valid_from(input);
+                r.input.copy_valid_from(pending);
             }
-        })?;
+        });
+        self.sync_sink();
+        sent?;
         HANDOFFS.fetch_add(1, Ordering::Relaxed);
         Ok(seq)
     }
@@ -754,7 +798,68 @@ where
             p.child.kill();
         }
         self.process = None;
+        self.sync_sink();
         SlaveError::Fatal(e.to_string())
+    }
+
+    /// Mirrors what the vehicle side of a relay link needs of this (bridge)
+    /// proxy: the last sequence number, the checkpoint flags the next
+    /// request carries, and whether a step may be relayed to it now.
+    fn sync_sink(&self) {
+        if let Some(link) = &self.relay_sink {
+            let mut l = link.borrow_mut();
+            l.sink_seq = self.seq;
+            l.sink_flags = self.pending_flags;
+            l.sink_ready = self.process.is_some()
+                && self.state == SlaveState::StepMode
+                && self.in_flight.is_none();
+        }
+    }
+
+    /// The bridge's `do_step` of a step the vehicle relayed: the request is
+    /// already in the bridge process; check that it is the one the
+    /// orchestrator would have sent (same times, checkpoint flags and inputs)
+    /// and wait for its reply.
+    fn finish_relayed(
+        &mut self,
+        link: &Rc<RefCell<RelayLink<I>>>,
+        r: RelayedStep,
+        current: Ticks,
+        step: Ticks,
+    ) -> Result<StepOutcome, SlaveError> {
+        let same = r.current == current.0
+            && r.step == step.0
+            && r.flags == self.pending_flags
+            && self.has_pending
+            && self.pending.valid_eq(&link.borrow().input);
+        self.seq = r.seq;
+        if !same {
+            // Cannot happen with the serial scheme, which feeds the bridge
+            // exactly the vehicle's outputs; fail loudly rather than go on
+            // from a step with other inputs.
+            return Err(self.fatal(ShmError::Protocol(
+                "the step relayed by the vehicle differs from the bridge's do_step \
+                 (times, checkpoint or inputs)"
+                    .into(),
+            )));
+        }
+        self.pending_flags = 0;
+        self.has_pending = false;
+        HANDOFFS.fetch_add(1, Ordering::Relaxed); // the vehicle → bridge hop
+        let out = match self.receive(Op::Step, r.seq) {
+            Ok(out) => out,
+            Err(e) => Err(self.fatal(e)),
+        };
+        self.sync_sink();
+        out
+    }
+
+    /// Whether a step relayed to this (bridge) proxy's process awaits its
+    /// `do_step` call.
+    fn relay_outstanding(&self) -> bool {
+        self.relay_sink
+            .as_ref()
+            .is_some_and(|l| l.borrow().relayed.is_some())
     }
 
     fn call_contract(
@@ -766,6 +871,11 @@ where
         if self.in_flight.is_some() {
             return Err(SlaveError::Fatal(format!(
                 "`{op:?}` called while a step started by `start_step` is still running"
+            )));
+        }
+        if self.relay_outstanding() {
+            return Err(SlaveError::Fatal(format!(
+                "`{op:?}` called while a step relayed by the vehicle awaits `do_step`"
             )));
         }
         match self.call(op, current, step) {
@@ -815,12 +925,14 @@ where
     fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
         let r = self.call_contract(Op::ExitInitialization, 0, 0)?;
         self.state = SlaveState::StepMode;
+        self.sync_sink();
         Ok(r)
     }
 
     fn set_inputs(&mut self, input: &I) -> Result<(), SlaveError> {
         // Sent with the next request (one round trip per coupling iteration).
-        self.pending = Some(*input);
+        self.pending.copy_valid_from(input);
+        self.has_pending = true;
         self.output_valid = false;
         Ok(())
     }
@@ -834,7 +946,46 @@ where
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
-        self.call_contract(Op::Step, current.0, step.0)
+        if let Some(link) = self.relay_sink.clone() {
+            let relayed = link.borrow_mut().relayed.take();
+            if let Some(r) = relayed {
+                return self.finish_relayed(&link, r, current, step);
+            }
+        }
+        let Some(link) = self.relay_source.clone() else {
+            return self.call_contract(Op::Step, current.0, step.0);
+        };
+        let relay = {
+            let mut l = link.borrow_mut();
+            // Only a step that starts from a checkpoint (save or restore
+            // flagged) is relayed: whatever happens, the bridge can be put
+            // back where the orchestrator believes it is.
+            let armed = std::mem::take(&mut l.armed);
+            (armed
+                && l.sink_ready
+                && l.relayed.is_none()
+                && l.sink_flags & (FLAG_SAVE | FLAG_RESTORE) != 0)
+                .then_some((l.sink_seq + 1, l.sink_flags))
+        };
+        self.relay_next = relay;
+        let r = self.call_contract(Op::Step, current.0, step.0);
+        self.relay_next = None;
+        if let (Some((seq, flags)), Ok(_)) = (relay, &r) {
+            // The slave relayed its outputs (it does so exactly when its
+            // step succeeded); this reply was read off the path.
+            HANDOFFS.fetch_sub(1, Ordering::Relaxed);
+            OBSERVED_REPLIES.fetch_add(1, Ordering::Relaxed);
+            RELAYED.fetch_add(1, Ordering::Relaxed);
+            let mut l = link.borrow_mut();
+            l.input.copy_valid_from(&self.output);
+            l.relayed = Some(RelayedStep {
+                seq,
+                flags,
+                current: current.0,
+                step: step.0,
+            });
+        }
+        r
     }
 
     fn start_step(
@@ -845,9 +996,15 @@ where
         if self.in_flight.is_some() {
             return Err(SlaveError::Fatal("a step is already running".into()));
         }
+        if self.relay_outstanding() {
+            return Err(SlaveError::Fatal(
+                "`start_step` called while a step relayed by the vehicle awaits `do_step`".into(),
+            ));
+        }
         match self.send(Op::Step, current.0, step.0) {
             Ok(seq) => {
                 self.in_flight = Some(seq);
+                self.sync_sink();
                 Ok(None)
             }
             Err(e) => Err(self.fatal(e)),
@@ -860,6 +1017,7 @@ where
                 "`finish_step` without a running step".into(),
             ));
         };
+        self.sync_sink();
         match self.receive(Op::Step, seq) {
             Ok(r) => r,
             Err(e) => Err(self.fatal(e)),
@@ -869,6 +1027,7 @@ where
     fn save_state(&mut self) -> Result<(), SlaveError> {
         // Deferred to the next request; a restore still pending goes first.
         self.pending_flags |= FLAG_SAVE;
+        self.sync_sink();
         Ok(())
     }
 
@@ -880,6 +1039,7 @@ where
         if self.pending_flags & FLAG_SAVE == 0 {
             self.pending_flags |= FLAG_RESTORE;
         }
+        self.sync_sink();
         Ok(())
     }
 
@@ -890,6 +1050,7 @@ where
         }
         let r = self.call_contract(Op::Terminate, 0, 0).map(|_| ());
         self.state = SlaveState::Terminated;
+        self.sync_sink();
         if let Some(mut p) = self.process.take() {
             if r.is_ok() && self.reuse && p.child.exit_message().is_none() {
                 // Idle now, waiting for its next configuration line.
@@ -902,6 +1063,52 @@ where
     }
 }
 
+/// A step the vehicle process relayed to the bridge process.
+#[derive(Clone, Copy, Debug)]
+struct RelayedStep {
+    seq: u64,
+    flags: u32,
+    current: u64,
+    step: u64,
+}
+
+/// What the vehicle and bridge proxies of one process pair share to relay
+/// the vehicle's outputs straight to the bridge ([`ShmOptions::relay`],
+/// [`interfaces::shm::Relay`]).
+#[derive(Debug)]
+struct RelayLink<T> {
+    /// Set by the coupler ([`RelayArm::arm`]) for the vehicle's next `do_step`.
+    armed: bool,
+    /// Mirrored from the bridge proxy: its last sequence number, its pending
+    /// checkpoint flags, and whether it is in step mode with nothing running.
+    sink_seq: u64,
+    sink_flags: u32,
+    sink_ready: bool,
+    /// A relayed step whose reply the bridge proxy has not read yet…
+    relayed: Option<RelayedStep>,
+    /// …and the inputs it carried.
+    input: Box<T>,
+}
+
+/// The coupler's handle on a relay link: [`RelayArm::arm`] before the
+/// vehicle's `do_step` of a serial iteration whose outputs go unchanged to
+/// the bridge's next `do_step`.
+#[derive(Clone)]
+pub struct RelayArm(Rc<RefCell<RelayLink<ContactLoads>>>);
+
+impl std::fmt::Debug for RelayArm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RelayArm").finish_non_exhaustive()
+    }
+}
+
+impl RelayArm {
+    /// Lets the vehicle's next `do_step` relay its loads to the bridge.
+    pub fn arm(&self) {
+        self.0.borrow_mut().armed = true;
+    }
+}
+
 /// The vehicle behind shared memory.
 pub type ShmVehicle = ShmSlave<DeckResponse, ContactLoads, VehicleDescription>;
 /// The bridge behind shared memory.
@@ -909,12 +1116,14 @@ pub type ShmBridge = ShmSlave<ContactLoads, DeckResponse, BridgeDescription>;
 
 /// Connects to both slaves for a new run: re-instantiates idle pooled
 /// processes of this thread when `opts.reuse_processes` (and there are any),
-/// else starts new ones. Returns the run id of the bridge's process.
+/// else starts new ones. Returns the run id of the bridge's process and,
+/// when the two processes were started together and `opts.relay`, the
+/// relay link between them.
 pub fn connect(
     vehicle: &VehicleConfig,
     bridge: &BridgeConfig,
     opts: &ShmOptions,
-) -> Result<(ShmVehicle, ShmBridge, String), SpawnError> {
+) -> Result<(ShmVehicle, ShmBridge, String, Option<RelayArm>), SpawnError> {
     shm::quiet_iceoryx_logs();
     let vehicle_bin = locate(
         "vehicle-proc",
@@ -955,7 +1164,9 @@ pub fn connect(
     let extra: Vec<String> = std::env::var("VBI_TEST_SLAVE_ARGS")
         .map(|s| s.split_whitespace().map(str::to_owned).collect())
         .unwrap_or_default();
-    let v = match v {
+    let mut vehicle_args = extra.clone();
+    vehicle_args.extend(["--relay-to".to_owned(), "bridge".to_owned()]);
+    let mut v = match v {
         Some(v) => v,
         None => ShmVehicle::spawn(
             "vehicle-proc",
@@ -964,10 +1175,10 @@ pub fn connect(
             vehicle,
             &fresh()?,
             opts,
-            &extra,
+            &vehicle_args,
         )?,
     };
-    let b = match b {
+    let mut b = match b {
         Some(b) => b,
         None => ShmBridge::spawn(
             "bridge-proc",
@@ -984,7 +1195,27 @@ pub fn connect(
         .as_ref()
         .map(|p| p.resources.borrow().run_id.clone())
         .unwrap_or_default();
-    Ok((v, b, run_id))
+    // Every vehicle process is started with `--relay-to bridge`: it can relay
+    // to the bridge process of its own run, i.e. the one started with it.
+    let paired = match (&v.process, &b.process) {
+        (Some(vp), Some(bp)) => Rc::ptr_eq(&vp.resources, &bp.resources),
+        _ => false,
+    };
+    let relay = (opts.effective_relay() && paired).then(|| {
+        let link = Rc::new(RefCell::new(RelayLink {
+            armed: false,
+            sink_seq: 0,
+            sink_flags: 0,
+            sink_ready: false,
+            relayed: None,
+            input: Box::default(),
+        }));
+        v.relay_source = Some(link.clone());
+        b.relay_sink = Some(link.clone());
+        b.sync_sink();
+        RelayArm(link)
+    });
+    Ok((v, b, run_id, relay))
 }
 
 /// The raw iceoryx2 round trip between this process and a child (a `u64`
