@@ -139,6 +139,10 @@ pub struct Coupler {
     loads_in: ContactLoads,
     x_in: Vec<f64>,
     x_out: Vec<f64>,
+    /// Contact forces before and after the current iteration (the force
+    /// measure's input), kept as vectors: a `ContactLoads` copy is 23 kB.
+    forces_before: Vec<f64>,
+    forces_now: Vec<f64>,
     weights: Vec<f64>,
     residuals: Vec<f64>,
     /// Which measures were met at the last iteration.
@@ -205,6 +209,8 @@ impl Coupler {
             loads_in: ContactLoads::default(),
             x_in: Vec::new(),
             x_out: Vec::new(),
+            forces_before: Vec::new(),
+            forces_now: Vec::new(),
             weights: Vec::new(),
             residuals: Vec::new(),
             last_flags: Vec::new(),
@@ -383,7 +389,10 @@ impl Coupler {
             ctx.wrap(B, "save_state", bridge.save_state())?;
         }
         self.predict();
-        let prev_loads = self.loads;
+        // Serial: the force measure compares each iteration's loads with the
+        // previous iteration's (the accepted step's for the first).
+        self.forces_before.clear();
+        self.forces_before.extend_from_slice(self.loads.forces());
         self.loads_in.copy_valid_from(&self.loads);
         if parallel {
             // Jacobi's first bridge pass runs before the vehicle reports its new
@@ -415,7 +424,6 @@ impl Coupler {
         }
         self.acceleration.reset(&self.weights, n);
         self.residuals.clear();
-        let mut last_loads = prev_loads;
         for k in 1..=self.max_iterations {
             ctx.wrap(V, "set_inputs", vehicle.set_inputs(&self.deck_in))?;
             if parallel {
@@ -457,17 +465,16 @@ impl Coupler {
 
             pack(&self.deck_in, &mut self.x_in);
             pack(&self.deck_out, &mut self.x_out);
-            let (forces_before, forces_now) = if parallel {
-                (
-                    self.loads_in.forces().to_vec(),
-                    self.loads.forces().to_vec(),
-                )
-            } else {
-                (last_loads.forces().to_vec(), self.loads.forces().to_vec())
-            };
             if parallel {
-                self.x_in.extend_from_slice(&forces_before);
-                self.x_out.extend_from_slice(&forces_now);
+                self.forces_before.clear();
+                self.forces_before.extend_from_slice(self.loads_in.forces());
+            }
+            self.forces_now.clear();
+            self.forces_now.extend_from_slice(self.loads.forces());
+            let (forces_before, forces_now) = (&self.forces_before, &self.forces_now);
+            if parallel {
+                self.x_in.extend_from_slice(forces_before);
+                self.x_out.extend_from_slice(forces_now);
             }
             let mut all = true;
             let mut any_sufficient = false;
@@ -478,7 +485,7 @@ impl Coupler {
                 let r = match spec.data {
                     MeasureData::Displacement => m.measure(k, &self.x_in[..n], &self.x_out[..n]),
                     MeasureData::Rate => m.measure(k, &self.x_in[n..2 * n], &self.x_out[n..2 * n]),
-                    MeasureData::Force => m.measure(k, &forces_before, &forces_now),
+                    MeasureData::Force => m.measure(k, forces_before, forces_now),
                 };
                 values.push(r.value);
                 flags.push(r.converged);
@@ -486,7 +493,8 @@ impl Coupler {
                 all &= r.converged;
                 any_sufficient |= spec.suffices && r.converged;
             }
-            last_loads = self.loads;
+            // Serial: this iteration's loads are the next one's "before".
+            std::mem::swap(&mut self.forces_before, &mut self.forces_now);
             self.last_flags = flags;
             self.residuals.push(values[0]);
             report.iterations = k;
