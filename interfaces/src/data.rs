@@ -38,9 +38,58 @@ pub const MAX_POINTS: usize = 32;
 pub trait InterfaceData: Copy {
     /// Copies the header and the valid entries of `src` into `self`.
     fn copy_valid_from(&mut self, src: &Self);
-    /// Whether the header and the valid entries of `self` and `other` are
-    /// equal (what [`InterfaceData::copy_valid_from`] would carry over).
+    /// Whether the header and the valid entries of `self` and `other` hold
+    /// the same bits (what [`InterfaceData::copy_valid_from`] would carry
+    /// over; a NaN equals the same NaN, `0.0` differs from `-0.0`).
     fn valid_eq(&self, other: &Self) -> bool;
+}
+
+/// Bitwise equality of two `f64` slices.
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+impl ContactPoint {
+    fn same_bits(&self, o: &Self) -> bool {
+        same_bits(
+            &[
+                self.x_m,
+                self.y_m,
+                self.vx_mps,
+                self.vy_mps,
+                self.cell_m[0],
+                self.cell_m[1],
+            ],
+            &[o.x_m, o.y_m, o.vx_mps, o.vy_mps, o.cell_m[0], o.cell_m[1]],
+        ) && self.wheel_id == o.wheel_id
+            && self.reserved == o.reserved
+    }
+}
+
+// `same_bits` / `fields` list every field: a new field must be added there.
+const _: () = assert!(std::mem::size_of::<ContactPoint>() == 6 * 8 + 2 * 4);
+const _: () = assert!(std::mem::size_of::<VehicleMonitor>() == 14 * 8);
+
+impl VehicleMonitor {
+    fn fields(&self) -> [f64; 14] {
+        let [sx, sy, sz] = self.seat_acceleration_mps2;
+        [
+            self.front_axle_x_m,
+            self.body_displacement_m,
+            self.body_acceleration_mps2,
+            self.body_pitch_rad,
+            self.body_roll_rad,
+            self.body_lateral_acceleration_mps2,
+            self.body_pitch_acceleration_radps2,
+            self.body_roll_acceleration_radps2,
+            self.body_yaw_rate_radps,
+            self.lateral_offset_m,
+            self.steer_angle_rad,
+            sx,
+            sy,
+            sz,
+        ]
+    }
 }
 
 /// One point where a tyre touches the deck.
@@ -177,12 +226,18 @@ impl InterfaceData for ContactLoads {
         let n = (self.count as usize).min(MAX_CONTACTS);
         self.tick == o.tick
             && self.count == o.count
-            && self.points[..n] == o.points[..n]
-            && self.force_down_n[..n] == o.force_down_n[..n]
-            && self.force_lateral_n[..n] == o.force_lateral_n[..n]
-            && self.force_longitudinal_n[..n] == o.force_longitudinal_n[..n]
-            && self.slip_angle_rad[..n] == o.slip_angle_rad[..n]
-            && self.monitor == o.monitor
+            && self.points[..n]
+                .iter()
+                .zip(&o.points[..n])
+                .all(|(a, b)| a.same_bits(b))
+            && same_bits(&self.force_down_n[..n], &o.force_down_n[..n])
+            && same_bits(&self.force_lateral_n[..n], &o.force_lateral_n[..n])
+            && same_bits(
+                &self.force_longitudinal_n[..n],
+                &o.force_longitudinal_n[..n],
+            )
+            && same_bits(&self.slip_angle_rad[..n], &o.slip_angle_rad[..n])
+            && same_bits(&self.monitor.fields(), &o.monitor.fields())
     }
 }
 
@@ -321,16 +376,25 @@ impl InterfaceData for DeckResponse {
             && self.monitor_count == o.monitor_count
             && self.reaction_count == o.reaction_count
             && self.point_count == o.point_count
-            && self.deflection_m[..n] == o.deflection_m[..n]
-            && self.deflection_rate_mps[..n] == o.deflection_rate_mps[..n]
-            && self.monitor_deflection_m[..m] == o.monitor_deflection_m[..m]
-            && self.monitor_moment_nm[..m] == o.monitor_moment_nm[..m]
-            && self.monitor_torque_nm[..m] == o.monitor_torque_nm[..m]
-            && self.reaction_n[..r] == o.reaction_n[..r]
-            && self.point_value[..p] == o.point_value[..p]
-            && self.lateral_deflection_m[..n] == o.lateral_deflection_m[..n]
-            && self.lateral_deflection_rate_mps[..n] == o.lateral_deflection_rate_mps[..n]
-            && self.rotation_rad[..n] == o.rotation_rad[..n]
+            && same_bits(&self.deflection_m[..n], &o.deflection_m[..n])
+            && same_bits(&self.deflection_rate_mps[..n], &o.deflection_rate_mps[..n])
+            && same_bits(
+                &self.monitor_deflection_m[..m],
+                &o.monitor_deflection_m[..m],
+            )
+            && same_bits(&self.monitor_moment_nm[..m], &o.monitor_moment_nm[..m])
+            && same_bits(&self.monitor_torque_nm[..m], &o.monitor_torque_nm[..m])
+            && same_bits(&self.reaction_n[..r], &o.reaction_n[..r])
+            && same_bits(&self.point_value[..p], &o.point_value[..p])
+            && same_bits(
+                &self.lateral_deflection_m[..n],
+                &o.lateral_deflection_m[..n],
+            )
+            && same_bits(
+                &self.lateral_deflection_rate_mps[..n],
+                &o.lateral_deflection_rate_mps[..n],
+            )
+            && same_bits(&self.rotation_rad[..n], &o.rotation_rad[..n])
     }
 }
 
@@ -413,5 +477,34 @@ mod tests {
         l.force_down_n[2] = 100.0; // beyond count: ignored
         assert_eq!(l.forces(), &[1.0, 2.5]);
         assert_eq!(l.total_force_n(), 3.5);
+    }
+
+    #[test]
+    fn valid_eq_compares_the_valid_entries_bit_for_bit() {
+        let mut a = ContactLoads {
+            count: 2,
+            ..ContactLoads::default()
+        };
+        a.force_down_n[..2].copy_from_slice(&[1.0, f64::NAN]);
+        a.monitor.body_acceleration_mps2 = f64::NAN; // an FMU may say NaN
+        let mut b = ContactLoads::default();
+        b.copy_valid_from(&a);
+        b.force_down_n[5] = 7.0; // beyond count: not compared
+        assert!(a.valid_eq(&b), "the same bits, NaNs included");
+        b.force_down_n[0] = 1.0 + f64::EPSILON;
+        assert!(!a.valid_eq(&b));
+        b.force_down_n[0] = 1.0;
+        b.points[1].x_m = -0.0; // 0.0 in `a`: other bits
+        assert!(!a.valid_eq(&b));
+        let mut d = DeckResponse {
+            count: 1,
+            ..DeckResponse::default()
+        };
+        d.deflection_m[0] = f64::NAN;
+        let mut e = DeckResponse::default();
+        e.copy_valid_from(&d);
+        assert!(d.valid_eq(&e));
+        e.rotation_rad[0] = 1e-300;
+        assert!(!d.valid_eq(&e));
     }
 }

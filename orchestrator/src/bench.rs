@@ -47,7 +47,8 @@ pub struct WallTimes {
     /// shm without relay / inproc.
     pub ratio_no_relay: f64,
     /// Replies the orchestrator found while spinning / after blocking, and
-    /// spins it ended because another program held the core (shm runs).
+    /// spins it ended because another program held the core (both shm runs,
+    /// relay on and off, summed).
     pub replies_spun: u64,
     /// See `replies_spun`.
     pub replies_blocked: u64,

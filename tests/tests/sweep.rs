@@ -206,10 +206,12 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["ran"], 3, "{j}");
     assert_eq!(j["failed"], 1, "{j}");
-    // The killed vehicle-proc was replaced by a new one; its healthy
-    // bridge-proc (terminated cleanly) and the new vehicle-proc were reused.
-    assert_eq!(j["processes_started"], 3, "{j}");
-    assert_eq!(j["reinstantiations"], 3, "{j}");
+    // The vehicle-proc was killed during a step it was relaying to its
+    // bridge-proc, so the bridge's state is unknown (it may hold that step):
+    // both are replaced by a new pair for the second run, which is reused
+    // (re-instantiated) for the third.
+    assert_eq!(j["processes_started"], 4, "{j}");
+    assert_eq!(j["reinstantiations"], 2, "{j}");
     assert!(!process_alive(victim));
     let rows = table(&out);
     assert_eq!(rows.len(), 3);

@@ -854,6 +854,11 @@ where
         out
     }
 
+    /// Whether the vehicle failed while relaying to this (bridge) proxy's process.
+    fn relay_tainted(&self) -> bool {
+        self.relay_sink.as_ref().is_some_and(|l| l.borrow().tainted)
+    }
+
     /// Whether a step relayed to this (bridge) proxy's process awaits its
     /// `do_step` call.
     fn relay_outstanding(&self) -> bool {
@@ -876,6 +881,12 @@ where
         if self.relay_outstanding() {
             return Err(SlaveError::Fatal(format!(
                 "`{op:?}` called while a step relayed by the vehicle awaits `do_step`"
+            )));
+        }
+        if self.relay_tainted() {
+            return Err(SlaveError::Fatal(format!(
+                "`{op:?}`: the vehicle failed on a step it was relaying to this bridge, \
+                 whose state is therefore unknown"
             )));
         }
         match self.call(op, current, step) {
@@ -970,6 +981,14 @@ where
         self.relay_next = relay;
         let r = self.call_contract(Op::Step, current.0, step.0);
         self.relay_next = None;
+        if let (Some(_), Err(e)) = (relay, &r) {
+            // A `Discard` reply means the step failed and nothing was relayed
+            // (the slave relays only after a successful step); after any
+            // other failure the relayed request may be in the bridge process.
+            if !matches!(e, SlaveError::Discard(_)) {
+                link.borrow_mut().tainted = true;
+            }
+        }
         if let (Some((seq, flags)), Ok(_)) = (relay, &r) {
             // The slave relayed its outputs (it does so exactly when its
             // step succeeded); this reply was read off the path.
@@ -1086,6 +1105,10 @@ struct RelayLink<T> {
     sink_ready: bool,
     /// A relayed step whose reply the bridge proxy has not read yet…
     relayed: Option<RelayedStep>,
+    /// The vehicle failed (other than `Discard`) on a step it was asked to
+    /// relay: the bridge process may or may not have received that step, so
+    /// the bridge proxy refuses further calls and does not pool the process.
+    tainted: bool,
     /// …and the inputs it carried.
     input: Box<T>,
 }
@@ -1208,6 +1231,7 @@ pub fn connect(
             sink_flags: 0,
             sink_ready: false,
             relayed: None,
+            tainted: false,
             input: Box::default(),
         }));
         v.relay_source = Some(link.clone());
