@@ -206,12 +206,16 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["ran"], 3, "{j}");
     assert_eq!(j["failed"], 1, "{j}");
-    // The vehicle-proc was killed during a step it was relaying to its
-    // bridge-proc, so the bridge's state is unknown (it may hold that step):
-    // both are replaced by a new pair for the second run, which is reused
-    // (re-instantiated) for the third.
-    assert_eq!(j["processes_started"], 4, "{j}");
-    assert_eq!(j["reinstantiations"], 2, "{j}");
+    // Every run is served by a pair, each process started for it or
+    // re-instantiated; the killed vehicle-proc is replaced. Its bridge-proc
+    // is reused when it terminated cleanly (3 started, 3 re-instantiations),
+    // or replaced too when the vehicle died during a step it was relaying to
+    // it — the bridge may hold that step (4 and 2; what a kill during the time
+    // loop gives).
+    let started = j["processes_started"].as_u64().unwrap();
+    let reused = j["reinstantiations"].as_u64().unwrap();
+    assert!((3..=4).contains(&started), "{j}");
+    assert_eq!(started + reused, 6, "{j}");
     assert!(!process_alive(victim));
     let rows = table(&out);
     assert_eq!(rows.len(), 3);
