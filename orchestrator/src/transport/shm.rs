@@ -125,8 +125,6 @@ pub struct TransportCounters {
     /// Replies read off the path: the vehicle's reply to a relayed step,
     /// which the orchestrator reads after the bridge's (it observes the loads).
     pub observed_replies: u64,
-    /// Requests the vehicle relayed to the bridge.
-    pub relayed: u64,
     /// Replies found while the orchestrator was spinning.
     pub replies_spun: u64,
     /// Replies that needed a blocking wait (a wake-up).
@@ -139,7 +137,6 @@ pub struct TransportCounters {
 
 static HANDOFFS: AtomicU64 = AtomicU64::new(0);
 static OBSERVED_REPLIES: AtomicU64 = AtomicU64::new(0);
-static RELAYED: AtomicU64 = AtomicU64::new(0);
 static REPLIES_SPUN: AtomicU64 = AtomicU64::new(0);
 static REPLIES_BLOCKED: AtomicU64 = AtomicU64::new(0);
 static REINSTANTIATIONS: AtomicU64 = AtomicU64::new(0);
@@ -151,7 +148,6 @@ pub fn counters() -> TransportCounters {
     TransportCounters {
         handoffs: HANDOFFS.load(Ordering::Relaxed),
         observed_replies: OBSERVED_REPLIES.load(Ordering::Relaxed),
-        relayed: RELAYED.load(Ordering::Relaxed),
         replies_spun: REPLIES_SPUN.load(Ordering::Relaxed),
         replies_blocked: REPLIES_BLOCKED.load(Ordering::Relaxed),
         reinstantiations: REINSTANTIATIONS.load(Ordering::Relaxed),
@@ -994,7 +990,6 @@ where
             // step succeeded); this reply was read off the path.
             HANDOFFS.fetch_sub(1, Ordering::Relaxed);
             OBSERVED_REPLIES.fetch_add(1, Ordering::Relaxed);
-            RELAYED.fetch_add(1, Ordering::Relaxed);
             let mut l = link.borrow_mut();
             l.input.copy_valid_from(&self.output);
             l.relayed = Some(RelayedStep {
