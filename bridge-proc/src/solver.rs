@@ -14,7 +14,7 @@
 //! residual flexibility between those DOFs and the loaded ones; fixed
 //! functionals (monitors, output points, reactions: [`Integrator::register`])
 //! keep their modal row `cᵀΦ` and their correction vector `R c` precomputed.
-//! The step path allocates nothing.
+//! The step path allocates nothing once every loaded DOF has been seen.
 //!
 //! * Modal: `q̈ⱼ + 2ζⱼωⱼ q̇ⱼ + ωⱼ² qⱼ = φⱼᵀ F` per mode (Newmark average
 //!   acceleration, scalar); with the correction, `u = Φ q + R F` with
@@ -31,7 +31,21 @@
 //!   columns (the static reference of every run); an imported modal model's
 //!   `qⱼ = φⱼᵀ F / ωⱼ²`.
 //! * Direct: Newmark average acceleration on `M ü + C u̇ + K u = F` with
-//!   Rayleigh `C = αM + βK`; `K_eff` factorised once per step size.
+//!   Rayleigh `C = αM + βK`; `K_eff` factorised once per step size. A step
+//!   is linear in its loads, `u = K_eff⁻¹(H + F) = K_eff⁻¹H + Σ_d F_d K_eff⁻¹e_d`
+//!   with `H` the history of the state it starts from, and a coupling
+//!   iteration repeats the step from the same checkpoint with new contact
+//!   loads only; where the few loaded DOFs make it cheaper
+//!   ([`Superposition`]), the step is taken in that form, with `K_eff⁻¹H`
+//!   kept per starting state and the columns `K_eff⁻¹e_d` per loaded DOF;
+//!   the new state is then not written out but evaluated where it is read
+//!   (contacts, monitors) and written once, when it is saved or stepped
+//!   from (a restore drops it), so a repeated iteration costs the loaded
+//!   DOFs times the DOFs read instead of a solve, two sparse products and
+//!   three passes over the mesh. The form is chosen from the model and the
+//!   loaded DOFs alone (never from what is cached), and a lazy read
+//!   evaluates the expression the write-out does, so results do not depend
+//!   on the call history.
 
 use std::sync::{Arc, Mutex};
 
@@ -401,6 +415,111 @@ impl Correction {
     }
 }
 
+/// Memory the cached columns `K_eff⁻¹e_d` of [`Superposition`] may take, bytes.
+const SUPERPOSITION_BYTES: usize = 64 << 20;
+
+/// The direct step in superposed form, `u = K_eff⁻¹H + Σ_d F_d K_eff⁻¹e_d`
+/// (see the module doc): what it keeps and when it is used.
+#[derive(Debug, Default)]
+struct Superposition {
+    /// `(state version, step)` that `free` belongs to.
+    key: Option<(u64, Ticks)>,
+    /// `K_eff⁻¹H` of that state.
+    free: Vec<f64>,
+    /// `slot[d]`: index into `columns` of DOF `d`'s column (`u32::MAX`: none).
+    slot: Vec<u32>,
+    /// `(DOF, K_eff⁻¹e_d, last use)`.
+    columns: Vec<(usize, Vec<f64>, u64)>,
+    uses: u64,
+}
+
+impl Superposition {
+    /// Forgets everything (a new `K_eff`).
+    fn clear(&mut self) {
+        self.key = None;
+        self.slot.clear();
+        self.columns.clear();
+    }
+
+    /// Whether `loaded` DOFs make the superposed form cheaper: its
+    /// per-iteration cost (an update of the DOF vector per loaded DOF) under
+    /// that of a solve and the products of the history (flops of each), and
+    /// their columns within [`SUPERPOSITION_BYTES`]. A function of the
+    /// model and the load count only, so the form does not depend on the
+    /// cache.
+    fn pays(&self, system: &SparseSystem, symbolic: &Symbolic, beta: f64, loaded: usize) -> bool {
+        let n = system.n;
+        let products = if beta == 0.0 { 1 } else { 2 } * system.pattern.nnz();
+        let plain = 4 * symbolic.factor_entries() + 2 * products + 4 * n;
+        loaded > 0 && 2 * loaded * n < plain && loaded * n * 8 <= SUPERPOSITION_BYTES
+    }
+
+    /// The index in `columns` of `K_eff⁻¹e_d`, solved the first time and
+    /// kept (the least recently used column makes room past
+    /// [`SUPERPOSITION_BYTES`]).
+    fn column(&mut self, d: usize, llt: &mut Factor) -> usize {
+        let n = llt.n();
+        self.uses += 1;
+        if self.slot.len() != n {
+            self.slot = vec![u32::MAX; n];
+        }
+        let i = self.slot[d];
+        if i != u32::MAX {
+            self.columns[i as usize].2 = self.uses;
+            return i as usize;
+        }
+        let i = if (self.columns.len() + 1) * n * 8 > SUPERPOSITION_BYTES {
+            let (i, _) = self
+                .columns
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, c)| c.2)
+                .expect("pays() admits at least one column");
+            self.slot[self.columns[i].0] = u32::MAX;
+            i
+        } else {
+            self.columns.push((d, vec![0.0; n], 0));
+            self.columns.len() - 1
+        };
+        let c = &mut self.columns[i];
+        c.0 = d;
+        c.1.iter_mut().for_each(|x| *x = 0.0);
+        c.1[d] = 1.0;
+        llt.solve(&mut c.1);
+        c.2 = self.uses;
+        self.slot[d] = u32::try_from(i).expect("fewer columns than u32::MAX");
+        i
+    }
+
+    /// The new displacement at DOF `d` of a pending step with `loads`
+    /// (`(column, F_d)` in ascending DOF order) — the one expression both
+    /// the lazy reads and [`Integrator::settle`] evaluate, so they agree to
+    /// the bit.
+    #[inline]
+    fn displacement(&self, loads: &[(usize, f64)], d: usize) -> f64 {
+        let mut x = self.free[d];
+        for &(c, f) in loads {
+            x += f * self.columns[c].1[d];
+        }
+        x
+    }
+}
+
+/// A superposed direct step taken but not yet written into the state
+/// vectors: they still hold the state it started from, while the tick,
+/// loads and version are the new state's. Reads evaluate the new values at
+/// the DOFs they need; the vectors are written once the state is saved or
+/// stepped from ([`Integrator::settle`]), and a restore simply drops it —
+/// so a coupling iteration that is repeated costs the loaded DOFs times
+/// the DOFs read, not the mesh.
+#[derive(Debug, Default)]
+struct Pending {
+    /// The step's Newmark constants; `None`: nothing pending.
+    nm: Option<Newmark>,
+    /// `(column index, F_d)`, ascending DOF.
+    loads: Vec<(usize, f64)>,
+}
+
 /// A registered fixed functional (see [`Integrator::register`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FixedId(pub usize);
@@ -432,12 +551,16 @@ enum Core {
         alpha: f64,
         beta: f64,
         factor: Option<(Ticks, Factor)>,
+        superposition: Superposition,
     },
 }
 
 #[derive(Debug)]
 struct State {
     tick: Ticks,
+    /// Which state this is: fresh on every change but a restore, which
+    /// brings back the saved state's (the key of [`Superposition::free`]).
+    version: u64,
     x: Vec<f64>,
     xd: Vec<f64>,
     xdd: Vec<f64>,
@@ -452,6 +575,7 @@ impl Clone for State {
     fn clone(&self) -> Self {
         Self {
             tick: self.tick,
+            version: self.version,
             x: self.x.clone(),
             xd: self.xd.clone(),
             xdd: self.xdd.clone(),
@@ -464,6 +588,7 @@ impl Clone for State {
     /// Reuses the allocations (the checkpoint of every coupling iteration).
     fn clone_from(&mut self, s: &Self) {
         self.tick = s.tick;
+        self.version = s.version;
         self.x.clone_from(&s.x);
         self.xd.clone_from(&s.xd);
         self.xdd.clone_from(&s.xdd);
@@ -486,6 +611,10 @@ pub struct Integrator {
     memo: Vec<(f64, f64, f64)>,
     stamp: Vec<u32>,
     generation: u32,
+    /// The last state version handed out.
+    versions: u64,
+    /// A superposed direct step not yet written into the state vectors.
+    pending: Pending,
     /// Per-step scratch: modal forces; three DOF vectors (direct).
     modal_f: Vec<f64>,
     work: [Vec<f64>; 3],
@@ -504,6 +633,7 @@ impl Integrator {
             n,
             state: State {
                 tick: Ticks::ZERO,
+                version: 0,
                 x: zero.clone(),
                 xd: zero.clone(),
                 xdd: zero,
@@ -517,6 +647,8 @@ impl Integrator {
             memo: vec![(0.0, 0.0, 0.0); n],
             stamp: vec![0; n],
             generation: 1,
+            versions: 0,
+            pending: Pending::default(),
             modal_f: vec![0.0; modes],
             work: if direct {
                 [vec![0.0; n], vec![0.0; n], vec![0.0; n]]
@@ -567,6 +699,7 @@ impl Integrator {
                 alpha,
                 beta,
                 factor: None,
+                superposition: Superposition::default(),
             },
             n,
             n,
@@ -616,9 +749,47 @@ impl Integrator {
     }
 
     /// Modal coordinates (modal) or DOF displacements (direct).
-    #[must_use]
-    pub fn q(&self) -> &[f64] {
+    pub fn q(&mut self) -> &[f64] {
+        self.settle();
         &self.state.x
+    }
+
+    /// Writes a pending superposed step into the state vectors.
+    fn settle(&mut self) {
+        let Some(nm) = self.pending.nm.take() else {
+            return;
+        };
+        let Core::Direct {
+            superposition: sup, ..
+        } = &self.core
+        else {
+            unreachable!("only a direct step is left pending")
+        };
+        let s = &mut self.state;
+        for i in 0..s.x.len() {
+            let x = sup.displacement(&self.pending.loads, i);
+            let (v, a) = nm.update(s.x[i], s.xd[i], s.xdd[i], x);
+            (s.x[i], s.xd[i], s.xdd[i]) = (x, v, a);
+        }
+    }
+
+    /// `(u, v, a)` at DOF `d` of a direct integrator's current state.
+    #[inline]
+    fn direct_at(&self, d: usize) -> (f64, f64, f64) {
+        let s = &self.state;
+        match (&self.pending.nm, &self.core) {
+            (
+                Some(nm),
+                Core::Direct {
+                    superposition: sup, ..
+                },
+            ) => {
+                let x = sup.displacement(&self.pending.loads, d);
+                let (v, a) = nm.update(s.x[d], s.xd[d], s.xdd[d], x);
+                (x, v, a)
+            }
+            _ => (s.x[d], s.xd[d], s.xdd[d]),
+        }
     }
 
     /// The loads of the next step (cleared by the slave, then filled).
@@ -672,6 +843,12 @@ impl Integrator {
         Some((modal, modal + rest))
     }
 
+    /// Marks the state as a new one (see [`State::version`]).
+    fn renew(&mut self) {
+        self.versions += 1;
+        self.state.version = self.versions;
+    }
+
     fn invalidate(&mut self) {
         self.generation = self.generation.wrapping_add(1);
         if self.generation == 0 {
@@ -682,6 +859,7 @@ impl Integrator {
 
     /// At rest at `start` (enter initialization mode).
     pub fn reset(&mut self, start: Ticks) {
+        self.pending.nm = None;
         let s = &mut self.state;
         s.tick = start;
         for v in [&mut s.x, &mut s.xd, &mut s.xdd] {
@@ -690,6 +868,7 @@ impl Integrator {
         s.f_state.clear();
         s.f_before.clear();
         s.dt = 0.0;
+        self.renew();
         self.invalidate();
     }
 
@@ -708,6 +887,7 @@ impl Integrator {
     /// The consistent initial state under the current loads: at rest,
     /// unloaded history, `M ẍ₀ = F₀`.
     pub fn begin(&mut self) -> Result<(), SlaveError> {
+        self.pending.nm = None;
         self.modal_forces();
         match &self.core {
             Core::Modal {
@@ -736,6 +916,7 @@ impl Integrator {
         self.state.f_state.extend(self.loads.entries());
         self.state.f_before.clear();
         self.state.dt = 0.0;
+        self.renew();
         self.invalidate();
         Ok(())
     }
@@ -744,6 +925,7 @@ impl Integrator {
     /// (the end-of-step loads).
     pub fn step(&mut self, step: Ticks) -> Result<(), SlaveError> {
         let nm = Newmark::average_acceleration(step.as_seconds());
+        self.settle();
         self.modal_forces();
         match &mut self.core {
             Core::Modal {
@@ -779,6 +961,7 @@ impl Integrator {
                 alpha,
                 beta,
                 factor: fac,
+                superposition: sup,
             } => {
                 if fac.as_ref().map(|(t, _)| *t) != Some(step) {
                     let llt = Factor::of_combination(
@@ -790,28 +973,50 @@ impl Integrator {
                     )
                     .map_err(SlaveError::Fatal)?;
                     *fac = Some((step, llt));
+                    sup.clear();
                 }
+                let llt = &mut fac.as_mut().expect("factored above").1;
                 let s = &mut self.state;
                 let n = s.x.len();
                 // rhs = F + M (h_m + α h_c) + β K h_c, C = αM + βK; the new
                 // displacement is solved in place of rhs.
                 let [mh, hc, r] = &mut self.work;
-                for i in 0..n {
-                    let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
-                    (mh[i], hc[i]) = (a + *alpha * c, c);
+                let history = |mh: &mut [f64], hc: &mut [f64], r: &mut [f64]| {
+                    for i in 0..n {
+                        let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
+                        (mh[i], hc[i]) = (a + *alpha * c, c);
+                    }
+                    system.m_mul_add(1.0, mh, r);
+                    if *beta != 0.0 {
+                        system.k_mul_add(*beta, hc, r);
+                    }
+                };
+                if sup.pays(system, symbolic, *beta, self.loads.touched.len()) {
+                    if sup.key != Some((s.version, step)) {
+                        r.iter_mut().for_each(|x| *x = 0.0);
+                        history(mh, hc, r);
+                        llt.solve(r);
+                        sup.free.clear();
+                        sup.free.extend_from_slice(r);
+                        sup.key = Some((s.version, step));
+                    }
+                    let pending = &mut self.pending;
+                    pending.loads.clear();
+                    for (d, f) in self.loads.entries() {
+                        pending.loads.push((sup.column(d, llt), f));
+                    }
+                    pending.nm = Some(nm);
+                } else {
+                    r.copy_from_slice(self.loads.dense());
+                    history(mh, hc, r);
+                    llt.solve(r);
+                    for i in 0..n {
+                        let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], r[i]);
+                        s.xd[i] = vn;
+                        s.xdd[i] = an;
+                    }
+                    std::mem::swap(&mut s.x, r);
                 }
-                r.copy_from_slice(self.loads.dense());
-                system.m_mul_add(1.0, mh, r);
-                if *beta != 0.0 {
-                    system.k_mul_add(*beta, hc, r);
-                }
-                fac.as_mut().expect("factored above").1.solve(r);
-                for i in 0..n {
-                    let (vn, an) = nm.update(s.x[i], s.xd[i], s.xdd[i], r[i]);
-                    s.xd[i] = vn;
-                    s.xdd[i] = an;
-                }
-                std::mem::swap(&mut s.x, r);
             }
         }
         let s = &mut self.state;
@@ -820,18 +1025,22 @@ impl Integrator {
         s.f_state.extend(self.loads.entries());
         s.dt = nm.dt;
         s.tick = s.tick.plus(step);
+        self.renew();
         self.invalidate();
         Ok(())
     }
 
     /// Saves the state into the checkpoint slot.
     pub fn save(&mut self) {
+        self.settle();
         self.checkpoint.save(&self.state);
     }
 
-    /// Restores the checkpoint.
+    /// Restores the checkpoint (a pending step is dropped with the state
+    /// it belonged to).
     pub fn restore(&mut self) -> Result<(), SlaveError> {
         self.checkpoint.restore(&mut self.state)?;
+        self.pending.nm = None;
         self.invalidate();
         Ok(())
     }
@@ -844,7 +1053,7 @@ impl Integrator {
         }
         let s = &self.state;
         let r = match &self.core {
-            Core::Direct { .. } => (s.x[d], s.xd[d], s.xdd[d]),
+            Core::Direct { .. } => self.direct_at(d),
             Core::Modal {
                 basis, correction, ..
             } => {
@@ -893,9 +1102,10 @@ impl Integrator {
             Core::Direct { .. } => {
                 let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
                 for &(d, w) in &fx.functional {
-                    u += w * s.x[d];
-                    v += w * s.xd[d];
-                    a += w * s.xdd[d];
+                    let (du, dv, da) = self.direct_at(d);
+                    u += w * du;
+                    v += w * dv;
+                    a += w * da;
                 }
                 (u, v, a)
             }
@@ -977,4 +1187,172 @@ pub fn dense_flexibility(factor: &mut Factor, basis: &Basis, omega: &[f64]) -> D
         }
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fixed–free chain of `n` masses (lumped `m`, springs `k`), Rayleigh
+    /// damped, and an independent dense Newmark step of it (nalgebra LU).
+    fn chain(n: usize) -> (SparseSystem, DMatrix<f64>, DMatrix<f64>) {
+        let (k0, m0) = (4.0e6, 1.5e3);
+        let mut k = DMatrix::zeros(n, n);
+        let mut m = DMatrix::zeros(n, n);
+        for i in 0..n {
+            k[(i, i)] = if i + 1 < n { 2.0 * k0 } else { k0 };
+            if i + 1 < n {
+                k[(i, i + 1)] = -k0;
+                k[(i + 1, i)] = -k0;
+            }
+            m[(i, i)] = m0 * (1.0 + 0.1 * i as f64);
+        }
+        (SparseSystem::from_dense(&k, &m), k, m)
+    }
+
+    struct Dense {
+        k: DMatrix<f64>,
+        m: DMatrix<f64>,
+        c: DMatrix<f64>,
+        x: nalgebra::DVector<f64>,
+        v: nalgebra::DVector<f64>,
+        a: nalgebra::DVector<f64>,
+    }
+
+    impl Dense {
+        fn step(&mut self, dt: f64, f: &nalgebra::DVector<f64>) {
+            // Average acceleration, written out: β = 1/4, γ = 1/2.
+            let (a0, a1) = (4.0 / (dt * dt), 2.0 / dt);
+            let keff = &self.k + &self.m * a0 + &self.c * a1;
+            let hm = &self.x * a0 + &self.v * (4.0 / dt) + &self.a;
+            let hc = &self.x * a1 + &self.v;
+            let rhs = f + &self.m * hm + &self.c * hc;
+            let x = keff.lu().solve(&rhs).expect("K_eff regular");
+            let a = (&x - &self.x) * a0 - &self.v * (4.0 / dt) - &self.a;
+            self.v = &self.v + (&self.a + &a) * (dt / 2.0);
+            (self.x, self.a) = (x, a);
+        }
+    }
+
+    fn load(it: &mut Integrator, f: &[(usize, f64)]) {
+        it.loads().clear();
+        for &(d, v) in f {
+            it.loads().add(d, v);
+        }
+    }
+
+    /// The direct step agrees with an independent dense Newmark step whether
+    /// it is taken superposed (a load on 2 of 60 DOFs) or plain (every DOF
+    /// loaded), over repeated coupling iterations from a checkpoint.
+    #[test]
+    fn direct_steps_superposed_and_plain_match_a_dense_newmark() {
+        let n = 60;
+        let (system, k, m) = chain(n);
+        let (alpha, beta) = (0.3, 2.0e-4);
+        let system = Arc::new(system);
+        let sym = system.symbolic().unwrap();
+        let sup = Superposition::default();
+        assert!(
+            sup.pays(&system, &sym, beta, 2),
+            "2 loaded DOFs: superposed"
+        );
+        assert!(!sup.pays(&system, &sym, beta, n), "all loaded: plain");
+        let c = &m * alpha + &k * beta;
+        let dt = Ticks::from_seconds(0.002).unwrap();
+        for pattern in [vec![17usize, 18], (0..n).collect()] {
+            let mut it = Integrator::direct(system.clone(), alpha, beta).unwrap();
+            it.reset(Ticks::ZERO);
+            it.begin().unwrap();
+            let mut dense = Dense {
+                k: k.clone(),
+                m: m.clone(),
+                c: c.clone(),
+                x: nalgebra::DVector::zeros(n),
+                v: nalgebra::DVector::zeros(n),
+                a: nalgebra::DVector::zeros(n),
+            };
+            for step in 0..40 {
+                // Three iterations with different loads; the last is accepted.
+                it.save();
+                let mut f = Vec::new();
+                for iteration in 0..3 {
+                    if iteration > 0 {
+                        it.restore().unwrap();
+                    }
+                    let s = f64::from(step) * 0.05 + f64::from(iteration) * 0.3;
+                    f = pattern
+                        .iter()
+                        .map(|&d| (d, -1.0e5 * (1.0 + s.sin()) * (1.0 + d as f64 / 40.0)))
+                        .collect();
+                    load(&mut it, &f);
+                    it.step(dt).unwrap();
+                }
+                let mut fd = nalgebra::DVector::zeros(n);
+                for &(d, v) in &f {
+                    fd[d] = v;
+                }
+                dense.step(dt.as_seconds(), &fd);
+                let scale = dense.x.amax();
+                for d in 0..n {
+                    let (u, v, a) = it.at(d);
+                    assert!((u - dense.x[d]).abs() <= 1e-9 * scale, "u[{d}] step {step}");
+                    assert!((v - dense.v[d]).abs() <= 1e-9 * dense.v.amax().max(1e-30));
+                    assert!((a - dense.a[d]).abs() <= 1e-9 * dense.a.amax().max(1e-30));
+                }
+            }
+        }
+    }
+
+    /// What the superposed step caches never changes its result: a step
+    /// repeated from a restored checkpoint (free part and columns cached) is
+    /// bit-identical to the same step taken by a fresh integrator.
+    #[test]
+    fn a_repeated_direct_step_is_bit_identical_to_a_fresh_one() {
+        let (system, _, _) = chain(50);
+        let system = Arc::new(system);
+        let f1 = [(10usize, -2.0e5), (11, -1.0e5)];
+        let f2 = [(11usize, -1.7e5), (12, -0.4e5)];
+        let dt = Ticks::from_seconds(0.001).unwrap();
+        let run = |first: &[(usize, f64)], warm: bool| {
+            let mut it = Integrator::direct(system.clone(), 0.2, 1.0e-4).unwrap();
+            it.reset(Ticks::ZERO);
+            it.begin().unwrap();
+            load(&mut it, first);
+            it.step(dt).unwrap();
+            it.save();
+            if warm {
+                load(&mut it, &f1);
+                it.step(dt).unwrap();
+                it.restore().unwrap();
+            }
+            load(&mut it, &f2);
+            it.step(dt).unwrap();
+            (0..50).map(|d| it.at(d)).collect::<Vec<_>>()
+        };
+        let bits = |v: Vec<(f64, f64, f64)>| {
+            v.into_iter()
+                .map(|(u, v, a)| (u.to_bits(), v.to_bits(), a.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(run(&f1, true)), bits(run(&f1, false)));
+        // Read where it is needed (the step left pending) or written out
+        // into the state (by a save): the same bits.
+        let mut it = Integrator::direct(system.clone(), 0.2, 1.0e-4).unwrap();
+        it.reset(Ticks::ZERO);
+        it.begin().unwrap();
+        for f in [&f1, &f2, &f1] {
+            load(&mut it, f);
+            it.step(dt).unwrap();
+        }
+        assert!(it.pending.nm.is_some(), "a superposed step is left pending");
+        let lazy: Vec<_> = (0..50).map(|d| it.at(d)).collect();
+        it.save();
+        assert!(it.pending.nm.is_none());
+        let settled: Vec<_> = (0..50)
+            .map(|d| (it.state.x[d], it.state.xd[d], it.state.xdd[d]))
+            .collect();
+        assert_eq!(bits(lazy), bits(settled));
+        // A different state before the step is not mistaken for the saved one.
+        assert_ne!(bits(run(&f1, false)), bits(run(&f2, false)));
+    }
 }

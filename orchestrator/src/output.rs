@@ -508,58 +508,109 @@ pub fn write_history(
         }
     }
     writeln!(w, "{}", header.join(","))?;
-    // `{}` on f64 prints the shortest text that reads back to the same bits.
-    let num = |v: f64| format!("{v}");
-    let opt = |v: Option<f64>| v.map_or_else(String::new, num);
-    let mut row: Vec<String> = Vec::with_capacity(header.len());
+    let mut row = Row::default();
     for (i, r) in records.iter().enumerate() {
         row.clear();
         let st = stat.get(i);
         let m = &r.monitors;
-        row.extend([
-            num(r.t),
-            num(r.vehicle_x),
-            num(m.deflection_m[output]),
-            num(m.moment_nm[output]),
-            num(r.contact_force_n),
-        ]);
-        row.extend(body.iter().map(|(_, _, f)| num(f(r))));
-        row.push(opt(st.map(|s| s.deflection_m[output])));
-        row.push(opt(st.map(|s| s.moment_nm[output])));
-        row.push(format!("{}", r.iterations));
-        row.push(num(r.residual));
+        for v in [
+            r.t,
+            r.vehicle_x,
+            m.deflection_m[output],
+            m.moment_nm[output],
+            r.contact_force_n,
+        ] {
+            row.num(v);
+        }
+        for (_, _, f) in &body {
+            row.num(f(r));
+        }
+        row.opt(st.map(|s| s.deflection_m[output]));
+        row.opt(st.map(|s| s.moment_nm[output]));
+        row.count(r.iterations);
+        row.num(r.residual);
         let t = tyres.get(i);
-        row.extend((0..n_tyres).map(|k| opt(t.and_then(|t| t.get(k).copied()))));
+        for k in 0..n_tyres {
+            row.opt(t.and_then(|t| t.get(k).copied()));
+        }
         let t = tyres_horizontal.get(i);
         if let Some(t) = t {
             for part in [&t.lateral_n, &t.longitudinal_n, &t.slip_angle_rad] {
-                row.extend((0..n_lateral).map(|k| opt(part.get(k).copied())));
+                for k in 0..n_lateral {
+                    row.opt(part.get(k).copied());
+                }
             }
         } else {
-            row.extend((0..3 * n_lateral).map(|_| String::new()));
-        }
-        for g in 0..girders {
-            row.extend([
-                num(m.deflection_m[g]),
-                num(m.moment_nm[g]),
-                num(m.torque_nm[g]),
-                opt(st.map(|s| s.deflection_m[g])),
-                opt(st.map(|s| s.moment_nm[g])),
-            ]);
-        }
-        row.extend((0..n_react).map(|j| num(m.reaction_n[j])));
-        let sty = steady.and_then(|s| s.get(i));
-        for k in 0..points.len() {
-            row.push(num(m.point_value[k]));
-            row.push(opt(st.map(|s| s.point_value[k])));
-            if steady.is_some() {
-                row.push(opt(sty.map(|s| s.point_value[k])));
+            for _ in 0..3 * n_lateral {
+                row.opt(None);
             }
         }
-        debug_assert_eq!(row.len(), header.len(), "history.csv row {i} is ragged");
-        writeln!(w, "{}", row.join(","))?;
+        for g in 0..girders {
+            row.num(m.deflection_m[g]);
+            row.num(m.moment_nm[g]);
+            row.num(m.torque_nm[g]);
+            row.opt(st.map(|s| s.deflection_m[g]));
+            row.opt(st.map(|s| s.moment_nm[g]));
+        }
+        for j in 0..n_react {
+            row.num(m.reaction_n[j]);
+        }
+        let sty = steady.and_then(|s| s.get(i));
+        for k in 0..points.len() {
+            row.num(m.point_value[k]);
+            row.opt(st.map(|s| s.point_value[k]));
+            if steady.is_some() {
+                row.opt(sty.map(|s| s.point_value[k]));
+            }
+        }
+        debug_assert_eq!(row.cells, header.len(), "history.csv row {i} is ragged");
+        row.line.push('\n');
+        w.write_all(row.line.as_bytes())?;
     }
     w.flush()
+}
+
+/// One CSV row being written: cells formatted straight into one line (no
+/// text per cell).
+#[derive(Default)]
+struct Row {
+    line: String,
+    cells: usize,
+}
+
+impl Row {
+    fn clear(&mut self) {
+        self.line.clear();
+        self.cells = 0;
+    }
+
+    fn next(&mut self) {
+        if self.cells > 0 {
+            self.line.push(',');
+        }
+        self.cells += 1;
+    }
+
+    /// `{}` on f64 prints the shortest text that reads back to the same bits.
+    fn num(&mut self, v: f64) {
+        use std::fmt::Write as _;
+        self.next();
+        write!(self.line, "{v}").expect("formatting into a String");
+    }
+
+    fn count(&mut self, v: usize) {
+        use std::fmt::Write as _;
+        self.next();
+        write!(self.line, "{v}").expect("formatting into a String");
+    }
+
+    /// An empty cell for `None`.
+    fn opt(&mut self, v: Option<f64>) {
+        match v {
+            Some(v) => self.num(v),
+            None => self.next(),
+        }
+    }
 }
 
 /// Writes `summary.json` (pretty-printed).
