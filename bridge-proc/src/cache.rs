@@ -64,7 +64,8 @@ fn short(key: &str) -> String {
 }
 
 /// The lowest `count` modes of the FE bridge `params` (a beam or a grillage),
-/// solved by `solve` once per distinct bridge and mode count in the process.
+/// solved by `solve` once per distinct bridge, mode count and `method` (the
+/// eigen-solver's name: different solvers round differently) in the process.
 /// The key is the whole parsed `[bridge]` table (defaults filled in) with the
 /// integration keys (solver, damping, correction) left out — they do not
 /// change `K` or `M`; the solve is deterministic, so a cached set is the one
@@ -72,6 +73,7 @@ fn short(key: &str) -> String {
 pub fn modes<E>(
     params: &crate::params::BridgeParams,
     count: usize,
+    method: &str,
     solve: impl FnOnce() -> Result<crate::modal::Modes, E>,
 ) -> Result<crate::modal::Modes, E> {
     let mut p = params.clone();
@@ -80,7 +82,7 @@ pub fn modes<E>(
     p.static_correction = true;
     p.modes = 0;
     let key = format!(
-        "modes:{count}:{}",
+        "modes:{method}:{count}:{}",
         serde_json::to_string(&p).expect("parameters serialise")
     );
     get_or_insert(&key, solve).map(|m| (*m).clone())

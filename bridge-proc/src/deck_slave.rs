@@ -220,7 +220,7 @@ impl DeckBridge {
                         shapes: DMatrix::zeros(m.n_free, 0),
                     }
                 } else {
-                    crate::cache::modes(p, count, || Modes::solve(&m.k, &m.m, count))?
+                    crate::cache::modes(p, count, "dense", || Modes::solve(&m.k, &m.m, count))?
                 };
                 let shapes: Vec<Vec<f64>> = (0..count)
                     .map(|j| {

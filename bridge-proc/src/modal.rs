@@ -7,6 +7,8 @@
 use faer::{Mat, Side};
 use nalgebra::{DMatrix, DVector};
 
+use crate::sparse::SparseSystem;
+
 /// Natural modes of a structure.
 #[derive(Clone, Debug)]
 pub struct Modes {
@@ -25,6 +27,9 @@ pub enum ModalError {
     /// The eigensolver did not converge.
     #[error("eigensolver did not converge")]
     NoConvergence,
+    /// The sparse (Lanczos) eigensolver failed.
+    #[error("{0}")]
+    Sparse(String),
 }
 
 impl Modes {
@@ -66,6 +71,23 @@ impl Modes {
             }
             shapes.set_column(j, &phi);
         }
+        Ok(Self { omega, shapes })
+    }
+
+    /// The lowest `count` modes of the sparse `system` by shift-invert
+    /// Lanczos ([`crate::eigen`]): for a model that needs only a few of its
+    /// modes (the direct solver's Rayleigh fit and reported frequencies),
+    /// where the dense reduction and full eigendecomposition cost `O(n³)`.
+    /// Supported structures only (`K` positive definite: shift 0).
+    pub fn solve_sparse(system: &SparseSystem, count: usize) -> Result<Self, ModalError> {
+        let symbolic = system
+            .symbolic()
+            .map_err(|e| ModalError::Sparse(e.to_string()))?;
+        let m = crate::eigen::solve(system, &symbolic, 0.0, crate::eigen::Request::lowest(count))
+            .map_err(|e| ModalError::Sparse(e.to_string()))?;
+        let n = system.n;
+        let shapes = DMatrix::from_fn(n, m.lambda.len(), |i, j| m.shapes[(i, j)]);
+        let omega = m.lambda.iter().map(|l| l.max(0.0).sqrt()).collect();
         Ok(Self { omega, shapes })
     }
 

@@ -171,15 +171,21 @@ impl BeamBridge {
             BridgeSolver::Direct => 10.min(n).max(2.min(n)),
             BridgeSolver::Static => 0,
         };
-        let modes = if n_modes == 0 {
-            Modes {
+        let system = Arc::new(SparseSystem::from_dense(&beam.k, &beam.m));
+        let modes = match p.solver {
+            _ if n_modes == 0 => Modes {
                 omega: Vec::new(),
                 shapes: DMatrix::zeros(n, 0),
-            }
-        } else {
-            crate::cache::modes(p, n_modes, || Modes::solve(&beam.k, &beam.m, n_modes))?
+            },
+            // The direct solver needs a few modes of all n (Rayleigh fit, the
+            // reported frequencies): Lanczos on the sparse system.
+            BridgeSolver::Direct => crate::cache::modes(p, n_modes, "lanczos", || {
+                Modes::solve_sparse(&system, n_modes)
+            })?,
+            _ => crate::cache::modes(p, n_modes, "dense", || {
+                Modes::solve(&beam.k, &beam.m, n_modes)
+            })?,
         };
-        let system = Arc::new(SparseSystem::from_dense(&beam.k, &beam.m));
         let singular = |_| BuildError::Singular;
         let correction = |basis: &Basis, omega: &[f64]| -> Result<Flex, BuildError> {
             let sym = system.symbolic().map_err(BuildError::Model)?;
