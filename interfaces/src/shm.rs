@@ -78,7 +78,7 @@ use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 8;
+pub const PROTOCOL_VERSION: u32 = 9;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -200,8 +200,12 @@ pub struct Request<I: ZeroCopySend> {
     /// Step only, non-zero: after a successful step, send the outputs as a
     /// `Step` request straight to the peer of the slave's relay port
     /// (`--relay-to ROLE`), with sequence number `relay_seq`, flags
-    /// `relay_flags | FLAG_INPUT` and the same `current` and `step`, before
-    /// replying. Nothing is relayed when the step fails.
+    /// `relay_flags | FLAG_INPUT` and the same `current` and `step`, right
+    /// after publishing its reply. That reply is published *without*
+    /// notifying the orchestrator, which waits for the peer's reply (the
+    /// later one, so the orchestrator is woken once per iteration). Nothing
+    /// is relayed when the step fails; the failed reply is then notified on
+    /// the slave's own reply event and on the peer's (see [`ReplyWake`]).
     pub relay: u32,
     /// Flags of the relayed request (see `relay`).
     pub relay_flags: u32,
@@ -580,15 +584,27 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     /// Loans a sample, lets `fill` write it in place (only what it writes is
     /// meaningful; see [`crate::InterfaceData`]), sends it and notifies the peer.
     pub fn send_with(&self, fill: impl FnOnce(&mut S)) -> Result<(), ShmError> {
+        self.send_with_notify(|s| {
+            fill(s);
+            true
+        })
+    }
+
+    /// As [`Endpoint::send_with`]; the receiver is notified only when `fill`
+    /// returns `true` (a quiet message is found by polling, or after a
+    /// notification on another event).
+    pub fn send_with_notify(&self, fill: impl FnOnce(&mut S) -> bool) -> Result<(), ShmError> {
         let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
         // SAFETY: the chunk is mmap'd shared memory, whose bytes are always
         // initialised (zero pages from the kernel or an earlier payload), and
         // every payload of this protocol is plain old data of integers and
         // floats, for which every bit pattern is a valid value.
         let mut sample = unsafe { sample.assume_init() };
-        fill(sample.payload_mut());
+        let notify = fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
-        self.notifier.notify().map_err(iox("notify"))?;
+        if notify {
+            self.notifier.notify().map_err(iox("notify"))?;
+        }
         Ok(())
     }
 
@@ -621,9 +637,23 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     pub fn receive_with<T>(
         &self,
         timeout: Option<Duration>,
+        alive: impl FnMut() -> Result<(), ShmError>,
+        read: impl FnOnce(&R) -> T,
+    ) -> Result<T, ShmError> {
+        self.receive_waking_on(None, timeout, alive, read)
+    }
+
+    /// As [`Endpoint::receive_with`], but blocks on `wake`'s event instead
+    /// of this endpoint's own (`None`: its own): for a message published
+    /// quietly before another that is notified.
+    pub fn receive_waking_on<T>(
+        &self,
+        wake: Option<&ReplyWake>,
+        timeout: Option<Duration>,
         mut alive: impl FnMut() -> Result<(), ShmError>,
         read: impl FnOnce(&R) -> T,
     ) -> Result<T, ShmError> {
+        let listener = wake.map_or(&self.listener, |w| &w.listener);
         let start = Instant::now();
         let mut budget = self.spin.get();
         let spin_for = budget.budget(self.policy.spin_max, start);
@@ -670,7 +700,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
                 }
             }
             alive()?;
-            self.listener
+            listener
                 .timed_wait(|_| {}, self.policy.slice)
                 .map_err(iox("wait"))?;
         }
@@ -686,6 +716,57 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
 pub struct Relay<T: ZeroCopySend + std::fmt::Debug + 'static> {
     publisher: Publisher<ipc::Service, Request<T>, ()>,
     notifier: Notifier<ipc::Service>,
+    /// On the peer's reply event: wakes an orchestrator waiting for the
+    /// peer's reply when this slave's relayed step failed (nothing relayed).
+    reply_wake: Notifier<ipc::Service>,
+}
+
+/// A relayed request filled and not yet sent ([`Relay::prepare`]).
+pub struct RelayedRequest<'a, T: ZeroCopySend + std::fmt::Debug + 'static> {
+    sample: iceoryx2::sample_mut::SampleMut<ipc::Service, Request<T>, ()>,
+    relay: &'a Relay<T>,
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + 'static> std::fmt::Debug for RelayedRequest<'_, T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RelayedRequest").finish_non_exhaustive()
+    }
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + 'static> RelayedRequest<'_, T> {
+    /// Sends it and notifies the peer.
+    pub fn send(self) -> Result<(), ShmError> {
+        self.sample.send().map_err(iox("send"))?;
+        self.relay.notifier.notify().map_err(iox("notify"))?;
+        Ok(())
+    }
+}
+
+/// A listener on a role's reply event, beside the endpoint's own: the
+/// orchestrator waits on the bridge's reply event while it polls for the
+/// vehicle's reply to a relayed step (published quietly, before the
+/// relayed request), so one wake-up serves both replies.
+pub struct ReplyWake {
+    listener: Listener<ipc::Service>,
+}
+
+impl std::fmt::Debug for ReplyWake {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ReplyWake").finish_non_exhaustive()
+    }
+}
+
+impl ReplyWake {
+    /// Opens a listener on `role`'s reply event in run `run_id`.
+    pub fn open(node: &Node<ipc::Service>, run_id: &str, role: &str) -> Result<Self, ShmError> {
+        let ev = event(node, run_id, role, "reply")?;
+        Ok(Self {
+            listener: ev
+                .listener_builder()
+                .create()
+                .map_err(iox("reply wake listener"))?,
+        })
+    }
 }
 
 impl<T: ZeroCopySend + std::fmt::Debug + 'static> std::fmt::Debug for Relay<T> {
@@ -712,18 +793,30 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
                 .notifier_builder()
                 .create()
                 .map_err(iox("relay notifier"))?,
+            reply_wake: event(node, run_id, peer_role, "reply")?
+                .notifier_builder()
+                .create()
+                .map_err(iox("relay reply-wake notifier"))?,
         })
     }
 
-    /// Sends `input` to the peer as the `Step` request `seq` with `flags`.
-    fn send(
+    /// Wakes an orchestrator waiting for the peer's reply (this slave's
+    /// relayed step failed: the peer will not answer).
+    fn wake_peer_waiter(&self) -> Result<(), ShmError> {
+        self.reply_wake.notify().map_err(iox("notify"))?;
+        Ok(())
+    }
+
+    /// Fills `input` as the peer's `Step` request `seq` with `flags`, to be
+    /// sent after this slave's reply ([`RelayedRequest::send`]).
+    fn prepare(
         &self,
         seq: u64,
         flags: u32,
         current: u64,
         step: u64,
         input: &T,
-    ) -> Result<(), ShmError> {
+    ) -> Result<RelayedRequest<'_, T>, ShmError> {
         let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
         // SAFETY: as in `Endpoint::send_with` (plain-old-data payload in
         // always-initialised shared memory).
@@ -739,9 +832,10 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
         r.relay_seq = 0;
         r.layout = Layout::default();
         r.input.copy_valid_from(input);
-        sample.send().map_err(iox("send"))?;
-        self.notifier.notify().map_err(iox("notify"))?;
-        Ok(())
+        Ok(RelayedRequest {
+            sample,
+            relay: self,
+        })
     }
 }
 
@@ -776,12 +870,14 @@ fn write_result<O: ZeroCopySend>(r: &mut Reply<O>, res: Result<StepOutcome, Slav
 /// Serves `slave` over `endpoint` until `Terminate` or until the orchestrator
 /// is gone (`parent_alive` cleared by the stdin watcher). A `Step` request
 /// with [`Request::relay`] set also sends the outputs through `relay`.
+/// `fail_step`: see [`SlaveArgs::fail_step`] (testing only).
 pub fn serve<S>(
     slave: &mut S,
     endpoint: &SlaveEndpoint<S::Input, S::Output>,
     relay: Option<&Relay<S::Output>>,
     parent_alive: &Arc<AtomicBool>,
     layout_override: Option<Layout>,
+    fail_step: Option<u64>,
 ) -> Result<(), ShmError>
 where
     S: CoSimSlave,
@@ -798,17 +894,23 @@ where
             ))
         }
     };
+    let mut steps: u64 = 0;
     loop {
         let mut terminate = false;
         // The reply is built while the request sample is still borrowed, so
         // inputs are read in place and outputs written in place.
         let result = endpoint.receive_with(None, alive, |req: &Request<S::Input>| {
-            endpoint.send_with(|rep: &mut Reply<S::Output>| {
+            // A successful relayed step: the peer's request, sent after this
+            // reply (which goes out quietly); a failed one: wake the
+            // orchestrator waiting for the peer's reply.
+            let mut relayed = None;
+            let mut relay_failed = false;
+            let sent = endpoint.send_with_notify(|rep: &mut Reply<S::Output>| {
                 rep.seq = req.seq;
                 rep.layout = layout;
                 let Some(op) = Op::from_u32(req.op) else {
                     write_status(rep, Status::Fatal, &format!("unknown op {}", req.op));
-                    return;
+                    return true;
                 };
                 if op != Op::Hello {
                     let pre = (|| {
@@ -824,8 +926,9 @@ where
                         Ok(())
                     })();
                     if let Err(e) = pre {
+                        relay_failed = op == Op::Step && req.relay != 0;
                         write_result(rep, Err(e));
-                        return;
+                        return true;
                     }
                 }
                 match op {
@@ -850,25 +953,32 @@ where
                         write_result(rep, r);
                     }
                     Op::Step => {
-                        let r =
+                        steps += 1;
+                        let r = if fail_step == Some(steps) {
+                            Err(SlaveError::Discard(format!(
+                                "step request {steps} failed on purpose (--fail-step, testing only)"
+                            )))
+                        } else {
                             slave
                                 .do_step(Ticks(req.current), Ticks(req.step))
                                 .and_then(|out| {
                                     slave.get_outputs(&mut rep.output)?;
                                     Ok(out)
-                                });
-                        // The relayed request goes out before this reply:
-                        // it is the next hop of the iteration.
+                                })
+                        };
                         let r = match (r, req.relay != 0, relay) {
                             (Ok(out), true, Some(relay)) => relay
-                                .send(
+                                .prepare(
                                     req.relay_seq,
                                     req.relay_flags,
                                     req.current,
                                     req.step,
                                     &rep.output,
                                 )
-                                .map(|()| out)
+                                .map(|request| {
+                                    relayed = Some(request);
+                                    out
+                                })
                                 .map_err(|e| SlaveError::Fatal(format!("relay: {e}"))),
                             (Ok(_), true, None) => Err(SlaveError::Fatal(
                                 "relay requested, but this process has no relay port \
@@ -877,7 +987,10 @@ where
                             )),
                             (r, _, _) => r,
                         };
+                        relay_failed = req.relay != 0 && r.is_err();
                         write_result(rep, r);
+                        // Quiet: the orchestrator is woken by the peer's reply.
+                        return relayed.is_none();
                     }
                     Op::SaveState => {
                         write_result(rep, slave.save_state().map(|()| StepOutcome::Ok))
@@ -890,6 +1003,14 @@ where
                         terminate = true;
                     }
                 }
+                true
+            });
+            // The relayed request goes out after this reply: when the peer's
+            // reply reaches the orchestrator, this one is already there.
+            sent.and_then(|()| match (relayed, relay) {
+                (Some(request), _) => request.send(),
+                (None, Some(relay)) if relay_failed => relay.wake_peer_waiter(),
+                _ => Ok(()),
             })
         });
         result??;
@@ -960,6 +1081,9 @@ pub struct SlaveArgs {
     pub describe: bool,
     /// `--protocol-version N` (testing only: claim another protocol version).
     pub protocol_version: Option<u32>,
+    /// `--fail-step N` (testing only: the process's `N`th `Step` request
+    /// fails with `Discard`, as an FMU answering `fmi3Discard` would).
+    pub fail_step: Option<u64>,
     /// `--spin-us N`: the spin while waiting for requests
     /// ([`WaitPolicy::spin_max`]); absent or 0: block at once.
     pub spin_us: u64,
@@ -1001,6 +1125,10 @@ impl SlaveArgs {
                         v.parse()
                             .map_err(|_| format!("bad --protocol-version `{v}`"))?,
                     );
+                }
+                "--fail-step" => {
+                    let v = it.next().ok_or("--fail-step needs a value")?;
+                    out.fail_step = Some(v.parse().map_err(|_| format!("bad --fail-step `{v}`"))?);
                 }
                 "--help" | "-h" => {
                     return Err(
@@ -1202,7 +1330,14 @@ where
         let info = serde_json::to_string(slave.info()).expect("info serialises");
         println!("READY {info}");
         let _ = std::io::stdout().flush();
-        if let Err(e) = serve(&mut slave, &endpoint, relay.as_ref(), &pipe.alive, layout) {
+        if let Err(e) = serve(
+            &mut slave,
+            &endpoint,
+            relay.as_ref(),
+            &pipe.alive,
+            layout,
+            args.fail_step,
+        ) {
             eprintln!("{role}-proc: {e}");
             return ExitCode::from(2);
         }

@@ -422,3 +422,63 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
     );
     assert_eq!(numbers(&a), numbers(&b));
 }
+
+/// A vehicle step that fails while it was to relay its loads (the serial
+/// iteration over shm, relay on): nothing reaches the bridge, the
+/// orchestrator — waiting on the bridge's reply event for the vehicle's
+/// quiet reply (protocol v9) — is woken by the vehicle, reports the
+/// vehicle's own error (not a bridge that never answered), keeps what was
+/// computed and leaves no process or shared memory behind.
+#[test]
+fn a_vehicle_step_failing_while_relaying_ends_the_run_with_its_own_error() {
+    let out = tmpdir("fail-relayed");
+    let wrapper = out.join("vehicle-proc-failing");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\nexec '{}' \"$@\" --fail-step 300\n",
+            bin("vehicle-proc").display()
+        ),
+    )
+    .unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let child = Command::new(bin("vbi"))
+        .args([
+            "run",
+            scenario_path("quickstart.toml").to_str().unwrap(),
+            "--out",
+            out.join("run").to_str().unwrap(),
+            "--transport",
+            "shm",
+            "--vehicle-proc",
+            wrapper.to_str().unwrap(),
+            "--reply-timeout",
+            "30",
+        ])
+        .current_dir(repo_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let vbi_pid = child.id();
+    let (o, took) = wait_with_deadline(child, Duration::from_secs(30));
+    let err = String::from_utf8_lossy(&o.stderr);
+    println!("failed relayed step: vbi exited after {took:?}");
+    assert!(!o.status.success(), "vbi must fail");
+    assert!(
+        err.contains("step request 300 failed on purpose"),
+        "the vehicle's own error must be reported:\n{err}"
+    );
+    assert!(
+        !err.contains("did not answer"),
+        "not as a slave that never answered:\n{err}"
+    );
+    assert!(children_of(vbi_pid).is_empty());
+    let left = shm_entries_of_orchestrator(vbi_pid);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    let hist = std::fs::read_to_string(out.join("run").join("history.csv")).unwrap();
+    assert!(hist.lines().count() > 10, "the steps before are kept");
+}

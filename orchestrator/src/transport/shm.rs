@@ -20,8 +20,8 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{ipc, Node, ZeroCopySend};
 use interfaces::shm::{
-    self, Layout, MasterEndpoint, Op, Reply, Request, ShmError, SpinKind, WaitPolicy, FLAG_INPUT,
-    FLAG_RESTORE, FLAG_SAVE,
+    self, Layout, MasterEndpoint, Op, Reply, ReplyWake, Request, ShmError, SpinKind, WaitPolicy,
+    FLAG_INPUT, FLAG_RESTORE, FLAG_SAVE,
 };
 use interfaces::{
     BridgeConfig, BridgeDescription, BuildFailure, CoSimSlave, ContactLoads, DeckResponse,
@@ -523,6 +523,11 @@ pub struct ShmSlave<
     relay_sink: Option<Rc<RefCell<RelayLink<I>>>>,
     /// Relay fields of the next request (`relay_seq`, `relay_flags`).
     relay_next: Option<(u64, u32)>,
+    /// The reply awaited is to a relayed step (see `RelayLink::wake`).
+    relay_next_wait: bool,
+    /// The reply awaited is the bridge's to a step relayed by this vehicle
+    /// process (see `RelayLink::vehicle_pid`).
+    relayed_by: Option<u32>,
     /// A `Step` request sent by `start_step` whose reply is not yet read.
     in_flight: Option<u64>,
     output: O,
@@ -678,6 +683,8 @@ where
             relay_source: None,
             relay_sink: None,
             relay_next: None,
+            relay_next_wait: false,
+            relayed_by: None,
             in_flight: None,
             output: O::default(),
             output_valid: false,
@@ -739,11 +746,30 @@ where
         let child = &mut process.child;
         let output = &mut self.output;
         let before = process.endpoint.wait_counts();
-        let outcome = process.endpoint.receive_with(
+        // The reply to a relayed step comes quietly, before the bridge's:
+        // wait on the bridge's reply event (see `RelayLink::wake`).
+        let link = self
+            .relay_source
+            .as_ref()
+            .filter(|_| self.relay_next_wait)
+            .map(|l| l.borrow());
+        let relayed_by = self.relayed_by;
+        let outcome = process.endpoint.receive_waking_on(
+            link.as_ref().map(|l| &l.wake),
             Some(self.timeout),
             || match child.exit_message() {
                 Some(m) => Err(ShmError::PeerGone(m)),
-                None => Ok(()),
+                None => match relayed_by
+                    .filter(|&p| p != 0)
+                    .and_then(|p| process_exit(p).map(|how| (p, how)))
+                {
+                    Some((pid, how)) => Err(ShmError::PeerGone(format!(
+                        "vehicle-proc (pid {pid}) {how} before relaying its step to {} (pid {})",
+                        child.name,
+                        child.child.id()
+                    ))),
+                    None => Ok(()),
+                },
             },
             |rep: &Reply<O>| {
                 if rep.seq != seq {
@@ -842,7 +868,10 @@ where
         self.pending_flags = 0;
         self.has_pending = false;
         HANDOFFS.fetch_add(1, Ordering::Relaxed); // the vehicle → bridge hop
-        let out = match self.receive(Op::Step, r.seq) {
+        self.relayed_by = Some(link.borrow().vehicle_pid);
+        let received = self.receive(Op::Step, r.seq);
+        self.relayed_by = None;
+        let out = match received {
             Ok(out) => out,
             Err(e) => Err(self.fatal(e)),
         };
@@ -975,8 +1004,10 @@ where
                 .then_some((l.sink_seq + 1, l.sink_flags))
         };
         self.relay_next = relay;
+        self.relay_next_wait = relay.is_some();
         let r = self.call_contract(Op::Step, current.0, step.0);
         self.relay_next = None;
+        self.relay_next_wait = false;
         if let (Some(_), Err(e)) = (relay, &r) {
             // A `Discard` reply means the step failed and nothing was relayed
             // (the slave relays only after a successful step); after any
@@ -1077,6 +1108,34 @@ where
     }
 }
 
+/// How process `pid` (a child of this process, not yet reaped) ended, if it
+/// has: a zombie in `/proc` (its wait status is the stat line's last field)
+/// or gone from it. Reads no status away from its owner (`Child::try_wait`
+/// stays with the proxy that owns the child). `None`: running, or no `/proc`.
+fn process_exit(pid: u32) -> Option<String> {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        // `pid (comm) S … exit_code`: the state follows the last ')'.
+        Ok(stat) => {
+            let fields: Vec<&str> = stat
+                .get(stat.rfind(')')? + 1..)?
+                .split_whitespace()
+                .collect();
+            if !matches!(fields.first(), Some(&("Z" | "X" | "x"))) {
+                return None;
+            }
+            let status: i32 = fields.last().and_then(|f| f.parse().ok()).unwrap_or(0);
+            Some(if status & 0x7f != 0 {
+                format!("was killed by signal {}", status & 0x7f)
+            } else {
+                format!("exited with code {}", (status >> 8) & 0xff)
+            })
+        }
+        Err(_) => std::path::Path::new("/proc/self/stat")
+            .exists()
+            .then(|| "is gone".to_owned()),
+    }
+}
+
 /// A step the vehicle process relayed to the bridge process.
 #[derive(Clone, Copy, Debug)]
 struct RelayedStep {
@@ -1106,6 +1165,15 @@ struct RelayLink<T> {
     tainted: bool,
     /// …and the inputs it carried.
     input: Box<T>,
+    /// A listener on the bridge's reply event: the vehicle proxy waits on it
+    /// for the vehicle's reply to a relayed step (published quietly before
+    /// the relayed request; protocol v9), so the orchestrator is woken once,
+    /// by the bridge's reply, or by the vehicle when its step failed.
+    wake: ReplyWake,
+    /// The vehicle process: the bridge proxy waiting for the reply to a
+    /// relayed step also watches it (killed after its quiet reply and before
+    /// relaying, it would leave the bridge waiting for a request).
+    vehicle_pid: u32,
 }
 
 /// The coupler's handle on a relay link: [`RelayArm::arm`] before the
@@ -1219,7 +1287,27 @@ pub fn connect(
         (Some(vp), Some(bp)) => Rc::ptr_eq(&vp.resources, &bp.resources),
         _ => false,
     };
-    let relay = (opts.effective_relay() && paired).then(|| {
+    let wake = if opts.effective_relay() && paired {
+        let resources = b.process.as_ref().map(|p| p.resources.clone());
+        let opened = resources.as_ref().and_then(|r| {
+            let r = r.borrow();
+            r.node
+                .as_ref()
+                .map(|node| ReplyWake::open(node, &r.run_id, "bridge"))
+        });
+        match opened {
+            Some(Ok(w)) => Some(w),
+            Some(Err(e)) => {
+                tracing::warn!("no vehicle → bridge relay: {e}");
+                None
+            }
+            None => None,
+        }
+    } else {
+        None
+    };
+    let vehicle_pid = v.process.as_ref().map_or(0, |p| p.child.child.id());
+    let relay = wake.map(|wake| {
         let link = Rc::new(RefCell::new(RelayLink {
             armed: false,
             sink_seq: 0,
@@ -1228,6 +1316,8 @@ pub fn connect(
             relayed: None,
             tainted: false,
             input: Box::default(),
+            wake,
+            vehicle_pid,
         }));
         v.relay_source = Some(link.clone());
         b.relay_sink = Some(link.clone());
