@@ -527,7 +527,7 @@ pub fn write_history(
         }
         row.opt(st.map(|s| s.deflection_m[output]));
         row.opt(st.map(|s| s.moment_nm[output]));
-        row.count(r.iterations);
+        row.num(r.iterations);
         row.num(r.residual);
         let t = tyres.get(i);
         for k in 0..n_tyres {
@@ -592,13 +592,7 @@ impl Row {
     }
 
     /// `{}` on f64 prints the shortest text that reads back to the same bits.
-    fn num(&mut self, v: f64) {
-        use std::fmt::Write as _;
-        self.next();
-        write!(self.line, "{v}").expect("formatting into a String");
-    }
-
-    fn count(&mut self, v: usize) {
+    fn num(&mut self, v: impl std::fmt::Display) {
         use std::fmt::Write as _;
         self.next();
         write!(self.line, "{v}").expect("formatting into a String");
