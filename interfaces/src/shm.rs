@@ -36,15 +36,19 @@
 //! For run `ID` and role `R` four services exist, all created by the slave:
 //! `vbi/ID/R/request` (orchestrator → slave, payload [`Request<I>`]),
 //! `vbi/ID/R/reply` (slave → orchestrator, payload [`Reply<O>`]), and the event
-//! services `vbi/ID/R/request-event`, `vbi/ID/R/reply-event`, notified after each
-//! send. The receiver first polls its subscriber for a bounded budget
-//! ([`WaitPolicy`]: by default up to 200 µs, yielding the core between polls,
-//! shortened after the peer was repeatedly slow and suspended for a while
-//! when a yield shows the core is contended), then blocks on the event
-//! listener (woken by the sender's notification), so idle processes do not
-//! burn a core and a loaded machine is not handed whole time slices by
-//! spinning waiters. Each run uses its own iceoryx2 prefix and root directory
-//! ([`iceoryx_config`]), so runs side by side never see each other.
+//! services `vbi/ID/R/request-event`, `vbi/ID/R/reply-event`. The receiver
+//! first polls its subscriber for a bounded budget ([`WaitPolicy`]: by default
+//! up to 200 µs, yielding the core between polls, shortened after the peer
+//! was repeatedly slow and suspended for a while when a yield shows the core
+//! is contended), then announces itself on the run's *doorbell* page and
+//! blocks on a futex there (`doorbell` module, protocol v10); a sender wakes
+//! it only if it announced itself, so the common hand-off — the receiver still
+//! polling — costs no system call. Without the page (it cannot be mapped) the
+//! sender notifies the event after every send and the receiver blocks on
+//! the event's listener. So idle processes do not burn a core and a loaded
+//! machine is not handed whole time slices by spinning waiters. Each run
+//! uses its own iceoryx2 prefix and root directory ([`iceoryx_config`]), so
+//! runs side by side never see each other.
 //!
 //! Payloads are fixed-size `#[repr(C)]` structs ([`Request`], [`Reply`]) written
 //! directly into loaned shared-memory samples and read in place: no
@@ -77,8 +81,11 @@ use crate::data::{ContactLoads, DeckResponse, InterfaceData, MAX_CONTACTS, MAX_M
 use crate::slave::{BuildFailure, CoSimSlave, SlaveError, StepOutcome};
 use crate::time::Ticks;
 
+mod doorbell;
+use doorbell::{Doorbell, Slot};
+
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 9;
+pub const PROTOCOL_VERSION: u32 = 10;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -332,16 +339,18 @@ fn service_name(run_id: &str, role: &str, kind: &str) -> Result<ServiceName, Shm
 
 /// How a receiver waits for a message.
 ///
-/// It polls its subscriber for at most `spin_max`, then blocks on the
-/// iceoryx2 event listener in slices of `slice`, checking the peer's liveness
-/// between slices (the sender always notifies, so a blocked receiver wakes at
-/// once). Between polls it either yields the core ([`SpinKind::Yield`], the
+/// It polls its subscriber for at most `spin_max`, then announces itself on
+/// the run's doorbell and blocks on its futex (without the doorbell: on the
+/// iceoryx2 event listener) in slices of `slice`, checking the peer's
+/// liveness between slices (a sender wakes an announced receiver, so a
+/// blocked receiver wakes at once). Between polls it either yields the core ([`SpinKind::Yield`], the
 /// default) or spins in place ([`SpinKind::Pure`]).
 ///
-/// The spin adapts. One yield that takes longer than `contention` (another
-/// program's task got the core: a loaded machine) switches the receiver to
-/// blocking at once for 200 ms — doubled, up to 3 s, while contention is found
-/// again at the next probe. Two spins in a row that end without a message (a
+/// The spin adapts. Two yields within 50 ms that each take longer than
+/// `contention` (another program's task got the core: a loaded machine)
+/// switch the receiver to blocking at once for 200 ms — doubled, up to 3 s,
+/// while contention is found again at the next probe; yields during the
+/// endpoint's first 64 waits (the processes starting up) do not count. Two spins in a row that end without a message (a
 /// peer slower than `spin_max`) switch it to blocking for the next 16, 32, …
 /// 1024 waits. So on a loaded machine the waiters block (being sleepers, they
 /// preempt the CPU-bound neighbours when woken), and on an idle one they spin.
@@ -433,6 +442,13 @@ impl SpinBudget {
     /// (measured: ~5 per second and process, up to 4 ms); a CPU-bound
     /// neighbour makes every yield slow.
     const CONTENTION_BURST: Duration = Duration::from_millis(50);
+    /// Contention counts as load only after this many waits of the
+    /// endpoint: while the processes start (ports, models, the first
+    /// requests: under 10 waits each) a waiter's yield hands the core to its
+    /// own peer's set-up, which made every short run open a loaded window
+    /// at once (measured: `quickstart.toml` over shm blocked for all of its
+    /// 0.1 s loop, 2× slower).
+    const WARMUP_WAITS: u64 = 64;
 
     fn budget(&mut self, cap: Duration, now: Instant) -> Duration {
         if let Some(until) = self.loaded_until {
@@ -458,7 +474,7 @@ impl SpinBudget {
             return;
         }
         self.blocked += 1;
-        if contended {
+        if contended && self.spun + self.blocked > Self::WARMUP_WAITS {
             self.contended += 1;
             let now = Instant::now();
             let burst = self.recent_contention[1]
@@ -504,6 +520,11 @@ pub struct Endpoint<
     listener: Listener<ipc::Service>,
     policy: WaitPolicy,
     spin: std::cell::Cell<SpinBudget>,
+    /// The run's doorbell (`None`: notify every message).
+    doorbell: Option<Doorbell>,
+    /// The doorbell slots of the sent and the received service's events.
+    send_slot: Slot,
+    recv_slot: Slot,
 }
 
 impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::Debug + 'static>
@@ -578,6 +599,9 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
             listener: rx_ev.listener_builder().create().map_err(iox("listener"))?,
             policy,
             spin: std::cell::Cell::new(SpinBudget::default()),
+            doorbell: Doorbell::open(run_id),
+            send_slot: Slot::of(role, send_kind),
+            recv_slot: Slot::of(role, recv_kind),
         })
     }
 
@@ -592,7 +616,8 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
 
     /// As [`Endpoint::send_with`]; the receiver is notified only when `fill`
     /// returns `true` (a quiet message is found by polling, or after a
-    /// notification on another event).
+    /// notification on another event) and only if it announced that it
+    /// blocks (the run's doorbell, protocol v10).
     pub fn send_with_notify(&self, fill: impl FnOnce(&mut S) -> bool) -> Result<(), ShmError> {
         let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
         // SAFETY: the chunk is mmap'd shared memory, whose bytes are always
@@ -603,7 +628,12 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         let notify = fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
         if notify {
-            self.notifier.notify().map_err(iox("notify"))?;
+            match &self.doorbell {
+                Some(d) => d.ring(self.send_slot),
+                None => {
+                    self.notifier.notify().map_err(iox("notify"))?;
+                }
+            }
         }
         Ok(())
     }
@@ -654,6 +684,11 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         read: impl FnOnce(&R) -> T,
     ) -> Result<T, ShmError> {
         let listener = wake.map_or(&self.listener, |w| &w.listener);
+        let slot = wake.map_or(self.recv_slot, |w| w.slot);
+        // Raised before the last poll ahead of the first blocking wait,
+        // lowered when this returns (see the doorbell module).
+        let mut announced = None;
+        let mut ticket = 0;
         let start = Instant::now();
         let mut budget = self.spin.get();
         let spin_for = budget.budget(self.policy.spin_max, start);
@@ -699,10 +734,24 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
                     return Err(ShmError::Timeout(t));
                 }
             }
+            if announced.is_none() {
+                if let Some(d) = &self.doorbell {
+                    let a = d.announce(slot);
+                    // Read before the poll that precedes the wait.
+                    ticket = a.ticket();
+                    announced = Some(a);
+                    continue;
+                }
+            }
             alive()?;
-            listener
-                .timed_wait(|_| {}, self.policy.slice)
-                .map_err(iox("wait"))?;
+            if let Some(a) = &announced {
+                a.wait(ticket, self.policy.slice);
+                ticket = a.ticket();
+            } else {
+                listener
+                    .timed_wait(|_| {}, self.policy.slice)
+                    .map_err(iox("wait"))?;
+            }
         }
     }
 }
@@ -716,6 +765,10 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
 pub struct Relay<T: ZeroCopySend + std::fmt::Debug + 'static> {
     publisher: Publisher<ipc::Service, Request<T>, ()>,
     notifier: Notifier<ipc::Service>,
+    /// The run's doorbell and the slot of the peer's request event.
+    doorbell: Option<Doorbell>,
+    slot: Slot,
+    peer_role: String,
     /// On the peer's reply event: wakes an orchestrator waiting for the
     /// peer's reply when this slave's relayed step failed (nothing relayed).
     reply_wake: Notifier<ipc::Service>,
@@ -734,10 +787,16 @@ impl<T: ZeroCopySend + std::fmt::Debug + 'static> std::fmt::Debug for RelayedReq
 }
 
 impl<T: ZeroCopySend + std::fmt::Debug + 'static> RelayedRequest<'_, T> {
-    /// Sends it and notifies the peer.
+    /// Sends it and notifies the peer if it announced that it blocks.
     pub fn send(self) -> Result<(), ShmError> {
         self.sample.send().map_err(iox("send"))?;
-        self.relay.notifier.notify().map_err(iox("notify"))?;
+        let relay = self.relay;
+        match &relay.doorbell {
+            Some(d) => d.ring(relay.slot),
+            None => {
+                relay.notifier.notify().map_err(iox("notify"))?;
+            }
+        }
         Ok(())
     }
 }
@@ -748,6 +807,8 @@ impl<T: ZeroCopySend + std::fmt::Debug + 'static> RelayedRequest<'_, T> {
 /// relayed request), so one wake-up serves both replies.
 pub struct ReplyWake {
     listener: Listener<ipc::Service>,
+    /// The doorbell slot of that event.
+    slot: Slot,
 }
 
 impl std::fmt::Debug for ReplyWake {
@@ -765,6 +826,7 @@ impl ReplyWake {
                 .listener_builder()
                 .create()
                 .map_err(iox("reply wake listener"))?,
+            slot: Slot::of(role, "reply"),
         })
     }
 }
@@ -797,12 +859,18 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
                 .notifier_builder()
                 .create()
                 .map_err(iox("relay reply-wake notifier"))?,
+            doorbell: Doorbell::open(run_id),
+            slot: Slot::of(peer_role, "request"),
+            peer_role: peer_role.to_owned(),
         })
     }
 
     /// Wakes an orchestrator waiting for the peer's reply (this slave's
     /// relayed step failed: the peer will not answer).
     fn wake_peer_waiter(&self) -> Result<(), ShmError> {
+        if let Some(d) = &self.doorbell {
+            d.wake(Slot::of(&self.peer_role, "reply"));
+        }
         self.reply_wake.notify().map_err(iox("notify"))?;
         Ok(())
     }
@@ -1359,10 +1427,39 @@ where
 mod wait_policy_tests {
     use super::*;
 
+    /// A budget past the start-up waits, as in a running time loop.
+    fn warm() -> SpinBudget {
+        let mut b = SpinBudget::default();
+        for _ in 0..=SpinBudget::WARMUP_WAITS {
+            b.record(true, Duration::from_micros(200), false);
+        }
+        b
+    }
+
     #[test]
-    fn one_slow_yield_is_no_load_three_in_a_burst_are() {
+    fn slow_yields_while_the_processes_start_open_no_loaded_window() {
         let cap = Duration::from_micros(200);
         let mut b = SpinBudget::default();
+        // The first waits of a run: each ends in a contended yield (the
+        // core went to the peer's set-up), in quick succession.
+        for _ in 0..8 {
+            b.record(false, cap, true);
+            b.record(true, cap, false);
+        }
+        assert_eq!(b.loaded_until, None);
+        assert_eq!(b.budget(cap, Instant::now()), cap);
+        // The same pattern once warm opens the window.
+        let mut w = warm();
+        w.record(false, cap, true);
+        w.record(true, cap, false);
+        w.record(false, cap, true);
+        assert_eq!(w.budget(cap, Instant::now()), Duration::ZERO);
+    }
+
+    #[test]
+    fn one_slow_yield_is_no_load_two_in_a_burst_are() {
+        let cap = Duration::from_micros(200);
+        let mut b = warm();
         let now = Instant::now();
         // A single contended yield ends that spin only.
         b.record(false, cap, true);

@@ -535,6 +535,22 @@ pub struct ShmSlave<
     state: SlaveState,
     timeout: Duration,
     reuse: bool,
+    /// The process after `Terminate`, told to exit (its stdin closed) but
+    /// not yet waited for: both slaves of a run end side by side, and the
+    /// run's time loop does not wait for them (reaped on drop).
+    exiting: Option<SlaveProcess<I, O>>,
+}
+
+impl<I, O, N> Drop for ShmSlave<I, O, N>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    fn drop(&mut self) {
+        if let Some(mut p) = self.exiting.take() {
+            p.child.close();
+        }
+    }
 }
 
 impl<I, O, N> std::fmt::Debug for ShmSlave<I, O, N>
@@ -685,6 +701,7 @@ where
             relay_next: None,
             relay_next_wait: false,
             relayed_by: None,
+            exiting: None,
             in_flight: None,
             output: O::default(),
             output_valid: false,
@@ -1101,7 +1118,9 @@ where
                 // Idle now, waiting for its next configuration line.
                 SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
             } else {
-                p.child.close();
+                // End-of-file on its stdin: it exits; reaped on drop.
+                p.child.stdin = None;
+                self.exiting = Some(p);
             }
         }
         r
