@@ -343,15 +343,16 @@ fn service_name(run_id: &str, role: &str, kind: &str) -> Result<ServiceName, Shm
 /// the run's doorbell and blocks on its futex (without the doorbell: on the
 /// iceoryx2 event listener) in slices of `slice`, checking the peer's
 /// liveness between slices (a sender wakes an announced receiver, so a
-/// blocked receiver wakes at once). Between polls it either yields the core ([`SpinKind::Yield`], the
-/// default) or spins in place ([`SpinKind::Pure`]).
+/// blocked receiver wakes at once). Between polls it either yields the core
+/// ([`SpinKind::Yield`], the default) or spins in place ([`SpinKind::Pure`]).
 ///
 /// The spin adapts. Two yields within 50 ms that each take longer than
 /// `contention` (another program's task got the core: a loaded machine)
 /// switch the receiver to blocking at once for 200 ms — doubled, up to 3 s,
 /// while contention is found again at the next probe; yields during the
-/// endpoint's first 64 waits (the processes starting up) do not count. Two spins in a row that end without a message (a
-/// peer slower than `spin_max`) switch it to blocking for the next 16, 32, …
+/// endpoint's first 64 waits (the processes starting up) do not count. Two
+/// spins in a row that end without a message (a peer slower than
+/// `spin_max`) switch it to blocking for the next 16, 32, …
 /// 1024 waits. So on a loaded machine the waiters block (being sleepers, they
 /// preempt the CPU-bound neighbours when woken), and on an idle one they spin.
 ///
@@ -628,12 +629,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         let notify = fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
         if notify {
-            match &self.doorbell {
-                Some(d) => d.ring(self.send_slot),
-                None => {
-                    self.notifier.notify().map_err(iox("notify"))?;
-                }
-            }
+            wake_receiver(self.doorbell.as_ref(), self.send_slot, &self.notifier)?;
         }
         Ok(())
     }
@@ -756,6 +752,23 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     }
 }
 
+/// After a sample was published: wakes its receiver through the run's
+/// doorbell if it announced that it blocks, or, without a doorbell, notifies
+/// the iceoryx2 event.
+fn wake_receiver(
+    doorbell: Option<&Doorbell>,
+    slot: Slot,
+    notifier: &Notifier<ipc::Service>,
+) -> Result<(), ShmError> {
+    match doorbell {
+        Some(d) => d.ring(slot),
+        None => {
+            notifier.notify().map_err(iox("notify"))?;
+        }
+    }
+    Ok(())
+}
+
 /// A slave's relay port: publishes `Step` requests carrying its outputs on
 /// the `request` service of a peer role in the same run (the vehicle's
 /// contact loads straight to the bridge, so a serial coupling iteration
@@ -765,10 +778,10 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
 pub struct Relay<T: ZeroCopySend + std::fmt::Debug + 'static> {
     publisher: Publisher<ipc::Service, Request<T>, ()>,
     notifier: Notifier<ipc::Service>,
-    /// The run's doorbell and the slot of the peer's request event.
+    /// The run's doorbell and the slots of the peer's request and reply events.
     doorbell: Option<Doorbell>,
     slot: Slot,
-    peer_role: String,
+    reply_slot: Slot,
     /// On the peer's reply event: wakes an orchestrator waiting for the
     /// peer's reply when this slave's relayed step failed (nothing relayed).
     reply_wake: Notifier<ipc::Service>,
@@ -791,13 +804,7 @@ impl<T: ZeroCopySend + std::fmt::Debug + 'static> RelayedRequest<'_, T> {
     pub fn send(self) -> Result<(), ShmError> {
         self.sample.send().map_err(iox("send"))?;
         let relay = self.relay;
-        match &relay.doorbell {
-            Some(d) => d.ring(relay.slot),
-            None => {
-                relay.notifier.notify().map_err(iox("notify"))?;
-            }
-        }
-        Ok(())
+        wake_receiver(relay.doorbell.as_ref(), relay.slot, &relay.notifier)
     }
 }
 
@@ -861,7 +868,7 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
                 .map_err(iox("relay reply-wake notifier"))?,
             doorbell: Doorbell::open(run_id),
             slot: Slot::of(peer_role, "request"),
-            peer_role: peer_role.to_owned(),
+            reply_slot: Slot::of(peer_role, "reply"),
         })
     }
 
@@ -869,7 +876,7 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
     /// relayed step failed: the peer will not answer).
     fn wake_peer_waiter(&self) -> Result<(), ShmError> {
         if let Some(d) = &self.doorbell {
-            d.wake(Slot::of(&self.peer_role, "reply"));
+            d.wake(self.reply_slot);
         }
         self.reply_wake.notify().map_err(iox("notify"))?;
         Ok(())
