@@ -10,6 +10,10 @@ use std::process::ExitCode;
 use bridge_proc::Bridge;
 use interfaces::BridgeConfig;
 
+// Why not the system allocator: README, Performance ("Allocation").
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     // Log lines `LEVEL target: message` on stderr, which the orchestrator
     // forwards into its own log (interfaces/PROTOCOL.md); the same filter

@@ -527,7 +527,7 @@ pub fn write_history(
         }
         row.opt(st.map(|s| s.deflection_m[output]));
         row.opt(st.map(|s| s.moment_nm[output]));
-        row.num(r.iterations);
+        row.int(r.iterations);
         row.num(r.residual);
         let t = tyres.get(i);
         for k in 0..n_tyres {
@@ -576,6 +576,7 @@ pub fn write_history(
 struct Row {
     line: String,
     cells: usize,
+    ryu: ryu::Buffer,
 }
 
 impl Row {
@@ -591,8 +592,16 @@ impl Row {
         self.cells += 1;
     }
 
-    /// `{}` on f64 prints the shortest text that reads back to the same bits.
-    fn num(&mut self, v: impl std::fmt::Display) {
+    /// The shortest text that reads back to the same bits (Ryū: exponent
+    /// form outside 1e-5 … 1e16, `NaN`, `inf`, `-inf`), as Python's
+    /// `repr` and most CSV readers write and read floats.
+    fn num(&mut self, v: f64) {
+        self.next();
+        self.line.push_str(self.ryu.format(v));
+    }
+
+    /// An integer cell.
+    fn int(&mut self, v: usize) {
         use std::fmt::Write as _;
         self.next();
         write!(self.line, "{v}").expect("formatting into a String");

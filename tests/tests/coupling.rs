@@ -25,25 +25,62 @@ fn implicit_result_is_unchanged_when_tolerance_is_tightened() {
     assert!(d <= 1e-9, "history changed by {d:e} of the peak");
 }
 
+/// The explicit scheme feeds the vehicle a guess of this step's deck (one
+/// pass, no iteration): a different discrete solution whose error is
+/// visible and shrinks with Δt at the predictor's order — first order from
+/// the previous step's value (`constant`), second order from the linear
+/// extrapolation (the default).
 #[test]
 fn explicit_coupling_error_is_reported() {
-    let (wi, peak, _) = deflections(&["coupling.tolerance=1e-12"]);
-    let (we, _, ite) = deflections(&["coupling.scheme=\"explicit\""]);
-    let d = max_abs_diff(&wi, &we) / peak;
-    println!("quarter car: explicit vs implicit max |Δw|/peak = {d:.3e} (explicit: {ite} it/step)");
-    assert_eq!(ite, 1.0);
-    // The explicit scheme feeds the vehicle the previous step's deck, so it is
-    // a different discrete solution: its error is visible but O(Δt)-small.
-    assert!(d > 1e-9, "explicit and implicit cannot coincide: {d:e}");
-    assert!(d < 0.05, "explicit lag error unexpectedly large: {d:e}");
-    // First-order in Δt: halving the step roughly halves the lag error.
-    let (wi2, peak2, _) = deflections(&["coupling.tolerance=1e-12", "run.time_step=0.0005"]);
-    let (we2, _, _) = deflections(&["coupling.scheme=\"explicit\"", "run.time_step=0.0005"]);
-    let d2 = max_abs_diff(&wi2, &we2) / peak2;
-    println!("  with Δt/2: {d2:.3e} (ratio {:.2})", d / d2);
+    let order = |predictor: &str| {
+        let p = format!("coupling.predictor=\"{predictor}\"");
+        let explicit = ["coupling.scheme=\"explicit\"", p.as_str()];
+        let (wi, peak, _) = deflections(&["coupling.tolerance=1e-12"]);
+        let (we, _, ite) = deflections(&explicit);
+        assert_eq!(ite, 1.0);
+        let d = max_abs_diff(&wi, &we) / peak;
+        let (wi2, peak2, _) = deflections(&["coupling.tolerance=1e-12", "run.time_step=0.0005"]);
+        let (we2, _, _) = deflections(&[explicit[0], explicit[1], "run.time_step=0.0005"]);
+        let d2 = max_abs_diff(&wi2, &we2) / peak2;
+        println!(
+            "quarter car, explicit ({predictor} predictor) vs implicit: max |Δw|/peak = {d:.3e}, with Δt/2 {d2:.3e} (ratio {:.2})",
+            d / d2
+        );
+        assert!(d > 1e-9, "explicit and implicit cannot coincide: {d:e}");
+        assert!(d < 0.05, "explicit lag error unexpectedly large: {d:e}");
+        (d, d / d2)
+    };
+    let (d_const, r_const) = order("constant");
+    let (d_lin, r_lin) = order("linear");
     assert!(
-        d / d2 > 1.6 && d / d2 < 2.5,
-        "explicit error ratio {} not first order",
-        d / d2
+        r_const > 1.6 && r_const < 2.5,
+        "constant predictor: error ratio {r_const} not first order"
     );
+    assert!(
+        r_lin > 3.2 && r_lin < 5.0,
+        "linear predictor: error ratio {r_lin} not second order"
+    );
+    assert!(d_lin < d_const, "{d_lin:e} vs {d_const:e}");
+}
+
+/// The linear predictor (default) only changes where each step's iteration
+/// starts: it reaches the same fixed point, from a guess whose error is
+/// O(Δt²) instead of the constant guess's O(Δt), so in fewer iterations.
+#[test]
+fn linear_predictor_reaches_the_same_solution_in_fewer_iterations() {
+    let tol = "coupling.tolerance=1e-12";
+    let (wc, peak, itc) = deflections(&[tol, "coupling.predictor=\"constant\""]);
+    let (wl, _, itl) = deflections(&[tol, "coupling.predictor=\"linear\""]);
+    let (wd, _, itd) = deflections(&[tol]);
+    let d = max_abs_diff(&wc, &wl) / peak;
+    println!(
+        "quarter car, tol 1e-12: constant {itc:.2} it/step, linear {itl:.2} it/step; max |Δw|/peak = {d:.3e}"
+    );
+    assert!(
+        d <= 1e-9,
+        "the predictor changed the solution by {d:e} of the peak"
+    );
+    assert!(itl < itc, "linear {itl} vs constant {itc} it/step");
+    assert_eq!(wd, wl, "the default predictor is the linear one");
+    assert_eq!(itd, itl);
 }

@@ -1,6 +1,7 @@
 //! The coupling engine against the monolithic reference: every implicit scheme
 //! with every acceleration converges to the coupled system solved directly;
-//! the explicit scheme's error is first order in Δt; on a stiff case plain
+//! the explicit scheme's error is of its predictor's order in Δt (first for
+//! `constant`, second for `linear`); on a stiff case plain
 //! Gauss–Seidel fails while Aitken and IQN-ILS converge; the non-convergence
 //! policies do what they say. (Scenarios: quickstart-rough.toml,
 //! cao-guanying-south.toml, stiff-coupling.toml.)
@@ -59,28 +60,36 @@ fn implicit_schemes_converge_to_the_monolithic_solution() {
     }
 }
 
+/// The explicit scheme's lag error against the coupled system solved
+/// directly: first order in Δt with the `constant` predictor (the previous
+/// step's deck), second order with the default `linear` extrapolation.
 #[test]
-fn explicit_error_against_monolithic_is_first_order() {
-    let mut errors = Vec::new();
-    for dt in ["0.001", "0.0005", "0.00025"] {
-        let step = format!("run.time_step={dt}");
-        let mono = run_monolithic(&shipped("quickstart.toml", &[&step])).unwrap();
-        let exp = partitioned(&shipped(
-            "quickstart.toml",
-            &[&step, "coupling.scheme=\"explicit\""],
-        ));
-        let wm = deflections(&mono);
-        let peak = wm.iter().cloned().fold(0.0, f64::max);
-        let e = max_abs_diff(&deflections(&exp), &wm) / peak;
-        println!("explicit, Δt = {dt} s: max |w − w_mono| / peak = {e:.3e}");
-        errors.push(e);
-    }
-    for w in errors.windows(2) {
-        let ratio = w[0] / w[1];
-        assert!(
-            (1.7..2.4).contains(&ratio),
-            "halving Δt should halve the error: ratio {ratio}"
-        );
+fn explicit_error_against_monolithic_is_of_the_predictors_order() {
+    for (predictor, expected, order) in [("constant", 1.7..2.4, 1), ("linear", 3.3..4.8, 2)] {
+        let mut errors = Vec::new();
+        let p = format!("coupling.predictor=\"{predictor}\"");
+        for dt in ["0.001", "0.0005", "0.00025"] {
+            let step = format!("run.time_step={dt}");
+            let mono = run_monolithic(&shipped("quickstart.toml", &[&step])).unwrap();
+            let exp = partitioned(&shipped(
+                "quickstart.toml",
+                &[&step, "coupling.scheme=\"explicit\"", &p],
+            ));
+            let wm = deflections(&mono);
+            let peak = wm.iter().cloned().fold(0.0, f64::max);
+            let e = max_abs_diff(&deflections(&exp), &wm) / peak;
+            println!(
+                "explicit, {predictor} predictor, Δt = {dt} s: max |w − w_mono| / peak = {e:.3e}"
+            );
+            errors.push(e);
+        }
+        for w in errors.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(
+                expected.contains(&ratio),
+                "{predictor} predictor: halving Δt should divide the error by 2^{order}: ratio {ratio}"
+            );
+        }
     }
 }
 

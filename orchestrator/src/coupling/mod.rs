@@ -55,9 +55,12 @@ pub enum NonConvergence {
 #[serde(rename_all = "kebab-case")]
 pub enum Predictor {
     /// The value accepted at the previous step.
-    #[default]
     Constant,
-    /// Linear extrapolation from the last two steps.
+    /// Linear extrapolation from the last two accepted steps (the first
+    /// step after initialization starts from the constant guess). Its error
+    /// is O(Δt²) against the constant guess's O(Δt), which saves 3–25 % of
+    /// the iterations on the shipped scenarios (README, "Coupling schemes").
+    #[default]
     Linear,
 }
 

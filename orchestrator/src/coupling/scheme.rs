@@ -5,7 +5,7 @@
 //! ```text
 //! serial-implicit, step tₙ → tₙ₊₁:
 //!   save_state(vehicle), save_state(bridge)          checkpoint
-//!   x⁰ = deck response accepted at tₙ                 constant predictor
+//!   x⁰ = 2 x(tₙ) − x(tₙ₋₁)   (linear predictor; `constant`: x(tₙ))
 //!   loop k = 1, 2, …:
 //!     vehicle.set_inputs(xᵏ⁻¹); vehicle.do_step; loads = vehicle.get_outputs
 //!     bridge.set_inputs(loads); bridge.do_step;  H(xᵏ⁻¹) = bridge.get_outputs
@@ -128,7 +128,11 @@ pub struct Coupler {
     accept_unconverged: bool,
     /// Deck response accepted at the current time, and at the step before.
     deck: DeckResponse,
-    deck_prev: Option<DeckResponse>,
+    /// (Boxed and updated in place: taking a whole `DeckResponse` out of
+    /// the `Option` and putting it back copied every array twice per step.)
+    deck_prev: Option<Box<DeckResponse>>,
+    /// Time from `deck_prev` to `deck`.
+    deck_gap: Ticks,
     /// Iterate the vehicle is fed.
     deck_in: DeckResponse,
     /// Bridge output of the current iteration.
@@ -203,6 +207,7 @@ impl Coupler {
             accept_unconverged: params.on_nonconvergence == NonConvergence::AcceptWithWarning,
             deck: DeckResponse::default(),
             deck_prev: None,
+            deck_gap: Ticks::ZERO,
             deck_in: DeckResponse::default(),
             deck_out: DeckResponse::default(),
             loads: ContactLoads::default(),
@@ -341,26 +346,35 @@ impl Coupler {
         Ok(())
     }
 
-    fn predict(&mut self) {
+    /// The first iterate of a step of `step` ticks.
+    fn predict(&mut self, step: Ticks) {
         self.deck_in.copy_valid_from(&self.deck);
         if let (Predictor::Linear, Some(prev)) = (self.predictor, &self.deck_prev) {
             let n = self.deck.count as usize;
-            if prev.count as usize == n {
+            if prev.count as usize == n && self.deck_gap.0 > 0 {
+                // Extrapolate over this step's length, not the last one's: a
+                // halved window (`retry-smaller-step`) goes half as far.
+                let r = step.0 as f64 / self.deck_gap.0 as f64;
+                let (d, p) = (&self.deck, prev);
                 for i in 0..n {
                     self.deck_in.deflection_m[i] =
-                        2.0 * self.deck.deflection_m[i] - prev.deflection_m[i];
-                    self.deck_in.deflection_rate_mps[i] =
-                        2.0 * self.deck.deflection_rate_mps[i] - prev.deflection_rate_mps[i];
+                        d.deflection_m[i] + r * (d.deflection_m[i] - p.deflection_m[i]);
+                    self.deck_in.deflection_rate_mps[i] = d.deflection_rate_mps[i]
+                        + r * (d.deflection_rate_mps[i] - p.deflection_rate_mps[i]);
                 }
             }
         }
     }
 
-    fn accept(&mut self) {
-        let mut prev = self.deck_prev.take().unwrap_or_default();
-        prev.copy_valid_from(&self.deck);
-        self.deck_prev = Some(prev);
+    /// Accepts the current iteration's deck response as that of a step of
+    /// `step` ticks.
+    fn accept(&mut self, step: Ticks) {
+        match &mut self.deck_prev {
+            Some(prev) => prev.copy_valid_from(&self.deck),
+            None => self.deck_prev = Some(Box::new(self.deck)),
+        }
         self.deck.copy_valid_from(&self.deck_out);
+        self.deck_gap = step;
     }
 
     /// Advances both slaves by one step, `current → current + step`.
@@ -388,7 +402,7 @@ impl Coupler {
             ctx.wrap(V, "save_state", vehicle.save_state())?;
             ctx.wrap(B, "save_state", bridge.save_state())?;
         }
-        self.predict();
+        self.predict(step);
         // Serial: the force measure compares each iteration's loads with the
         // previous iteration's (the accepted step's for the first).
         self.forces_before.clear();
@@ -503,7 +517,7 @@ impl Coupler {
             report.history.push(values);
             let converged = (all || any_sufficient) && k >= self.min_iterations;
             if !implicit || converged {
-                self.accept();
+                self.accept(step);
                 return Ok(report);
             }
             if k == self.max_iterations {
@@ -513,6 +527,7 @@ impl Coupler {
             ctx.wrap(B, "restore_state", bridge.restore_state())?;
             self.acceleration.next(&mut self.x_in, &self.x_out);
             unpack(&self.x_in, &mut self.deck_in);
+            refresh_horizontal(&self.deck_out, &mut self.deck_in);
             if parallel {
                 self.loads_in.force_down_n[..nl].copy_from_slice(&self.x_in[2 * n..2 * n + nl]);
                 // Positions and monitors come from the vehicle's latest output.
@@ -530,7 +545,7 @@ impl Coupler {
             .any(|(s, &ok)| s.strict && !ok);
         if self.accept_unconverged && !strict_unmet {
             report.accepted_unconverged = true;
-            self.accept();
+            self.accept(step);
             return Ok(report);
         }
         Err(CouplingError::NotConverged {
@@ -549,9 +564,199 @@ fn pack(d: &DeckResponse, x: &mut Vec<f64>) {
     x.extend_from_slice(d.deflection_rates());
 }
 
+/// The deck's horizontal answers at the contacts (lateral displacement, its
+/// rate, the section rotation) are not in the accelerated vector `x`: each
+/// iteration feeds the vehicle the bridge's latest (plain Gauss–Seidel on
+/// them), so at acceptance they belong to this step, not to the last one.
+fn refresh_horizontal(from: &DeckResponse, to: &mut DeckResponse) {
+    let n = (from.count as usize).min(to.count as usize);
+    to.lateral_deflection_m[..n].copy_from_slice(&from.lateral_deflection_m[..n]);
+    to.lateral_deflection_rate_mps[..n].copy_from_slice(&from.lateral_deflection_rate_mps[..n]);
+    to.rotation_rad[..n].copy_from_slice(&from.rotation_rad[..n]);
+}
+
 /// Writes `x = [w…, ẇ…]` back into the contact arrays of `d`.
 fn unpack(x: &[f64], d: &mut DeckResponse) {
     let n = d.count as usize;
     d.deflection_m[..n].copy_from_slice(&x[..n]);
     d.deflection_rate_mps[..n].copy_from_slice(&x[n..2 * n]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use interfaces::{BridgeDescription, CoSimSlave, SlaveState, VehicleDescription};
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    /// One contact: the vehicle pushes `F = F₀ − k w − c v_lat` from the
+    /// deck deflection `w` and lateral rate `v_lat` it was given, and logs
+    /// the lateral rate of every step it takes.
+    struct Car {
+        info: VehicleDescription,
+        deck: DeckResponse,
+        seen: Rc<RefCell<Vec<f64>>>,
+    }
+
+    /// The bridge answers `w = F/K`, `ẇ = F/K/τ` and a lateral rate that
+    /// depends on the load and the time, logging every answer.
+    struct Deck {
+        info: BridgeDescription,
+        f: f64,
+        t: f64,
+        answered: Rc<RefCell<Vec<f64>>>,
+    }
+
+    impl CoSimSlave for Car {
+        type Input = DeckResponse;
+        type Output = ContactLoads;
+        type Info = VehicleDescription;
+        fn info(&self) -> &VehicleDescription {
+            &self.info
+        }
+        fn state(&self) -> SlaveState {
+            SlaveState::StepMode
+        }
+        fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn set_inputs(&mut self, input: &DeckResponse) -> Result<(), SlaveError> {
+            self.deck.copy_valid_from(input);
+            Ok(())
+        }
+        fn get_outputs(&mut self, out: &mut ContactLoads) -> Result<(), SlaveError> {
+            out.count = 1;
+            out.force_down_n[0] = 1.0e4
+                - 2.0e6 * self.deck.deflection_m[0]
+                - 3.0e3 * self.deck.lateral_deflection_rate_mps[0];
+            Ok(())
+        }
+        fn do_step(&mut self, _: Ticks, _: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.seen
+                .borrow_mut()
+                .push(self.deck.lateral_deflection_rate_mps[0]);
+            Ok(StepOutcome::Ok)
+        }
+        fn save_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn restore_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn terminate(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+    }
+
+    impl CoSimSlave for Deck {
+        type Input = ContactLoads;
+        type Output = DeckResponse;
+        type Info = BridgeDescription;
+        fn info(&self) -> &BridgeDescription {
+            &self.info
+        }
+        fn state(&self) -> SlaveState {
+            SlaveState::StepMode
+        }
+        fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn set_inputs(&mut self, input: &ContactLoads) -> Result<(), SlaveError> {
+            self.f = input.force_down_n[0];
+            Ok(())
+        }
+        fn get_outputs(&mut self, out: &mut DeckResponse) -> Result<(), SlaveError> {
+            out.count = 1;
+            out.deflection_m[0] = self.f / 1.0e8;
+            out.deflection_rate_mps[0] = self.f / 1.0e7;
+            out.lateral_deflection_rate_mps[0] = 1.0e-6 * self.f + 0.1 * self.t;
+            self.answered
+                .borrow_mut()
+                .push(out.lateral_deflection_rate_mps[0]);
+            Ok(())
+        }
+        fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.t = current.plus(step).as_seconds();
+            Ok(StepOutcome::Ok)
+        }
+        fn save_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn restore_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn terminate(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+    }
+
+    /// Within a serial-implicit step the vehicle is fed, at every iteration
+    /// after the first, the lateral rate the bridge answered at the one
+    /// before — not the last accepted step's — so the accepted step's
+    /// horizontal deck motion is this step's.
+    #[test]
+    fn each_iteration_feeds_the_vehicle_the_bridges_latest_lateral_answer() {
+        let seen = Rc::new(RefCell::new(Vec::new()));
+        let answered = Rc::new(RefCell::new(Vec::new()));
+        let info: VehicleDescription = serde_json::from_value(serde_json::json!({
+            "model": "test", "dof_names": [], "total_mass_kg": 1.0, "contacts": [],
+            "static_axle_loads_n": [], "wheelbase_m": 0.0, "frequencies_hz": [], "modes": [],
+            "can_save_state": true, "can_vary_step": true, "monitors": [], "motion_monitors": [],
+            "contact_interface": {}, "lateral_dof_names": [], "lateral_limits": null,
+            "tables": {}
+        }))
+        .expect("a vehicle description");
+        let mut car = Car {
+            info,
+            deck: DeckResponse::default(),
+            seen: seen.clone(),
+        };
+        let mut deck = Deck {
+            info: BridgeDescription::default(),
+            f: 0.0,
+            t: 0.0,
+            answered: answered.clone(),
+        };
+        let params = CouplingParams {
+            tolerance: 1e-12,
+            ..CouplingParams::default()
+        };
+        let mut c = Coupler::new(&params);
+        c.initialize(&mut car, &mut deck, Ticks::ZERO).unwrap();
+        let dt = Ticks::from_seconds(0.01).unwrap();
+        let mut t = Ticks::ZERO;
+        for index in 1..=5 {
+            seen.borrow_mut().clear();
+            answered.borrow_mut().clear();
+            let r = c.step(&mut car, &mut deck, None, index, t, dt).unwrap();
+            t = t.plus(dt);
+            let (seen, answered) = (seen.borrow(), answered.borrow());
+            assert!(
+                r.iterations >= 3,
+                "step {index}: {} iterations",
+                r.iterations
+            );
+            assert_eq!(seen.len(), r.iterations);
+            for k in 1..r.iterations {
+                assert_eq!(
+                    seen[k].to_bits(),
+                    answered[k - 1].to_bits(),
+                    "step {index}, iteration {}: the vehicle saw {} where the bridge had answered {}",
+                    k + 1,
+                    seen[k],
+                    answered[k - 1]
+                );
+            }
+            // Converged: the last answer differs from what the vehicle was
+            // given only by the last iteration's update.
+            let last = *answered.last().unwrap();
+            assert!((seen[r.iterations - 1] - last).abs() <= 1e-9 * last.abs());
+        }
+    }
 }
