@@ -607,6 +607,31 @@ mod tests {
         answered: Rc<RefCell<Vec<f64>>>,
     }
 
+    /// The lifecycle calls of a stateless mock: every one succeeds (the
+    /// coupler's checkpoints have nothing to save).
+    macro_rules! stateless_lifecycle {
+        () => {
+            fn state(&self) -> SlaveState {
+                SlaveState::StepMode
+            }
+            fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
+                Ok(StepOutcome::Ok)
+            }
+            fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+                Ok(StepOutcome::Ok)
+            }
+            fn save_state(&mut self) -> Result<(), SlaveError> {
+                Ok(())
+            }
+            fn restore_state(&mut self) -> Result<(), SlaveError> {
+                Ok(())
+            }
+            fn terminate(&mut self) -> Result<(), SlaveError> {
+                Ok(())
+            }
+        };
+    }
+
     impl CoSimSlave for Car {
         type Input = DeckResponse;
         type Output = ContactLoads;
@@ -614,15 +639,7 @@ mod tests {
         fn info(&self) -> &VehicleDescription {
             &self.info
         }
-        fn state(&self) -> SlaveState {
-            SlaveState::StepMode
-        }
-        fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
-            Ok(StepOutcome::Ok)
-        }
-        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
-            Ok(StepOutcome::Ok)
-        }
+        stateless_lifecycle!();
         fn set_inputs(&mut self, input: &DeckResponse) -> Result<(), SlaveError> {
             self.deck.copy_valid_from(input);
             Ok(())
@@ -640,15 +657,6 @@ mod tests {
                 .push(self.deck.lateral_deflection_rate_mps[0]);
             Ok(StepOutcome::Ok)
         }
-        fn save_state(&mut self) -> Result<(), SlaveError> {
-            Ok(())
-        }
-        fn restore_state(&mut self) -> Result<(), SlaveError> {
-            Ok(())
-        }
-        fn terminate(&mut self) -> Result<(), SlaveError> {
-            Ok(())
-        }
     }
 
     impl CoSimSlave for Deck {
@@ -658,15 +666,7 @@ mod tests {
         fn info(&self) -> &BridgeDescription {
             &self.info
         }
-        fn state(&self) -> SlaveState {
-            SlaveState::StepMode
-        }
-        fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
-            Ok(StepOutcome::Ok)
-        }
-        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
-            Ok(StepOutcome::Ok)
-        }
+        stateless_lifecycle!();
         fn set_inputs(&mut self, input: &ContactLoads) -> Result<(), SlaveError> {
             self.f = input.force_down_n[0];
             Ok(())
@@ -684,15 +684,6 @@ mod tests {
         fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
             self.t = current.plus(step).as_seconds();
             Ok(StepOutcome::Ok)
-        }
-        fn save_state(&mut self) -> Result<(), SlaveError> {
-            Ok(())
-        }
-        fn restore_state(&mut self) -> Result<(), SlaveError> {
-            Ok(())
-        }
-        fn terminate(&mut self) -> Result<(), SlaveError> {
-            Ok(())
         }
     }
 
