@@ -424,6 +424,7 @@ pub fn run_monolithic(s: &Scenario) -> Result<RunOutcome, RunError> {
         coupling: CouplingStats {
             scheme: "monolithic".into(),
             acceleration: "none".into(),
+            predictor: "none".into(),
             measure: "direct solve of the coupled system".into(),
             iterations_total: steps,
             iterations_max: 1,

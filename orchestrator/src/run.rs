@@ -90,6 +90,8 @@ pub struct CouplingStats {
     pub scheme: String,
     /// Acceleration used.
     pub acceleration: String,
+    /// Predictor of each step's first iterate: `linear` | `constant`.
+    pub predictor: String,
     /// Convergence measure used.
     pub measure: String,
     /// Sum of iterations over all steps.
@@ -426,6 +428,7 @@ pub fn simulate(
     let mut stats = CouplingStats {
         scheme: s.coupling.scheme.name().into(),
         acceleration: coupler.acceleration_name().into(),
+        predictor: s.coupling.predictor.name().into(),
         measure: coupler.measure_description(),
         converged: true,
         measures: coupler

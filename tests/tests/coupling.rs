@@ -72,6 +72,17 @@ fn linear_predictor_reaches_the_same_solution_in_fewer_iterations() {
     let (wc, peak, itc) = deflections(&[tol, "coupling.predictor=\"constant\""]);
     let (wl, _, itl) = deflections(&[tol, "coupling.predictor=\"linear\""]);
     let (wd, _, itd) = deflections(&[tol]);
+    let run = |predictor: Option<&str>| {
+        let p = predictor.map(|p| format!("coupling.predictor=\"{p}\""));
+        run_inproc(&shipped(
+            "quickstart.toml",
+            &p.iter().map(String::as_str).collect::<Vec<_>>(),
+        ))
+        .coupling
+        .predictor
+    };
+    assert_eq!(run(None), "linear", "summary.json names the default");
+    assert_eq!(run(Some("constant")), "constant");
     let d = max_abs_diff(&wc, &wl) / peak;
     println!(
         "quarter car, tol 1e-12: constant {itc:.2} it/step, linear {itl:.2} it/step; max |Δw|/peak = {d:.3e}"

@@ -64,6 +64,17 @@ pub enum Predictor {
     Linear,
 }
 
+impl Predictor {
+    /// The predictor's name as written in scenarios.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Predictor::Constant => "constant",
+            Predictor::Linear => "linear",
+        }
+    }
+}
+
 impl SchemeKind {
     /// The scheme's name as written in scenarios.
     #[must_use]
