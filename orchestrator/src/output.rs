@@ -592,9 +592,9 @@ impl Row {
         self.cells += 1;
     }
 
-    /// The shortest text that reads back to the same bits (Ryū: exponent
-    /// form outside 1e-5 … 1e16, `NaN`, `inf`, `-inf`), as Python's
-    /// `repr` and most CSV readers write and read floats.
+    /// The shortest text that reads back to the same bits (Ryū, as
+    /// serde_json writes summary.json: exponent form below ≈ 1e-5 and from
+    /// 1e16 on, `NaN`, `inf`, `-inf`).
     fn num(&mut self, v: f64) {
         self.next();
         self.line.push_str(self.ryu.format(v));
