@@ -90,7 +90,8 @@ pub struct CouplingStats {
     pub scheme: String,
     /// Acceleration used.
     pub acceleration: String,
-    /// Predictor of each step's first iterate: `linear` | `constant`.
+    /// Predictor of each step's first iterate: `linear` | `constant`
+    /// (`none` for the monolithic reference).
     pub predictor: String,
     /// Convergence measure used.
     pub measure: String,

@@ -526,8 +526,12 @@ impl Coupler {
             ctx.wrap(V, "restore_state", vehicle.restore_state())?;
             ctx.wrap(B, "restore_state", bridge.restore_state())?;
             self.acceleration.next(&mut self.x_in, &self.x_out);
+            // The next iterate: the bridge's latest answer in every field
+            // (the horizontal ones — lateral displacement, its rate, the
+            // section rotation — are not accelerated: plain Gauss–Seidel),
+            // with the accelerated `x = [w…, ẇ…]` written over it.
+            self.deck_in.copy_valid_from(&self.deck_out);
             unpack(&self.x_in, &mut self.deck_in);
-            refresh_horizontal(&self.deck_out, &mut self.deck_in);
             if parallel {
                 self.loads_in.force_down_n[..nl].copy_from_slice(&self.x_in[2 * n..2 * n + nl]);
                 // Positions and monitors come from the vehicle's latest output.
@@ -562,17 +566,6 @@ fn pack(d: &DeckResponse, x: &mut Vec<f64>) {
     x.clear();
     x.extend_from_slice(d.deflections());
     x.extend_from_slice(d.deflection_rates());
-}
-
-/// The deck's horizontal answers at the contacts (lateral displacement, its
-/// rate, the section rotation) are not in the accelerated vector `x`: each
-/// iteration feeds the vehicle the bridge's latest (plain Gauss–Seidel on
-/// them), so at acceptance they belong to this step, not to the last one.
-fn refresh_horizontal(from: &DeckResponse, to: &mut DeckResponse) {
-    let n = (from.count as usize).min(to.count as usize);
-    to.lateral_deflection_m[..n].copy_from_slice(&from.lateral_deflection_m[..n]);
-    to.lateral_deflection_rate_mps[..n].copy_from_slice(&from.lateral_deflection_rate_mps[..n]);
-    to.rotation_rad[..n].copy_from_slice(&from.rotation_rad[..n]);
 }
 
 /// Writes `x = [w…, ẇ…]` back into the contact arrays of `d`.
