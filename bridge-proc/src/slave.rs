@@ -6,7 +6,7 @@ use interfaces::{
 };
 use nalgebra::DMatrix;
 
-use crate::beam::BeamModel;
+use crate::beam::{BeamModel, Locator};
 use crate::modal::{ModalError, Modes};
 use crate::params::{BridgeKind, BridgeSolver};
 use crate::setup::BridgeSetup;
@@ -97,6 +97,10 @@ pub struct BeamBridge {
     /// Per output point: its functional and what it reports (0 value, 1
     /// rate, 2 acceleration).
     points: Vec<(FixedId, u8)>,
+    /// Per contact: the station last located and where it fell. A contact
+    /// moves once per step but is read every coupling iteration (loads and
+    /// deck response), and the mesh search was 5 % of a sweep.
+    located: Vec<(f64, Option<Locator>)>,
 }
 
 impl BeamBridge {
@@ -297,6 +301,7 @@ impl BeamBridge {
             points,
             beam,
             modes,
+            located: Vec::new(),
         })
     }
 
@@ -389,12 +394,28 @@ impl BeamBridge {
         }
     }
 
+    /// Where contact `i` at station `x` falls on the mesh, from the cache
+    /// when it has not moved (the same `locate`, so the same bits).
+    fn locate_contact(&mut self, i: usize, x: f64) -> Option<Locator> {
+        if self.located.len() <= i {
+            self.located.resize(i + 1, (f64::NAN, None));
+        }
+        let (cached_x, loc) = &mut self.located[i];
+        if cached_x.to_bits() != x.to_bits() {
+            *cached_x = x;
+            *loc = self.beam.locate(x);
+        }
+        *loc
+    }
+
     /// Consistent nodal loads of the current inputs into the integrator.
     fn assemble_loads(&mut self) {
-        let loads = self.integrator.loads();
-        loads.clear();
-        for (p, &f) in self.loads.points().iter().zip(self.loads.forces()) {
-            if let Some(loc) = self.beam.locate(p.x_m) {
+        self.integrator.loads().clear();
+        for i in 0..self.loads.points().len() {
+            let (x, f) = (self.loads.points()[i].x_m, self.loads.forces()[i]);
+            let located = self.locate_contact(i, x);
+            let loads = self.integrator.loads();
+            if let Some(loc) = located {
                 for k in 0..4 {
                     if loc.dofs[k] != crate::beam::FIXED {
                         loads.add(loc.dofs[k], f * loc.n[k]);
@@ -444,8 +465,9 @@ impl CoSimSlave for BeamBridge {
         self.lifecycle.require_io("get_outputs")?;
         out.tick = self.integrator.tick().0;
         out.count = self.loads.count;
-        for (i, p) in self.loads.points().iter().enumerate() {
-            match self.beam.locate(p.x_m) {
+        for i in 0..self.loads.points().len() {
+            let (x, vx) = (self.loads.points()[i].x_m, self.loads.points()[i].vx_mps);
+            match self.locate_contact(i, x) {
                 Some(loc) => {
                     let (mut w, mut wd, mut slope) = (0.0, 0.0, 0.0);
                     for k in 0..4 {
@@ -458,7 +480,7 @@ impl CoSimSlave for BeamBridge {
                         }
                     }
                     out.deflection_m[i] = w;
-                    out.deflection_rate_mps[i] = wd + p.vx_mps * slope;
+                    out.deflection_rate_mps[i] = wd + vx * slope;
                 }
                 None => {
                     out.deflection_m[i] = 0.0;

@@ -658,6 +658,13 @@ fn quasi_static_pass(
 ) -> Result<Vec<MonitorSample>, RunError> {
     let mut cfg = plan.bridge.clone();
     cfg.quasi_static = true;
+    let key = KEEP_QUASI_STATIC_PASSES
+        .load(std::sync::atomic::Ordering::Relaxed)
+        .then(|| QuasiStaticKey::new(&cfg, plan.step, vehicle, records, &loads_of))
+        .flatten();
+    if let Some(hit) = key.as_ref().and_then(QuasiStaticKey::lookup) {
+        return Ok(hit);
+    }
     let mut bridge =
         crate::partitions::bridge_slave(&cfg).map_err(|failure| TransportError::Build {
             role: "bridge",
@@ -695,7 +702,96 @@ fn quasi_static_pass(
         bridge.get_outputs(&mut deck).map_err(e)?;
         out.push(MonitorSample::of(&deck));
     }
+    if let Some(key) = key {
+        key.keep(&out);
+    }
     Ok(out)
+}
+
+/// Everything a quasi-static pass depends on, as bytes: the bridge's
+/// configuration, the step, each contact's place and loads, and the path of
+/// the front axle (bit patterns). A sweep's runs of one speed share it (the
+/// road does not enter), so the pass is solved once per speed, not per run.
+#[derive(PartialEq)]
+struct QuasiStaticKey(Vec<u8>);
+
+/// Whether quasi-static passes are kept for reuse: a sweep turns it on
+/// ([`keep_quasi_static_passes`]); a single run solves its pass and drops
+/// it (keeping would cost it a copy and nothing else).
+static KEEP_QUASI_STATIC_PASSES: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
+
+/// From now on this process keeps the quasi-static passes it solves (up
+/// to 64 MB, oldest dropped first) and answers a repeated pass from them:
+/// the same bits, since the pass is deterministic and its key holds every
+/// input of it.
+pub fn keep_quasi_static_passes() {
+    KEEP_QUASI_STATIC_PASSES.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The passes this process has solved, newest last.
+static QUASI_STATIC_PASSES: std::sync::Mutex<Vec<(QuasiStaticKey, Vec<MonitorSample>)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// Memory the kept passes may take (a sample is ≈ 0.8 kB: a 3 000-step
+/// crossing's pass 2.4 MB), bytes; the oldest go first.
+const QUASI_STATIC_PASSES_BYTES: usize = 64 << 20;
+
+impl QuasiStaticKey {
+    /// `None` if the configuration cannot be written (then nothing is kept).
+    fn new(
+        cfg: &interfaces::BridgeConfig,
+        step: Ticks,
+        vehicle: &VehicleDescription,
+        records: &[StepRecord],
+        loads_of: &impl Fn(&interfaces::ContactLayout) -> [f64; 3],
+    ) -> Option<Self> {
+        let mut b = serde_json::to_vec(cfg).ok()?;
+        b.extend_from_slice(&step.0.to_le_bytes());
+        for c in &vehicle.contacts {
+            let [down, lateral, longitudinal] = loads_of(c);
+            for v in [
+                c.offset_x_m,
+                c.y_m,
+                c.cell_m[0],
+                c.cell_m[1],
+                down,
+                lateral,
+                longitudinal,
+            ] {
+                b.extend_from_slice(&v.to_bits().to_le_bytes());
+            }
+            b.extend_from_slice(&c.wheel_id.to_le_bytes());
+        }
+        b.extend_from_slice(&(records.len() as u64).to_le_bytes());
+        for r in records {
+            b.extend_from_slice(&r.vehicle_x.to_bits().to_le_bytes());
+        }
+        Some(Self(b))
+    }
+
+    fn lookup(&self) -> Option<Vec<MonitorSample>> {
+        let kept = QUASI_STATIC_PASSES.lock().ok()?;
+        kept.iter().find(|(k, _)| k == self).map(|(_, v)| v.clone())
+    }
+
+    fn keep(self, pass: &[MonitorSample]) {
+        let Ok(mut kept) = QUASI_STATIC_PASSES.lock() else {
+            return;
+        };
+        if kept.iter().any(|(k, _)| *k == self) {
+            return;
+        }
+        let size = |k: &QuasiStaticKey, p: &[MonitorSample]| k.0.len() + std::mem::size_of_val(p);
+        let mut total = size(&self, pass) + kept.iter().map(|(k, p)| size(k, p)).sum::<usize>();
+        while total > QUASI_STATIC_PASSES_BYTES && !kept.is_empty() {
+            let (k, p) = kept.remove(0);
+            total -= size(&k, &p);
+        }
+        if total <= QUASI_STATIC_PASSES_BYTES {
+            kept.push((self, pass.to_vec()));
+        }
+    }
 }
 
 /// The headline monitor: the plan's, or the one with the largest static
@@ -758,5 +854,43 @@ impl ImpactFactor {
             max_dynamic_moment_nm: dm,
             max_static_moment_nm: sm,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A kept quasi-static pass answers exactly its own inputs: the same
+    /// bits for a repeat, and neither a stiffer bridge on the same path nor a
+    /// shorter path is answered from it.
+    #[test]
+    fn a_kept_quasi_static_pass_answers_only_its_own_inputs() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quickstart.toml");
+        let s = Scenario::load(&path, &[]).unwrap();
+        let stiff = Scenario::load(&path, &["bridge.flexural_rigidity=1.0e11".into()]).unwrap();
+        let out = run(&s, TransportKind::Inproc, &ShmOptions::default()).unwrap();
+        let (plan, records) = (RunPlan::new(&s), &out.history.records);
+        keep_quasi_static_passes();
+        let solved = static_reference(&plan, &out.vehicle, records).unwrap();
+        let again = static_reference(&plan, &out.vehicle, records).unwrap();
+        assert_eq!(solved, again);
+        let peak = |p: &[MonitorSample]| {
+            p.iter()
+                .map(|m| m.deflection_m[0])
+                .fold(f64::NEG_INFINITY, f64::max)
+        };
+        // Twice the EI, the same path: half the static deflection (the
+        // modal pass with its static correction is the exact static solve).
+        let stiffer = static_reference(&RunPlan::new(&stiff), &out.vehicle, records).unwrap();
+        let ratio = peak(&stiffer) / peak(&solved);
+        assert!((ratio - 0.5).abs() < 1e-9, "stiffer / kept peak = {ratio}");
+        // Half the path: its own pass, equal to the first half of the kept one
+        // (each position's static answer depends on that position only).
+        let half = &records[..records.len() / 2];
+        let shorter = static_reference(&plan, &out.vehicle, half).unwrap();
+        assert_eq!(shorter.len(), half.len());
+        assert_eq!(shorter[..], solved[..half.len()]);
     }
 }

@@ -211,6 +211,12 @@ pub struct BuiltinVehicle {
     tyre_points: Vec<Vec<usize>>,
     /// Vertical forces of the load transfer at the initial state.
     initial_forces: Option<DVector<f64>>,
+    /// The road `(r, r′)` under each wheel at `road_tick`: a step reads it
+    /// for every pass of its active-set and load-transfer loops and every
+    /// coupling iteration repeats the step, while it depends on the time
+    /// only.
+    road_tick: Option<Ticks>,
+    road_under: Vec<(f64, f64)>,
 }
 
 impl BuiltinVehicle {
@@ -462,6 +468,8 @@ impl BuiltinVehicle {
             slope,
             tyre_points,
             initial_forces: None,
+            road_tick: None,
+            road_under: Vec::new(),
             vehicle,
         })
     }
@@ -556,9 +564,11 @@ impl BuiltinVehicle {
     /// Surface elevation `s = r − w` (up positive) and its rate at wheel `i`
     /// under the current deck inputs, at time `tick`.
     fn surface(&self, i: usize, tick: Ticks) -> (f64, f64) {
-        let w = &self.vehicle.wheels[i];
-        let x = self.front_axle_x(tick) + w.offset_x_m;
-        let (r, dr) = self.road.elevation_and_slope(x, w.y_m);
+        let (r, dr) = if self.road_tick == Some(tick) {
+            self.road_under[i]
+        } else {
+            self.road_at(i, tick)
+        };
         let v = self.config.speed_mps;
         // Total derivative along the path: d/dt[r(x_c)] = v r′; the deck rate
         // already includes ∂w/∂t + v ∂w/∂x.
@@ -566,6 +576,25 @@ impl BuiltinVehicle {
             r - self.deck.deflection_m[i],
             v * dr - self.deck.deflection_rate_mps[i],
         )
+    }
+
+    /// The road `(r, r′)` under wheel `i` at `tick`.
+    fn road_at(&self, i: usize, tick: Ticks) -> (f64, f64) {
+        let w = &self.vehicle.wheels[i];
+        let x = self.front_axle_x(tick) + w.offset_x_m;
+        self.road.elevation_and_slope(x, w.y_m)
+    }
+
+    /// Keeps the road under the wheels at `tick` for [`Self::surface`].
+    fn hold_road_at(&mut self, tick: Ticks) {
+        if self.road_tick == Some(tick) {
+            return;
+        }
+        let mut under = std::mem::take(&mut self.road_under);
+        under.clear();
+        under.extend((0..self.vehicle.wheels.len()).map(|i| self.road_at(i, tick)));
+        self.road_under = under;
+        self.road_tick = Some(tick);
     }
 
     /// Road/deck excitation vector `Σ eᵢ (k_t s + c_t ṡ)` at `tick`.
@@ -668,6 +697,28 @@ impl BuiltinVehicle {
                 }
             })
             .collect()
+    }
+
+    /// Whether the lateral model is at rest with nothing to move it: a
+    /// straight lane with no cross-slope and no constant steer, the lateral
+    /// state exactly `+0`, the deck not moving sideways under any tyre. Then
+    /// every slip angle and tyre force is zero, the Newton step returns the
+    /// zero state after its first residual and the load transfer vanishes,
+    /// so the step may skip both (`at_rest_the_lateral_step_returns_its_state`
+    /// checks the premise against `LateralModel::step`). A straight beam
+    /// bridge crossing is this case throughout; the lateral model was 24 %
+    /// of its cost.
+    fn lateral_at_rest(&self) -> bool {
+        let positive_zero = |v: &[f64]| v.iter().all(|x| x.to_bits() == 0);
+        self.vehicle.lateral.is_some()
+            && self.kin.curvature == 0.0
+            && self.kin.field() == 0.0
+            && self.law.c0 == 0.0
+            && self.slope_force.is_none()
+            && positive_zero(self.state.lq.as_slice())
+            && positive_zero(self.state.lqd.as_slice())
+            && positive_zero(self.state.lqdd.as_slice())
+            && positive_zero(&self.deck.lateral_deflection_rate_mps[..self.vehicle.wheels.len()])
     }
 
     /// The deck's lateral velocity under each tyre (mean over its points), m/s.
@@ -891,6 +942,7 @@ impl CoSimSlave for BuiltinVehicle {
     fn get_outputs(&mut self, out: &mut ContactLoads) -> Result<(), SlaveError> {
         self.lifecycle.require_io("get_outputs")?;
         let tick = self.state.tick;
+        self.hold_road_at(tick);
         let x_front = self.front_axle_x(tick);
         let nw = self.vehicle.wheels.len();
         out.tick = tick.0;
@@ -984,6 +1036,7 @@ impl CoSimSlave for BuiltinVehicle {
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle.begin_step(current, self.state.tick, step)?;
         let next = current.plus(step);
+        self.hold_road_at(next);
         let n = self.vehicle.dofs();
         let mut outcome = StepOutcome::Ok;
         if n > 0 {
@@ -999,8 +1052,12 @@ impl CoSimSlave for BuiltinVehicle {
             // sideways).
             let mut fz = self.state.tyre_fz.clone();
             let mut passes = 0;
+            let at_rest = self.lateral_at_rest();
             let (z_new, zd_new, zdd_new, active, lat) = loop {
                 let lat = match &self.vehicle.lateral {
+                    // Nothing pushes sideways: the step's answer is the state
+                    // it starts from, bit for bit (`lateral_at_rest`).
+                    Some(_) if at_rest => None,
                     Some(lm) => Some(
                         lm.step(
                             &self.kin,
@@ -1145,6 +1202,78 @@ fn resolve(n: f64, f: f64, tilt: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The premise of `BuiltinVehicle::lateral_at_rest`: on a straight,
+    /// level lane with the lateral state at +0 and the deck still sideways,
+    /// `LateralModel::step` returns exactly the +0 state and the load
+    /// transfer vanishes, whatever the tyres' normal loads (some airborne).
+    /// And the moment the deck moves sideways the predicate is false and the
+    /// step is not at rest any more.
+    #[test]
+    fn at_rest_the_lateral_step_returns_its_state() {
+        let cfg = VehicleConfig {
+            tables: [(
+                "vehicle".to_string(),
+                serde_json::json!({"model": "hs20-44"}),
+            )]
+            .into(),
+            base_dir: None,
+            speed_mps: 25.0,
+            front_axle_start_m: 0.0,
+            gravity_mps2: 9.81,
+            path_m: [-20.0, 80.0],
+            lane_offset_m: 0.0,
+            path: Default::default(),
+        };
+        let mut v = BuiltinVehicle::new(&cfg).unwrap();
+        let _ = v.enter_initialization_mode(Ticks::ZERO).unwrap();
+        let _ = v.exit_initialization_mode().unwrap();
+        assert!(v.lateral_at_rest());
+        let nm = Newmark::average_acceleration(0.002);
+        let static_fz = v.state.tyre_fz.clone();
+        let step = |v: &BuiltinVehicle, fz: &[f64]| {
+            let lm = v.vehicle.lateral.as_ref().unwrap();
+            lm.step(
+                &v.kin,
+                &v.law,
+                &nm,
+                (&v.state.lq, &v.state.lqd, &v.state.lqdd),
+                fz,
+                &v.deck_lateral_rate(),
+                v.options.tyre_road_friction,
+            )
+            .unwrap()
+        };
+        let positive_zero = |x: &DVector<f64>| x.iter().all(|v| v.to_bits() == 0);
+        // Normal loads from 0 (airborne) to 2.5× static, a fixed pseudo-random walk.
+        let mut u = 0x2545_f491_4f6c_dd1d_u64;
+        for trial in 0..200 {
+            let fz: Vec<f64> = static_fz
+                .iter()
+                .enumerate()
+                .map(|(i, f)| {
+                    u ^= u << 13;
+                    u ^= u >> 7;
+                    u ^= u << 17;
+                    if (trial + i) % 11 == 0 {
+                        0.0
+                    } else {
+                        f * 2.5 * (u >> 11) as f64 / (1u64 << 53) as f64
+                    }
+                })
+                .collect();
+            let (q, qd, qdd) = step(&v, &fz);
+            assert!(
+                positive_zero(&q) && positive_zero(&qd) && positive_zero(&qdd),
+                "trial {trial}: the step moved off rest: {q:?} {qd:?} {qdd:?}"
+            );
+            assert!(v.transfer_forces(&q, &qd, &qdd, &fz).is_none());
+        }
+        v.deck.lateral_deflection_rate_mps[0] = 1e-3;
+        assert!(!v.lateral_at_rest());
+        let (q, _, _) = step(&v, &static_fz);
+        assert!(q.iter().any(|&x| x != 0.0));
+    }
 
     #[test]
     fn snapshots_round_trip_through_bytes_and_restore_the_state() {

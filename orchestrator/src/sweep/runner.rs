@@ -293,6 +293,9 @@ pub fn run_sweep(
         None
     };
     let transport = opts.transport.unwrap_or(s.transport);
+    // The runs of one speed share their static reference (the road does not
+    // enter it): solved once, not once per profile.
+    crate::run::keep_quasi_static_passes();
     let counted = crate::transport::shm::counters();
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<JobOutput>();

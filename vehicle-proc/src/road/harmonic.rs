@@ -174,9 +174,14 @@ impl HarmonicProfile {
             spectra[3][i] = right * i as f64;
         }
         // The scalar planner: the same bits on every x86/ARM machine for a given
-        // build (no run-time choice between SIMD kernels).
-        let mut planner = rustfft::FftPlannerScalar::<f64>::new();
-        let fft = planner.plan_fft_inverse(m);
+        // build (no run-time choice between SIMD kernels). One per thread, so a
+        // sweep's runs reuse the plan and its twiddles (planning was a fifth
+        // of the synthesis); a plan depends on its length only.
+        thread_local! {
+            static PLANNER: std::cell::RefCell<rustfft::FftPlannerScalar<f64>> =
+                std::cell::RefCell::new(rustfft::FftPlannerScalar::new());
+        }
+        let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_inverse(m));
         for s in &mut spectra {
             fft.process(s);
         }
