@@ -1203,6 +1203,24 @@ fn resolve(n: f64, f: f64, tilt: f64) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    /// The HS20-44 on a smooth straight lane at `speed_mps` over `path_m`.
+    fn hs20_44(speed_mps: f64, path_m: [f64; 2]) -> VehicleConfig {
+        VehicleConfig {
+            tables: [(
+                "vehicle".to_string(),
+                serde_json::json!({"model": "hs20-44"}),
+            )]
+            .into(),
+            base_dir: None,
+            speed_mps,
+            front_axle_start_m: 0.0,
+            gravity_mps2: 9.81,
+            path_m,
+            lane_offset_m: 0.0,
+            path: Default::default(),
+        }
+    }
+
     /// The premise of `BuiltinVehicle::lateral_at_rest`: on a straight,
     /// level lane with the lateral state at +0 and the deck still sideways,
     /// `LateralModel::step` returns exactly the +0 state and the load
@@ -1211,21 +1229,7 @@ mod tests {
     /// step is not at rest any more.
     #[test]
     fn at_rest_the_lateral_step_returns_its_state() {
-        let cfg = VehicleConfig {
-            tables: [(
-                "vehicle".to_string(),
-                serde_json::json!({"model": "hs20-44"}),
-            )]
-            .into(),
-            base_dir: None,
-            speed_mps: 25.0,
-            front_axle_start_m: 0.0,
-            gravity_mps2: 9.81,
-            path_m: [-20.0, 80.0],
-            lane_offset_m: 0.0,
-            path: Default::default(),
-        };
-        let mut v = BuiltinVehicle::new(&cfg).unwrap();
+        let mut v = BuiltinVehicle::new(&hs20_44(25.0, [-20.0, 80.0])).unwrap();
         let _ = v.enter_initialization_mode(Ticks::ZERO).unwrap();
         let _ = v.exit_initialization_mode().unwrap();
         assert!(v.lateral_at_rest());
@@ -1277,21 +1281,7 @@ mod tests {
 
     #[test]
     fn snapshots_round_trip_through_bytes_and_restore_the_state() {
-        let cfg = VehicleConfig {
-            tables: [(
-                "vehicle".to_string(),
-                serde_json::json!({"model": "hs20-44"}),
-            )]
-            .into(),
-            base_dir: None,
-            speed_mps: 20.0,
-            front_axle_start_m: 0.0,
-            gravity_mps2: 9.81,
-            path_m: [-20.0, 50.0],
-            lane_offset_m: 0.0,
-            path: Default::default(),
-        };
-        let mut v = BuiltinVehicle::new(&cfg).unwrap();
+        let mut v = BuiltinVehicle::new(&hs20_44(20.0, [-20.0, 50.0])).unwrap();
         let mut deck = DeckResponse {
             count: v.info().contacts.len() as u32,
             ..DeckResponse::default()
