@@ -20,6 +20,14 @@
 //!    process pair per worker and reuses it for every run instead of
 //!    spawning new processes). A failed re-instantiation prints `FAILED …`
 //!    and the process waits for the next line; end-of-file ends it.
+//! 6. a configuration line may be a JSON array of configurations instead (a
+//!    *batch*, at most [`MAX_BATCH`], protocol v11): one model per element,
+//!    one `READY`/`FAILED` line per element in order, then every built model
+//!    is served on the same ports, each request addressed to its
+//!    [`Request::instance`] (its element's index), until each received
+//!    `Terminate`. A reply goes out without waking the orchestrator while
+//!    another request waits to be read, so a batch's master, which sends one
+//!    request per instance and wakes the process once, is woken once too.
 //!
 //! Started with `--echo`, it serves a raw `u64` ping-pong on the services
 //! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
@@ -85,7 +93,7 @@ mod doorbell;
 use doorbell::{Doorbell, Slot};
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 10;
+pub const PROTOCOL_VERSION: u32 = 11;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -96,6 +104,12 @@ pub const FLAG_RESTORE: u32 = 4;
 
 /// Capacity of the status message in a [`Reply`], bytes.
 pub const MESSAGE_CAPACITY: usize = 480;
+
+/// The most instances one slave process serves at once (a batch, see the
+/// module docs): every request and reply service buffers this many samples
+/// (and two more), so a master may send one request to each instance
+/// before the slave reads any.
+pub const MAX_BATCH: usize = 32;
 
 /// Request operations.
 #[repr(u32)]
@@ -204,6 +218,11 @@ pub struct Request<I: ZeroCopySend> {
     pub current: u64,
     /// `step` ticks (Step).
     pub step: u64,
+    /// The instance addressed: 0 for a process serving one model, the
+    /// model's index in its batch line otherwise (protocol v11).
+    pub instance: u32,
+    /// Padding; zero.
+    pub reserved: u32,
     /// Step only, non-zero: after a successful step, send the outputs as a
     /// `Step` request straight to the peer of the slave's relay port
     /// (`--relay-to ROLE`), with sequence number `relay_seq`, flags
@@ -234,6 +253,10 @@ pub struct Reply<O: ZeroCopySend> {
     pub status: u32,
     /// Valid bytes in `message`.
     pub message_len: u32,
+    /// The instance that answers (the request's `instance`).
+    pub instance: u32,
+    /// Padding; zero.
+    pub reserved: u32,
     /// The slave's layout (Hello).
     pub layout: Layout,
     /// UTF-8 message for non-OK status.
@@ -555,7 +578,7 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + 'static>(
         .max_publishers(2)
         .max_subscribers(1)
         .history_size(0)
-        .subscriber_max_buffer_size(4)
+        .subscriber_max_buffer_size(MAX_BATCH + 2)
         .open_or_create()
         .map_err(iox(kind))
 }
@@ -632,6 +655,21 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
             wake_receiver(self.doorbell.as_ref(), self.send_slot, &self.notifier)?;
         }
         Ok(())
+    }
+
+    /// Wakes the receiver if it announced that it blocks (after messages
+    /// sent quietly with [`Endpoint::send_with_notify`]): a batch's master
+    /// sends one request per instance, then rings once.
+    pub fn ring(&self) -> Result<(), ShmError> {
+        wake_receiver(self.doorbell.as_ref(), self.send_slot, &self.notifier)
+    }
+
+    /// Whether a received message is waiting to be read (a slave serving a
+    /// batch replies quietly while more requests wait: the master is woken
+    /// once, after the last).
+    #[must_use]
+    pub fn message_waiting(&self) -> bool {
+        self.subscriber.has_samples().unwrap_or(false)
     }
 
     /// Sets the wait policy (e.g. [`WaitPolicy::blocking`] for a receiver
@@ -902,6 +940,9 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
         r.flags = flags | FLAG_INPUT;
         r.current = current;
         r.step = step;
+        // A relaying process serves one model (relays are off in batches).
+        r.instance = 0;
+        r.reserved = 0;
         r.relay = 0;
         r.relay_flags = 0;
         r.relay_seq = 0;
@@ -942,12 +983,16 @@ fn write_result<O: ZeroCopySend>(r: &mut Reply<O>, res: Result<StepOutcome, Slav
     }
 }
 
-/// Serves `slave` over `endpoint` until `Terminate` or until the orchestrator
-/// is gone (`parent_alive` cleared by the stdin watcher). A `Step` request
-/// with [`Request::relay`] set also sends the outputs through `relay`.
-/// `fail_step`: see [`SlaveArgs::fail_step`] (testing only).
+/// Serves the models of `slaves` over `endpoint` (a request goes to the
+/// model at its [`Request::instance`]; `None`: not built) until each built
+/// one received `Terminate`, or until the orchestrator is gone
+/// (`parent_alive` cleared by the stdin watcher). A `Step` request with
+/// [`Request::relay`] set also sends the outputs through `relay`. A reply is
+/// sent quietly while further requests wait to be read: a batch's master is
+/// woken once, by the reply to the last. `fail_step`: see
+/// [`SlaveArgs::fail_step`] (testing only).
 pub fn serve<S>(
-    slave: &mut S,
+    slaves: &mut [Option<S>],
     endpoint: &SlaveEndpoint<S::Input, S::Output>,
     relay: Option<&Relay<S::Output>>,
     parent_alive: &Arc<AtomicBool>,
@@ -970,7 +1015,8 @@ where
         }
     };
     let mut steps: u64 = 0;
-    loop {
+    let mut live = slaves.iter().filter(|s| s.is_some()).count();
+    while live > 0 {
         let mut terminate = false;
         // The reply is built while the request sample is still borrowed, so
         // inputs are read in place and outputs written in place.
@@ -980,12 +1026,27 @@ where
             // orchestrator waiting for the peer's reply.
             let mut relayed = None;
             let mut relay_failed = false;
+            // Quiet while another request waits (see above).
+            let last = || !endpoint.message_waiting();
             let sent = endpoint.send_with_notify(|rep: &mut Reply<S::Output>| {
                 rep.seq = req.seq;
+                rep.instance = req.instance;
+                rep.reserved = 0;
                 rep.layout = layout;
                 let Some(op) = Op::from_u32(req.op) else {
                     write_status(rep, Status::Fatal, &format!("unknown op {}", req.op));
-                    return true;
+                    return last();
+                };
+                let Some(slave) = slaves
+                    .get_mut(req.instance as usize)
+                    .and_then(Option::as_mut)
+                else {
+                    write_status(
+                        rep,
+                        Status::Fatal,
+                        &format!("no model instance {} in this process", req.instance),
+                    );
+                    return last();
                 };
                 if op != Op::Hello {
                     let pre = (|| {
@@ -1003,7 +1064,7 @@ where
                     if let Err(e) = pre {
                         relay_failed = op == Op::Step && req.relay != 0;
                         write_result(rep, Err(e));
-                        return true;
+                        return last();
                     }
                 }
                 match op {
@@ -1065,7 +1126,7 @@ where
                         relay_failed = req.relay != 0 && r.is_err();
                         write_result(rep, r);
                         // Quiet: the orchestrator is woken by the peer's reply.
-                        return relayed.is_none();
+                        return relayed.is_none() && last();
                     }
                     Op::SaveState => {
                         write_result(rep, slave.save_state().map(|()| StepOutcome::Ok))
@@ -1078,7 +1139,7 @@ where
                         terminate = true;
                     }
                 }
-                true
+                last()
             });
             // The relayed request goes out after this reply: when the peer's
             // reply reaches the orchestrator, this one is already there.
@@ -1087,12 +1148,19 @@ where
                 (None, Some(relay)) if relay_failed => relay.wake_peer_waiter(),
                 _ => Ok(()),
             })
+            .map(|()| req.instance)
         });
-        result??;
+        let instance = result??;
         if terminate {
-            return Ok(());
+            // Its model is freed; the others go on.
+            if let Some(slot) = slaves.get_mut(instance as usize) {
+                if slot.take().is_some() {
+                    live -= 1;
+                }
+            }
         }
     }
+    Ok(())
 }
 
 /// The slave's control pipe (its stdin): configuration lines from the
@@ -1349,10 +1417,35 @@ where
             }
         };
     }
-    let mut instantiate = |line: &str| -> Result<S, BuildFailure> {
-        let config: C =
-            serde_json::from_str(line).map_err(|e| plain(format!("configuration: {e}")))?;
-        build(&config).map_err(Into::into)
+    // A line is one configuration (a JSON object) or a batch of them (a
+    // JSON array: one model per element, instance = its index).
+    let mut instantiate = |line: &str| -> (bool, Vec<Result<S, BuildFailure>>) {
+        if line.trim_start().starts_with('[') {
+            let configs: Vec<serde_json::Value> = match serde_json::from_str(line) {
+                Ok(c) => c,
+                Err(e) => return (true, vec![Err(plain(format!("batch configuration: {e}")))]),
+            };
+            if configs.len() > MAX_BATCH {
+                let f = plain(format!(
+                    "a batch of {} models; at most {MAX_BATCH} per process",
+                    configs.len()
+                ));
+                return (true, configs.iter().map(|_| Err(f.clone())).collect());
+            }
+            let built = configs
+                .into_iter()
+                .map(|v| {
+                    let config: C = serde_json::from_value(v)
+                        .map_err(|e| plain(format!("configuration: {e}")))?;
+                    build(&config).map_err(Into::into)
+                })
+                .collect();
+            return (true, built);
+        }
+        let one = serde_json::from_str::<C>(line)
+            .map_err(|e| plain(format!("configuration: {e}")))
+            .and_then(|config| build(&config).map_err(Into::into));
+        (false, vec![one])
     };
     let pipe = ControlPipe::watch_stdin();
     let Some(line) = pipe.next_config() else {
@@ -1360,10 +1453,13 @@ where
             "reading configuration: no configuration line on stdin".into(),
         ));
     };
-    let mut slave = match instantiate(&line) {
-        Ok(s) => s,
-        Err(f) => return fail(f),
-    };
+    let (batch, mut built) = instantiate(&line);
+    if !batch {
+        // A single model that cannot be built ends a new process.
+        if let [Err(f)] = built.as_slice() {
+            return fail(f.clone());
+        }
+    }
     let node = match node(&args.run_id, &format!("{role}-proc")) {
         Ok(n) => n,
         Err(e) => return fail(plain(e.to_string())),
@@ -1377,7 +1473,7 @@ where
         },
         ..WaitPolicy::default()
     };
-    let endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
+    let mut endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
         &node,
         &args.run_id,
         role,
@@ -1402,11 +1498,32 @@ where
         ..Layout::of::<S::Input, S::Output>()
     });
     loop {
-        let info = serde_json::to_string(slave.info()).expect("info serialises");
-        println!("READY {info}");
+        // One line per model, in order: `READY <description>` or `FAILED …`.
+        let mut slaves: Vec<Option<S>> = built
+            .into_iter()
+            .map(|r| match r {
+                Ok(slave) => {
+                    let info = serde_json::to_string(slave.info()).expect("info serialises");
+                    println!("READY {info}");
+                    Some(slave)
+                }
+                Err(f) => {
+                    announce_failure(&f);
+                    None
+                }
+            })
+            .collect();
         let _ = std::io::stdout().flush();
+        // Serving a batch, a request comes after the master has run every
+        // other run's turn: wait by blocking, and leave the core to the
+        // processes that compute meanwhile.
+        endpoint.set_policy(if slaves.len() > 1 {
+            WaitPolicy::blocking()
+        } else {
+            policy
+        });
         if let Err(e) = serve(
-            &mut slave,
+            &mut slaves,
             &endpoint,
             relay.as_ref(),
             &pipe.alive,
@@ -1416,17 +1533,12 @@ where
             eprintln!("{role}-proc: {e}");
             return ExitCode::from(2);
         }
-        // Terminated: free the model, then wait for the next one.
-        drop(slave);
-        slave = loop {
-            let Some(line) = pipe.next_config() else {
-                return ExitCode::SUCCESS;
-            };
-            match instantiate(&line) {
-                Ok(s) => break s,
-                Err(f) => announce_failure(&f),
-            }
+        // Every model terminated (and freed): wait for the next line.
+        drop(slaves);
+        let Some(line) = pipe.next_config() else {
+            return ExitCode::SUCCESS;
         };
+        built = instantiate(&line).1;
     }
 }
 

@@ -170,6 +170,12 @@ pub struct SweepArgs {
     /// Parallel runs (default: number of CPUs).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Over shm: runs per batch, 1–32 (each worker's process pair serves a
+    /// batch's runs at once, one model per run, waking once per exchange for
+    /// all of them); 1: one run at a time per pair. Results do not depend on it.
+    #[arg(long, default_value_t = crate::sweep::DEFAULT_BATCH as u64,
+          value_parser = clap::value_parser!(u64).range(1..=interfaces::shm::MAX_BATCH as u64))]
+    pub batch: u64,
     /// Run only share I of N (1-based), e.g. `--shard 2/3`, for job arrays.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -985,6 +991,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             progress,
             transport: a.transport,
             slaves: crate::sweep::SlaveBinaries::default(),
+            batch: usize::try_from(a.batch).unwrap_or(1),
         },
     )?;
     if a.json {

@@ -333,6 +333,7 @@ fn sweep_run(
                     vehicle_proc: vehicle_proc.map(PathBuf::from),
                     bridge_proc: bridge_proc.map(PathBuf::from),
                 },
+                batch: sweep::DEFAULT_BATCH,
             },
         )
     });

@@ -126,7 +126,8 @@ fn sweep_json(out: &Path, extra: &[&str]) -> serde_json::Value {
 #[test]
 fn shm_sweep_reuses_one_process_pair_per_worker_and_equals_inproc() {
     let shm = tmpdir("pool-shm");
-    let j = sweep_json(&shm, &["--jobs", "2"]);
+    // One run at a time per pair (batches: the next test).
+    let j = sweep_json(&shm, &["--jobs", "2", "--batch", "1"]);
     assert_eq!(j["transport"], "shm", "sweeps default to shm: {j}");
     assert_eq!(j["ran"], 8);
     let started = j["processes_started"].as_u64().unwrap();
@@ -145,6 +146,42 @@ fn shm_sweep_reuses_one_process_pair_per_worker_and_equals_inproc() {
         results_rows(&shm),
         results_rows(&inproc),
         "shm sweep differs from inproc"
+    );
+}
+
+#[test]
+fn a_batched_sweep_equals_inproc_on_one_process_pair_per_worker() {
+    // 8 runs, 2 workers, batches of 4: each worker's pair serves its 4 runs
+    // at once (one model per run in each process).
+    let batched = tmpdir("batch-shm");
+    let j = sweep_json(&batched, &["--jobs", "2", "--batch", "4"]);
+    assert_eq!(j["transport"], "shm", "{j}");
+    assert_eq!(
+        (j["ran"].as_u64(), j["failed"].as_u64()),
+        (Some(8), Some(0)),
+        "{j}"
+    );
+    let started = j["processes_started"].as_u64().unwrap();
+    assert!(
+        (2..=4).contains(&started) && started % 2 == 0,
+        "one pair per worker, not one per run: {j}"
+    );
+    assert_eq!(j["rerun_alone"], 0, "{j}");
+    let inproc = tmpdir("batch-inproc");
+    sweep_json(&inproc, &["--jobs", "1", "--transport", "inproc"]);
+    let single = tmpdir("batch-single");
+    sweep_json(&single, &["--jobs", "1", "--batch", "1"]);
+    let rows = results_rows(&batched);
+    assert_eq!(rows.len(), 8);
+    assert_eq!(
+        rows,
+        results_rows(&inproc),
+        "batched shm sweep differs from inproc"
+    );
+    assert_eq!(
+        rows,
+        results_rows(&single),
+        "batched shm sweep differs from one run per pair"
     );
 }
 
@@ -174,7 +211,7 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     let child = Command::new(bin("vbi"))
         .args(["sweep", study.to_str().unwrap(), "--out"])
         .arg(&out)
-        .args(["--jobs", "1", "--json"])
+        .args(["--jobs", "1", "--json", "--batch", "1"])
         .current_dir(repo_root())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -264,6 +301,76 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
             );
         }
     }
+}
+
+#[test]
+fn a_crash_in_a_batch_reruns_its_unfinished_runs_alone_and_the_sweep_goes_on() {
+    use vbi_tests::{children_of, process_alive, shm_entries_of_orchestrator};
+    let dir = tmpdir("batch-crash");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Three runs in one batch on one worker; the first is long, and the
+    // vehicle process serving all three is killed while it runs.
+    let study = free_vibration_study(&dir, "study", "[60, 1, 2]");
+    let out = dir.join("out");
+    let child = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--jobs", "1", "--json", "--batch", "3"])
+        .current_dir(repo_root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    let t0 = std::time::Instant::now();
+    let victim = loop {
+        if let Some(v) = children_of(pid)
+            .into_iter()
+            .find(|(_, c)| c.starts_with("vehicle-proc"))
+        {
+            break v.0;
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(30),
+            "no vehicle-proc appeared"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    };
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let s = Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .status()
+        .unwrap();
+    assert!(s.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (j["ran"].as_u64(), j["failed"].as_u64()),
+        (Some(3), Some(0)),
+        "{j}"
+    );
+    // The long run (at least) was cut by the kill and run again alone, on a
+    // new pair; the log says so.
+    let rerun = j["rerun_alone"].as_u64().unwrap();
+    assert!((1..=3).contains(&rerun), "{j}");
+    assert!(j["processes_started"].as_u64().unwrap() >= 4, "{j}");
+    let log = String::from_utf8_lossy(&o.stderr);
+    assert!(log.contains("the batch's processes failed"), "{log}");
+    assert!(!process_alive(victim));
+    assert!(children_of(pid).is_empty());
+    let left = shm_entries_of_orchestrator(pid);
+    assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    // Every run equals its in-process twin, the rerun one included.
+    let reference = dir.join("inproc");
+    let o = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(&reference)
+        .args(["--jobs", "1", "--transport", "inproc"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(results_rows(&out), results_rows(&reference));
 }
 
 /// The quickstart on a `span_m` simply supported beam, with named points at

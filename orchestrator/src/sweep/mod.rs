@@ -30,7 +30,10 @@ pub mod store;
 
 use std::path::{Path, PathBuf};
 
-pub use runner::{merge, run_job, run_sweep, JobOutput, SlaveBinaries, SweepOptions, SweepSummary};
+pub use runner::{
+    merge, run_batch, run_job, run_sweep, JobOutput, SlaveBinaries, SweepOptions, SweepSummary,
+    DEFAULT_BATCH,
+};
 pub use spec::{job_scenario, jobs, Axis, Job, RegressionSpec, SweepFile};
 pub use stats::{analyse, correlation, fit, Analysis, CellStats, PointStats, Regression, Stats};
 pub use store::{read_points, read_results, PointRow, ResultRow, METRICS};

@@ -45,6 +45,32 @@ pub fn run_job(
     slaves: &SlaveBinaries,
 ) -> JobOutput {
     let started = Instant::now();
+    let ran = (|| {
+        let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
+        let opts = job_shm_options(slaves);
+        let outcome = run::run(&sc, transport, &opts).map_err(|e| e.to_string())?;
+        Ok((sc, outcome))
+    })();
+    job_output(job, started, ran)
+}
+
+/// The shm options of a sweep's runs: pooled processes, `slaves`' binaries.
+fn job_shm_options(slaves: &SlaveBinaries) -> ShmOptions {
+    ShmOptions {
+        reuse_processes: true,
+        vehicle_proc: slaves.vehicle_proc.clone(),
+        bridge_proc: slaves.bridge_proc.clone(),
+        ..ShmOptions::default()
+    }
+}
+
+/// A run's row and points from its scenario and outcome (or its failure).
+/// `wall_time_s` is the time since `started`.
+fn job_output(
+    job: &Job,
+    started: Instant,
+    ran: Result<(crate::scenario::Scenario, run::RunOutcome), String>,
+) -> JobOutput {
     let mut points = Vec::new();
     let mut row = ResultRow {
         key: job.key.clone(),
@@ -57,14 +83,7 @@ pub fn run_job(
         status: String::new(),
     };
     let result = (|| -> Result<(), String> {
-        let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
-        let opts = ShmOptions {
-            reuse_processes: true,
-            vehicle_proc: slaves.vehicle_proc.clone(),
-            bridge_proc: slaves.bridge_proc.clone(),
-            ..ShmOptions::default()
-        };
-        let outcome = run::run(&sc, transport, &opts).map_err(|e| e.to_string())?;
+        let (sc, outcome) = ran?;
         if let Some(f) = &outcome.failure {
             // A failed run gets no static reference (it would cost a whole
             // quasi-static crossing for a row that only records the failure).
@@ -144,6 +163,124 @@ pub fn run_job(
     JobOutput { row, points }
 }
 
+/// Runs `jobs` (at most [`interfaces::shm::MAX_BATCH`]) over shm as one
+/// batch: one process pair of this thread serves a model per run and the
+/// runs' time loops take turns on this thread ([`crate::transport::batch`]),
+/// so each hand-off to a process carries every run's request. Each finished
+/// run goes to `emit` at once. A run whose models the batch could not build
+/// (an FMU that allows one instance per process, say), and every failed run
+/// of a batch whose processes did not end well (a crash takes the batch's
+/// runs with it), is run again on a pair of its own: only a run that fails
+/// by itself is recorded failed, and the others' results are the bits they
+/// give alone. Returns how many runs were run again alone.
+pub fn run_batch(
+    s: &SweepFile,
+    base: &Path,
+    jobs: &[Job],
+    slaves: &SlaveBinaries,
+    emit: &mut dyn FnMut(JobOutput),
+) -> usize {
+    let started = Instant::now();
+    let alone = |job: &Job| run_job(s, base, job, TransportKind::Shm, slaves);
+    let mut prepared = Vec::new();
+    for job in jobs {
+        match job_scenario(s, base, job) {
+            Ok(sc) => {
+                let plan = run::RunPlan::new(&sc);
+                prepared.push((job.clone(), sc, plan));
+            }
+            Err(e) => emit(job_output(job, started, Err(e.to_string()))),
+        }
+    }
+    if prepared.is_empty() {
+        return 0;
+    }
+    let opts = job_shm_options(slaves);
+    let configs: Vec<_> = prepared
+        .iter()
+        .map(|(_, _, plan)| (&plan.vehicle, &plan.bridge))
+        .collect();
+    let (pair, connected) = match crate::transport::connect_batch(&configs, &opts) {
+        Ok(c) => c,
+        Err(e) => {
+            tracing::warn!(
+                "a batch of {} runs could not start ({e}); running them one by one",
+                prepared.len()
+            );
+            for (job, _, _) in &prepared {
+                emit(alone(job));
+            }
+            return prepared.len();
+        }
+    };
+    let (tx, rx) = mpsc::channel::<JobOutput>();
+    let mut again = Vec::new();
+    let mut tasks: Vec<Box<dyn FnOnce() -> Option<JobOutput>>> = Vec::new();
+    for ((job, sc, plan), slaves) in prepared.into_iter().zip(connected) {
+        let Ok(mut slaves) = slaves else {
+            again.push(job);
+            continue;
+        };
+        let tx = tx.clone();
+        tasks.push(Box::new(move || {
+            let outcome = run::simulate(&sc, &plan, &mut slaves, &mut []);
+            drop(slaves);
+            let out = job_output(&job, started, Ok((sc, outcome)));
+            // A success is final; a failure waits for the pair's verdict.
+            if out.row.status == "ok" {
+                let _ = tx.send(out);
+                None
+            } else {
+                Some(out)
+            }
+        }));
+    }
+    drop(tx);
+    let flush = || {
+        pair.flush();
+        // Rows of the runs finished in this round, at once.
+        for out in rx.try_iter() {
+            emit(out);
+        }
+    };
+    let failed = crate::transport::batch::run(tasks, flush);
+    for out in rx.try_iter() {
+        emit(out);
+    }
+    let healthy = pair.finish(true);
+    for out in failed.into_iter().flatten() {
+        if healthy {
+            emit(out);
+        } else {
+            match jobs.iter().find(|j| j.key == out.row.key) {
+                Some(job) => again.push(job.clone()),
+                None => emit(out),
+            }
+        }
+    }
+    if !again.is_empty() {
+        tracing::warn!(
+            "{} run(s) of a batch of {} ({}) are run again, each on a process pair of its own{}",
+            again.len(),
+            jobs.len(),
+            again
+                .iter()
+                .map(|j| j.key.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            if healthy {
+                " (models the batch could not build)"
+            } else {
+                ": the batch's processes failed"
+            }
+        );
+    }
+    for job in &again {
+        emit(alone(job));
+    }
+    again.len()
+}
+
 /// How a sweep is run.
 #[derive(Clone, Debug)]
 pub struct SweepOptions {
@@ -159,7 +296,14 @@ pub struct SweepOptions {
     pub transport: Option<TransportKind>,
     /// The slave processes of the `shm` runs.
     pub slaves: SlaveBinaries,
+    /// Runs per batch over `shm` (1 ..= [`interfaces::shm::MAX_BATCH`];
+    /// 1: each run alone on its worker's process pair). See [`run_batch`];
+    /// the results do not depend on it.
+    pub batch: usize,
 }
+
+/// Runs per batch over shm unless told otherwise (`vbi sweep --batch`).
+pub const DEFAULT_BATCH: usize = 16;
 
 /// Where the `shm` runs of a sweep find their slave processes: `None` is
 /// the default of [`ShmOptions`] (next to the running executable, or
@@ -191,8 +335,12 @@ pub struct SweepSummary {
     /// Slave processes started by this sweep (over `shm`: one pair per
     /// worker, plus one per crashed pair replaced).
     pub processes_started: u64,
-    /// Runs served by re-instantiated (reused) process pairs.
+    /// Runs served by re-instantiated (reused) process pairs (over shm in
+    /// batches: models instantiated by a batch line sent to a reused process).
     pub reinstantiations: u64,
+    /// Runs of batches run again each on a pair of its own (their batch's
+    /// processes failed, or could not build their models; see [`run_batch`]).
+    pub rerun_alone: usize,
 }
 
 /// Runs (or resumes) a sweep into `out`, then writes statistics and the report.
@@ -293,19 +441,49 @@ pub fn run_sweep(
         None
     };
     let transport = opts.transport.unwrap_or(s.transport);
+    // Batches only over shm, and no larger than a worker's share.
+    let workers = opts.jobs.max(1).min(todo.len().max(1));
+    let batch = match transport {
+        TransportKind::Shm => opts
+            .batch
+            .clamp(1, interfaces::shm::MAX_BATCH)
+            .min(todo.len().div_ceil(workers).max(1)),
+        TransportKind::Inproc => 1,
+    };
     // The runs of one speed share their static reference (the road does not
     // enter it): solved once, not once per profile.
     crate::run::keep_quasi_static_passes();
     let counted = crate::transport::shm::counters();
     let next = AtomicUsize::new(0);
+    let rerun = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<JobOutput>();
     let mut failed = 0;
     let mut ran = 0;
     std::thread::scope(|scope| -> Result<(), SweepError> {
-        for _ in 0..opts.jobs.max(1).min(todo.len().max(1)) {
+        for _ in 0..workers {
             let tx = tx.clone();
-            let (todo, next, s, base, slaves) = (&todo, &next, &s, &base, &opts.slaves);
+            let (todo, next, s, base, slaves, rerun) =
+                (&todo, &next, &s, &base, &opts.slaves, &rerun);
             scope.spawn(move || {
+                if batch > 1 {
+                    loop {
+                        let i = next.fetch_add(batch, Ordering::Relaxed);
+                        let Some(chunk) = todo.get(i..todo.len().min(i + batch)) else {
+                            break;
+                        };
+                        if chunk.is_empty() {
+                            break;
+                        }
+                        let mut gone = false;
+                        let n = run_batch(s, base, chunk, slaves, &mut |out| {
+                            gone |= tx.send(out).is_err();
+                        });
+                        rerun.fetch_add(n, Ordering::Relaxed);
+                        if gone {
+                            break;
+                        }
+                    }
+                }
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(job) = todo.get(i) else { break };
@@ -360,6 +538,7 @@ pub fn run_sweep(
         transport,
         processes_started: now.processes_started - counted.processes_started,
         reinstantiations: now.reinstantiations - counted.reinstantiations,
+        rerun_alone: rerun.into_inner(),
     })
 }
 

@@ -6,6 +6,7 @@
 //! `bridge-proc` as child processes and talks to them through iceoryx2 shared
 //! memory ([`shm`]). Both run the same slave code, so results are bit-identical.
 
+pub mod batch;
 pub mod shm;
 
 pub use self::shm::{RelayArm, ShmOptions};
@@ -108,4 +109,29 @@ pub fn connect(
             })
         }
     }
+}
+
+/// Instantiates the slaves of several runs as one batch over shm: one
+/// vehicle and one bridge process serve a model per run, and the runs'
+/// time loops go through [`batch::run`] (see [`batch`]). Outer error: the
+/// processes could not be started; inner: that run's models.
+#[allow(clippy::type_complexity)]
+pub fn connect_batch(
+    runs: &[(&VehicleConfig, &BridgeConfig)],
+    opts: &ShmOptions,
+) -> Result<(shm::BatchPair, Vec<Result<Slaves, TransportError>>), TransportError> {
+    let (pair, connected) = shm::connect_batch(runs, opts)?;
+    let slaves = connected
+        .into_iter()
+        .map(|r| {
+            r.map(|(v, b)| Slaves {
+                vehicle: Box::new(v),
+                bridge: Box::new(b),
+                run_id: Some(pair.run_id()),
+                relay: None,
+            })
+            .map_err(TransportError::Spawn)
+        })
+        .collect();
+    Ok((pair, slaves))
 }

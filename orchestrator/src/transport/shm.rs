@@ -326,19 +326,50 @@ impl ChildProc {
         config: &C,
         timeout: Duration,
     ) -> Result<N, SpawnError> {
+        let line = serde_json::to_string(config).expect("config serialises");
+        self.send_line(&line)?;
+        let answer = self.answer(timeout)?;
+        self.parse_answer(&answer)
+    }
+
+    /// Sends a batch line (the configurations as one JSON array) and reads
+    /// one answer per model. Outer error: the process failed; inner: the
+    /// model was refused.
+    fn instantiate_batch<C: Serialize, N: DeserializeOwned>(
+        &mut self,
+        configs: &[&C],
+        timeout: Duration,
+    ) -> Result<Vec<Result<N, SpawnError>>, SpawnError> {
+        let line = serde_json::to_string(configs).expect("configs serialise");
+        self.send_line(&line)?;
+        configs
+            .iter()
+            .map(|_| {
+                let answer = self.answer(timeout)?;
+                Ok(self.parse_answer(&answer))
+            })
+            .collect()
+    }
+
+    fn send_line(&mut self, line: &str) -> Result<(), SpawnError> {
         let name = self.name;
         let failed = |message: String| SpawnError::Failed { name, message };
-        let line = serde_json::to_string(config).expect("config serialises");
         let Some(stdin) = self.stdin.as_mut() else {
             return Err(failed("its control pipe is closed".into()));
         };
         writeln!(stdin, "{line}")
             .and_then(|()| stdin.flush())
-            .map_err(|e| failed(format!("sending configuration: {e}")))?;
+            .map_err(|e| failed(format!("sending configuration: {e}")))
+    }
+
+    /// The next line on the child's stdout, within `timeout`.
+    fn answer(&mut self, timeout: Duration) -> Result<String, SpawnError> {
+        let name = self.name;
+        let failed = |message: String| SpawnError::Failed { name, message };
         let started = Instant::now();
-        let ready = loop {
+        loop {
             match self.stdout_lines.recv_timeout(Duration::from_millis(20)) {
-                Ok(l) => break l,
+                Ok(l) => return Ok(l),
                 Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
                     if let Some(m) = self.exit_message() {
                         return Err(failed(format!("{m} before it was ready")));
@@ -356,8 +387,14 @@ impl ChildProc {
                     return Err(failed(format!("{m} before it was ready")));
                 }
             }
-        };
-        let ready = ready.trim_end();
+        }
+    }
+
+    /// `READY <json>` → the description; `FAILED <json>` → the refusal.
+    fn parse_answer<N: DeserializeOwned>(&self, answer: &str) -> Result<N, SpawnError> {
+        let name = self.name;
+        let failed = |message: String| SpawnError::Failed { name, message };
+        let ready = answer.trim_end();
         if let Some(json) = ready.strip_prefix("READY ") {
             return serde_json::from_str(json)
                 .map_err(|e| failed(format!("unreadable READY line: {e}")));
@@ -430,6 +467,53 @@ fn locate(name: &'static str, explicit: Option<&Path>, env: &str) -> Result<Path
     }
 }
 
+/// Starts slave process `name` of this run (`binary --run-id ID …`), with
+/// its stdout read by a helper thread and its stderr forwarded to the log.
+fn start_child(
+    name: &'static str,
+    binary: &Path,
+    resources: &Rc<RefCell<RunResources>>,
+    opts: &ShmOptions,
+    extra_args: &[String],
+) -> Result<ChildProc, SpawnError> {
+    let failed = |message: String| SpawnError::Failed { name, message };
+    let run_id = resources.borrow().run_id.clone();
+    let spin = opts.effective_slave_spin_us();
+    let mut command = Command::new(binary);
+    command.arg("--run-id").arg(&run_id);
+    if spin > 0 {
+        command.arg("--spin-us").arg(spin.to_string());
+    }
+    if opts.effective_pure_spin() {
+        command.arg("--pure-spin");
+    }
+    let mut child = command
+        .args(extra_args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
+    PROCESSES_STARTED.fetch_add(1, Ordering::Relaxed);
+    let stdin = child.stdin.take().expect("piped stdin");
+    let stdout = child.stdout.take().expect("piped stdout");
+    forward_stderr(name, child.stderr.take().expect("piped stderr"));
+    let (tx, stdout_lines) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    Ok(ChildProc {
+        name,
+        child,
+        stdin: Some(stdin),
+        stdout_lines,
+    })
+}
+
 /// A live slave process with its ports: what a pool keeps between runs
 /// (opaque).
 pub struct SlaveProcess<I, O>
@@ -441,6 +525,67 @@ where
     endpoint: MasterEndpoint<I, O>,
     binary: PathBuf,
     resources: Rc<RefCell<RunResources>>,
+    /// Serving a batch (several proxies share it, see [`crate::transport::batch`]):
+    /// requests go out quietly and are announced by [`SlaveProcess::flush`].
+    batched: bool,
+    /// Requests sent, and of those announced to the process (batched).
+    sent: u64,
+    flushed: u64,
+    /// Models instantiated in the process and not yet terminated.
+    live: usize,
+}
+
+impl<I, O> SlaveProcess<I, O>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    /// The master's ports onto a started child whose ports exist (it
+    /// answered its first configuration line).
+    fn open(
+        child: ChildProc,
+        role: &str,
+        binary: &Path,
+        resources: &Rc<RefCell<RunResources>>,
+        opts: &ShmOptions,
+    ) -> Result<Self, SpawnError> {
+        let name = child.name;
+        let endpoint = {
+            let res = resources.borrow();
+            let node = res.node.as_ref().expect("node alive while slaves exist");
+            MasterEndpoint::<I, O>::open(
+                node,
+                &res.run_id,
+                role,
+                "request",
+                "reply",
+                master_policy(opts),
+            )
+        }
+        .map_err(|e| SpawnError::Failed {
+            name,
+            message: e.to_string(),
+        })?;
+        Ok(SlaveProcess {
+            child,
+            endpoint,
+            binary: binary.to_owned(),
+            resources: resources.clone(),
+            batched: false,
+            sent: 0,
+            flushed: 0,
+            live: 1,
+        })
+    }
+
+    /// Wakes the process for the requests sent quietly since the last flush.
+    pub(crate) fn flush(&mut self) -> Result<(), ShmError> {
+        if self.sent > self.flushed {
+            self.flushed = self.sent;
+            self.endpoint.ring()?;
+        }
+        Ok(())
+    }
 }
 
 impl<I, O> std::fmt::Debug for SlaveProcess<I, O>
@@ -507,7 +652,11 @@ pub struct ShmSlave<
     N,
 > {
     /// `None` once terminated (the process went back to the pool or ended).
-    process: Option<SlaveProcess<I, O>>,
+    /// Shared by the proxies of a batch, each addressing its `instance`.
+    process: Option<Rc<RefCell<SlaveProcess<I, O>>>>,
+    instance: u32,
+    /// The value of the process's `sent` counter after this proxy's last request.
+    sent_index: u64,
     info: N,
     seq: u64,
     /// Inputs for the next request (valid when `has_pending`): copied in
@@ -560,9 +709,10 @@ where
 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let mut d = f.debug_struct("ShmSlave");
-        if let Some(p) = &self.process {
+        if let Some(Ok(p)) = self.process.as_ref().map(|p| p.try_borrow()) {
             d.field("process", &p.child.name)
-                .field("pid", &p.child.child.id());
+                .field("pid", &p.child.child.id())
+                .field("instance", &self.instance);
         }
         d.finish()
     }
@@ -585,64 +735,11 @@ where
         opts: &ShmOptions,
         extra_args: &[String],
     ) -> Result<Self, SpawnError> {
-        let failed = |message: String| SpawnError::Failed { name, message };
-        let run_id = resources.borrow().run_id.clone();
-        let spin = opts.effective_slave_spin_us();
-        let mut command = Command::new(binary);
-        command.arg("--run-id").arg(&run_id);
-        if spin > 0 {
-            command.arg("--spin-us").arg(spin.to_string());
-        }
-        if opts.effective_pure_spin() {
-            command.arg("--pure-spin");
-        }
-        let mut child = command
-            .args(extra_args)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
-        PROCESSES_STARTED.fetch_add(1, Ordering::Relaxed);
-        let stdin = child.stdin.take().expect("piped stdin");
-        let stdout = child.stdout.take().expect("piped stdout");
-        forward_stderr(name, child.stderr.take().expect("piped stderr"));
-        let (tx, stdout_lines) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let mut proc = ChildProc {
-            name,
-            child,
-            stdin: Some(stdin),
-            stdout_lines,
-        };
+        let mut proc = start_child(name, binary, resources, opts, extra_args)?;
         // The process creates its ports before it announces READY.
         let info: N = proc.instantiate(config, opts.startup_timeout)?;
-        let endpoint = {
-            let res = resources.borrow();
-            let node = res.node.as_ref().expect("node alive while slaves exist");
-            MasterEndpoint::<I, O>::open(
-                node,
-                &run_id,
-                role,
-                "request",
-                "reply",
-                master_policy(opts),
-            )
-        }
-        .map_err(|e| failed(e.to_string()))?;
-        let process = SlaveProcess {
-            child: proc,
-            endpoint,
-            binary: binary.to_owned(),
-            resources: resources.clone(),
-        };
-        Self::handshake(process, info, opts)
+        let process = SlaveProcess::open(proc, role, binary, resources, opts)?;
+        Self::handshake(Rc::new(RefCell::new(process)), 0, info, opts)
     }
 
     /// Re-instantiates an idle pooled process of this thread with `config`,
@@ -670,7 +767,8 @@ where
             Ok(info) => {
                 REINSTANTIATIONS.fetch_add(1, Ordering::Relaxed);
                 process.endpoint.set_policy(master_policy(opts));
-                Self::handshake(process, info, opts).map(Some)
+                process.live = 1;
+                Self::handshake(Rc::new(RefCell::new(process)), 0, info, opts).map(Some)
             }
             Err(e @ SpawnError::Build { .. }) => {
                 // The model was refused; the process is fine and idle again.
@@ -683,14 +781,17 @@ where
     }
 
     fn handshake(
-        process: SlaveProcess<I, O>,
+        process: Rc<RefCell<SlaveProcess<I, O>>>,
+        instance: u32,
         info: N,
         opts: &ShmOptions,
     ) -> Result<Self, SpawnError> {
-        let name = process.child.name;
+        let name = process.borrow().child.name;
         let failed = |message: String| SpawnError::Failed { name, message };
         let mut slave = Self {
             process: Some(process),
+            instance,
+            sent_index: 0,
             info,
             seq: 0,
             pending: Box::default(),
@@ -723,17 +824,25 @@ where
 
     /// Sends one request; returns its sequence number.
     fn send(&mut self, op: Op, current: u64, step: u64) -> Result<u64, ShmError> {
-        let Some(process) = self.process.as_mut() else {
+        let Some(rc) = self.process.clone() else {
             return Err(ShmError::PeerGone("the slave was terminated".into()));
         };
+        let mut guard = rc.borrow_mut();
+        let process = &mut *guard;
         self.seq += 1;
+        let instance = self.instance;
+        // A batch's requests go out quietly; the batch announces them at
+        // once ([`SlaveProcess::flush`]).
+        let notify = !process.batched;
         let seq = self.seq;
         let with_input = std::mem::take(&mut self.has_pending);
         let flags = std::mem::take(&mut self.pending_flags);
         let relay = self.relay_next.take();
         let pending = &self.pending;
-        let sent = process.endpoint.send_with(|r: &mut Request<I>| {
+        let sent = process.endpoint.send_with_notify(|r: &mut Request<I>| {
             r.seq = seq;
+            r.instance = instance;
+            r.reserved = 0;
             r.op = op as u32;
             r.flags = flags;
             r.current = current;
@@ -747,7 +856,13 @@ where
                 r.flags |= FLAG_INPUT;
                 r.input.copy_valid_from(pending);
             }
+            notify
         });
+        if sent.is_ok() {
+            process.sent += 1;
+            self.sent_index = process.sent;
+        }
+        drop(guard);
         self.sync_sink();
         sent?;
         HANDOFFS.fetch_add(1, Ordering::Relaxed);
@@ -757,9 +872,18 @@ where
     /// Waits for the reply to request `seq`. Outer error: transport; inner:
     /// the slave's status.
     fn receive(&mut self, op: Op, seq: u64) -> Result<Result<StepOutcome, SlaveError>, ShmError> {
-        let Some(process) = self.process.as_mut() else {
+        let Some(rc) = self.process.clone() else {
             return Err(ShmError::PeerGone("the slave was terminated".into()));
         };
+        if rc.borrow().batched && rc.borrow().flushed < self.sent_index {
+            // The other runs of the batch send theirs first; then the batch
+            // wakes the process once for all (outside a batch: at once).
+            crate::transport::batch::suspend();
+            rc.borrow_mut().flush()?;
+        }
+        let mut guard = rc.borrow_mut();
+        let process = &mut *guard;
+        let instance = self.instance;
         let child = &mut process.child;
         let output = &mut self.output;
         let before = process.endpoint.wait_counts();
@@ -789,10 +913,10 @@ where
                 },
             },
             |rep: &Reply<O>| {
-                if rep.seq != seq {
+                if rep.seq != seq || rep.instance != instance {
                     return Err(ShmError::Protocol(format!(
-                        "reply {} to request {seq}",
-                        rep.seq
+                        "reply {} of instance {} to request {seq} of instance {instance}",
+                        rep.seq, rep.instance
                     )));
                 }
                 if matches!(op, Op::Step | Op::GetOutputs) {
@@ -833,10 +957,10 @@ where
 
     /// A transport failure ends the process (it is gone or unusable).
     fn fatal(&mut self, e: ShmError) -> SlaveError {
-        if let Some(p) = self.process.as_mut() {
-            p.child.kill();
+        if let Some(p) = self.process.take() {
+            // A batch's process with it: its other runs fail on their next call.
+            p.borrow_mut().child.kill();
         }
-        self.process = None;
         self.sync_sink();
         SlaveError::Fatal(e.to_string())
     }
@@ -1113,15 +1237,27 @@ where
         let r = self.call_contract(Op::Terminate, 0, 0).map(|_| ());
         self.state = SlaveState::Terminated;
         self.sync_sink();
-        if let Some(mut p) = self.process.take() {
-            if r.is_ok() && self.reuse && p.child.exit_message().is_none() {
-                // Idle now, waiting for its next configuration line.
-                SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
-            } else {
-                // End-of-file on its stdin: it exits; reaped on drop.
-                p.child.stdin = None;
-                self.exiting = Some(p);
+        let Some(shared) = self.process.take() else {
+            return r;
+        };
+        let mut p = match Rc::try_unwrap(shared) {
+            Ok(p) => p.into_inner(),
+            Err(shared) => {
+                // A batch's: the batch decides what becomes of the process.
+                if r.is_ok() {
+                    let mut p = shared.borrow_mut();
+                    p.live = p.live.saturating_sub(1);
+                }
+                return r;
             }
+        };
+        if r.is_ok() && self.reuse && p.child.exit_message().is_none() {
+            // Idle now, waiting for its next configuration line.
+            SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
+        } else {
+            // End-of-file on its stdin: it exits; reaped on drop.
+            p.child.stdin = None;
+            self.exiting = Some(p);
         }
         r
     }
@@ -1298,16 +1434,16 @@ pub fn connect(
     let run_id = b
         .process
         .as_ref()
-        .map(|p| p.resources.borrow().run_id.clone())
+        .map(|p| p.borrow().resources.borrow().run_id.clone())
         .unwrap_or_default();
     // Every vehicle process is started with `--relay-to bridge`: it can relay
     // to the bridge process of its own run, i.e. the one started with it.
     let paired = match (&v.process, &b.process) {
-        (Some(vp), Some(bp)) => Rc::ptr_eq(&vp.resources, &bp.resources),
+        (Some(vp), Some(bp)) => Rc::ptr_eq(&vp.borrow().resources, &bp.borrow().resources),
         _ => false,
     };
     let wake = if opts.effective_relay() && paired {
-        let resources = b.process.as_ref().map(|p| p.resources.clone());
+        let resources = b.process.as_ref().map(|p| p.borrow().resources.clone());
         let opened = resources.as_ref().and_then(|r| {
             let r = r.borrow();
             r.node
@@ -1325,7 +1461,10 @@ pub fn connect(
     } else {
         None
     };
-    let vehicle_pid = v.process.as_ref().map_or(0, |p| p.child.child.id());
+    let vehicle_pid = v
+        .process
+        .as_ref()
+        .map_or(0, |p| p.borrow().child.child.id());
     let relay = wake.map(|wake| {
         let link = Rc::new(RefCell::new(RelayLink {
             armed: false,
@@ -1344,6 +1483,263 @@ pub fn connect(
         RelayArm(link)
     });
     Ok((v, b, run_id, relay))
+}
+
+/// The process pair of a batch ([`connect_batch`]): the batch's proxies
+/// share it; [`BatchPair::flush`] wakes both processes for the requests sent
+/// since the last flush, [`BatchPair::finish`] returns them to this thread's
+/// pool (or ends them) when the batch is done.
+pub struct BatchPair {
+    vehicle: Rc<RefCell<SlaveProcess<DeckResponse, ContactLoads>>>,
+    bridge: Rc<RefCell<SlaveProcess<ContactLoads, DeckResponse>>>,
+}
+
+impl std::fmt::Debug for BatchPair {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BatchPair").finish_non_exhaustive()
+    }
+}
+
+impl BatchPair {
+    /// Wakes both processes for the requests sent quietly since the last flush.
+    pub fn flush(&self) {
+        // A failure to wake shows as the process not answering (the proxy's
+        // wait ends with the process's exit or its timeout).
+        let _ = self.vehicle.borrow_mut().flush();
+        let _ = self.bridge.borrow_mut().flush();
+    }
+
+    /// The run id of the pair's shared-memory services (the bridge's).
+    #[must_use]
+    pub fn run_id(&self) -> String {
+        self.bridge.borrow().resources.borrow().run_id.clone()
+    }
+
+    /// Whether both processes are running and every model of the batch was
+    /// terminated (the processes can serve the next batch).
+    #[must_use]
+    pub fn healthy(&self) -> bool {
+        let mut v = self.vehicle.borrow_mut();
+        let mut b = self.bridge.borrow_mut();
+        v.live == 0
+            && b.live == 0
+            && v.child.exit_message().is_none()
+            && b.child.exit_message().is_none()
+    }
+
+    /// Ends the batch: healthy processes go back to this thread's pool
+    /// (`reuse`), others are ended. Returns [`BatchPair::healthy`].
+    pub fn finish(self, reuse: bool) -> bool {
+        let healthy = self.healthy();
+        fn back<I, O>(p: Rc<RefCell<SlaveProcess<I, O>>>, keep: bool)
+        where
+            I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+            O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+            SlaveProcess<I, O>: Pooled,
+        {
+            let Ok(p) = Rc::try_unwrap(p) else {
+                return; // a proxy outlives the batch; it ends the process
+            };
+            let mut p = p.into_inner();
+            if keep {
+                p.batched = false;
+                SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
+            } else {
+                p.child.close();
+            }
+        }
+        back(self.vehicle, healthy && reuse);
+        back(self.bridge, healthy && reuse);
+        healthy
+    }
+}
+
+/// A process of `role` for a batch: an idle pooled one of this thread
+/// (`opts.reuse_processes`) or a new one, instantiated with one model per
+/// configuration. Outer error: no process could serve; inner: the models.
+#[allow(clippy::type_complexity)]
+fn batch_process<I, O, N, C>(
+    name: &'static str,
+    role: &str,
+    binary: &Path,
+    configs: &[&C],
+    resources: &mut dyn FnMut() -> Result<Rc<RefCell<RunResources>>, SpawnError>,
+    opts: &ShmOptions,
+    extra_args: &[String],
+) -> Result<(Rc<RefCell<SlaveProcess<I, O>>>, Vec<Result<N, SpawnError>>), SpawnError>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    N: DeserializeOwned,
+    C: Serialize,
+    SlaveProcess<I, O>: Pooled,
+{
+    let idle = if opts.reuse_processes {
+        SlaveProcess::<I, O>::pool().with(|p| {
+            let mut p = p.borrow_mut();
+            let i = p.iter().position(|s| s.binary == binary)?;
+            Some(p.swap_remove(i))
+        })
+    } else {
+        None
+    };
+    let idle = idle.and_then(|mut p| p.child.exit_message().is_none().then_some(p));
+    let (mut process, answers) = match idle {
+        Some(mut process) => {
+            match process
+                .child
+                .instantiate_batch::<C, N>(configs, opts.startup_timeout)
+            {
+                Ok(answers) => {
+                    REINSTANTIATIONS.fetch_add(configs.len() as u64, Ordering::Relaxed);
+                    process.endpoint.set_policy(master_policy(opts));
+                    (process, answers)
+                }
+                // Unusable (dropping it kills it): start a new one.
+                Err(_) => fresh_batch_process(
+                    name,
+                    role,
+                    binary,
+                    configs,
+                    resources()?,
+                    opts,
+                    extra_args,
+                )?,
+            }
+        }
+        None => fresh_batch_process(name, role, binary, configs, resources()?, opts, extra_args)?,
+    };
+    // A reply comes after the process has served every run of the batch:
+    // block rather than poll (the other worker's processes use the core).
+    process.endpoint.set_policy(WaitPolicy::blocking());
+    process.batched = true;
+    process.sent = 0;
+    process.flushed = 0;
+    process.live = answers.iter().filter(|a| a.is_ok()).count();
+    Ok((Rc::new(RefCell::new(process)), answers))
+}
+
+#[allow(clippy::type_complexity)]
+fn fresh_batch_process<I, O, N, C>(
+    name: &'static str,
+    role: &str,
+    binary: &Path,
+    configs: &[&C],
+    resources: Rc<RefCell<RunResources>>,
+    opts: &ShmOptions,
+    extra_args: &[String],
+) -> Result<(SlaveProcess<I, O>, Vec<Result<N, SpawnError>>), SpawnError>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    N: DeserializeOwned,
+    C: Serialize,
+{
+    let mut child = start_child(name, binary, &resources, opts, extra_args)?;
+    // The process opens its ports before it answers a batch line.
+    let answers = child.instantiate_batch::<C, N>(configs, opts.startup_timeout)?;
+    let process = SlaveProcess::open(child, role, binary, &resources, opts)?;
+    Ok((process, answers))
+}
+
+/// Connects the runs `runs` (vehicle and bridge configuration each) as one
+/// batch: one vehicle and one bridge process of this thread serve one model
+/// per run (see [`crate::transport::batch`]; at most
+/// [`interfaces::shm::MAX_BATCH`] runs). No vehicle → bridge relay. Outer
+/// error: the processes could not be started; inner: that run's models.
+#[allow(clippy::type_complexity)]
+pub fn connect_batch(
+    runs: &[(&VehicleConfig, &BridgeConfig)],
+    opts: &ShmOptions,
+) -> Result<(BatchPair, Vec<Result<(ShmVehicle, ShmBridge), SpawnError>>), SpawnError> {
+    assert!(
+        runs.len() <= shm::MAX_BATCH,
+        "a batch of at most {} runs",
+        shm::MAX_BATCH
+    );
+    shm::quiet_iceoryx_logs();
+    let vehicle_bin = locate(
+        "vehicle-proc",
+        opts.vehicle_proc.as_deref(),
+        "VBI_VEHICLE_PROC",
+    )?;
+    let bridge_bin = locate(
+        "bridge-proc",
+        opts.bridge_proc.as_deref(),
+        "VBI_BRIDGE_PROC",
+    )?;
+    let mut made: Option<Rc<RefCell<RunResources>>> = None;
+    let mut resources = || -> Result<Rc<RefCell<RunResources>>, SpawnError> {
+        if let Some(r) = &made {
+            return Ok(r.clone());
+        }
+        let removed = cleanup_stale_runs();
+        if removed > 0 {
+            tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
+        }
+        let run_id = new_run_id();
+        let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
+            name: "vbi",
+            message: e.to_string(),
+        })?;
+        let r = Rc::new(RefCell::new(RunResources {
+            run_id,
+            node: Some(node),
+        }));
+        made = Some(r.clone());
+        Ok(r)
+    };
+    let mut extra: Vec<String> = std::env::var("VBI_TEST_SLAVE_ARGS")
+        .map(|s| s.split_whitespace().map(str::to_owned).collect())
+        .unwrap_or_default();
+    let vehicles: Vec<&VehicleConfig> = runs.iter().map(|r| r.0).collect();
+    let bridges: Vec<&BridgeConfig> = runs.iter().map(|r| r.1).collect();
+    // As in `connect`: every vehicle process can relay (a pooled one may
+    // serve a single run next); a batch does not ask it to.
+    let mut vehicle_args = extra.clone();
+    vehicle_args.extend(["--relay-to".to_owned(), "bridge".to_owned()]);
+    let (vp, v_answers) = batch_process::<DeckResponse, ContactLoads, VehicleDescription, _>(
+        "vehicle-proc",
+        "vehicle",
+        &vehicle_bin,
+        &vehicles,
+        &mut resources,
+        opts,
+        &vehicle_args,
+    )?;
+    let (bp, b_answers) = batch_process::<ContactLoads, DeckResponse, BridgeDescription, _>(
+        "bridge-proc",
+        "bridge",
+        &bridge_bin,
+        &bridges,
+        &mut resources,
+        opts,
+        std::mem::take(&mut extra).as_slice(),
+    )?;
+    let pair = BatchPair {
+        vehicle: vp.clone(),
+        bridge: bp.clone(),
+    };
+    let mut out = Vec::with_capacity(runs.len());
+    for (i, (va, ba)) in v_answers.into_iter().zip(b_answers).enumerate() {
+        let instance = u32::try_from(i).expect("a small batch");
+        let v = va.and_then(|info| ShmVehicle::handshake(vp.clone(), instance, info, opts));
+        let b = ba.and_then(|info| ShmBridge::handshake(bp.clone(), instance, info, opts));
+        out.push(match (v, b) {
+            (Ok(v), Ok(b)) => Ok((v, b)),
+            // The other side's model is terminated: the run cannot go on.
+            (Ok(mut v), Err(e)) => {
+                let _ = v.terminate();
+                Err(e)
+            }
+            (Err(e), Ok(mut b)) => {
+                let _ = b.terminate();
+                Err(e)
+            }
+            (Err(e), Err(_)) => Err(e),
+        });
+    }
+    Ok((pair, out))
 }
 
 /// The raw iceoryx2 round trip between this process and a child (a `u64`

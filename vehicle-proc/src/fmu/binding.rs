@@ -66,8 +66,15 @@ impl std::fmt::Debug for Loaded {
     }
 }
 
+/// FMU instances alive in this process: a process serving a batch of runs
+/// holds one per run, which an FMU with `canBeInstantiatedOnlyOncePerProcess`
+/// forbids (its second instance is refused; the orchestrator then runs that
+/// run in a process of its own).
+static LIVE_INSTANCES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
 impl Drop for Loaded {
     fn drop(&mut self) {
+        LIVE_INSTANCES.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
         // SAFETY: our instance and state, freed once.
         unsafe {
             if !self.state.is_null() {
@@ -87,6 +94,15 @@ impl Loaded {
         logging_on: bool,
     ) -> Result<Self, BuildError> {
         let d = &fmu.description;
+        if d.capabilities.can_be_instantiated_only_once_per_process
+            && LIVE_INSTANCES.load(std::sync::atomic::Ordering::Relaxed) > 0
+        {
+            return Err(BuildError::Fmu(
+                "the FMU says canBeInstantiatedOnlyOncePerProcess = true and this process \
+                 already hosts an instance (a batch of runs); run it in a process of its own"
+                    .into(),
+            ));
+        }
         // SAFETY: loading the FMU's library runs its initialisers; that is what hosting an FMU means.
         let binding = unsafe { Fmi3Binding::new(&fmu.library) }
             .map_err(|e| BuildError::Fmu(format!("loading `{}`: {e}", fmu.library.display())))?;
@@ -150,6 +166,7 @@ impl Loaded {
                 "fmi3InstantiateCoSimulation returned NULL (set vehicle.logging = true to see the FMU's log)".into()
             }));
         }
+        LIVE_INSTANCES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Ok(Self {
             binding,
             instance,
