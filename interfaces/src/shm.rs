@@ -23,11 +23,13 @@
 //! 6. a configuration line may be a JSON array of configurations instead (a
 //!    *batch*, at most [`MAX_BATCH`], protocol v11): one model per element,
 //!    one `READY`/`FAILED` line per element in order, then every built model
-//!    is served on the same ports, each request addressed to its
-//!    [`Request::instance`] (its element's index), until each received
-//!    `Terminate`. A reply goes out without waking the orchestrator while
-//!    another request waits to be read, so a batch's master, which sends one
-//!    request per instance and wakes the process once, is woken once too.
+//!    is served on the role's batch services (`batch-request`,
+//!    `batch-reply`, opened before the answers): each message carries one
+//!    [`Request`] per run of the batch, each addressed to its
+//!    [`Request::instance`] (its element's index), and is answered by one
+//!    message of their replies ([`serve_batch`]), until each model received
+//!    `Terminate`. One message and one wake-up each way per round, whatever
+//!    the batch's size.
 //!
 //! Started with `--echo`, it serves a raw `u64` ping-pong on the services
 //! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
@@ -106,9 +108,7 @@ pub const FLAG_RESTORE: u32 = 4;
 pub const MESSAGE_CAPACITY: usize = 480;
 
 /// The most instances one slave process serves at once (a batch, see the
-/// module docs): every request and reply service buffers this many samples
-/// (and two more), so a master may send one request to each instance
-/// before the slave reads any.
+/// module docs): the capacity of a [`Batch`] message.
 pub const MAX_BATCH: usize = 32;
 
 /// Request operations.
@@ -282,6 +282,20 @@ impl<O: ZeroCopySend> Reply<O> {
             _ => Err(SlaveError::Fatal(self.message())),
         }
     }
+}
+
+/// One message carrying the requests (or replies) of several instances
+/// (protocol v11, a batch's services `batch-request` / `batch-reply`): the
+/// first `count` items are meaningful, the reply to item `k` is item `k`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, ZeroCopySend)]
+pub struct Batch<T: ZeroCopySend> {
+    /// Meaningful items.
+    pub count: u32,
+    /// Padding; zero.
+    pub reserved: u32,
+    /// The items.
+    pub items: [T; MAX_BATCH],
 }
 
 unsafe impl ZeroCopySend for ContactLoads {}
@@ -569,6 +583,7 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + 'static>(
     run_id: &str,
     role: &str,
     kind: &str,
+    buffer: usize,
 ) -> Result<
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     ShmError,
@@ -578,7 +593,7 @@ fn pubsub<T: ZeroCopySend + std::fmt::Debug + 'static>(
         .max_publishers(2)
         .max_subscribers(1)
         .history_size(0)
-        .subscriber_max_buffer_size(MAX_BATCH + 2)
+        .subscriber_max_buffer_size(buffer)
         .open_or_create()
         .map_err(iox(kind))
 }
@@ -609,8 +624,22 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         recv_kind: &str,
         policy: WaitPolicy,
     ) -> Result<Self, ShmError> {
-        let tx = pubsub::<S>(node, run_id, role, send_kind)?;
-        let rx = pubsub::<R>(node, run_id, role, recv_kind)?;
+        Self::open_buffered(node, run_id, role, send_kind, recv_kind, policy, 4)
+    }
+
+    /// As [`Endpoint::open`], with `buffer` samples per subscriber (every
+    /// side of a service must ask for the same).
+    pub fn open_buffered(
+        node: &Node<ipc::Service>,
+        run_id: &str,
+        role: &str,
+        send_kind: &str,
+        recv_kind: &str,
+        policy: WaitPolicy,
+        buffer: usize,
+    ) -> Result<Self, ShmError> {
+        let tx = pubsub::<S>(node, run_id, role, send_kind, buffer)?;
+        let rx = pubsub::<R>(node, run_id, role, recv_kind, buffer)?;
         let tx_ev = event(node, run_id, role, send_kind)?;
         let rx_ev = event(node, run_id, role, recv_kind)?;
         Ok(Self {
@@ -657,19 +686,44 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         Ok(())
     }
 
+    /// Loans a sample to be filled in place and sent with [`Endpoint::publish`]
+    /// (only what is written is meaningful; see [`crate::InterfaceData`]).
+    pub fn loan(&self) -> Result<iceoryx2::sample_mut::SampleMut<ipc::Service, S, ()>, ShmError> {
+        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
+        // SAFETY: as in `send_with_notify` (plain-old-data payload in
+        // always-initialised shared memory).
+        Ok(unsafe { sample.assume_init() })
+    }
+
+    /// Sends a loaned sample; wakes the receiver (if it announced that it
+    /// blocks) when `notify`.
+    pub fn publish(
+        &self,
+        sample: iceoryx2::sample_mut::SampleMut<ipc::Service, S, ()>,
+        notify: bool,
+    ) -> Result<(), ShmError> {
+        sample.send().map_err(iox("send"))?;
+        if notify {
+            self.ring()?;
+        }
+        Ok(())
+    }
+
+    /// Waits for the next message (as [`Endpoint::receive_with`]) and returns
+    /// it to be read in place; the sender's chunk is free again when it drops.
+    pub fn receive_sample(
+        &self,
+        timeout: Option<Duration>,
+        alive: impl FnMut() -> Result<(), ShmError>,
+    ) -> Result<iceoryx2::sample::Sample<ipc::Service, R, ()>, ShmError> {
+        self.wait_for_sample(None, timeout, alive)
+    }
+
     /// Wakes the receiver if it announced that it blocks (after messages
     /// sent quietly with [`Endpoint::send_with_notify`]): a batch's master
     /// sends one request per instance, then rings once.
     pub fn ring(&self) -> Result<(), ShmError> {
         wake_receiver(self.doorbell.as_ref(), self.send_slot, &self.notifier)
-    }
-
-    /// Whether a received message is waiting to be read (a slave serving a
-    /// batch replies quietly while more requests wait: the master is woken
-    /// once, after the last).
-    #[must_use]
-    pub fn message_waiting(&self) -> bool {
-        self.subscriber.has_samples().unwrap_or(false)
     }
 
     /// Sets the wait policy (e.g. [`WaitPolicy::blocking`] for a receiver
@@ -714,9 +768,19 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         &self,
         wake: Option<&ReplyWake>,
         timeout: Option<Duration>,
-        mut alive: impl FnMut() -> Result<(), ShmError>,
+        alive: impl FnMut() -> Result<(), ShmError>,
         read: impl FnOnce(&R) -> T,
     ) -> Result<T, ShmError> {
+        let sample = self.wait_for_sample(wake, timeout, alive)?;
+        Ok(read(sample.payload()))
+    }
+
+    fn wait_for_sample(
+        &self,
+        wake: Option<&ReplyWake>,
+        timeout: Option<Duration>,
+        mut alive: impl FnMut() -> Result<(), ShmError>,
+    ) -> Result<iceoryx2::sample::Sample<ipc::Service, R, ()>, ShmError> {
         let listener = wake.map_or(&self.listener, |w| &w.listener);
         let slot = wake.map_or(self.recv_slot, |w| w.slot);
         // Raised before the last poll ahead of the first blocking wait,
@@ -734,7 +798,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
             if let Some(sample) = self.subscriber.receive().map_err(iox("receive"))? {
                 budget.record(spinning, spin_for, contended);
                 self.spin.set(budget);
-                return Ok(read(sample.payload()));
+                return Ok(sample);
             }
             if spinning {
                 match self.policy.spin {
@@ -889,7 +953,7 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
         run_id: &str,
         peer_role: &str,
     ) -> Result<Self, ShmError> {
-        let tx = pubsub::<Request<T>>(node, run_id, peer_role, "request")?;
+        let tx = pubsub::<Request<T>>(node, run_id, peer_role, "request", 4)?;
         let ev = event(node, run_id, peer_role, "request")?;
         Ok(Self {
             publisher: tx
@@ -983,13 +1047,159 @@ fn write_result<O: ZeroCopySend>(r: &mut Reply<O>, res: Result<StepOutcome, Slav
     }
 }
 
+/// What answering one request asks of the serve loop.
+struct Answered<'r, T: ZeroCopySend + std::fmt::Debug + 'static> {
+    /// The instance received `Terminate`.
+    terminate: bool,
+    /// A successful relayed step: the peer's request, to be sent after this
+    /// reply (which goes out quietly).
+    relayed: Option<RelayedRequest<'r, T>>,
+    /// A relayed step failed: wake the orchestrator waiting for the peer.
+    relay_failed: bool,
+}
+
+/// Answers `req` into `rep` with the model it addresses.
+fn answer<'r, S>(
+    slaves: &mut [Option<S>],
+    req: &Request<S::Input>,
+    rep: &mut Reply<S::Output>,
+    layout: Layout,
+    steps: &mut u64,
+    fail_step: Option<u64>,
+    relay: Option<&'r Relay<S::Output>>,
+) -> Answered<'r, S::Output>
+where
+    S: CoSimSlave,
+    S::Input: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
+{
+    let mut out = Answered {
+        terminate: false,
+        relayed: None,
+        relay_failed: false,
+    };
+    rep.seq = req.seq;
+    rep.instance = req.instance;
+    rep.reserved = 0;
+    rep.layout = layout;
+    let Some(op) = Op::from_u32(req.op) else {
+        write_status(rep, Status::Fatal, &format!("unknown op {}", req.op));
+        return out;
+    };
+    let Some(slave) = slaves
+        .get_mut(req.instance as usize)
+        .and_then(Option::as_mut)
+    else {
+        write_status(
+            rep,
+            Status::Fatal,
+            &format!("no model instance {} in this process", req.instance),
+        );
+        return out;
+    };
+    if op != Op::Hello {
+        let pre = (|| {
+            if req.flags & FLAG_RESTORE != 0 {
+                slave.restore_state()?;
+            }
+            if req.flags & FLAG_SAVE != 0 {
+                slave.save_state()?;
+            }
+            if req.flags & FLAG_INPUT != 0 {
+                slave.set_inputs(&req.input)?;
+            }
+            Ok(())
+        })();
+        if let Err(e) = pre {
+            out.relay_failed = op == Op::Step && req.relay != 0;
+            write_result(rep, Err(e));
+            return out;
+        }
+    }
+    match op {
+        Op::Hello => {
+            if req.layout != layout {
+                write_status(
+                    rep,
+                    Status::Fatal,
+                    &format!(
+                        "layout mismatch: orchestrator {:?}, slave {:?}",
+                        req.layout, layout
+                    ),
+                );
+            }
+        }
+        Op::EnterInitialization => {
+            write_result(rep, slave.enter_initialization_mode(Ticks(req.current)))
+        }
+        Op::ExitInitialization => write_result(rep, slave.exit_initialization_mode()),
+        Op::GetOutputs => {
+            let r = slave.get_outputs(&mut rep.output).map(|()| StepOutcome::Ok);
+            write_result(rep, r);
+        }
+        Op::Step => {
+            *steps += 1;
+            let r = if fail_step == Some(*steps) {
+                Err(SlaveError::Discard(format!(
+                    "step request {steps} failed on purpose (--fail-step, testing only)"
+                )))
+            } else {
+                slave
+                    .do_step(Ticks(req.current), Ticks(req.step))
+                    .and_then(|outcome| {
+                        slave.get_outputs(&mut rep.output)?;
+                        Ok(outcome)
+                    })
+            };
+            let r = match (r, req.relay != 0, relay) {
+                (Ok(outcome), true, Some(relay)) => relay
+                    .prepare(
+                        req.relay_seq,
+                        req.relay_flags,
+                        req.current,
+                        req.step,
+                        &rep.output,
+                    )
+                    .map(|request| {
+                        out.relayed = Some(request);
+                        outcome
+                    })
+                    .map_err(|e| SlaveError::Fatal(format!("relay: {e}"))),
+                (Ok(_), true, None) => Err(SlaveError::Fatal(
+                    "relay requested, but this process has no relay port \
+                     (started without --relay-to)"
+                        .into(),
+                )),
+                (r, _, _) => r,
+            };
+            out.relay_failed = req.relay != 0 && r.is_err();
+            write_result(rep, r);
+        }
+        Op::SaveState => write_result(rep, slave.save_state().map(|()| StepOutcome::Ok)),
+        Op::RestoreState => write_result(rep, slave.restore_state().map(|()| StepOutcome::Ok)),
+        Op::Terminate => {
+            write_result(rep, slave.terminate().map(|()| StepOutcome::Ok));
+            out.terminate = true;
+        }
+    }
+    out
+}
+
+fn parent_check(parent_alive: &AtomicBool) -> Result<(), ShmError> {
+    if parent_alive.load(Ordering::Relaxed) {
+        Ok(())
+    } else {
+        Err(ShmError::PeerGone(
+            "orchestrator closed the control pipe".into(),
+        ))
+    }
+}
+
 /// Serves the models of `slaves` over `endpoint` (a request goes to the
 /// model at its [`Request::instance`]; `None`: not built) until each built
 /// one received `Terminate`, or until the orchestrator is gone
 /// (`parent_alive` cleared by the stdin watcher). A `Step` request with
-/// [`Request::relay`] set also sends the outputs through `relay`. A reply is
-/// sent quietly while further requests wait to be read: a batch's master is
-/// woken once, by the reply to the last. `fail_step`: see
+/// [`Request::relay`] set also sends the outputs through `relay`. `fail_step`: see
 /// [`SlaveArgs::fail_step`] (testing only).
 pub fn serve<S>(
     slaves: &mut [Option<S>],
@@ -1005,158 +1215,113 @@ where
     S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
 {
     let layout = layout_override.unwrap_or_else(Layout::of::<S::Input, S::Output>);
-    let alive = || {
-        if parent_alive.load(Ordering::Relaxed) {
-            Ok(())
-        } else {
-            Err(ShmError::PeerGone(
-                "orchestrator closed the control pipe".into(),
-            ))
-        }
-    };
+    let alive = || parent_check(parent_alive);
     let mut steps: u64 = 0;
     let mut live = slaves.iter().filter(|s| s.is_some()).count();
     while live > 0 {
-        let mut terminate = false;
         // The reply is built while the request sample is still borrowed, so
         // inputs are read in place and outputs written in place.
         let result = endpoint.receive_with(None, alive, |req: &Request<S::Input>| {
-            // A successful relayed step: the peer's request, sent after this
-            // reply (which goes out quietly); a failed one: wake the
-            // orchestrator waiting for the peer's reply.
-            let mut relayed = None;
-            let mut relay_failed = false;
-            // Quiet while another request waits (see above).
-            let last = || !endpoint.message_waiting();
+            let mut answered = None;
             let sent = endpoint.send_with_notify(|rep: &mut Reply<S::Output>| {
-                rep.seq = req.seq;
-                rep.instance = req.instance;
-                rep.reserved = 0;
-                rep.layout = layout;
-                let Some(op) = Op::from_u32(req.op) else {
-                    write_status(rep, Status::Fatal, &format!("unknown op {}", req.op));
-                    return last();
-                };
-                let Some(slave) = slaves
-                    .get_mut(req.instance as usize)
-                    .and_then(Option::as_mut)
-                else {
-                    write_status(
-                        rep,
-                        Status::Fatal,
-                        &format!("no model instance {} in this process", req.instance),
-                    );
-                    return last();
-                };
-                if op != Op::Hello {
-                    let pre = (|| {
-                        if req.flags & FLAG_RESTORE != 0 {
-                            slave.restore_state()?;
-                        }
-                        if req.flags & FLAG_SAVE != 0 {
-                            slave.save_state()?;
-                        }
-                        if req.flags & FLAG_INPUT != 0 {
-                            slave.set_inputs(&req.input)?;
-                        }
-                        Ok(())
-                    })();
-                    if let Err(e) = pre {
-                        relay_failed = op == Op::Step && req.relay != 0;
-                        write_result(rep, Err(e));
-                        return last();
-                    }
-                }
-                match op {
-                    Op::Hello => {
-                        if req.layout != layout {
-                            write_status(
-                                rep,
-                                Status::Fatal,
-                                &format!(
-                                    "layout mismatch: orchestrator {:?}, slave {:?}",
-                                    req.layout, layout
-                                ),
-                            );
-                        }
-                    }
-                    Op::EnterInitialization => {
-                        write_result(rep, slave.enter_initialization_mode(Ticks(req.current)))
-                    }
-                    Op::ExitInitialization => write_result(rep, slave.exit_initialization_mode()),
-                    Op::GetOutputs => {
-                        let r = slave.get_outputs(&mut rep.output).map(|()| StepOutcome::Ok);
-                        write_result(rep, r);
-                    }
-                    Op::Step => {
-                        steps += 1;
-                        let r = if fail_step == Some(steps) {
-                            Err(SlaveError::Discard(format!(
-                                "step request {steps} failed on purpose (--fail-step, testing only)"
-                            )))
-                        } else {
-                            slave
-                                .do_step(Ticks(req.current), Ticks(req.step))
-                                .and_then(|out| {
-                                    slave.get_outputs(&mut rep.output)?;
-                                    Ok(out)
-                                })
-                        };
-                        let r = match (r, req.relay != 0, relay) {
-                            (Ok(out), true, Some(relay)) => relay
-                                .prepare(
-                                    req.relay_seq,
-                                    req.relay_flags,
-                                    req.current,
-                                    req.step,
-                                    &rep.output,
-                                )
-                                .map(|request| {
-                                    relayed = Some(request);
-                                    out
-                                })
-                                .map_err(|e| SlaveError::Fatal(format!("relay: {e}"))),
-                            (Ok(_), true, None) => Err(SlaveError::Fatal(
-                                "relay requested, but this process has no relay port \
-                                 (started without --relay-to)"
-                                    .into(),
-                            )),
-                            (r, _, _) => r,
-                        };
-                        relay_failed = req.relay != 0 && r.is_err();
-                        write_result(rep, r);
-                        // Quiet: the orchestrator is woken by the peer's reply.
-                        return relayed.is_none() && last();
-                    }
-                    Op::SaveState => {
-                        write_result(rep, slave.save_state().map(|()| StepOutcome::Ok))
-                    }
-                    Op::RestoreState => {
-                        write_result(rep, slave.restore_state().map(|()| StepOutcome::Ok))
-                    }
-                    Op::Terminate => {
-                        write_result(rep, slave.terminate().map(|()| StepOutcome::Ok));
-                        terminate = true;
-                    }
-                }
-                last()
+                let a = answer(slaves, req, rep, layout, &mut steps, fail_step, relay);
+                // Quiet for a relayed step: the orchestrator is woken by the
+                // peer's reply.
+                let notify = a.relayed.is_none();
+                answered = Some(a);
+                notify
             });
+            let a = answered.expect("the reply was written");
             // The relayed request goes out after this reply: when the peer's
             // reply reaches the orchestrator, this one is already there.
-            sent.and_then(|()| match (relayed, relay) {
+            sent.and_then(|()| match (a.relayed, relay) {
                 (Some(request), _) => request.send(),
-                (None, Some(relay)) if relay_failed => relay.wake_peer_waiter(),
+                (None, Some(relay)) if a.relay_failed => relay.wake_peer_waiter(),
                 _ => Ok(()),
             })
-            .map(|()| req.instance)
+            .map(|()| (req.instance, a.terminate))
         });
-        let instance = result??;
+        let (instance, terminate) = result??;
         if terminate {
             // Its model is freed; the others go on.
             if let Some(slot) = slaves.get_mut(instance as usize) {
                 if slot.take().is_some() {
                     live -= 1;
                 }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The slave side of a batch's services (protocol v11).
+pub type SlaveBatchEndpoint<I, O> = Endpoint<Batch<Reply<O>>, Batch<Request<I>>>;
+/// The orchestrator side of a batch's services.
+pub type MasterBatchEndpoint<I, O> = Endpoint<Batch<Request<I>>, Batch<Reply<O>>>;
+
+/// Opens a role's batch services (`batch-request`, `batch-reply`): few
+/// samples of many items each.
+pub fn open_batch_endpoint<S, R>(
+    node: &Node<ipc::Service>,
+    run_id: &str,
+    role: &str,
+    master: bool,
+    policy: WaitPolicy,
+) -> Result<Endpoint<S, R>, ShmError>
+where
+    S: ZeroCopySend + std::fmt::Debug + 'static,
+    R: ZeroCopySend + std::fmt::Debug + 'static,
+{
+    let (send, recv) = if master {
+        ("batch-request", "batch-reply")
+    } else {
+        ("batch-reply", "batch-request")
+    };
+    Endpoint::open_buffered(node, run_id, role, send, recv, policy, 4)
+}
+
+/// Serves a batch of models (a batch line's) over the batch services: each
+/// message carries one request per run of the batch and is answered by one
+/// message with their replies, item for item, sent once all are answered
+/// (one wake-up of the orchestrator per message). Until each built model
+/// received `Terminate`, or the orchestrator is gone. No relay.
+pub fn serve_batch<S>(
+    slaves: &mut [Option<S>],
+    endpoint: &SlaveBatchEndpoint<S::Input, S::Output>,
+    parent_alive: &Arc<AtomicBool>,
+    layout_override: Option<Layout>,
+    fail_step: Option<u64>,
+) -> Result<(), ShmError>
+where
+    S: CoSimSlave,
+    S::Input: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    S::Output: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static,
+{
+    let layout = layout_override.unwrap_or_else(Layout::of::<S::Input, S::Output>);
+    let alive = || parent_check(parent_alive);
+    let mut steps: u64 = 0;
+    let mut live = slaves.iter().filter(|s| s.is_some()).count();
+    while live > 0 {
+        let terminated =
+            endpoint.receive_with(None, alive, |batch: &Batch<Request<S::Input>>| {
+                let n = (batch.count as usize).min(MAX_BATCH);
+                let mut terminated: u64 = 0;
+                endpoint
+                    .send_with(|out: &mut Batch<Reply<S::Output>>| {
+                        out.count = n as u32;
+                        out.reserved = 0;
+                        for (req, rep) in batch.items[..n].iter().zip(&mut out.items[..n]) {
+                            let a = answer(slaves, req, rep, layout, &mut steps, fail_step, None);
+                            if a.terminate {
+                                terminated |= 1 << req.instance;
+                            }
+                        }
+                    })
+                    .map(|()| terminated)
+            })??;
+        for (i, slot) in slaves.iter_mut().enumerate() {
+            if terminated & (1 << i) != 0 && slot.take().is_some() {
+                live -= 1;
             }
         }
     }
@@ -1473,7 +1638,7 @@ where
         },
         ..WaitPolicy::default()
     };
-    let mut endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
+    let endpoint = match SlaveEndpoint::<S::Input, S::Output>::open(
         &node,
         &args.run_id,
         role,
@@ -1497,7 +1662,17 @@ where
         protocol_version: v,
         ..Layout::of::<S::Input, S::Output>()
     });
+    // The batch services, opened with the first batch line (before its
+    // answers: the orchestrator opens them once it has them).
+    let mut batch_endpoint: Option<SlaveBatchEndpoint<S::Input, S::Output>> = None;
+    let mut batch = batch;
     loop {
+        if batch && batch_endpoint.is_none() {
+            match open_batch_endpoint(&node, &args.run_id, role, false, WaitPolicy::blocking()) {
+                Ok(e) => batch_endpoint = Some(e),
+                Err(e) => return fail(plain(e.to_string())),
+            }
+        }
         // One line per model, in order: `READY <description>` or `FAILED …`.
         let mut slaves: Vec<Option<S>> = built
             .into_iter()
@@ -1514,22 +1689,22 @@ where
             })
             .collect();
         let _ = std::io::stdout().flush();
-        // Serving a batch, a request comes after the master has run every
-        // other run's turn: wait by blocking, and leave the core to the
+        // A batch's requests come in messages of one request per run, after
+        // the orchestrator has run every run's turn: the process waits by
+        // blocking (the batch endpoint's policy), leaving the core to the
         // processes that compute meanwhile.
-        endpoint.set_policy(if slaves.len() > 1 {
-            WaitPolicy::blocking()
-        } else {
-            policy
-        });
-        if let Err(e) = serve(
-            &mut slaves,
-            &endpoint,
-            relay.as_ref(),
-            &pipe.alive,
-            layout,
-            args.fail_step,
-        ) {
+        let served = match (&batch_endpoint, batch) {
+            (Some(be), true) => serve_batch(&mut slaves, be, &pipe.alive, layout, args.fail_step),
+            _ => serve(
+                &mut slaves,
+                &endpoint,
+                relay.as_ref(),
+                &pipe.alive,
+                layout,
+                args.fail_step,
+            ),
+        };
+        if let Err(e) = served {
             eprintln!("{role}-proc: {e}");
             return ExitCode::from(2);
         }
@@ -1538,7 +1713,7 @@ where
         let Some(line) = pipe.next_config() else {
             return ExitCode::SUCCESS;
         };
-        built = instantiate(&line).1;
+        (batch, built) = instantiate(&line);
     }
 }
 

@@ -199,19 +199,19 @@ fn free_vibration_study(dir: &Path, name: &str, values: &str) -> PathBuf {
     study
 }
 
-#[test]
-fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
-    use vbi_tests::{children_of, process_alive, shm_entries_of_orchestrator};
-    let dir = tmpdir("crash");
-    std::fs::create_dir_all(&dir).unwrap();
-    // Three runs on one worker; the first is long (300 s of free vibration),
-    // and its vehicle process is killed while it runs.
-    let study = free_vibration_study(&dir, "study", "[300, 1, 2]");
-    let out = dir.join("out");
+/// Runs `study` into `out` on one worker (`--batch batch`, JSON summary)
+/// and kills its first vehicle process 0.5 s after it appears: the sweep's
+/// output, its pid and the killed process's pid.
+fn sweep_killing_its_vehicle_process(
+    study: &Path,
+    out: &Path,
+    batch: &str,
+) -> (std::process::Output, u32, u32) {
+    use vbi_tests::children_of;
     let child = Command::new(bin("vbi"))
         .args(["sweep", study.to_str().unwrap(), "--out"])
-        .arg(&out)
-        .args(["--jobs", "1", "--json", "--batch", "1"])
+        .arg(out)
+        .args(["--jobs", "1", "--json", "--batch", batch])
         .current_dir(repo_root())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -239,6 +239,19 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
         .unwrap();
     assert!(s.success());
     let o = child.wait_with_output().unwrap();
+    (o, pid, victim)
+}
+
+#[test]
+fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
+    use vbi_tests::{children_of, process_alive, shm_entries_of_orchestrator};
+    let dir = tmpdir("crash");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Three runs on one worker; the first is long (300 s of free vibration),
+    // and its vehicle process is killed while it runs.
+    let study = free_vibration_study(&dir, "study", "[300, 1, 2]");
+    let out = dir.join("out");
+    let (o, pid, victim) = sweep_killing_its_vehicle_process(&study, &out, "1");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["ran"], 3, "{j}");
@@ -312,37 +325,7 @@ fn a_crash_in_a_batch_reruns_its_unfinished_runs_alone_and_the_sweep_goes_on() {
     // vehicle process serving all three is killed while it runs.
     let study = free_vibration_study(&dir, "study", "[60, 1, 2]");
     let out = dir.join("out");
-    let child = Command::new(bin("vbi"))
-        .args(["sweep", study.to_str().unwrap(), "--out"])
-        .arg(&out)
-        .args(["--jobs", "1", "--json", "--batch", "3"])
-        .current_dir(repo_root())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = child.id();
-    let t0 = std::time::Instant::now();
-    let victim = loop {
-        if let Some(v) = children_of(pid)
-            .into_iter()
-            .find(|(_, c)| c.starts_with("vehicle-proc"))
-        {
-            break v.0;
-        }
-        assert!(
-            t0.elapsed() < std::time::Duration::from_secs(30),
-            "no vehicle-proc appeared"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    };
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    let s = Command::new("kill")
-        .args(["-9", &victim.to_string()])
-        .status()
-        .unwrap();
-    assert!(s.success());
-    let o = child.wait_with_output().unwrap();
+    let (o, pid, victim) = sweep_killing_its_vehicle_process(&study, &out, "3");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(

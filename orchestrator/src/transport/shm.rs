@@ -19,9 +19,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{ipc, Node, ZeroCopySend};
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
 use interfaces::shm::{
-    self, Layout, MasterEndpoint, Op, Reply, ReplyWake, Request, ShmError, SpinKind, WaitPolicy,
-    FLAG_INPUT, FLAG_RESTORE, FLAG_SAVE,
+    self, Batch, Layout, MasterBatchEndpoint, MasterEndpoint, Op, Reply, ReplyWake, Request,
+    ShmError, SpinKind, WaitPolicy, FLAG_INPUT, FLAG_RESTORE, FLAG_SAVE,
 };
 use interfaces::{
     BridgeConfig, BridgeDescription, BuildFailure, CoSimSlave, ContactLoads, DeckResponse,
@@ -526,13 +528,67 @@ where
     binary: PathBuf,
     resources: Rc<RefCell<RunResources>>,
     /// Serving a batch (several proxies share it, see [`crate::transport::batch`]):
-    /// requests go out quietly and are announced by [`SlaveProcess::flush`].
+    /// requests go through `batch_link`, one message per round.
     batched: bool,
-    /// Requests sent, and of those announced to the process (batched).
-    sent: u64,
-    flushed: u64,
+    /// The batch services, opened with the first batch this process serves.
+    batch_link: Option<BatchLink<I, O>>,
     /// Models instantiated in the process and not yet terminated.
     live: usize,
+}
+
+/// The orchestrator's side of a process's batch services: the requests of
+/// the current round, collected in one loaned message until the batch
+/// flushes it, and the last reply message, read in place by each proxy.
+struct BatchLink<I, O>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    endpoint: MasterBatchEndpoint<I, O>,
+    outbox: Option<SampleMut<ipc::Service, Batch<Request<I>>, ()>>,
+    /// Requests in `outbox`.
+    count: usize,
+    /// Messages sent and reply messages received.
+    sent: u64,
+    received: u64,
+    /// The reply message `received`.
+    inbox: Option<Sample<ipc::Service, Batch<Reply<O>>, ()>>,
+}
+
+impl<I, O> BatchLink<I, O>
+where
+    I: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+    O: ZeroCopySend + std::fmt::Debug + Copy + 'static,
+{
+    /// Adds a request to this round's message: its (message, item) place.
+    fn push(&mut self, fill: impl FnOnce(&mut Request<I>)) -> Result<(u64, usize), ShmError> {
+        if self.outbox.is_none() {
+            self.outbox = Some(self.endpoint.loan()?);
+            self.count = 0;
+        }
+        let n = self.count;
+        let Some(message) = self.outbox.as_mut().filter(|_| n < shm::MAX_BATCH) else {
+            return Err(ShmError::Protocol(format!(
+                "more than {} requests to one process in a round",
+                shm::MAX_BATCH
+            )));
+        };
+        fill(&mut message.payload_mut().items[n]);
+        self.count += 1;
+        Ok((self.sent + 1, n))
+    }
+
+    /// Sends this round's message (if any) and wakes the process.
+    fn flush(&mut self) -> Result<(), ShmError> {
+        if let Some(mut message) = self.outbox.take() {
+            let p = message.payload_mut();
+            p.count = self.count as u32;
+            p.reserved = 0;
+            self.sent += 1;
+            self.endpoint.publish(message, true)?;
+        }
+        Ok(())
+    }
 }
 
 impl<I, O> SlaveProcess<I, O>
@@ -572,19 +628,51 @@ where
             binary: binary.to_owned(),
             resources: resources.clone(),
             batched: false,
-            sent: 0,
-            flushed: 0,
+            batch_link: None,
             live: 1,
         })
     }
 
-    /// Wakes the process for the requests sent quietly since the last flush.
+    /// Sends the batch's requests collected since the last flush, waking
+    /// the process once.
     pub(crate) fn flush(&mut self) -> Result<(), ShmError> {
-        if self.sent > self.flushed {
-            self.flushed = self.sent;
-            self.endpoint.ring()?;
+        match self.batch_link.as_mut() {
+            Some(link) => link.flush(),
+            None => Ok(()),
         }
+    }
+
+    /// Opens the batch services (once per process) and enters batch mode.
+    fn enter_batch(&mut self, role: &str) -> Result<(), ShmError> {
+        if self.batch_link.is_none() {
+            let res = self.resources.borrow();
+            let node = res.node.as_ref().expect("node alive while slaves exist");
+            // A reply message comes after the process has served every run
+            // of the batch: block rather than poll (the other worker's
+            // processes use the core meanwhile).
+            let endpoint =
+                shm::open_batch_endpoint(node, &res.run_id, role, true, WaitPolicy::blocking())?;
+            drop(res);
+            self.batch_link = Some(BatchLink {
+                endpoint,
+                outbox: None,
+                count: 0,
+                sent: 0,
+                received: 0,
+                inbox: None,
+            });
+        }
+        self.batched = true;
         Ok(())
+    }
+
+    /// Leaves batch mode (the process goes back to serving one run).
+    fn leave_batch(&mut self) {
+        self.batched = false;
+        if let Some(link) = self.batch_link.as_mut() {
+            link.outbox = None;
+            link.inbox = None;
+        }
     }
 }
 
@@ -655,8 +743,8 @@ pub struct ShmSlave<
     /// Shared by the proxies of a batch, each addressing its `instance`.
     process: Option<Rc<RefCell<SlaveProcess<I, O>>>>,
     instance: u32,
-    /// The value of the process's `sent` counter after this proxy's last request.
-    sent_index: u64,
+    /// Batched: the (message, item) of this proxy's last request.
+    batch_at: (u64, usize),
     info: N,
     seq: u64,
     /// Inputs for the next request (valid when `has_pending`): copied in
@@ -791,7 +879,7 @@ where
         let mut slave = Self {
             process: Some(process),
             instance,
-            sent_index: 0,
+            batch_at: (0, 0),
             info,
             seq: 0,
             pending: Box::default(),
@@ -831,15 +919,12 @@ where
         let process = &mut *guard;
         self.seq += 1;
         let instance = self.instance;
-        // A batch's requests go out quietly; the batch announces them at
-        // once ([`SlaveProcess::flush`]).
-        let notify = !process.batched;
         let seq = self.seq;
         let with_input = std::mem::take(&mut self.has_pending);
         let flags = std::mem::take(&mut self.pending_flags);
         let relay = self.relay_next.take();
         let pending = &self.pending;
-        let sent = process.endpoint.send_with_notify(|r: &mut Request<I>| {
+        let fill = |r: &mut Request<I>| {
             r.seq = seq;
             r.instance = instance;
             r.reserved = 0;
@@ -856,11 +941,14 @@ where
                 r.flags |= FLAG_INPUT;
                 r.input.copy_valid_from(pending);
             }
-            notify
-        });
-        if sent.is_ok() {
-            process.sent += 1;
-            self.sent_index = process.sent;
+        };
+        // A batch's request joins the round's message, sent by the batch.
+        let sent = match process.batch_link.as_mut().filter(|_| process.batched) {
+            Some(link) => link.push(fill).map(Some),
+            None => process.endpoint.send_with(fill).map(|()| None),
+        };
+        if let Ok(Some(at)) = sent {
+            self.batch_at = at;
         }
         drop(guard);
         self.sync_sink();
@@ -875,11 +963,8 @@ where
         let Some(rc) = self.process.clone() else {
             return Err(ShmError::PeerGone("the slave was terminated".into()));
         };
-        if rc.borrow().batched && rc.borrow().flushed < self.sent_index {
-            // The other runs of the batch send theirs first; then the batch
-            // wakes the process once for all (outside a batch: at once).
-            crate::transport::batch::suspend();
-            rc.borrow_mut().flush()?;
+        if rc.borrow().batched {
+            return self.receive_batched(&rc, op, seq);
         }
         let mut guard = rc.borrow_mut();
         let process = &mut *guard;
@@ -939,6 +1024,81 @@ where
             }
             Err(e) => return Err(e),
         };
+        HANDOFFS.fetch_add(1, Ordering::Relaxed);
+        self.output_valid = matches!(op, Op::Step | Op::GetOutputs) && outcome.is_ok();
+        Ok(outcome)
+    }
+
+    /// [`ShmSlave::receive`] of a batch: the reply is item `batch_at.1` of
+    /// the reply message to message `batch_at.0`.
+    fn receive_batched(
+        &mut self,
+        rc: &Rc<RefCell<SlaveProcess<I, O>>>,
+        op: Op,
+        seq: u64,
+    ) -> Result<Result<StepOutcome, SlaveError>, ShmError> {
+        let (message, item) = self.batch_at;
+        let unsent = |rc: &Rc<RefCell<SlaveProcess<I, O>>>| {
+            rc.borrow()
+                .batch_link
+                .as_ref()
+                .is_some_and(|l| l.sent < message)
+        };
+        if unsent(rc) {
+            // The other runs of the batch add theirs first; then the batch
+            // sends the message and wakes the process once for all (outside
+            // a batch's coroutines: at once).
+            crate::transport::batch::suspend();
+            rc.borrow_mut().flush()?;
+        }
+        let mut guard = rc.borrow_mut();
+        let process = &mut *guard;
+        let child = &mut process.child;
+        let Some(link) = process.batch_link.as_mut() else {
+            return Err(ShmError::Protocol(
+                "a batched process without batch services".into(),
+            ));
+        };
+        while link.received < message {
+            let got = link.endpoint.receive_sample(Some(self.timeout), || {
+                child
+                    .exit_message()
+                    .map_or(Ok(()), |m| Err(ShmError::PeerGone(m)))
+            });
+            let sample = match got {
+                Ok(s) => s,
+                Err(ShmError::Timeout(t)) => {
+                    return Err(ShmError::PeerGone(format!(
+                        "{} (pid {}) did not answer `{op:?}` within {t:?}",
+                        child.name,
+                        child.child.id()
+                    )))
+                }
+                Err(e) => return Err(e),
+            };
+            link.received += 1;
+            link.inbox = Some(sample);
+        }
+        let rep = match link.inbox.as_ref() {
+            Some(s) if link.received == message && item < s.payload().count as usize => {
+                &s.payload().items[item]
+            }
+            _ => {
+                return Err(ShmError::Protocol(format!(
+                    "no reply to request {seq} in the batch's reply message {message}"
+                )))
+            }
+        };
+        if rep.seq != seq || rep.instance != self.instance {
+            return Err(ShmError::Protocol(format!(
+                "reply {} of instance {} to request {seq} of instance {}",
+                rep.seq, rep.instance, self.instance
+            )));
+        }
+        if matches!(op, Op::Step | Op::GetOutputs) {
+            self.output.copy_valid_from(&rep.output);
+        }
+        let outcome = rep.outcome();
         HANDOFFS.fetch_add(1, Ordering::Relaxed);
         self.output_valid = matches!(op, Op::Step | Op::GetOutputs) && outcome.is_ok();
         Ok(outcome)
@@ -1366,16 +1526,7 @@ pub fn connect(
     opts: &ShmOptions,
 ) -> Result<(ShmVehicle, ShmBridge, String, Option<RelayArm>), SpawnError> {
     shm::quiet_iceoryx_logs();
-    let vehicle_bin = locate(
-        "vehicle-proc",
-        opts.vehicle_proc.as_deref(),
-        "VBI_VEHICLE_PROC",
-    )?;
-    let bridge_bin = locate(
-        "bridge-proc",
-        opts.bridge_proc.as_deref(),
-        "VBI_BRIDGE_PROC",
-    )?;
+    let (vehicle_bin, bridge_bin) = slave_binaries(opts)?;
     let (mut v, mut b) = (None, None);
     if opts.reuse_processes {
         v = ShmVehicle::reuse(&vehicle_bin, vehicle, opts)?;
@@ -1386,19 +1537,7 @@ pub fn connect(
         if let Some(r) = &resources {
             return Ok(r.clone());
         }
-        let removed = cleanup_stale_runs();
-        if removed > 0 {
-            tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
-        }
-        let run_id = new_run_id();
-        let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
-            name: "vbi",
-            message: e.to_string(),
-        })?;
-        let r = Rc::new(RefCell::new(RunResources {
-            run_id,
-            node: Some(node),
-        }));
+        let r = new_run_resources()?;
         resources = Some(r.clone());
         Ok(r)
     };
@@ -1485,6 +1624,39 @@ pub fn connect(
     Ok((v, b, run_id, relay))
 }
 
+/// The vehicle and bridge slave binaries `opts` names (or the defaults).
+fn slave_binaries(opts: &ShmOptions) -> Result<(PathBuf, PathBuf), SpawnError> {
+    Ok((
+        locate(
+            "vehicle-proc",
+            opts.vehicle_proc.as_deref(),
+            "VBI_VEHICLE_PROC",
+        )?,
+        locate(
+            "bridge-proc",
+            opts.bridge_proc.as_deref(),
+            "VBI_BRIDGE_PROC",
+        )?,
+    ))
+}
+
+/// A new run id with its iceoryx2 node (after removing what dead runs left).
+fn new_run_resources() -> Result<Rc<RefCell<RunResources>>, SpawnError> {
+    let removed = cleanup_stale_runs();
+    if removed > 0 {
+        tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
+    }
+    let run_id = new_run_id();
+    let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
+        name: "vbi",
+        message: e.to_string(),
+    })?;
+    Ok(Rc::new(RefCell::new(RunResources {
+        run_id,
+        node: Some(node),
+    })))
+}
+
 /// The process pair of a batch ([`connect_batch`]): the batch's proxies
 /// share it; [`BatchPair::flush`] wakes both processes for the requests sent
 /// since the last flush, [`BatchPair::finish`] returns them to this thread's
@@ -1542,7 +1714,7 @@ impl BatchPair {
             };
             let mut p = p.into_inner();
             if keep {
-                p.batched = false;
+                p.leave_batch();
                 SlaveProcess::<I, O>::pool().with(|pool| pool.borrow_mut().push(p));
             } else {
                 p.child.close();
@@ -1609,12 +1781,10 @@ where
         }
         None => fresh_batch_process(name, role, binary, configs, resources()?, opts, extra_args)?,
     };
-    // A reply comes after the process has served every run of the batch:
-    // block rather than poll (the other worker's processes use the core).
-    process.endpoint.set_policy(WaitPolicy::blocking());
-    process.batched = true;
-    process.sent = 0;
-    process.flushed = 0;
+    process.enter_batch(role).map_err(|e| SpawnError::Failed {
+        name,
+        message: e.to_string(),
+    })?;
     process.live = answers.iter().filter(|a| a.is_ok()).count();
     Ok((Rc::new(RefCell::new(process)), answers))
 }
@@ -1658,34 +1828,13 @@ pub fn connect_batch(
         shm::MAX_BATCH
     );
     shm::quiet_iceoryx_logs();
-    let vehicle_bin = locate(
-        "vehicle-proc",
-        opts.vehicle_proc.as_deref(),
-        "VBI_VEHICLE_PROC",
-    )?;
-    let bridge_bin = locate(
-        "bridge-proc",
-        opts.bridge_proc.as_deref(),
-        "VBI_BRIDGE_PROC",
-    )?;
+    let (vehicle_bin, bridge_bin) = slave_binaries(opts)?;
     let mut made: Option<Rc<RefCell<RunResources>>> = None;
     let mut resources = || -> Result<Rc<RefCell<RunResources>>, SpawnError> {
         if let Some(r) = &made {
             return Ok(r.clone());
         }
-        let removed = cleanup_stale_runs();
-        if removed > 0 {
-            tracing::info!("removed {removed} stale iceoryx2 resources of dead runs");
-        }
-        let run_id = new_run_id();
-        let node = shm::node(&run_id, "vbi").map_err(|e| SpawnError::Failed {
-            name: "vbi",
-            message: e.to_string(),
-        })?;
-        let r = Rc::new(RefCell::new(RunResources {
-            run_id,
-            node: Some(node),
-        }));
+        let r = new_run_resources()?;
         made = Some(r.clone());
         Ok(r)
     };
