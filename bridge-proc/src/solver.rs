@@ -567,6 +567,10 @@ struct State {
     /// The loads of this state and of the one before (the correction's rate).
     f_state: Vec<(usize, f64)>,
     f_before: Vec<(usize, f64)>,
+    /// The version of the state whose loads `f_before` holds (0: none): a
+    /// state's loads never change once it exists, so this names them — the
+    /// key of [`Integrator::before_memo`].
+    before_of: u64,
     /// Step size from the state before, s (0: no rate yet).
     dt: f64,
 }
@@ -581,6 +585,7 @@ impl Clone for State {
             xdd: self.xdd.clone(),
             f_state: self.f_state.clone(),
             f_before: self.f_before.clone(),
+            before_of: self.before_of,
             dt: self.dt,
         }
     }
@@ -594,6 +599,7 @@ impl Clone for State {
         self.xdd.clone_from(&s.xdd);
         self.f_state.clone_from(&s.f_state);
         self.f_before.clone_from(&s.f_before);
+        self.before_of = s.before_of;
         self.dt = s.dt;
     }
 }
@@ -611,6 +617,10 @@ pub struct Integrator {
     memo: Vec<(f64, f64, f64)>,
     stamp: Vec<u32>,
     generation: u32,
+    /// Modal with correction: `(R F_before)_d` at DOFs, for the loads named
+    /// by `before_stamp[d]` (a [`State::before_of`]; 0: none).
+    before_memo: Vec<f64>,
+    before_stamp: Vec<u64>,
     /// The last state version handed out.
     versions: u64,
     /// A superposed direct step not yet written into the state vectors.
@@ -639,6 +649,7 @@ impl Integrator {
                 xdd: zero,
                 f_state: Vec::with_capacity(64),
                 f_before: Vec::with_capacity(64),
+                before_of: 0,
                 dt: 0.0,
             },
             checkpoint: Checkpoint::default(),
@@ -647,6 +658,8 @@ impl Integrator {
             memo: vec![(0.0, 0.0, 0.0); n],
             stamp: vec![0; n],
             generation: 1,
+            before_memo: vec![0.0; n],
+            before_stamp: vec![0; n],
             versions: 0,
             pending: Pending::default(),
             modal_f: vec![0.0; modes],
@@ -765,9 +778,17 @@ impl Integrator {
         else {
             unreachable!("only a direct step is left pending")
         };
+        // `Superposition::displacement` at every DOF, as whole-vector
+        // passes in the same order of operations (the same bits).
         let s = &mut self.state;
-        for i in 0..s.x.len() {
-            let x = sup.displacement(&self.pending.loads, i);
+        let x = &mut self.work[0];
+        x.copy_from_slice(&sup.free);
+        for &(c, f) in &self.pending.loads {
+            for (x, col) in x.iter_mut().zip(&sup.columns[c].1) {
+                *x += f * col;
+            }
+        }
+        for (i, &x) in x.iter().enumerate() {
             let (v, a) = nm.update(s.x[i], s.xd[i], s.xdd[i], x);
             (s.x[i], s.xd[i], s.xdd[i]) = (x, v, a);
         }
@@ -867,6 +888,7 @@ impl Integrator {
         }
         s.f_state.clear();
         s.f_before.clear();
+        s.before_of = 0;
         s.dt = 0.0;
         self.renew();
         self.invalidate();
@@ -915,6 +937,7 @@ impl Integrator {
         self.state.f_state.clear();
         self.state.f_state.extend(self.loads.entries());
         self.state.f_before.clear();
+        self.state.before_of = 0;
         self.state.dt = 0.0;
         self.renew();
         self.invalidate();
@@ -1021,6 +1044,7 @@ impl Integrator {
         }
         let s = &mut self.state;
         std::mem::swap(&mut s.f_before, &mut s.f_state);
+        s.before_of = s.version;
         s.f_state.clear();
         s.f_state.extend(self.loads.entries());
         s.dt = nm.dt;
@@ -1069,7 +1093,16 @@ impl Integrator {
                     let now = c.at(d, &s.f_state, &mut lock);
                     u += now;
                     if s.dt > 0.0 {
-                        let before = c.at(d, &s.f_before, &mut lock);
+                        // The loads before are the same in every coupling
+                        // iteration of a step (each steps from the same
+                        // checkpoint): their correction is kept per DOF.
+                        let before = if s.before_of != 0 && self.before_stamp[d] == s.before_of {
+                            self.before_memo[d]
+                        } else {
+                            let b = c.at(d, &s.f_before, &mut lock);
+                            (self.before_memo[d], self.before_stamp[d]) = (b, s.before_of);
+                            b
+                        };
                         v += (now - before) / s.dt;
                     }
                 }
@@ -1238,6 +1271,63 @@ mod tests {
         it.loads().clear();
         for &(d, v) in f {
             it.loads().add(d, v);
+        }
+    }
+
+    /// The correction's rate is the backward difference of `R F` between
+    /// the state and the one it was stepped from, whatever the iterations:
+    /// repeated iterations from one checkpoint (each with new loads) and
+    /// accepted steps, read against `R` applied to the loads by hand.
+    #[test]
+    fn the_correction_rate_follows_the_loads_of_the_state_stepped_from() {
+        let n = 12;
+        let (system, k, m) = chain(n);
+        let modes = crate::modal::Modes::solve(&k, &m, 3).unwrap();
+        let basis = Arc::new(Basis::from_matrix(&modes.shapes));
+        let sym = system.symbolic().unwrap();
+        let mut kf = Factor::of_combination(&system, &sym, 1.0, 0.0, "K").unwrap();
+        let r = dense_flexibility(&mut kf, &basis, &modes.omega);
+        let mut it = Integrator::modal(
+            modes.omega.clone(),
+            vec![0.02; 3],
+            basis.clone(),
+            Some(Flex::Dense(r.clone())),
+            false,
+        );
+        let rf =
+            |f: &[(usize, f64)], d: usize| -> f64 { f.iter().map(|&(b, v)| r[(d, b)] * v).sum() };
+        let dt = Ticks::from_seconds(0.01).unwrap();
+        it.reset(Ticks::ZERO);
+        let mut before = vec![(4usize, 1.0e5)];
+        load(&mut it, &before);
+        it.begin().unwrap();
+        for step in 0..4 {
+            it.save();
+            let mut accepted = Vec::new();
+            for iteration in 0..3 {
+                if iteration > 0 {
+                    it.restore().unwrap();
+                }
+                let x = 3.0 + step as f64 + 0.25 * iteration as f64;
+                let now = vec![
+                    (x as usize, 2.0e5 * (1.0 + iteration as f64)),
+                    (9, -5.0e4 * step as f64),
+                ];
+                load(&mut it, &now);
+                it.step(dt).unwrap();
+                for d in 0..n {
+                    let row = basis.row(d);
+                    let modal: f64 = (0..row.len()).map(|j| row[j] * it.state.xd[j]).sum();
+                    let want = modal + (rf(&now, d) - rf(&before, d)) / dt.as_seconds();
+                    let got = it.at(d).1;
+                    assert!(
+                        (got - want).abs() <= 1e-9 * want.abs().max(1e-6),
+                        "step {step} iteration {iteration} DOF {d}: {got} vs {want}"
+                    );
+                }
+                accepted = now;
+            }
+            before = accepted;
         }
     }
 

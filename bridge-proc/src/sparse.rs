@@ -6,11 +6,19 @@
 //! eigen-solver, `K_eff` for Newmark) shares one symbolic analysis, and a
 //! product is a plain loop over the pattern.
 //!
-//! [`Factor`] wraps faer's sparse Cholesky (AMD ordering, simplicial or
-//! supernodal as faer chooses) with its solve scratch allocated once, so a
-//! solve on the step path allocates nothing; [`Symbolic::factor_entries`]
-//! gives the size of the factor before any numeric work (the memory check of
-//! the big models).
+//! [`Factor`] is a Cholesky factor in one of two forms, chosen from the
+//! pattern alone ([`Symbolic::of`]): a **band** factor in the natural DOF
+//! order where the pattern is narrow-banded (a beam: half-bandwidth 3 over
+//! 120 DOFs), whose factorisation and solve are plain loops over contiguous
+//! rows; otherwise faer's sparse Cholesky (AMD ordering, simplicial or
+//! supernodal as faer chooses), with its solve scratch allocated once. Either
+//! way a solve on the step path allocates nothing, and
+//! [`Symbolic::factor_entries`] gives the size of the factor before any
+//! numeric work (the memory check of the big models). The two forms agree to
+//! round-off (`band_and_sparse_factors_agree_to_round_off`); a solve of the
+//! 120-DOF beam (VBI-2D case B) costs ≈ 17 000 instructions in faer's form
+//! and ≈ 7 100 in the band form. Either is a chain of dependent rows, so
+//! its time falls less than its instruction count.
 
 use std::sync::Arc;
 
@@ -101,16 +109,31 @@ impl Pattern {
         SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx)
     }
 
+    /// Largest `|i − j|` of a stored entry (the natural order's half-bandwidth).
+    #[must_use]
+    pub fn half_bandwidth(&self) -> usize {
+        (0..self.n)
+            .flat_map(|j| {
+                self.row_idx[self.col_ptr[j]..self.col_ptr[j + 1]]
+                    .iter()
+                    .map(move |&i| i.abs_diff(j))
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
     /// `y += a · A x` for values `v` on this pattern.
     #[inline]
     pub fn mul_add(&self, v: &[f64], a: f64, x: &[f64], y: &mut [f64]) {
-        for j in 0..self.n {
-            let xj = a * x[j];
+        let v = &v[..self.nnz()];
+        for (j, &x) in x[..self.n].iter().enumerate() {
+            let xj = a * x;
             if xj == 0.0 {
                 continue;
             }
-            for p in self.col_ptr[j]..self.col_ptr[j + 1] {
-                y[self.row_idx[p]] += v[p] * xj;
+            let (p0, p1) = (self.col_ptr[j], self.col_ptr[j + 1]);
+            for (&i, &vp) in self.row_idx[p0..p1].iter().zip(&v[p0..p1]) {
+                y[i] += vp * xj;
             }
         }
     }
@@ -211,43 +234,104 @@ impl SparseSystem {
     }
 }
 
-/// The symbolic analysis of a pattern, shared by all its numeric factors.
+/// A band factor pays where its entries are at most this many times the
+/// sparse factor's: its solve costs ≈ 2–3× fewer instructions per entry.
+const BAND_ENTRY_RATIO: usize = 2;
+
+/// The symbolic analysis of a pattern, shared by all its numeric factors:
+/// the form of the factor ([`Factor`]) and, for the sparse form, faer's AMD
+/// ordering and elimination tree.
 #[derive(Clone, Debug)]
-pub struct Symbolic(Arc<SymbolicCholesky<usize>>);
+pub struct Symbolic(Analysis);
+
+#[derive(Clone, Debug)]
+enum Analysis {
+    /// Natural order, half-bandwidth `b` (`L[i][j] = 0` for `i − j > b`).
+    Band {
+        n: usize,
+        b: usize,
+    },
+    Sparse(Arc<SymbolicCholesky<usize>>),
+}
 
 impl Symbolic {
-    /// AMD ordering and elimination tree of `pattern`.
+    /// The form of the factor of `pattern`: band in the natural order where
+    /// its entries are within [`BAND_ENTRY_RATIO`] of the sparse factor's
+    /// (AMD ordering and elimination tree), sparse otherwise.
     pub fn of(pattern: &Pattern) -> Result<Self, String> {
-        factorize_symbolic_cholesky(
+        let sparse = factorize_symbolic_cholesky(
             pattern.symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
             Default::default(),
         )
-        .map(|s| Self(Arc::new(s)))
-        .map_err(|e| format!("symbolic factorisation failed: {e:?}"))
+        .map_err(|e| format!("symbolic factorisation failed: {e:?}"))?;
+        let n = pattern.n;
+        let b = pattern.half_bandwidth();
+        if n > 0 && n * (b + 1) <= BAND_ENTRY_RATIO * sparse.len_val() {
+            Ok(Self(Analysis::Band { n, b }))
+        } else {
+            Ok(Self(Analysis::Sparse(Arc::new(sparse))))
+        }
+    }
+
+    /// The sparse form whatever the pattern (tests: the two forms agree).
+    #[cfg(test)]
+    fn sparse_of(pattern: &Pattern) -> Self {
+        let s = factorize_symbolic_cholesky(
+            pattern.symbolic(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .expect("symbolic");
+        Self(Analysis::Sparse(Arc::new(s)))
     }
 
     /// Entries of the Cholesky factor (8 bytes each), known before the
     /// numeric factorisation.
     #[must_use]
     pub fn factor_entries(&self) -> usize {
-        self.0.len_val()
+        match &self.0 {
+            Analysis::Band { n, b } => n * (b + 1),
+            Analysis::Sparse(s) => s.len_val(),
+        }
+    }
+
+    /// Whether the factor takes the band form.
+    #[must_use]
+    pub fn is_band(&self) -> bool {
+        matches!(self.0, Analysis::Band { .. })
+    }
+
+    fn n(&self) -> usize {
+        match &self.0 {
+            Analysis::Band { n, .. } => *n,
+            Analysis::Sparse(s) => s.nrows(),
+        }
     }
 }
 
-/// A numeric sparse Cholesky factor `A = L Lᵀ` with its own solve scratch.
+/// A numeric Cholesky factor `A = L Lᵀ` with its own solve scratch.
 pub struct Factor {
     symbolic: Symbolic,
+    /// Band: row `i` holds `L[i][i−b..i]` and then `1 / L[i][i]` at
+    /// `i(b+1)..(i+1)(b+1)` (entries left of column 0 are zero; the
+    /// reciprocal because a solve is a chain of dependent rows, and a
+    /// multiplication is a third of a division's latency); sparse: faer's
+    /// values.
     values: Arc<Vec<f64>>,
     scratch: MemBuffer,
     scratch_cols: usize,
+    /// Band: the padded right-hand side of a solve.
+    pad: Vec<f64>,
 }
 
 impl std::fmt::Debug for Factor {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Factor")
-            .field("n", &self.symbolic.0.nrows())
+            .field("n", &self.symbolic.n())
+            .field("band", &self.symbolic.is_band())
             .field("entries", &self.values.len())
             .finish()
     }
@@ -262,12 +346,16 @@ impl Clone for Factor {
 
 impl Factor {
     fn with_values(symbolic: Symbolic, values: Arc<Vec<f64>>) -> Self {
-        let scratch = MemBuffer::new(symbolic.0.solve_in_place_scratch::<f64>(1, Par::Seq));
+        let scratch = match &symbolic.0 {
+            Analysis::Band { .. } => MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
+            Analysis::Sparse(s) => MemBuffer::new(s.solve_in_place_scratch::<f64>(1, Par::Seq)),
+        };
         Self {
             symbolic,
             values,
             scratch,
             scratch_cols: 1,
+            pad: Vec::new(),
         }
     }
 
@@ -278,20 +366,29 @@ impl Factor {
         a: SparseColMatRef<'_, usize, f64>,
         what: &str,
     ) -> Result<Self, String> {
-        let s = &symbolic.0;
-        let mut values = vec![0.0; s.len_val()];
-        let mut mem =
-            MemBuffer::new(s.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()));
-        s.factorize_numeric_llt(
-            &mut values,
-            a,
-            Side::Lower,
-            LltRegularization::default(),
-            Par::Seq,
-            MemStack::new(&mut mem),
-            Default::default(),
-        )
-        .map_err(|e| format!("{what} is not positive definite ({e:?}); check the supports"))?;
+        let not_pd = |e: &dyn std::fmt::Debug| {
+            format!("{what} is not positive definite ({e:?}); check the supports")
+        };
+        let values = match &symbolic.0 {
+            Analysis::Band { n, b } => band_factor(*n, *b, a).map_err(|j| not_pd(&j))?,
+            Analysis::Sparse(s) => {
+                let mut values = vec![0.0; s.len_val()];
+                let mut mem = MemBuffer::new(
+                    s.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+                );
+                s.factorize_numeric_llt(
+                    &mut values,
+                    a,
+                    Side::Lower,
+                    LltRegularization::default(),
+                    Par::Seq,
+                    MemStack::new(&mut mem),
+                    Default::default(),
+                )
+                .map_err(|e| not_pd(&e))?;
+                values
+            }
+        };
         Ok(Self::with_values(symbolic.clone(), Arc::new(values)))
     }
 
@@ -310,29 +407,168 @@ impl Factor {
     /// Dimension.
     #[must_use]
     pub fn n(&self) -> usize {
-        self.symbolic.0.nrows()
+        self.symbolic.n()
     }
 
     /// Solves `A x = rhs` in place.
     pub fn solve(&mut self, rhs: &mut [f64]) {
-        let n = rhs.len();
-        self.solve_block(MatMut::from_column_major_slice_mut(rhs, n, 1));
+        match &self.symbolic.0 {
+            Analysis::Band { b, .. } => band_solve(*b, &self.values, rhs, &mut self.pad),
+            Analysis::Sparse(_) => {
+                let n = rhs.len();
+                self.solve_block(MatMut::from_column_major_slice_mut(rhs, n, 1));
+            }
+        }
     }
 
     /// Solves `A X = B` in place for a block of right-hand sides.
-    pub fn solve_block(&mut self, rhs: MatMut<'_, f64>) {
-        let k = rhs.ncols();
-        if k > self.scratch_cols {
-            self.scratch =
-                MemBuffer::new(self.symbolic.0.solve_in_place_scratch::<f64>(k, Par::Seq));
-            self.scratch_cols = k;
+    pub fn solve_block(&mut self, mut rhs: MatMut<'_, f64>) {
+        match &self.symbolic.0 {
+            Analysis::Band { b, .. } => {
+                for j in 0..rhs.ncols() {
+                    let col = faer::reborrow::ReborrowMut::rb_mut(&mut rhs)
+                        .col_mut(j)
+                        .try_as_col_major_mut();
+                    if let Some(col) = col {
+                        band_solve(*b, &self.values, col.as_slice_mut(), &mut self.pad);
+                    } else {
+                        let mut x: Vec<f64> = (0..rhs.nrows()).map(|i| rhs[(i, j)]).collect();
+                        band_solve(*b, &self.values, &mut x, &mut self.pad);
+                        for (i, v) in x.into_iter().enumerate() {
+                            rhs[(i, j)] = v;
+                        }
+                    }
+                }
+            }
+            Analysis::Sparse(s) => {
+                let k = rhs.ncols();
+                if k > self.scratch_cols {
+                    self.scratch = MemBuffer::new(s.solve_in_place_scratch::<f64>(k, Par::Seq));
+                    self.scratch_cols = k;
+                }
+                LltRef::new(s, &self.values).solve_in_place_with_conj(
+                    Conj::No,
+                    rhs,
+                    Par::Seq,
+                    MemStack::new(&mut self.scratch),
+                );
+            }
         }
-        LltRef::new(&self.symbolic.0, &self.values).solve_in_place_with_conj(
-            Conj::No,
-            rhs,
-            Par::Seq,
-            MemStack::new(&mut self.scratch),
-        );
+    }
+}
+
+/// The band Cholesky factor (row-oriented, Cholesky–Banachiewicz) of the
+/// lower triangle of `a` with half-bandwidth `b`, in [`Factor`]'s layout;
+/// `Err(j)`: the pivot of row `j` is not positive.
+fn band_factor(n: usize, b: usize, a: SparseColMatRef<'_, usize, f64>) -> Result<Vec<f64>, usize> {
+    let w = b + 1;
+    let mut l = vec![0.0; n * w];
+    let (col_ptr, row_idx, v) = (a.symbolic().col_ptr(), a.symbolic().row_idx(), a.val());
+    for j in 0..n {
+        for p in col_ptr[j]..col_ptr[j + 1] {
+            let i = row_idx[p];
+            if i >= j {
+                debug_assert!(i - j <= b, "entry outside the band");
+                l[i * w + (j + b - i)] += v[p];
+            }
+        }
+    }
+    for i in 0..n {
+        let lo = i.saturating_sub(b);
+        for j in lo..=i {
+            // L[i][k] and L[j][k] for k in max(lo, j − b)..j, both contiguous.
+            let k0 = lo.max(j.saturating_sub(b));
+            let (ri, rj) = (i * w + b - i, j * w + b - j);
+            let mut s = l[ri + j];
+            for k in k0..j {
+                s -= l[ri + k] * l[rj + k];
+            }
+            if i == j {
+                if s.is_nan() || s <= 0.0 {
+                    return Err(i);
+                }
+                l[ri + i] = 1.0 / s.sqrt();
+            } else {
+                l[ri + j] = s * l[rj + j];
+            }
+        }
+    }
+    Ok(l)
+}
+
+/// Solves `L Lᵀ x = rhs` in place with the band factor `l` (see
+/// [`Factor`]), through `pad`: `b` zeros, then `x` — so every row is a
+/// full-width product (a row's entries left of column 0 are zero), which a
+/// fixed bandwidth unrolls.
+fn band_solve(b: usize, l: &[f64], x: &mut [f64], pad: &mut Vec<f64>) {
+    pad.clear();
+    pad.resize(b, 0.0);
+    pad.extend_from_slice(x);
+    match b {
+        0 => band_solve_fixed::<0>(l, pad),
+        1 => band_solve_fixed::<1>(l, pad),
+        2 => band_solve_fixed::<2>(l, pad),
+        3 => band_solve_fixed::<3>(l, pad),
+        4 => band_solve_fixed::<4>(l, pad),
+        5 => band_solve_fixed::<5>(l, pad),
+        6 => band_solve_fixed::<6>(l, pad),
+        7 => band_solve_fixed::<7>(l, pad),
+        8 => band_solve_fixed::<8>(l, pad),
+        11 => band_solve_fixed::<11>(l, pad),
+        _ => band_solve_any(b, l, pad),
+    }
+    x.copy_from_slice(&pad[b..]);
+}
+
+fn band_solve_fixed<const B: usize>(l: &[f64], y: &mut [f64]) {
+    let n = y.len() - B;
+    let l = &l[..n * (B + 1)];
+    // Forward, L z = x: row i against y[i..i + B] (z of the B rows before).
+    for i in 0..n {
+        let row: &[f64; B] = l[i * (B + 1)..i * (B + 1) + B]
+            .try_into()
+            .expect("B entries");
+        let inv_d = l[i * (B + 1) + B];
+        let w: &[f64; B] = y[i..i + B].try_into().expect("B entries");
+        let mut s = y[i + B];
+        for k in 0..B {
+            s -= row[k] * w[k];
+        }
+        y[i + B] = s * inv_d;
+    }
+    // Backward, Lᵀ x = z: x_i, then row i of L applied to the rows above.
+    for i in (0..n).rev() {
+        let row: &[f64; B] = l[i * (B + 1)..i * (B + 1) + B]
+            .try_into()
+            .expect("B entries");
+        let xi = y[i + B] * l[i * (B + 1) + B];
+        y[i + B] = xi;
+        let w: &mut [f64; B] = (&mut y[i..i + B]).try_into().expect("B entries");
+        for k in 0..B {
+            w[k] -= row[k] * xi;
+        }
+    }
+}
+
+fn band_solve_any(b: usize, l: &[f64], y: &mut [f64]) {
+    let n = y.len() - b;
+    for (i, row) in l.chunks_exact(b + 1).take(n).enumerate() {
+        let (off, d) = row.split_at(b);
+        let (before, rest) = y[i..].split_at_mut(b);
+        let mut s = rest[0];
+        for (lik, zk) in off.iter().zip(before.iter()) {
+            s -= lik * zk;
+        }
+        rest[0] = s * d[0];
+    }
+    for (i, row) in l.chunks_exact(b + 1).take(n).enumerate().rev() {
+        let (off, d) = row.split_at(b);
+        let (before, rest) = y[i..].split_at_mut(b);
+        let xi = rest[0] * d[0];
+        rest[0] = xi;
+        for (lik, zk) in off.iter().zip(before.iter_mut()) {
+            *zk -= lik * xi;
+        }
     }
 }
 
@@ -366,5 +602,102 @@ mod tests {
         for i in 0..n {
             assert!((b[i] - x[i]).abs() < 1e-13, "{i}: {} vs {}", b[i], x[i]);
         }
+    }
+
+    /// A beam-like system: `nodes` nodes of `per` DOFs, each element
+    /// coupling its two nodes' DOFs (half-bandwidth `2 per − 1`), SPD by
+    /// diagonal dominance.
+    fn beam_like(nodes: usize, per: usize) -> SparseSystem {
+        let n = per * nodes;
+        let (mut k, mut m) = (Vec::new(), Vec::new());
+        for e in 0..nodes - 1 {
+            let d: Vec<usize> = (per * e..per * (e + 2)).collect();
+            for (a, &i) in d.iter().enumerate() {
+                for (c, &j) in d.iter().enumerate() {
+                    let x = if i == j {
+                        5.0 * per as f64 + (i as f64 * 0.37).sin()
+                    } else {
+                        -1.0 - 0.1 * ((a * 4 + c + e) as f64).cos().abs()
+                    };
+                    if i <= j {
+                        k.push((i, j, x));
+                        if i != j {
+                            k.push((j, i, x));
+                        }
+                    }
+                }
+                m.push((i, i, 0.5));
+            }
+        }
+        SparseSystem::from_triplets(n, &k, &m)
+    }
+
+    #[test]
+    fn band_and_sparse_factors_agree_to_round_off() {
+        // Half-bandwidths 3 and 11 (unrolled solves) and 9 (the general one).
+        for per in [2, 6, 5] {
+            band_and_sparse_agree(&beam_like(61, per), 2 * per - 1);
+        }
+    }
+
+    fn band_and_sparse_agree(s: &SparseSystem, b: usize) {
+        assert_eq!(s.pattern.half_bandwidth(), b);
+        let band = s.symbolic().unwrap();
+        assert!(band.is_band(), "a beam's pattern takes the band form");
+        let sparse = Symbolic::sparse_of(&s.pattern);
+        assert!(!sparse.is_band());
+        let mut fb = Factor::of_combination(s, &band, 1.0, 3.0, "A").unwrap();
+        let mut fs = Factor::of_combination(s, &sparse, 1.0, 3.0, "A").unwrap();
+        let x: Vec<f64> = (0..s.n).map(|i| (i as f64 * 0.7).cos() + 0.3).collect();
+        let mut rhs = vec![0.0; s.n];
+        s.k_mul_add(1.0, &x, &mut rhs);
+        s.m_mul_add(3.0, &x, &mut rhs);
+        let (mut xb, mut xs) = (rhs.clone(), rhs.clone());
+        fb.solve(&mut xb);
+        fs.solve(&mut xs);
+        let scale = x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..s.n {
+            assert!(
+                (xb[i] - x[i]).abs() < 1e-13 * scale,
+                "band {i}: {} vs {}",
+                xb[i],
+                x[i]
+            );
+            assert!((xb[i] - xs[i]).abs() < 1e-13 * scale, "band vs sparse {i}");
+        }
+        // A block of right-hand sides gives each column's single solve, bit for bit.
+        let mut block = [rhs.clone(), x.clone()].concat();
+        fb.solve_block(MatMut::from_column_major_slice_mut(&mut block, s.n, 2));
+        let mut single = x.clone();
+        fb.solve(&mut single);
+        assert_eq!(&block[..s.n], &xb[..]);
+        assert_eq!(&block[s.n..], &single[..]);
+    }
+
+    #[test]
+    fn a_band_factor_refuses_an_indefinite_matrix() {
+        let s = beam_like(10, 2);
+        let band = s.symbolic().unwrap();
+        assert!(band.is_band());
+        // K − 100 M: the diagonal (≈ 10 ± 1 + 1, minus 50 or 100) goes negative.
+        let e = Factor::of_combination(&s, &band, 1.0, -100.0, "K − σM").unwrap_err();
+        assert!(e.contains("K − σM is not positive definite"), "{e}");
+    }
+
+    #[test]
+    fn a_wide_pattern_keeps_the_sparse_form() {
+        // An arrow: every DOF coupled to the last one (natural half-bandwidth
+        // n − 1; AMD eliminates the hub last, no fill).
+        let n = 40;
+        let mut k = vec![(n - 1, n - 1, 4.0 * n as f64)];
+        let mut m = Vec::new();
+        for i in 0..n - 1 {
+            k.extend([(i, i, 4.0), (i, n - 1, -1.0), (n - 1, i, -1.0)]);
+            m.push((i, i, 1.0));
+        }
+        let s = SparseSystem::from_triplets(n, &k, &m);
+        let sym = s.symbolic().unwrap();
+        assert!(!sym.is_band());
+        assert!(sym.factor_entries() < 3 * n);
     }
 }

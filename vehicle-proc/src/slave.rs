@@ -159,7 +159,7 @@ impl VehicleSnapshot {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 struct State {
     tick: Ticks,
     z: DVector<f64>,
@@ -174,6 +174,42 @@ struct State {
     lqdd: DVector<f64>,
     /// Normal load per tyre at the state's time, N (the tyres' F_z).
     tyre_fz: Vec<f64>,
+}
+
+impl Clone for State {
+    fn clone(&self) -> Self {
+        Self {
+            tick: self.tick,
+            z: self.z.clone(),
+            zd: self.zd.clone(),
+            zdd: self.zdd.clone(),
+            active: self.active.clone(),
+            lq: self.lq.clone(),
+            lqd: self.lqd.clone(),
+            lqdd: self.lqdd.clone(),
+            tyre_fz: self.tyre_fz.clone(),
+        }
+    }
+
+    /// Reuses the allocations (the checkpoint of every coupling iteration).
+    fn clone_from(&mut self, s: &Self) {
+        fn assign(dst: &mut DVector<f64>, src: &DVector<f64>) {
+            if dst.len() == src.len() {
+                dst.copy_from(src);
+            } else {
+                *dst = src.clone();
+            }
+        }
+        self.tick = s.tick;
+        assign(&mut self.z, &s.z);
+        assign(&mut self.zd, &s.zd);
+        assign(&mut self.zdd, &s.zdd);
+        self.active.clone_from(&s.active);
+        assign(&mut self.lq, &s.lq);
+        assign(&mut self.lqd, &s.lqd);
+        assign(&mut self.lqdd, &s.lqdd);
+        self.tyre_fz.clone_from(&s.tyre_fz);
+    }
 }
 
 /// A built-in linear vehicle driving at constant speed.
@@ -217,6 +253,23 @@ pub struct BuiltinVehicle {
     /// only.
     road_tick: Option<Ticks>,
     road_under: Vec<(f64, f64)>,
+    /// The step's work vectors, kept between steps so that a step of the
+    /// vertical model allocates nothing (the same operations, the same bits).
+    scratch: StepScratch,
+}
+
+/// Work vectors of [`BuiltinVehicle::do_step`]: the Newmark history terms,
+/// a spare state `(z, ż, z̈)` the step solves into and swaps with the
+/// state's, and the contact forces.
+#[derive(Debug, Default)]
+struct StepScratch {
+    hm: DVector<f64>,
+    hc: DVector<f64>,
+    z: DVector<f64>,
+    zd: DVector<f64>,
+    zdd: DVector<f64>,
+    active: Vec<bool>,
+    normal: Vec<f64>,
 }
 
 impl BuiltinVehicle {
@@ -470,6 +523,7 @@ impl BuiltinVehicle {
             initial_forces: None,
             road_tick: None,
             road_under: Vec::new(),
+            scratch: StepScratch::default(),
             vehicle,
         })
     }
@@ -600,13 +654,116 @@ impl BuiltinVehicle {
     /// Road/deck excitation vector `Σ eᵢ (k_t s + c_t ṡ)` at `tick`.
     fn excitation(&self, tick: Ticks) -> DVector<f64> {
         let mut f = DVector::zeros(self.vehicle.dofs());
+        self.excitation_into(tick, &mut f);
+        f
+    }
+
+    /// [`Self::excitation`] into `f` (resized, overwritten).
+    fn excitation_into(&self, tick: Ticks, f: &mut DVector<f64>) {
+        let n = self.vehicle.dofs();
+        if f.len() != n {
+            *f = DVector::zeros(n);
+        }
+        f.fill(0.0);
         for (i, w) in self.vehicle.wheels.iter().enumerate() {
             if let Some(d) = w.dof {
                 let (s, sd) = self.surface(i, tick);
                 f[d] += w.stiffness * s + w.damping * sd;
             }
         }
-        f
+    }
+}
+
+impl BuiltinVehicle {
+    /// The contact loads and monitors of the state at `tick` whose contact
+    /// points carry the normal forces `normal` (the body of `get_outputs`).
+    fn write_outputs(&self, tick: Ticks, normal: &[f64], out: &mut ContactLoads) {
+        let x_front = self.front_axle_x(tick);
+        let nw = self.vehicle.wheels.len();
+        out.tick = tick.0;
+        out.count = nw as u32;
+        for (i, w) in self.vehicle.wheels.iter().enumerate() {
+            let p = &mut out.points[i];
+            p.x_m = x_front + w.offset_x_m;
+            p.y_m = w.y_m + self.config.lane_offset_m;
+            p.vx_mps = self.config.speed_mps;
+            p.vy_mps = 0.0;
+            p.cell_m = self.info.contacts[i].cell_m;
+            p.wheel_id = w.tyre as u32;
+            out.force_down_n[i] = normal[i];
+            out.force_lateral_n[i] = 0.0;
+            out.force_longitudinal_n[i] = 0.0;
+            out.slip_angle_rad[i] = 0.0;
+        }
+        let mon = &mut out.monitor;
+        mon.front_axle_x_m = x_front;
+        if let Some((b, pitch)) = self.vehicle.body {
+            mon.body_displacement_m = self.state.z[b];
+            mon.body_acceleration_mps2 = self.state.zdd[b];
+            mon.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
+            mon.body_pitch_acceleration_radps2 = pitch.map_or(0.0, |p| self.state.zdd[p]);
+            let roll = self.vehicle.body_roll_dof();
+            mon.body_roll_rad = roll.map_or(0.0, |r| self.state.z[r]);
+            mon.body_roll_acceleration_radps2 = roll.map_or(0.0, |r| self.state.zdd[r]);
+        }
+        let seat_z = self
+            .vehicle
+            .seat
+            .as_ref()
+            .map_or(0.0, |s| s.row_z.dot(&self.state.zdd));
+        mon.seat_acceleration_mps2 = [0.0, 0.0, seat_z];
+        let Some(lm) = &self.vehicle.lateral else {
+            return;
+        };
+        let fz = turn::per_tyre(&self.vehicle, normal);
+        let ty = self.tyres_at(&self.state.lq, &self.state.lqd, &fz);
+        let kappa = self.kin.curvature;
+        let qf = lm.full(&self.state.lq, kappa);
+        let qdf = &lm.t * &self.state.lqd;
+        let qddf = &lm.t * &self.state.lqdd;
+        let fx = lm.longitudinal_forces(&ty, &fz, &qf, self.options.rolling_resistance);
+        for (p, w) in self.vehicle.wheels.iter().enumerate() {
+            let i = w.tyre;
+            let share = if fz[i] > 0.0 { normal[p] / fz[i] } else { 0.0 };
+            // The road's cross-slope only: tilting the forces with the deck's
+            // elastic rotation too would put its normal force's horizontal
+            // part `N θ` on the deck with no reaction in the lateral model
+            // (whose gravity term knows the fixed cross-slope only) —
+            // unbalanced work; for θ ~ 1e-4 rad it is second order.
+            let tilt = self.slope;
+            let (v, l) = resolve(normal[p], ty.force[i] * share, tilt);
+            out.force_down_n[p] = v;
+            out.force_lateral_n[p] = l;
+            out.force_longitudinal_n[p] = -fx[i] * share;
+            out.slip_angle_rad[p] = ty.alpha[i];
+            let pt = &mut out.points[p];
+            pt.y_m += lm.tyre_offset(i, &qf, kappa);
+            pt.vy_mps = lm.tyre_lateral_speed(i, &qdf);
+        }
+        let mon = &mut out.monitor;
+        let v = self.kin.speed;
+        mon.body_lateral_acceleration_mps2 = qddf[0] + self.kin.centripetal;
+        mon.body_yaw_rate_radps = kappa * v + qdf[1];
+        mon.lateral_offset_m = qf[0];
+        mon.steer_angle_rad = ty.steer;
+        if let Some(frame) = self.vehicle.seat.as_ref().and_then(|s| s.frame.as_ref()) {
+            // Specific force at the seat in the body's axes: the inertial
+            // acceleration minus gravity, which the body's pitch and roll
+            // (and the road's cross-slope) tilt into its x and y axes.
+            let g = self.config.gravity_mps2;
+            let b = frame.body;
+            let (theta, theta_dd) = (
+                self.state.z[frame.pitch_dof],
+                self.state.zdd[frame.pitch_dof],
+            );
+            let (phi, phi_dd) = (self.state.z[frame.roll_dof], self.state.zdd[frame.roll_dof]);
+            let ax = -frame.above_cg * theta_dd + g * theta;
+            let ay = qddf[2 * b] + self.kin.centripetal + frame.x * qddf[2 * b + 1]
+                - frame.above_cg * phi_dd
+                + g * phi
+                - self.kin.slope_gravity;
+            mon.seat_acceleration_mps2 = [ax, ay, seat_z];
+        }
     }
 }
 
@@ -614,7 +771,8 @@ impl BuiltinVehicle {
     /// Newmark displacement at `next` with the tyre points in `active` touching
     /// the deck; the others carry nothing (their static share is no longer
     /// supported: `−F_static` on their DOF). `extra`: generalised forces of
-    /// the load transfer (and the cross-slope), if any.
+    /// the load transfer (and the cross-slope), if any. The displacement is
+    /// written into `z_new`.
     #[allow(clippy::too_many_arguments)]
     fn solve_step(
         &mut self,
@@ -625,7 +783,8 @@ impl BuiltinVehicle {
         hm: &DVector<f64>,
         hc: &DVector<f64>,
         extra: Option<&DVector<f64>>,
-    ) -> Result<DVector<f64>, SlaveError> {
+        z_new: &mut DVector<f64>,
+    ) -> Result<(), SlaveError> {
         let singular =
             || SlaveError::Fatal("vehicle effective stiffness not positive definite".into());
         if active.iter().all(|&a| a) {
@@ -634,18 +793,21 @@ impl BuiltinVehicle {
                 let k_eff = &self.k_tot + &self.vehicle.m * nm.a0 + &self.c_tot * nm.a1;
                 self.factor = Some((step, k_eff.cholesky().ok_or_else(singular)?));
             }
-            let mut rhs = self.excitation(next);
+            // The right-hand side is solved in place (`Cholesky::solve` is
+            // a copy and `solve_mut`).
+            let rhs = z_new;
+            self.excitation_into(next, rhs);
             rhs.gemv(1.0, &self.vehicle.m, hm, 1.0);
             rhs.gemv(1.0, &self.c_tot, hc, 1.0);
             if let Some(e) = extra {
-                rhs += e;
+                *rhs += e;
             }
-            return Ok(self
-                .factor
+            self.factor
                 .as_ref()
                 .expect("factor built above")
                 .1
-                .solve(&rhs));
+                .solve_mut(rhs);
+            return Ok(());
         }
         let (mut k, mut c) = (self.vehicle.k.clone(), self.vehicle.c.clone());
         let mut rhs = DVector::zeros(self.vehicle.dofs());
@@ -666,7 +828,8 @@ impl BuiltinVehicle {
             rhs += e;
         }
         let k_eff = k + &self.vehicle.m * nm.a0 + c * nm.a1;
-        Ok(k_eff.cholesky().ok_or_else(singular)?.solve(&rhs))
+        *z_new = k_eff.cholesky().ok_or_else(singular)?.solve(&rhs);
+        Ok(())
     }
 
     /// Normal force of each contact point at `tick` for the vertical state
@@ -678,25 +841,42 @@ impl BuiltinVehicle {
         zd: &DVector<f64>,
         active: &[bool],
     ) -> Vec<f64> {
-        self.vehicle
-            .wheels
-            .iter()
-            .enumerate()
-            .map(|(i, w)| match w.dof {
-                None => w.static_load_n,
-                Some(_) if !active[i] => 0.0,
-                Some(d) => {
-                    let (s, sd) = self.surface(i, tick);
-                    let f = w.static_load_n + w.stiffness * (s - z[d]) + w.damping * (sd - zd[d]);
-                    // A tyre carries no tension.
-                    if self.separation {
-                        f.max(0.0)
-                    } else {
-                        f
+        let mut out = Vec::with_capacity(self.vehicle.wheels.len());
+        self.normal_forces_into(tick, z, zd, active, &mut out);
+        out
+    }
+
+    /// [`Self::normal_forces`] into `out` (cleared first).
+    fn normal_forces_into(
+        &self,
+        tick: Ticks,
+        z: &DVector<f64>,
+        zd: &DVector<f64>,
+        active: &[bool],
+        out: &mut Vec<f64>,
+    ) {
+        out.clear();
+        out.extend(
+            self.vehicle
+                .wheels
+                .iter()
+                .enumerate()
+                .map(|(i, w)| match w.dof {
+                    None => w.static_load_n,
+                    Some(_) if !active[i] => 0.0,
+                    Some(d) => {
+                        let (s, sd) = self.surface(i, tick);
+                        let f =
+                            w.static_load_n + w.stiffness * (s - z[d]) + w.damping * (sd - zd[d]);
+                        // A tyre carries no tension.
+                        if self.separation {
+                            f.max(0.0)
+                        } else {
+                            f
+                        }
                     }
-                }
-            })
-            .collect()
+                }),
+        );
     }
 
     /// Whether the lateral model is at rest with nothing to move it: a
@@ -943,93 +1123,16 @@ impl CoSimSlave for BuiltinVehicle {
         self.lifecycle.require_io("get_outputs")?;
         let tick = self.state.tick;
         self.hold_road_at(tick);
-        let x_front = self.front_axle_x(tick);
-        let nw = self.vehicle.wheels.len();
-        out.tick = tick.0;
-        out.count = nw as u32;
-        let normal = self.normal_forces(tick, &self.state.z, &self.state.zd, &self.state.active);
-        for (i, w) in self.vehicle.wheels.iter().enumerate() {
-            let p = &mut out.points[i];
-            p.x_m = x_front + w.offset_x_m;
-            p.y_m = w.y_m + self.config.lane_offset_m;
-            p.vx_mps = self.config.speed_mps;
-            p.vy_mps = 0.0;
-            p.cell_m = self.info.contacts[i].cell_m;
-            p.wheel_id = w.tyre as u32;
-            out.force_down_n[i] = normal[i];
-            out.force_lateral_n[i] = 0.0;
-            out.force_longitudinal_n[i] = 0.0;
-            out.slip_angle_rad[i] = 0.0;
-        }
-        let mon = &mut out.monitor;
-        mon.front_axle_x_m = x_front;
-        if let Some((b, pitch)) = self.vehicle.body {
-            mon.body_displacement_m = self.state.z[b];
-            mon.body_acceleration_mps2 = self.state.zdd[b];
-            mon.body_pitch_rad = pitch.map_or(0.0, |p| self.state.z[p]);
-            mon.body_pitch_acceleration_radps2 = pitch.map_or(0.0, |p| self.state.zdd[p]);
-            let roll = self.vehicle.body_roll_dof();
-            mon.body_roll_rad = roll.map_or(0.0, |r| self.state.z[r]);
-            mon.body_roll_acceleration_radps2 = roll.map_or(0.0, |r| self.state.zdd[r]);
-        }
-        let seat_z = self
-            .vehicle
-            .seat
-            .as_ref()
-            .map_or(0.0, |s| s.row_z.dot(&self.state.zdd));
-        mon.seat_acceleration_mps2 = [0.0, 0.0, seat_z];
-        let Some(lm) = &self.vehicle.lateral else {
-            return Ok(());
-        };
-        let fz = turn::per_tyre(&self.vehicle, &normal);
-        let ty = self.tyres_at(&self.state.lq, &self.state.lqd, &fz);
-        let kappa = self.kin.curvature;
-        let qf = lm.full(&self.state.lq, kappa);
-        let qdf = &lm.t * &self.state.lqd;
-        let qddf = &lm.t * &self.state.lqdd;
-        let fx = lm.longitudinal_forces(&ty, &fz, &qf, self.options.rolling_resistance);
-        for (p, w) in self.vehicle.wheels.iter().enumerate() {
-            let i = w.tyre;
-            let share = if fz[i] > 0.0 { normal[p] / fz[i] } else { 0.0 };
-            // The road's cross-slope only: tilting the forces with the deck's
-            // elastic rotation too would put its normal force's horizontal
-            // part `N θ` on the deck with no reaction in the lateral model
-            // (whose gravity term knows the fixed cross-slope only) —
-            // unbalanced work; for θ ~ 1e-4 rad it is second order.
-            let tilt = self.slope;
-            let (v, l) = resolve(normal[p], ty.force[i] * share, tilt);
-            out.force_down_n[p] = v;
-            out.force_lateral_n[p] = l;
-            out.force_longitudinal_n[p] = -fx[i] * share;
-            out.slip_angle_rad[p] = ty.alpha[i];
-            let pt = &mut out.points[p];
-            pt.y_m += lm.tyre_offset(i, &qf, kappa);
-            pt.vy_mps = lm.tyre_lateral_speed(i, &qdf);
-        }
-        let mon = &mut out.monitor;
-        let v = self.kin.speed;
-        mon.body_lateral_acceleration_mps2 = qddf[0] + self.kin.centripetal;
-        mon.body_yaw_rate_radps = kappa * v + qdf[1];
-        mon.lateral_offset_m = qf[0];
-        mon.steer_angle_rad = ty.steer;
-        if let Some(frame) = self.vehicle.seat.as_ref().and_then(|s| s.frame.as_ref()) {
-            // Specific force at the seat in the body's axes: the inertial
-            // acceleration minus gravity, which the body's pitch and roll
-            // (and the road's cross-slope) tilt into its x and y axes.
-            let g = self.config.gravity_mps2;
-            let b = frame.body;
-            let (theta, theta_dd) = (
-                self.state.z[frame.pitch_dof],
-                self.state.zdd[frame.pitch_dof],
-            );
-            let (phi, phi_dd) = (self.state.z[frame.roll_dof], self.state.zdd[frame.roll_dof]);
-            let ax = -frame.above_cg * theta_dd + g * theta;
-            let ay = qddf[2 * b] + self.kin.centripetal + frame.x * qddf[2 * b + 1]
-                - frame.above_cg * phi_dd
-                + g * phi
-                - self.kin.slope_gravity;
-            mon.seat_acceleration_mps2 = [ax, ay, seat_z];
-        }
+        let mut normal = std::mem::take(&mut self.scratch.normal);
+        self.normal_forces_into(
+            tick,
+            &self.state.z,
+            &self.state.zd,
+            &self.state.active,
+            &mut normal,
+        );
+        self.write_outputs(tick, &normal, out);
+        self.scratch.normal = normal;
         Ok(())
     }
 
@@ -1041,10 +1144,17 @@ impl CoSimSlave for BuiltinVehicle {
         let mut outcome = StepOutcome::Ok;
         if n > 0 {
             let nm = Newmark::average_acceleration(step.as_seconds());
-            let mut hm = DVector::zeros(n);
-            let mut hc = DVector::zeros(n);
+            // Put back at the end (an error leaves an empty one, refilled
+            // at the next step).
+            let mut sc = std::mem::take(&mut self.scratch);
+            for v in [&mut sc.hm, &mut sc.hc, &mut sc.z, &mut sc.zd, &mut sc.zdd] {
+                if v.len() != n {
+                    *v = DVector::zeros(n);
+                }
+            }
             for i in 0..n {
-                (hm[i], hc[i]) = nm.history(self.state.z[i], self.state.zd[i], self.state.zdd[i]);
+                (sc.hm[i], sc.hc[i]) =
+                    nm.history(self.state.z[i], self.state.zd[i], self.state.zdd[i]);
             }
             // The lateral step (Newton, the tyres at the normal loads `fz`)
             // and the vertical step under its load transfer, repeated with the
@@ -1053,7 +1163,7 @@ impl CoSimSlave for BuiltinVehicle {
             let mut fz = self.state.tyre_fz.clone();
             let mut passes = 0;
             let at_rest = self.lateral_at_rest();
-            let (z_new, zd_new, zdd_new, active, lat) = loop {
+            let lat = loop {
                 let lat = match &self.vehicle.lateral {
                     // Nothing pushes sideways: the step's answer is the state
                     // it starts from, bit for bit (`lateral_at_rest`).
@@ -1078,13 +1188,21 @@ impl CoSimSlave for BuiltinVehicle {
                 // Active-set iteration for tyre separation: solve with the points
                 // in contact, drop those that would pull, re-admit those that
                 // would press, until the set is stable.
-                let mut active = self.state.active.clone();
+                sc.active.clear();
+                sc.active.extend_from_slice(&self.state.active);
                 let mut sweeps = 0;
-                let (z_new, zd_new, zdd_new) = loop {
-                    let z_new =
-                        self.solve_step(&nm, step, next, &active, &hm, &hc, extra.as_ref())?;
-                    let mut zd_new = DVector::zeros(n);
-                    let mut zdd_new = DVector::zeros(n);
+                loop {
+                    self.solve_step(
+                        &nm,
+                        step,
+                        next,
+                        &sc.active,
+                        &sc.hm,
+                        &sc.hc,
+                        extra.as_ref(),
+                        &mut sc.z,
+                    )?;
+                    let (z_new, zd_new, zdd_new) = (&sc.z, &mut sc.zd, &mut sc.zdd);
                     for i in 0..n {
                         (zd_new[i], zdd_new[i]) = nm.update(
                             self.state.z[i],
@@ -1094,8 +1212,9 @@ impl CoSimSlave for BuiltinVehicle {
                         );
                     }
                     if !self.separation {
-                        break (z_new, zd_new, zdd_new);
+                        break;
                     }
+                    let (z_new, zd_new) = (&sc.z, &sc.zd);
                     let trial: Vec<bool> = self
                         .vehicle
                         .wheels
@@ -1112,23 +1231,23 @@ impl CoSimSlave for BuiltinVehicle {
                             }
                         })
                         .collect();
-                    if trial == active {
-                        break (z_new, zd_new, zdd_new);
+                    if trial == sc.active {
+                        break;
                     }
                     sweeps += 1;
                     if sweeps > 30 {
                         outcome = StepOutcome::Warning(
                             "tyre contact set did not settle in 30 sweeps".into(),
                         );
-                        break (z_new, zd_new, zdd_new);
+                        break;
                     }
-                    active = trial;
-                };
-                if extra.is_none() {
-                    break (z_new, zd_new, zdd_new, active, lat);
+                    sc.active = trial;
                 }
-                let normal = self.normal_forces(next, &z_new, &zd_new, &active);
-                let fz_new = turn::per_tyre(&self.vehicle, &normal);
+                if extra.is_none() {
+                    break lat;
+                }
+                self.normal_forces_into(next, &sc.z, &sc.zd, &sc.active, &mut sc.normal);
+                let fz_new = turn::per_tyre(&self.vehicle, &sc.normal);
                 let scale = fz_new.iter().fold(1.0f64, |a, &b| a.max(b.abs()));
                 let change = fz_new
                     .iter()
@@ -1142,17 +1261,19 @@ impl CoSimSlave for BuiltinVehicle {
                             "lateral and vertical tyre loads did not agree in 30 passes".into(),
                         );
                     }
-                    break (z_new, zd_new, zdd_new, active, lat);
+                    break lat;
                 }
                 fz = fz_new;
             };
-            let normal = self.normal_forces(next, &z_new, &zd_new, &active);
+            self.normal_forces_into(next, &sc.z, &sc.zd, &sc.active, &mut sc.normal);
             let s = &mut self.state;
-            s.z = z_new;
-            s.zd = zd_new;
-            s.zdd = zdd_new;
-            s.active = active;
-            s.tyre_fz = turn::per_tyre(&self.vehicle, &normal);
+            // The new state in, the old one's vectors kept for the next step.
+            std::mem::swap(&mut s.z, &mut sc.z);
+            std::mem::swap(&mut s.zd, &mut sc.zd);
+            std::mem::swap(&mut s.zdd, &mut sc.zdd);
+            std::mem::swap(&mut s.active, &mut sc.active);
+            turn::per_tyre_into(&self.vehicle, &sc.normal, &mut s.tyre_fz);
+            self.scratch = sc;
             if let Some((q, qd, qdd)) = lat {
                 s.lq = q;
                 s.lqd = qd;

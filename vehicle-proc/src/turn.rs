@@ -93,11 +93,18 @@ impl<'a> Statics<'a> {
 /// Normal load per tyre: the sum over its contact points.
 #[must_use]
 pub fn per_tyre(vehicle: &LinearVehicle, per_point: &[f64]) -> Vec<f64> {
-    let mut t = vec![0.0; vehicle.tyres()];
+    let mut t = Vec::new();
+    per_tyre_into(vehicle, per_point, &mut t);
+    t
+}
+
+/// [`per_tyre`] into `t` (overwritten).
+pub fn per_tyre_into(vehicle: &LinearVehicle, per_point: &[f64], t: &mut Vec<f64>) {
+    t.clear();
+    t.resize(vehicle.tyres(), 0.0);
     for (w, &f) in vehicle.wheels.iter().zip(per_point) {
         t[w.tyre] += f;
     }
-    t
 }
 
 /// Reduced vertical forces of the load transfer of `tyres` with lateral
