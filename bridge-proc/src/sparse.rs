@@ -238,6 +238,11 @@ impl SparseSystem {
 /// sparse factor's: its solve costs ≈ 2–3× fewer instructions per entry.
 const BAND_ENTRY_RATIO: usize = 2;
 
+/// The widest band factorised as a band: beyond, faer's supernodal kernels
+/// factorise faster than the band's row-by-row loops (a 16 625-DOF slab
+/// deck has a half-bandwidth of 233 and would qualify by its entries).
+const BAND_MAX_HALF_WIDTH: usize = 16;
+
 /// The symbolic analysis of a pattern, shared by all its numeric factors:
 /// the form of the factor ([`Factor`]) and, for the sparse form, faer's AMD
 /// ordering and elimination tree.
@@ -256,8 +261,9 @@ enum Analysis {
 
 impl Symbolic {
     /// The form of the factor of `pattern`: band in the natural order where
-    /// its entries are within [`BAND_ENTRY_RATIO`] of the sparse factor's
-    /// (AMD ordering and elimination tree), sparse otherwise.
+    /// its half-bandwidth is at most [`BAND_MAX_HALF_WIDTH`] and its entries
+    /// within [`BAND_ENTRY_RATIO`] of the sparse factor's (AMD ordering and
+    /// elimination tree), sparse otherwise.
     pub fn of(pattern: &Pattern) -> Result<Self, String> {
         let sparse = factorize_symbolic_cholesky(
             pattern.symbolic(),
@@ -268,7 +274,7 @@ impl Symbolic {
         .map_err(|e| format!("symbolic factorisation failed: {e:?}"))?;
         let n = pattern.n;
         let b = pattern.half_bandwidth();
-        if n > 0 && n * (b + 1) <= BAND_ENTRY_RATIO * sparse.len_val() {
+        if n > 0 && b <= BAND_MAX_HALF_WIDTH && n * (b + 1) <= BAND_ENTRY_RATIO * sparse.len_val() {
             Ok(Self(Analysis::Band { n, b }))
         } else {
             Ok(Self(Analysis::Sparse(Arc::new(sparse))))
@@ -699,5 +705,16 @@ mod tests {
         let sym = s.symbolic().unwrap();
         assert!(!sym.is_band());
         assert!(sym.factor_entries() < 3 * n);
+        // A band wider than BAND_MAX_HALF_WIDTH keeps the sparse form even
+        // where its entries would qualify.
+        let s = beam_like(61, 9);
+        let b = s.pattern.half_bandwidth();
+        assert!(b > BAND_MAX_HALF_WIDTH);
+        let sparse = Symbolic::sparse_of(&s.pattern).factor_entries();
+        assert!(
+            s.n * (b + 1) <= BAND_ENTRY_RATIO * sparse,
+            "qualifies by entries"
+        );
+        assert!(!s.symbolic().unwrap().is_band());
     }
 }
