@@ -265,13 +265,7 @@ impl Symbolic {
     /// within [`BAND_ENTRY_RATIO`] of the sparse factor's (AMD ordering and
     /// elimination tree), sparse otherwise.
     pub fn of(pattern: &Pattern) -> Result<Self, String> {
-        let sparse = factorize_symbolic_cholesky(
-            pattern.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| format!("symbolic factorisation failed: {e:?}"))?;
+        let sparse = amd_analysis(pattern)?;
         let n = pattern.n;
         let b = pattern.half_bandwidth();
         if n > 0 && b <= BAND_MAX_HALF_WIDTH && n * (b + 1) <= BAND_ENTRY_RATIO * sparse.len_val() {
@@ -284,14 +278,9 @@ impl Symbolic {
     /// The sparse form whatever the pattern (tests: the two forms agree).
     #[cfg(test)]
     fn sparse_of(pattern: &Pattern) -> Self {
-        let s = factorize_symbolic_cholesky(
-            pattern.symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .expect("symbolic");
-        Self(Analysis::Sparse(Arc::new(s)))
+        Self(Analysis::Sparse(Arc::new(
+            amd_analysis(pattern).expect("symbolic"),
+        )))
     }
 
     /// Entries of the Cholesky factor (8 bytes each), known before the
@@ -316,6 +305,17 @@ impl Symbolic {
             Analysis::Sparse(s) => s.nrows(),
         }
     }
+}
+
+/// faer's symbolic sparse Cholesky of `pattern` (AMD ordering, lower side).
+fn amd_analysis(pattern: &Pattern) -> Result<SymbolicCholesky<usize>, String> {
+    factorize_symbolic_cholesky(
+        pattern.symbolic(),
+        Side::Lower,
+        SymmetricOrdering::Amd,
+        Default::default(),
+    )
+    .map_err(|e| format!("symbolic factorisation failed: {e:?}"))
 }
 
 /// A numeric Cholesky factor `A = L Lᵀ` with its own solve scratch.

@@ -1243,15 +1243,20 @@ where
         });
         let (instance, terminate) = result??;
         if terminate {
-            // Its model is freed; the others go on.
-            if let Some(slot) = slaves.get_mut(instance as usize) {
-                if slot.take().is_some() {
-                    live -= 1;
-                }
-            }
+            retire(slaves, instance as usize, &mut live);
         }
     }
     Ok(())
+}
+
+/// Frees the model at `instance` after its `Terminate` (the others go on),
+/// counting it off `live`.
+fn retire<S>(slaves: &mut [Option<S>], instance: usize, live: &mut usize) {
+    if let Some(slot) = slaves.get_mut(instance) {
+        if slot.take().is_some() {
+            *live -= 1;
+        }
+    }
 }
 
 /// The slave side of a batch's services (protocol v11).
@@ -1319,9 +1324,9 @@ where
                     })
                     .map(|()| terminated)
             })??;
-        for (i, slot) in slaves.iter_mut().enumerate() {
-            if terminated & (1 << i) != 0 && slot.take().is_some() {
-                live -= 1;
+        for i in 0..MAX_BATCH {
+            if terminated & (1 << i) != 0 {
+                retire(slaves, i, &mut live);
             }
         }
     }
