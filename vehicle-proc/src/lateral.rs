@@ -548,6 +548,17 @@ impl LateralModel {
         s
     }
 
+    /// The (nonlinear) tyre forces and slopes of `s` for new normal loads
+    /// `fz`, at its slip angles: what [`Self::tyre_state`] computes when only
+    /// the loads differ (the slip does not depend on them).
+    pub fn reload_tyres(&self, s: &mut TyreState, fz: &[f64], mu: f64) {
+        for (i, t) in self.tyres.iter().enumerate() {
+            let (f, df) = fiala(s.alpha[i], fz[i], t.cornering, mu);
+            s.force[i] = f;
+            s.slope[i] = df;
+        }
+    }
+
     /// Full generalised forces of the tyres and the acceleration field.
     #[must_use]
     pub fn generalised_forces(&self, kin: &Kinematics, tyres: &TyreState) -> DVector<f64> {
@@ -807,10 +818,22 @@ impl LateralModel {
         qf: &DVector<f64>,
         rolling_resistance: f64,
     ) -> Vec<f64> {
-        let mut fx: Vec<f64> = fz
-            .iter()
-            .map(|&n| -rolling_resistance * n.max(0.0))
-            .collect();
+        let mut fx = Vec::new();
+        self.longitudinal_forces_into(tyres, fz, qf, rolling_resistance, &mut fx);
+        fx
+    }
+
+    /// [`Self::longitudinal_forces`] into `fx` (overwritten).
+    pub fn longitudinal_forces_into(
+        &self,
+        tyres: &TyreState,
+        fz: &[f64],
+        qf: &DVector<f64>,
+        rolling_resistance: f64,
+        fx: &mut Vec<f64>,
+    ) {
+        fx.clear();
+        fx.extend(fz.iter().map(|&n| -rolling_resistance * n.max(0.0)));
         let mut need = fz
             .iter()
             .map(|&n| rolling_resistance * n.max(0.0))
@@ -832,7 +855,6 @@ impl LateralModel {
                 }
             }
         }
-        fx
     }
 
     /// Eigenvalues `(re, im)` of the linearised closed loop (linear tyres,

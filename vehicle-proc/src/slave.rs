@@ -256,6 +256,23 @@ pub struct BuiltinVehicle {
     /// The step's work vectors, kept between steps so that a step of the
     /// vertical model allocates nothing (the same operations, the same bits).
     scratch: StepScratch,
+    /// The lateral quantities of the outputs at rest, kept from the first
+    /// call at rest (only the tyre forces are refreshed: they follow the
+    /// loads); a third of a straight crossing's output cost otherwise.
+    lateral_rest: Option<LateralOutputsState>,
+}
+
+/// What the lateral part of the outputs reads: the full coordinates
+/// `(q_f, q̇_f, q̈_f)`, the tyres (slip, forces, steer), and the per-tyre
+/// normal and longitudinal forces.
+#[derive(Debug)]
+struct LateralOutputsState {
+    qf: DVector<f64>,
+    qdf: DVector<f64>,
+    qddf: DVector<f64>,
+    tyres: TyreState,
+    fz: Vec<f64>,
+    fx: Vec<f64>,
 }
 
 /// Work vectors of [`BuiltinVehicle::do_step`]: the Newmark history terms,
@@ -382,7 +399,7 @@ impl BuiltinVehicle {
                     }
                 }
             }
-            lateral_limits = Some(turn::limits(
+            lateral_limits = Some(turn::limits_kept(
                 lm,
                 &statics,
                 &crawl,
@@ -524,6 +541,7 @@ impl BuiltinVehicle {
             road_tick: None,
             road_under: Vec::new(),
             scratch: StepScratch::default(),
+            lateral_rest: None,
             vehicle,
         })
     }
@@ -677,7 +695,16 @@ impl BuiltinVehicle {
 impl BuiltinVehicle {
     /// The contact loads and monitors of the state at `tick` whose contact
     /// points carry the normal forces `normal` (the body of `get_outputs`).
-    fn write_outputs(&self, tick: Ticks, normal: &[f64], out: &mut ContactLoads) {
+    /// The outputs at `tick` with contact forces `normal`. `rest`: the kept
+    /// lateral quantities while [`Self::lateral_at_rest`] holds (the same
+    /// bits as computing them, which `None` does).
+    fn write_outputs(
+        &self,
+        tick: Ticks,
+        normal: &[f64],
+        rest: Option<&mut LateralOutputsState>,
+        out: &mut ContactLoads,
+    ) {
         let x_front = self.front_axle_x(tick);
         let nw = self.vehicle.wheels.len();
         out.tick = tick.0;
@@ -715,13 +742,78 @@ impl BuiltinVehicle {
         let Some(lm) = &self.vehicle.lateral else {
             return;
         };
+        match rest {
+            Some(r) => {
+                // At rest only the tyre forces depend on the loads; the slip,
+                // the steer and the full coordinates are the kept ones.
+                turn::per_tyre_into(&self.vehicle, normal, &mut r.fz);
+                lm.reload_tyres(&mut r.tyres, &r.fz, self.options.tyre_road_friction);
+                lm.longitudinal_forces_into(
+                    &r.tyres,
+                    &r.fz,
+                    &r.qf,
+                    self.options.rolling_resistance,
+                    &mut r.fx,
+                );
+                self.write_lateral_outputs(
+                    normal,
+                    &r.fz,
+                    &r.tyres,
+                    &r.fx,
+                    [&r.qf, &r.qdf, &r.qddf],
+                    out,
+                );
+            }
+            None => {
+                let r = self.lateral_outputs_state(normal);
+                self.write_lateral_outputs(
+                    normal,
+                    &r.fz,
+                    &r.tyres,
+                    &r.fx,
+                    [&r.qf, &r.qdf, &r.qddf],
+                    out,
+                );
+            }
+        }
+    }
+
+    /// The lateral quantities the outputs read, at the current state with
+    /// contact forces `normal`.
+    fn lateral_outputs_state(&self, normal: &[f64]) -> LateralOutputsState {
+        let lm = self.vehicle.lateral.as_ref().expect("lateral model");
         let fz = turn::per_tyre(&self.vehicle, normal);
-        let ty = self.tyres_at(&self.state.lq, &self.state.lqd, &fz);
-        let kappa = self.kin.curvature;
-        let qf = lm.full(&self.state.lq, kappa);
+        let tyres = self.tyres_at(&self.state.lq, &self.state.lqd, &fz);
+        let qf = lm.full(&self.state.lq, self.kin.curvature);
         let qdf = &lm.t * &self.state.lqd;
         let qddf = &lm.t * &self.state.lqdd;
-        let fx = lm.longitudinal_forces(&ty, &fz, &qf, self.options.rolling_resistance);
+        let fx = lm.longitudinal_forces(&tyres, &fz, &qf, self.options.rolling_resistance);
+        LateralOutputsState {
+            qf,
+            qdf,
+            qddf,
+            tyres,
+            fz,
+            fx,
+        }
+    }
+
+    /// The lateral part of the outputs: forces resolved on the cross-slope,
+    /// tyre paths and the lateral monitors. `full`: the full coordinates
+    /// `(q_f, q̇_f, q̈_f)`.
+    #[allow(clippy::too_many_arguments)]
+    fn write_lateral_outputs(
+        &self,
+        normal: &[f64],
+        fz: &[f64],
+        ty: &TyreState,
+        fx: &[f64],
+        full: [&DVector<f64>; 3],
+        out: &mut ContactLoads,
+    ) {
+        let lm = self.vehicle.lateral.as_ref().expect("lateral model");
+        let [qf, qdf, qddf] = full;
+        let kappa = self.kin.curvature;
         for (p, w) in self.vehicle.wheels.iter().enumerate() {
             let i = w.tyre;
             let share = if fz[i] > 0.0 { normal[p] / fz[i] } else { 0.0 };
@@ -737,8 +829,8 @@ impl BuiltinVehicle {
             out.force_longitudinal_n[p] = -fx[i] * share;
             out.slip_angle_rad[p] = ty.alpha[i];
             let pt = &mut out.points[p];
-            pt.y_m += lm.tyre_offset(i, &qf, kappa);
-            pt.vy_mps = lm.tyre_lateral_speed(i, &qdf);
+            pt.y_m += lm.tyre_offset(i, qf, kappa);
+            pt.vy_mps = lm.tyre_lateral_speed(i, qdf);
         }
         let mon = &mut out.monitor;
         let v = self.kin.speed;
@@ -762,7 +854,7 @@ impl BuiltinVehicle {
                 - frame.above_cg * phi_dd
                 + g * phi
                 - self.kin.slope_gravity;
-            mon.seat_acceleration_mps2 = [ax, ay, seat_z];
+            mon.seat_acceleration_mps2 = [ax, ay, mon.seat_acceleration_mps2[2]];
         }
     }
 }
@@ -1131,7 +1223,21 @@ impl CoSimSlave for BuiltinVehicle {
             &self.state.active,
             &mut normal,
         );
-        self.write_outputs(tick, &normal, out);
+        // At rest the lateral kinematics are the same in every call (a +0
+        // state, a still deck, a straight level lane): computed once.
+        let mut rest = if self.vehicle.lateral.is_some() && self.lateral_at_rest() {
+            Some(
+                self.lateral_rest
+                    .take()
+                    .unwrap_or_else(|| self.lateral_outputs_state(&normal)),
+            )
+        } else {
+            None
+        };
+        self.write_outputs(tick, &normal, rest.as_mut(), out);
+        if rest.is_some() {
+            self.lateral_rest = rest;
+        }
         self.scratch.normal = normal;
         Ok(())
     }
@@ -1348,6 +1454,80 @@ mod tests {
     /// transfer vanishes, whatever the tyres' normal loads (some airborne).
     /// And the moment the deck moves sideways the predicate is false and the
     /// step is not at rest any more.
+    /// The outputs at rest from the kept lateral quantities are the bits
+    /// of computing them afresh (`Debug` of an `f64` is its shortest
+    /// round-trip form and keeps the sign of a zero), for normal loads from
+    /// airborne to 2.5× static — including a template kept from other loads —
+    /// and `get_outputs` uses it only at rest.
+    #[test]
+    fn at_rest_the_kept_lateral_outputs_are_the_computed_ones() {
+        let mut v = BuiltinVehicle::new(&hs20_44(25.0, [-20.0, 80.0])).unwrap();
+        let _ = v.enter_initialization_mode(Ticks::ZERO).unwrap();
+        let _ = v.exit_initialization_mode().unwrap();
+        assert!(v.lateral_at_rest());
+        assert!(
+            v.options.rolling_resistance > 0.0,
+            "the drive must follow the loads"
+        );
+        let tick = v.state.tick;
+        let static_normal = v.normal_forces(tick, &v.state.z, &v.state.zd, &v.state.active);
+        let mut kept = v.lateral_outputs_state(&static_normal);
+        let mut u = 0x9e37_79b9_7f4a_7c15_u64;
+        for trial in 0..200 {
+            let normal: Vec<f64> = static_normal
+                .iter()
+                .enumerate()
+                .map(|(i, f)| {
+                    u ^= u << 13;
+                    u ^= u >> 7;
+                    u ^= u << 17;
+                    if (trial + i) % 7 == 0 {
+                        0.0
+                    } else {
+                        f * 2.5 * (u >> 11) as f64 / (1u64 << 53) as f64
+                    }
+                })
+                .collect();
+            let mut fresh = ContactLoads::default();
+            let mut reused = ContactLoads::default();
+            v.write_outputs(tick, &normal, None, &mut fresh);
+            v.write_outputs(tick, &normal, Some(&mut kept), &mut reused);
+            assert_eq!(format!("{fresh:?}"), format!("{reused:?}"), "trial {trial}");
+            assert!(fresh.force_longitudinal_n[..normal.len()]
+                .iter()
+                .any(|&f| f != 0.0));
+        }
+        let mut fresh = ContactLoads::default();
+        let mut through = ContactLoads::default();
+        v.write_outputs(tick, &static_normal, None, &mut fresh);
+        v.get_outputs(&mut through).unwrap();
+        assert!(v.lateral_rest.is_some());
+        assert_eq!(format!("{fresh:?}"), format!("{through:?}"));
+        // Off rest the outputs are computed: a deck moving sideways gives
+        // the tyres a slip the kept template does not have.
+        v.deck.lateral_deflection_rate_mps[0] = 1e-3;
+        let mut moving = ContactLoads::default();
+        v.get_outputs(&mut moving).unwrap();
+        assert!(moving.slip_angle_rad[0] != 0.0);
+    }
+
+    /// A kept steady-turn limit answers only its own inputs: a repeat gives
+    /// the computed answer, another friction its own (not the kept one).
+    #[test]
+    fn a_kept_steady_turn_limit_answers_only_its_own_inputs() {
+        let v = BuiltinVehicle::new(&hs20_44(25.0, [-20.0, 80.0])).unwrap();
+        let lm = v.vehicle.lateral.as_ref().unwrap();
+        let statics = Statics::new(&v.vehicle, 0.0, 9.81).unwrap();
+        let crawl = Kinematics::of_run(0.0, 0.0, 0.0, 9.81);
+        let direct = |mu: f64| turn::limits(lm, &statics, &crawl, mu, 0.0);
+        let kept = |mu: f64| turn::limits_kept(lm, &statics, &crawl, mu, 0.0);
+        let (first, again, other) = (kept(0.8), kept(0.8), kept(0.45));
+        assert_eq!(first, direct(0.8));
+        assert_eq!(again, first);
+        assert_eq!(other, direct(0.45));
+        assert!(other.lateral_acceleration_mps2[1] < first.lateral_acceleration_mps2[1]);
+    }
+
     #[test]
     fn at_rest_the_lateral_step_returns_its_state() {
         let mut v = BuiltinVehicle::new(&hs20_44(25.0, [-20.0, 80.0])).unwrap();

@@ -273,6 +273,47 @@ pub fn limits(
     }
 }
 
+/// How many [`limits_kept`] answers a process keeps (oldest out first).
+const KEPT_LIMITS: usize = 16;
+
+/// [`limits`], kept per process for the last [`KEPT_LIMITS`] inputs: a
+/// sweep's runs of one vehicle on one road share them (the scan is ≈ 40
+/// steady turns, 3 % of a straight crossing), and a run's description is
+/// built more than once (its model's, its static reference's). The key is
+/// every input in `Debug` form, whose numbers are their shortest round-trip
+/// digits: equal keys are equal inputs bit for bit.
+#[must_use]
+pub fn limits_kept(
+    lm: &LateralModel,
+    statics: &Statics<'_>,
+    kin: &Kinematics,
+    mu: f64,
+    cross_slope_pct: f64,
+) -> LateralLimits {
+    use std::collections::VecDeque;
+    use std::sync::Mutex;
+    static KEPT: Mutex<VecDeque<(String, LateralLimits)>> = Mutex::new(VecDeque::new());
+    let key = format!("{lm:?}|{statics:?}|{kin:?}|{mu:?}|{cross_slope_pct:?}");
+    let found = KEPT
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map(|(_, l)| l.clone());
+    if let Some(l) = found {
+        return l;
+    }
+    let l = limits(lm, statics, kin, mu, cross_slope_pct);
+    let mut kept = KEPT
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if kept.len() == KEPT_LIMITS {
+        kept.pop_front();
+    }
+    kept.push_back((key, l.clone()));
+    l
+}
+
 /// Checks that the driver stabilises the vehicle at the run's speed
 /// (linearised closed loop, linear tyres); errors name `vehicle.driver.gain`.
 #[must_use]
