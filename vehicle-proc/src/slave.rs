@@ -1454,6 +1454,24 @@ mod tests {
     /// transfer vanishes, whatever the tyres' normal loads (some airborne).
     /// And the moment the deck moves sideways the predicate is false and the
     /// step is not at rest any more.
+    /// Loads from 0 to 2.5× `base` by a xorshift walk of `u`; entry `i` of
+    /// trial `trial` is 0 (airborne) when `trial + i` is a multiple of `every`.
+    fn loads_up_to_2_5x(base: &[f64], u: &mut u64, trial: usize, every: usize) -> Vec<f64> {
+        base.iter()
+            .enumerate()
+            .map(|(i, f)| {
+                *u ^= *u << 13;
+                *u ^= *u >> 7;
+                *u ^= *u << 17;
+                if (trial + i) % every == 0 {
+                    0.0
+                } else {
+                    f * 2.5 * (*u >> 11) as f64 / (1u64 << 53) as f64
+                }
+            })
+            .collect()
+    }
+
     /// The outputs at rest from the kept lateral quantities are the bits
     /// of computing them afresh (`Debug` of an `f64` is its shortest
     /// round-trip form and keeps the sign of a zero), for normal loads from
@@ -1474,20 +1492,7 @@ mod tests {
         let mut kept = v.lateral_outputs_state(&static_normal);
         let mut u = 0x9e37_79b9_7f4a_7c15_u64;
         for trial in 0..200 {
-            let normal: Vec<f64> = static_normal
-                .iter()
-                .enumerate()
-                .map(|(i, f)| {
-                    u ^= u << 13;
-                    u ^= u >> 7;
-                    u ^= u << 17;
-                    if (trial + i) % 7 == 0 {
-                        0.0
-                    } else {
-                        f * 2.5 * (u >> 11) as f64 / (1u64 << 53) as f64
-                    }
-                })
-                .collect();
+            let normal = loads_up_to_2_5x(&static_normal, &mut u, trial, 7);
             let mut fresh = ContactLoads::default();
             let mut reused = ContactLoads::default();
             v.write_outputs(tick, &normal, None, &mut fresh);
@@ -1553,20 +1558,7 @@ mod tests {
         // Normal loads from 0 (airborne) to 2.5× static, a fixed pseudo-random walk.
         let mut u = 0x2545_f491_4f6c_dd1d_u64;
         for trial in 0..200 {
-            let fz: Vec<f64> = static_fz
-                .iter()
-                .enumerate()
-                .map(|(i, f)| {
-                    u ^= u << 13;
-                    u ^= u >> 7;
-                    u ^= u << 17;
-                    if (trial + i) % 11 == 0 {
-                        0.0
-                    } else {
-                        f * 2.5 * (u >> 11) as f64 / (1u64 << 53) as f64
-                    }
-                })
-                .collect();
+            let fz = loads_up_to_2_5x(&static_fz, &mut u, trial, 11);
             let (q, qd, qdd) = step(&v, &fz);
             assert!(
                 positive_zero(&q) && positive_zero(&qd) && positive_zero(&qdd),
