@@ -695,9 +695,8 @@ impl BuiltinVehicle {
 impl BuiltinVehicle {
     /// The contact loads and monitors of the state at `tick` whose contact
     /// points carry the normal forces `normal` (the body of `get_outputs`).
-    /// The outputs at `tick` with contact forces `normal`. `rest`: the kept
-    /// lateral quantities while [`Self::lateral_at_rest`] holds (the same
-    /// bits as computing them, which `None` does).
+    /// `rest`: the kept lateral quantities while [`Self::lateral_at_rest`]
+    /// holds (the same bits as computing them, which `None` does).
     fn write_outputs(
         &self,
         tick: Ticks,
