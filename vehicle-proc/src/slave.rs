@@ -741,7 +741,8 @@ impl BuiltinVehicle {
         let Some(lm) = &self.vehicle.lateral else {
             return;
         };
-        match rest {
+        let fresh;
+        let r: &LateralOutputsState = match rest {
             Some(r) => {
                 // At rest only the tyre forces depend on the loads; the slip,
                 // the steer and the full coordinates are the kept ones.
@@ -754,27 +755,14 @@ impl BuiltinVehicle {
                     self.options.rolling_resistance,
                     &mut r.fx,
                 );
-                self.write_lateral_outputs(
-                    normal,
-                    &r.fz,
-                    &r.tyres,
-                    &r.fx,
-                    [&r.qf, &r.qdf, &r.qddf],
-                    out,
-                );
+                r
             }
             None => {
-                let r = self.lateral_outputs_state(normal);
-                self.write_lateral_outputs(
-                    normal,
-                    &r.fz,
-                    &r.tyres,
-                    &r.fx,
-                    [&r.qf, &r.qdf, &r.qddf],
-                    out,
-                );
+                fresh = self.lateral_outputs_state(normal);
+                &fresh
             }
-        }
+        };
+        self.write_lateral_outputs(normal, r, out);
     }
 
     /// The lateral quantities the outputs read, at the current state with
@@ -797,21 +785,17 @@ impl BuiltinVehicle {
         }
     }
 
-    /// The lateral part of the outputs: forces resolved on the cross-slope,
-    /// tyre paths and the lateral monitors. `full`: the full coordinates
-    /// `(q_f, q̇_f, q̈_f)`.
-    #[allow(clippy::too_many_arguments)]
+    /// The lateral part of the outputs from `r`: forces resolved on the
+    /// cross-slope, tyre paths and the lateral monitors.
     fn write_lateral_outputs(
         &self,
         normal: &[f64],
-        fz: &[f64],
-        ty: &TyreState,
-        fx: &[f64],
-        full: [&DVector<f64>; 3],
+        r: &LateralOutputsState,
         out: &mut ContactLoads,
     ) {
         let lm = self.vehicle.lateral.as_ref().expect("lateral model");
-        let [qf, qdf, qddf] = full;
+        let (fz, ty, fx) = (&r.fz, &r.tyres, &r.fx);
+        let (qf, qdf, qddf) = (&r.qf, &r.qdf, &r.qddf);
         let kappa = self.kin.curvature;
         for (p, w) in self.vehicle.wheels.iter().enumerate() {
             let i = w.tyre;
