@@ -11,7 +11,12 @@
 //!   transport (shm minus in-process);
 //! * shm (relay on and off) / in-process wall time of the coupled crossing, on
 //!   the idle machine and with one CPU-bound neighbour (a busy thread of this
-//!   process) per core.
+//!   process) per core;
+//! * a batch of `K` copies of the crossing through one process pair, as
+//!   `vbi sweep` runs them over shm ([`crate::transport::batch`]), against
+//!   the same `K` crossings in-process one after another: wall time per
+//!   crossing, messages per coupling iteration, and whether every crossing
+//!   of the batch gave the in-process history.
 
 use std::cell::Cell;
 use std::rc::Rc;
@@ -52,6 +57,27 @@ pub struct WallTimes {
     pub replies_spun: u64,
     /// See `replies_spun`.
     pub replies_blocked: u64,
+}
+
+/// A batch of crossings through one process pair against the same
+/// crossings in-process (idle machine).
+#[derive(Clone, Debug, Serialize)]
+pub struct BatchTimes {
+    /// Crossings in the batch (copies of the scenario).
+    pub runs: usize,
+    /// Wall time of the batch over shm — processes started, models built,
+    /// every crossing run — per crossing (median of repeats), s.
+    pub shm_wall_time_per_run_s: f64,
+    /// The same crossings in-process one after another (models built, run),
+    /// per crossing (median of repeats), s.
+    pub inproc_wall_time_per_run_s: f64,
+    /// shm / inproc.
+    pub ratio: f64,
+    /// Batch messages (one per process per round, both ways) per coupling
+    /// iteration of one crossing: 4 / `runs` when every round carries all.
+    pub messages_per_iteration: f64,
+    /// Every crossing of the batch recorded the in-process history.
+    pub same_history: bool,
 }
 
 /// Per-step cost split, µs per step (means over the crossing).
@@ -105,6 +131,8 @@ pub struct BenchReport {
     pub idle: WallTimes,
     /// One CPU-bound neighbour per core (absent with `--no-loaded`).
     pub loaded: Option<WallTimes>,
+    /// A batch of crossings over one process pair (absent with `--batch 0`).
+    pub batch: Option<BatchTimes>,
     /// Repeats per transport and condition.
     pub repeats: usize,
     /// Cores of this machine.
@@ -364,14 +392,85 @@ fn wall_times(
     ))
 }
 
+/// `runs` copies of the crossing as one batch over shm, and in-process one
+/// after another, `repeats` times alternating.
+fn batch_times(
+    s: &Scenario,
+    opts: &ShmOptions,
+    runs: usize,
+    repeats: usize,
+) -> Result<BatchTimes, RunError> {
+    let runs = runs.clamp(1, interfaces::shm::MAX_BATCH);
+    let plan = RunPlan::new(s);
+    let mut shm_walls = Vec::new();
+    let mut inproc_walls = Vec::new();
+    let mut messages = 0;
+    let mut iterations = 0;
+    let mut same_history = true;
+    for _ in 0..repeats.max(1) {
+        let t0 = Instant::now();
+        let reference = {
+            let mut last = None;
+            for _ in 0..runs {
+                let out = run::run(s, TransportKind::Inproc, opts)?;
+                if let Some(f) = out.failure {
+                    return Err(f.into());
+                }
+                last = Some(out.history.records);
+            }
+            last.unwrap_or_default()
+        };
+        inproc_walls.push(t0.elapsed().as_secs_f64() / runs as f64);
+
+        let c0 = transport::shm::counters();
+        let t0 = Instant::now();
+        let configs = vec![(&plan.vehicle, &plan.bridge); runs];
+        let (pair, connected) = transport::connect_batch(&configs, opts)?;
+        let mut tasks: Vec<Box<dyn FnOnce() -> run::RunOutcome>> = Vec::new();
+        for slaves in connected {
+            let mut slaves = slaves?;
+            let (sc, plan) = (s.clone(), plan.clone());
+            tasks.push(Box::new(move || {
+                run::simulate(&sc, &plan, &mut slaves, &mut [])
+            }));
+        }
+        let outcomes = transport::batch::run(tasks, || pair.flush());
+        pair.finish(false);
+        shm_walls.push(t0.elapsed().as_secs_f64() / runs as f64);
+        messages += transport::shm::counters().batch_messages - c0.batch_messages;
+        for out in outcomes {
+            if let Some(f) = out.failure {
+                return Err(f.into());
+            }
+            iterations += out.coupling.iterations_total;
+            same_history &= out.history.records == reference;
+        }
+    }
+    let median = |mut w: Vec<f64>| {
+        w.sort_by(f64::total_cmp);
+        percentile(&w, 0.5)
+    };
+    let (shm, inproc) = (median(shm_walls), median(inproc_walls));
+    Ok(BatchTimes {
+        runs,
+        shm_wall_time_per_run_s: shm,
+        inproc_wall_time_per_run_s: inproc,
+        ratio: shm / inproc,
+        messages_per_iteration: messages as f64 / iterations.max(1) as f64,
+        same_history,
+    })
+}
+
 /// Runs the benchmark on scenario `s` (its `free_vibration` already set for the
-/// wanted simulated time). `loaded`: also with one CPU-bound neighbour per core.
+/// wanted simulated time). `loaded`: also with one CPU-bound neighbour per core;
+/// `batch` > 0: also a batch of that many crossings over one process pair.
 pub fn bench(
     s: &Scenario,
     opts: &ShmOptions,
     exchanges: usize,
     repeats: usize,
     loaded: bool,
+    batch: usize,
 ) -> Result<BenchReport, RunError> {
     let plan = RunPlan::new(s);
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
@@ -420,6 +519,10 @@ pub fn bench(
         },
         idle,
         loaded,
+        batch: match batch {
+            0 => None,
+            k => Some(batch_times(s, opts, k, repeats)?),
+        },
         repeats: repeats.max(1),
         cores,
     })

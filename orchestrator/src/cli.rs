@@ -333,6 +333,10 @@ pub struct BenchArgs {
     /// Skip the run with one CPU-bound neighbour per core.
     #[arg(long)]
     pub no_loaded: bool,
+    /// Crossings in the batch timed over one process pair, as `vbi sweep`
+    /// runs them (1–32; 0 skips it).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=32))]
+    pub batch: u32,
 }
 
 /// A scenario with overrides.
@@ -756,6 +760,7 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
         a.exchanges,
         a.repeats,
         !a.no_loaded,
+        a.batch as usize,
     )?;
     if a.scenario.json {
         out!("{}", serde_json::to_string(&r).expect("report serialises"));
@@ -813,6 +818,22 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
             w.inproc_wall_time_s,
             w.ratio,
             w.ratio_no_relay
+        );
+    }
+    if let Some(b) = &r.batch {
+        out!(
+            "  a batch of {} crossings over one process pair (as `vbi sweep` runs them), per crossing: \
+             shm {:.4} s   inproc {:.4} s   ratio {:.2}; {:.3} messages per coupling iteration; {}",
+            b.runs,
+            b.shm_wall_time_per_run_s,
+            b.inproc_wall_time_per_run_s,
+            b.ratio,
+            b.messages_per_iteration,
+            if b.same_history {
+                "every history equal to the in-process one"
+            } else {
+                "HISTORIES DIFFER from the in-process run"
+            }
         );
     }
     Ok(())

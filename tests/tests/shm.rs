@@ -364,6 +364,8 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
             "1",
             "--simulated-time",
             "0.5",
+            "--batch",
+            "0",
         ])
         .current_dir(repo_root())
         .output()
@@ -421,6 +423,56 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
         "history.csv differs between relay on and off"
     );
     assert_eq!(numbers(&a), numbers(&b));
+}
+
+/// `vbi bench --batch K`: `K` crossings through one process pair, as a sweep
+/// runs them, exchange one message per process each way per round — 4 / K
+/// per coupling iteration of a crossing, plus the few rounds of
+/// instantiation and termination — and every crossing records the
+/// in-process history.
+#[test]
+fn a_benched_batch_sends_one_message_per_process_and_round() {
+    let o = Command::new(bin("vbi"))
+        .args([
+            "bench",
+            scenario_path("quickstart.toml").to_str().unwrap(),
+            "--json",
+            "--no-loaded",
+            "--exchanges",
+            "100",
+            "--repeats",
+            "1",
+            "--simulated-time",
+            "0.5",
+            "--batch",
+            "4",
+        ])
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi bench runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let b = &r["batch"];
+    assert_eq!(b["runs"].as_u64(), Some(4));
+    assert_eq!(b["same_history"].as_bool(), Some(true), "{b}");
+    let m = b["messages_per_iteration"].as_f64().unwrap();
+    assert!(
+        (1.0..1.05).contains(&m),
+        "{m} messages per iteration of a crossing"
+    );
+    assert!(b["ratio"].as_f64().unwrap() > 0.0);
+    let none = Command::new(bin("vbi"))
+        .args(["bench", scenario_path("quickstart.toml").to_str().unwrap()])
+        .args(["--batch", "33"])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert!(!none.status.success(), "a batch of 33 is refused");
+    assert!(
+        String::from_utf8_lossy(&none.stderr).contains("--batch"),
+        "{}",
+        String::from_utf8_lossy(&none.stderr)
+    );
 }
 
 /// A vehicle step that fails while it was to relay its loads (the serial

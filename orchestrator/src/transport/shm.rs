@@ -135,10 +135,14 @@ pub struct TransportCounters {
     pub reinstantiations: u64,
     /// Slave processes started.
     pub processes_started: u64,
+    /// Messages of batches sent and received (one per process per round,
+    /// whatever the batch's size; see [`crate::transport::batch`]).
+    pub batch_messages: u64,
 }
 
 static HANDOFFS: AtomicU64 = AtomicU64::new(0);
 static OBSERVED_REPLIES: AtomicU64 = AtomicU64::new(0);
+static BATCH_MESSAGES: AtomicU64 = AtomicU64::new(0);
 static REPLIES_SPUN: AtomicU64 = AtomicU64::new(0);
 static REPLIES_BLOCKED: AtomicU64 = AtomicU64::new(0);
 static REINSTANTIATIONS: AtomicU64 = AtomicU64::new(0);
@@ -154,6 +158,7 @@ pub fn counters() -> TransportCounters {
         replies_blocked: REPLIES_BLOCKED.load(Ordering::Relaxed),
         reinstantiations: REINSTANTIATIONS.load(Ordering::Relaxed),
         processes_started: PROCESSES_STARTED.load(Ordering::Relaxed),
+        batch_messages: BATCH_MESSAGES.load(Ordering::Relaxed),
     }
 }
 
@@ -585,6 +590,7 @@ where
             p.count = self.count as u32;
             p.reserved = 0;
             self.sent += 1;
+            BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
             self.endpoint.publish(message, true)?;
         }
         Ok(())
@@ -1077,6 +1083,7 @@ where
                 Err(e) => return Err(e),
             };
             link.received += 1;
+            BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
             link.inbox = Some(sample);
         }
         let rep = match link.inbox.as_ref() {
