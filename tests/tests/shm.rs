@@ -344,6 +344,26 @@ fn shm_is_bit_identical_to_inproc_with_patches_and_separation() {
     );
 }
 
+/// `vbi bench --json` of a 0.5 s quickstart crossing, idle only, one repeat.
+fn bench_quickstart(exchanges: &str, batch: &str) -> serde_json::Value {
+    let o = Command::new(bin("vbi"))
+        .args(["bench", scenario_path("quickstart.toml").to_str().unwrap()])
+        .args([
+            "--json",
+            "--no-loaded",
+            "--repeats",
+            "1",
+            "--simulated-time",
+            "0.5",
+        ])
+        .args(["--exchanges", exchanges, "--batch", batch])
+        .current_dir(repo_root())
+        .output()
+        .expect("vbi bench runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).expect("one JSON object")
+}
+
 /// The vehicle → bridge relay (serial-implicit iterations: the vehicle process
 /// hands its loads straight to the bridge process): `vbi bench` counts three
 /// hand-offs on the path of an iteration with it and four without, the
@@ -352,26 +372,7 @@ fn shm_is_bit_identical_to_inproc_with_patches_and_separation() {
 /// orchestrator (several iterations with checkpoint restores every step).
 #[test]
 fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
-    let o = Command::new(bin("vbi"))
-        .args([
-            "bench",
-            scenario_path("quickstart.toml").to_str().unwrap(),
-            "--json",
-            "--no-loaded",
-            "--exchanges",
-            "200",
-            "--repeats",
-            "1",
-            "--simulated-time",
-            "0.5",
-            "--batch",
-            "0",
-        ])
-        .current_dir(repo_root())
-        .output()
-        .expect("vbi bench runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let r = bench_quickstart("200", "0");
     let h = r["handoffs_per_iteration"].as_f64().unwrap();
     let h0 = r["handoffs_per_iteration_no_relay"].as_f64().unwrap();
     let seen = r["observed_replies_per_iteration"].as_f64().unwrap();
@@ -432,26 +433,7 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
 /// in-process history.
 #[test]
 fn a_benched_batch_sends_one_message_per_process_and_round() {
-    let o = Command::new(bin("vbi"))
-        .args([
-            "bench",
-            scenario_path("quickstart.toml").to_str().unwrap(),
-            "--json",
-            "--no-loaded",
-            "--exchanges",
-            "100",
-            "--repeats",
-            "1",
-            "--simulated-time",
-            "0.5",
-            "--batch",
-            "4",
-        ])
-        .current_dir(repo_root())
-        .output()
-        .expect("vbi bench runs");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object");
+    let r = bench_quickstart("100", "4");
     let b = &r["batch"];
     assert_eq!(b["runs"].as_u64(), Some(4));
     assert_eq!(b["same_history"].as_bool(), Some(true), "{b}");
