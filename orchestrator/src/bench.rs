@@ -401,7 +401,6 @@ fn batch_times(
     repeats: usize,
 ) -> Result<BatchTimes, RunError> {
     let runs = runs.clamp(1, interfaces::shm::MAX_BATCH);
-    let plan = RunPlan::new(s);
     let mut shm_walls = Vec::new();
     let mut inproc_walls = Vec::new();
     let mut messages = 0;
@@ -424,10 +423,13 @@ fn batch_times(
 
         let c0 = transport::shm::counters();
         let t0 = Instant::now();
-        let configs = vec![(&plan.vehicle, &plan.bridge); runs];
+        // Each run plans itself, as each in-process run above and each run
+        // of a sweep's batch does.
+        let plans: Vec<RunPlan> = (0..runs).map(|_| RunPlan::new(s)).collect();
+        let configs: Vec<_> = plans.iter().map(|p| (&p.vehicle, &p.bridge)).collect();
         let (pair, connected) = transport::connect_batch(&configs, opts)?;
         let mut tasks: Vec<Box<dyn FnOnce() -> run::RunOutcome>> = Vec::new();
-        for slaves in connected {
+        for (slaves, plan) in connected.into_iter().zip(&plans) {
             let mut slaves = slaves?;
             let (sc, plan) = (s.clone(), plan.clone());
             tasks.push(Box::new(move || {
