@@ -149,6 +149,12 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// One interface exchange = `set_inputs` + `get_outputs` on the vehicle slave:
 /// a deck response goes out, contact loads come back.
+/// The median of unsorted samples.
+fn median(mut w: Vec<f64>) -> f64 {
+    w.sort_by(f64::total_cmp);
+    percentile(&w, 0.5)
+}
+
 fn time_exchanges(
     kind: TransportKind,
     plan: &RunPlan,
@@ -373,10 +379,7 @@ fn wall_times(
         }
     }
     let after = transport::shm::counters();
-    let [shm, shm_no_relay, inproc] = walls.map(|mut w| {
-        w.sort_by(f64::total_cmp);
-        percentile(&w, 0.5)
-    });
+    let [shm, shm_no_relay, inproc] = walls.map(median);
     Ok((
         WallTimes {
             neighbours,
@@ -448,10 +451,6 @@ fn batch_times(
             same_history &= out.history.records == reference;
         }
     }
-    let median = |mut w: Vec<f64>| {
-        w.sort_by(f64::total_cmp);
-        percentile(&w, 0.5)
-    };
     let (shm, inproc) = (median(shm_walls), median(inproc_walls));
     Ok(BatchTimes {
         runs,

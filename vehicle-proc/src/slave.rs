@@ -1431,12 +1431,6 @@ mod tests {
         }
     }
 
-    /// The premise of `BuiltinVehicle::lateral_at_rest`: on a straight,
-    /// level lane with the lateral state at +0 and the deck still sideways,
-    /// `LateralModel::step` returns exactly the +0 state and the load
-    /// transfer vanishes, whatever the tyres' normal loads (some airborne).
-    /// And the moment the deck moves sideways the predicate is false and the
-    /// step is not at rest any more.
     /// Loads from 0 to 2.5× `base` by a xorshift walk of `u`; entry `i` of
     /// trial `trial` is 0 (airborne) when `trial + i` is a multiple of `every`.
     fn loads_up_to_2_5x(base: &[f64], u: &mut u64, trial: usize, every: usize) -> Vec<f64> {
@@ -1516,6 +1510,12 @@ mod tests {
         assert!(other.lateral_acceleration_mps2[1] < first.lateral_acceleration_mps2[1]);
     }
 
+    /// The premise of `BuiltinVehicle::lateral_at_rest`: on a straight,
+    /// level lane with the lateral state at +0 and the deck still sideways,
+    /// `LateralModel::step` returns exactly the +0 state and the load
+    /// transfer vanishes, whatever the tyres' normal loads (some airborne).
+    /// And the moment the deck moves sideways the predicate is false and the
+    /// step is not at rest any more.
     #[test]
     fn at_rest_the_lateral_step_returns_its_state() {
         let mut v = BuiltinVehicle::new(&hs20_44(25.0, [-20.0, 80.0])).unwrap();
