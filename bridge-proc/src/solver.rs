@@ -426,11 +426,22 @@ struct Superposition {
     key: Option<(u64, Ticks)>,
     /// `K_eff⁻¹H` of that state.
     free: Vec<f64>,
+    /// Per fixed functional `c`: `(cᵀ free, cᵀx, cᵀẋ, cᵀẍ)` of the state
+    /// `free` belongs to — with each column's `cᵀ K_eff⁻¹e_d` (below), a
+    /// fixed functional of a pending step costs one term per load instead
+    /// of one displacement per DOF it spans (Newmark's update is linear).
+    fixed_free: Vec<[f64; 4]>,
     /// `slot[d]`: index into `columns` of DOF `d`'s column (`u32::MAX`: none).
     slot: Vec<u32>,
-    /// `(DOF, K_eff⁻¹e_d, last use)`.
-    columns: Vec<(usize, Vec<f64>, u64)>,
+    /// `(DOF, K_eff⁻¹e_d, last use, cᵀ K_eff⁻¹e_d per fixed functional c)`.
+    columns: Vec<(usize, Vec<f64>, u64, Vec<f64>)>,
     uses: u64,
+}
+
+/// `cᵀ v` of functional `c`.
+#[inline]
+fn apply(c: &[(usize, f64)], v: &[f64]) -> f64 {
+    c.iter().map(|&(d, w)| w * v[d]).sum()
 }
 
 impl Superposition {
@@ -457,7 +468,7 @@ impl Superposition {
     /// The index in `columns` of `K_eff⁻¹e_d`, solved the first time and
     /// kept (the least recently used column makes room past
     /// [`SUPERPOSITION_BYTES`]).
-    fn column(&mut self, d: usize, llt: &mut Factor) -> usize {
+    fn column(&mut self, d: usize, llt: &mut Factor, fixed: &[Fixed]) -> usize {
         let n = llt.n();
         self.uses += 1;
         if self.slot.len() != n {
@@ -478,7 +489,7 @@ impl Superposition {
             self.slot[self.columns[i].0] = u32::MAX;
             i
         } else {
-            self.columns.push((d, vec![0.0; n], 0));
+            self.columns.push((d, vec![0.0; n], 0, Vec::new()));
             self.columns.len() - 1
         };
         let c = &mut self.columns[i];
@@ -487,6 +498,8 @@ impl Superposition {
         c.1[d] = 1.0;
         llt.solve(&mut c.1);
         c.2 = self.uses;
+        c.3.clear();
+        c.3.extend(fixed.iter().map(|fx| apply(&fx.functional, &c.1)));
         self.slot[d] = u32::try_from(i).expect("fewer columns than u32::MAX");
         i
     }
@@ -788,9 +801,10 @@ impl Integrator {
                 *x += f * col;
             }
         }
-        for (i, &x) in x.iter().enumerate() {
-            let (v, a) = nm.update(s.x[i], s.xd[i], s.xdd[i], x);
-            (s.x[i], s.xd[i], s.xdd[i]) = (x, v, a);
+        let old = s.x.iter_mut().zip(s.xd.iter_mut()).zip(s.xdd.iter_mut());
+        for (((u, v), a), &x) in old.zip(x.iter()) {
+            let (vn, an) = nm.update(*u, *v, *a, x);
+            (*u, *v, *a) = (x, vn, an);
         }
     }
 
@@ -821,6 +835,12 @@ impl Integrator {
     /// Registers a fixed functional (a monitor, an output point, a
     /// reaction): its modal row and correction vector are precomputed.
     pub fn register(&mut self, functional: Functional) -> FixedId {
+        // A superposed step keeps every fixed functional's projections of
+        // its free response and columns: a new one starts them afresh.
+        self.settle();
+        if let Core::Direct { superposition, .. } = &mut self.core {
+            superposition.clear();
+        }
         let (modal, correction) = match &self.core {
             Core::Modal {
                 basis, correction, ..
@@ -1005,9 +1025,12 @@ impl Integrator {
                 // displacement is solved in place of rhs.
                 let [mh, hc, r] = &mut self.work;
                 let history = |mh: &mut [f64], hc: &mut [f64], r: &mut [f64]| {
-                    for i in 0..n {
-                        let (a, c) = nm.history(s.x[i], s.xd[i], s.xdd[i]);
-                        (mh[i], hc[i]) = (a + *alpha * c, c);
+                    // Zipped, not indexed: no bounds checks, so the pass
+                    // vectorises (the same operations per DOF).
+                    let old = s.x.iter().zip(&s.xd).zip(&s.xdd);
+                    for ((mh, hc), ((&u, &v), &a)) in mh.iter_mut().zip(hc.iter_mut()).zip(old) {
+                        let (hm, c) = nm.history(u, v, a);
+                        (*mh, *hc) = (hm + *alpha * c, c);
                     }
                     system.m_mul_add(1.0, mh, r);
                     if *beta != 0.0 {
@@ -1021,12 +1044,22 @@ impl Integrator {
                         llt.solve(r);
                         sup.free.clear();
                         sup.free.extend_from_slice(r);
+                        sup.fixed_free.clear();
+                        sup.fixed_free.extend(self.fixed.iter().map(|fx| {
+                            let c = &fx.functional;
+                            [
+                                apply(c, r),
+                                apply(c, &s.x),
+                                apply(c, &s.xd),
+                                apply(c, &s.xdd),
+                            ]
+                        }));
                         sup.key = Some((s.version, step));
                     }
                     let pending = &mut self.pending;
                     pending.loads.clear();
                     for (d, f) in self.loads.entries() {
-                        pending.loads.push((sup.column(d, llt), f));
+                        pending.loads.push((sup.column(d, llt, &self.fixed), f));
                     }
                     pending.nm = Some(nm);
                 } else {
@@ -1132,7 +1165,21 @@ impl Integrator {
         let fx = &self.fixed[id.0];
         let s = &self.state;
         match &self.core {
-            Core::Direct { .. } => {
+            Core::Direct {
+                superposition: sup, ..
+            } => {
+                if let Some(nm) = &self.pending.nm {
+                    // The pending step from its projections (see
+                    // `Superposition::fixed_free`): equal to the sum over
+                    // the DOFs' lazy reads to round-off.
+                    let [free, u0, v0, a0] = sup.fixed_free[id.0];
+                    let mut u = free;
+                    for &(c, f) in &self.pending.loads {
+                        u += f * sup.columns[c].3[id.0];
+                    }
+                    let (v, a) = nm.update(u0, v0, a0, u);
+                    return (u, v, a);
+                }
                 let (mut u, mut v, mut a) = (0.0, 0.0, 0.0);
                 for &(d, w) in &fx.functional {
                     let (du, dv, da) = self.direct_at(d);
@@ -1349,8 +1396,16 @@ mod tests {
         assert!(!sup.pays(&system, &sym, beta, n), "all loaded: plain");
         let c = &m * alpha + &k * beta;
         let dt = Ticks::from_seconds(0.002).unwrap();
+        // Fixed functionals (monitors, reactions): one over three DOFs, one
+        // over every DOF; on the superposed path they are read from their
+        // projections, not from the DOFs' displacements.
+        let functionals: [Functional; 2] = [
+            vec![(16, 0.3), (17, 0.5), (30, -0.2)],
+            (0..n).map(|d| (d, (d as f64 * 0.3).sin())).collect(),
+        ];
         for pattern in [vec![17usize, 18], (0..n).collect()] {
             let mut it = Integrator::direct(system.clone(), alpha, beta).unwrap();
+            let ids = functionals.clone().map(|f| it.register(f));
             it.reset(Ticks::ZERO);
             it.begin().unwrap();
             let mut dense = Dense {
@@ -1388,6 +1443,17 @@ mod tests {
                     assert!((u - dense.x[d]).abs() <= 1e-9 * scale, "u[{d}] step {step}");
                     assert!((v - dense.v[d]).abs() <= 1e-9 * dense.v.amax().max(1e-30));
                     assert!((a - dense.a[d]).abs() <= 1e-9 * dense.a.amax().max(1e-30));
+                }
+                for (id, c) in ids.iter().zip(&functionals) {
+                    let (u, v, a) = it.fixed(*id);
+                    let exact = |x: &nalgebra::DVector<f64>| apply(c, x.as_slice());
+                    let width: f64 = c.iter().map(|&(_, w)| w.abs()).sum();
+                    assert!(
+                        (u - exact(&dense.x)).abs() <= 1e-9 * width * scale,
+                        "step {step}"
+                    );
+                    assert!((v - exact(&dense.v)).abs() <= 1e-9 * width * dense.v.amax());
+                    assert!((a - exact(&dense.a)).abs() <= 1e-9 * width * dense.a.amax());
                 }
             }
         }

@@ -140,6 +140,10 @@ impl Pattern {
 }
 
 /// The stiffness and mass of an FE model over its free DOFs on one pattern.
+///
+/// Built by [`SparseSystem::new`] (or the constructors over it), which also
+/// keeps row-major band copies of `K` and `M` where the pattern is narrow
+/// ([`BandRows`]); `k` and `m` are read-only after construction.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SparseSystem {
     /// Free DOFs.
@@ -150,9 +154,108 @@ pub struct SparseSystem {
     pub k: Vec<f64>,
     /// Mass values on the pattern, kg (kg·m² on rotations).
     pub m: Vec<f64>,
+    /// `K` and `M` as band rows, where the pattern is narrow.
+    band: Option<(BandRows, BandRows)>,
+}
+
+/// A symmetric matrix of half-bandwidth `b` as dense rows of `2b + 1`
+/// entries (`A[i][i − b ..= i + b]`, zero outside the matrix or the
+/// pattern), for products: a row is a dot product over contiguous entries
+/// and a contiguous window of `x`, where the column form scatters each
+/// entry into `y` through its row index (≈ 3× the instructions on the beam).
+#[derive(Clone, Debug, PartialEq)]
+struct BandRows {
+    b: usize,
+    rows: Vec<f64>,
+}
+
+/// The widest band kept as [`BandRows`] for products.
+const BAND_ROWS_MAX_HALF_WIDTH: usize = 16;
+
+impl BandRows {
+    /// The band rows of values `v` on `pattern`, if its half-bandwidth is at
+    /// most [`BAND_ROWS_MAX_HALF_WIDTH`] and the band at most twice its
+    /// stored entries.
+    fn of(pattern: &Pattern, v: &[f64]) -> Option<Self> {
+        let (n, b) = (pattern.n, pattern.half_bandwidth());
+        if n == 0 || b > BAND_ROWS_MAX_HALF_WIDTH || n * (2 * b + 1) > 2 * pattern.nnz() {
+            return None;
+        }
+        let w = 2 * b + 1;
+        let mut rows = vec![0.0; n * w];
+        for j in 0..n {
+            for p in pattern.col_ptr[j]..pattern.col_ptr[j + 1] {
+                // Column j, row i holds A[i][j]: row i's entry at j − i + b.
+                let i = pattern.row_idx[p];
+                rows[i * w + j + b - i] = v[p];
+            }
+        }
+        Some(Self { b, rows })
+    }
+
+    /// `y += a · A x`.
+    fn mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
+        match self.b {
+            0 => self.mul_add_fixed::<1>(a, x, y),
+            1 => self.mul_add_fixed::<3>(a, x, y),
+            2 => self.mul_add_fixed::<5>(a, x, y),
+            3 => self.mul_add_fixed::<7>(a, x, y),
+            4 => self.mul_add_fixed::<9>(a, x, y),
+            5 => self.mul_add_fixed::<11>(a, x, y),
+            6 => self.mul_add_fixed::<13>(a, x, y),
+            7 => self.mul_add_fixed::<15>(a, x, y),
+            8 => self.mul_add_fixed::<17>(a, x, y),
+            11 => self.mul_add_fixed::<23>(a, x, y),
+            _ => self.mul_add_edge(a, x, y, 0..x.len()),
+        }
+    }
+
+    /// Rows whose window lies inside `x` as fixed-width dot products; the
+    /// `b` rows at either end through [`Self::mul_add_edge`].
+    fn mul_add_fixed<const W: usize>(&self, a: f64, x: &[f64], y: &mut [f64]) {
+        let (n, b) = (x.len(), self.b);
+        if n < W {
+            return self.mul_add_edge(a, x, y, 0..n);
+        }
+        self.mul_add_edge(a, x, y, 0..b);
+        for i in b..n - b {
+            let row: &[f64; W] = self.rows[i * W..(i + 1) * W].try_into().expect("W");
+            let xs: &[f64; W] = x[i - b..i - b + W].try_into().expect("W");
+            let mut s = 0.0;
+            for k in 0..W {
+                s += row[k] * xs[k];
+            }
+            y[i] += a * s;
+        }
+        self.mul_add_edge(a, x, y, n - b..n);
+    }
+
+    /// Rows `range`, any width, windows clipped to `x`.
+    fn mul_add_edge(&self, a: f64, x: &[f64], y: &mut [f64], range: std::ops::Range<usize>) {
+        let (n, b, w) = (x.len(), self.b, 2 * self.b + 1);
+        for i in range {
+            let (lo, hi) = (i.saturating_sub(b), (i + b + 1).min(n));
+            let row = &self.rows[i * w + lo + b - i..i * w + hi + b - i];
+            let s: f64 = row.iter().zip(&x[lo..hi]).map(|(r, x)| r * x).sum();
+            y[i] += a * s;
+        }
+    }
 }
 
 impl SparseSystem {
+    /// `K` and `M` on `pattern` (values in the pattern's order).
+    #[must_use]
+    pub fn new(n: usize, pattern: Arc<Pattern>, k: Vec<f64>, m: Vec<f64>) -> Self {
+        let band = BandRows::of(&pattern, &k).zip(BandRows::of(&pattern, &m));
+        Self {
+            n,
+            pattern,
+            k,
+            m,
+            band,
+        }
+    }
+
     /// From element triplets `(row, column, value)` (duplicates summed).
     #[must_use]
     pub fn from_triplets(n: usize, k: &[(usize, usize, f64)], m: &[(usize, usize, f64)]) -> Self {
@@ -165,12 +268,7 @@ impl SparseSystem {
             v
         };
         let (k, m) = (scatter(k), scatter(m));
-        Self {
-            n,
-            pattern: Arc::new(pattern),
-            k,
-            m,
-        }
+        Self::new(n, Arc::new(pattern), k, m)
     }
 
     /// The nonzeros of dense `K` and `M`.
@@ -208,12 +306,18 @@ impl SparseSystem {
 
     /// `y += a K x`.
     pub fn k_mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
-        self.pattern.mul_add(&self.k, a, x, y);
+        match &self.band {
+            Some((k, _)) => k.mul_add(a, &x[..self.n], &mut y[..self.n]),
+            None => self.pattern.mul_add(&self.k, a, x, y),
+        }
     }
 
     /// `y += a M x`.
     pub fn m_mul_add(&self, a: f64, x: &[f64], y: &mut [f64]) {
-        self.pattern.mul_add(&self.m, a, x, y);
+        match &self.band {
+            Some((_, m)) => m.mul_add(a, &x[..self.n], &mut y[..self.n]),
+            None => self.pattern.mul_add(&self.m, a, x, y),
+        }
     }
 
     /// Dense `K` (small models and tests).
@@ -608,6 +712,45 @@ mod tests {
         for i in 0..n {
             assert!((b[i] - x[i]).abs() < 1e-13, "{i}: {} vs {}", b[i], x[i]);
         }
+    }
+
+    #[test]
+    fn band_row_products_match_the_column_form_and_the_dense_product() {
+        // Half-bandwidths 1, 3, 5, 9 (the generic width) and 11; a system
+        // narrower than its window (2 nodes of 6: n = 12 < 23).
+        for (nodes, per) in [(9, 1), (31, 2), (7, 3), (12, 5), (6, 6), (2, 6)] {
+            let s = beam_like(nodes, per);
+            let b = s.pattern.half_bandwidth();
+            assert!(s.band.is_some(), "band rows kept for b = {b}");
+            let x: Vec<f64> = (0..s.n).map(|i| (i as f64 * 0.7).cos() - 0.2).collect();
+            for (v, band, dense) in [
+                (&s.k, &s.band.as_ref().unwrap().0, s.dense(&s.k)),
+                (&s.m, &s.band.as_ref().unwrap().1, s.dense(&s.m)),
+            ] {
+                let (mut by_rows, mut by_columns) = (vec![1.0; s.n], vec![1.0; s.n]);
+                band.mul_add(-2.5, &x, &mut by_rows);
+                s.pattern.mul_add(v, -2.5, &x, &mut by_columns);
+                let exact = nalgebra::DVector::from_element(s.n, 1.0)
+                    + &dense * nalgebra::DVector::from_column_slice(&x) * -2.5;
+                for i in 0..s.n {
+                    let scale = 2.5 * (0..s.n).map(|j| dense[(i, j)].abs()).sum::<f64>() + 1.0;
+                    assert!(
+                        (by_rows[i] - exact[i]).abs() <= 1e-14 * scale,
+                        "b = {b}, row {i}"
+                    );
+                    assert!(
+                        (by_columns[i] - exact[i]).abs() <= 1e-14 * scale,
+                        "b = {b}, row {i}"
+                    );
+                }
+            }
+        }
+        // A wide pattern keeps the column form only: every DOF coupled.
+        let n = 40;
+        let all: Vec<(usize, usize, f64)> = (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j, if i == j { 50.0 } else { 0.5 })))
+            .collect();
+        assert!(SparseSystem::from_triplets(n, &all, &all).band.is_none());
     }
 
     /// A beam-like system: `nodes` nodes of `per` DOFs, each element

@@ -286,6 +286,10 @@ struct StepScratch {
     zd: DVector<f64>,
     zdd: DVector<f64>,
     active: Vec<bool>,
+    /// The separation sweep's trial contact set.
+    trial: Vec<bool>,
+    /// The normal loads the lateral step runs at.
+    fz: Vec<f64>,
     normal: Vec<f64>,
 }
 
@@ -1249,7 +1253,8 @@ impl CoSimSlave for BuiltinVehicle {
             // and the vertical step under its load transfer, repeated with the
             // new normal loads until they agree (one pass when nothing pushes
             // sideways).
-            let mut fz = self.state.tyre_fz.clone();
+            sc.fz.clear();
+            sc.fz.extend_from_slice(&self.state.tyre_fz);
             let mut passes = 0;
             let at_rest = self.lateral_at_rest();
             let lat = loop {
@@ -1263,7 +1268,7 @@ impl CoSimSlave for BuiltinVehicle {
                             &self.law,
                             &nm,
                             (&self.state.lq, &self.state.lqd, &self.state.lqdd),
-                            &fz,
+                            &sc.fz,
                             &self.deck_lateral_rate(),
                             self.options.tyre_road_friction,
                         )
@@ -1273,7 +1278,7 @@ impl CoSimSlave for BuiltinVehicle {
                 };
                 let extra = lat
                     .as_ref()
-                    .and_then(|(q, qd, qdd)| self.transfer_forces(q, qd, qdd, &fz));
+                    .and_then(|(q, qd, qdd)| self.transfer_forces(q, qd, qdd, &sc.fz));
                 // Active-set iteration for tyre separation: solve with the points
                 // in contact, drop those that would pull, re-admit those that
                 // would press, until the set is stable.
@@ -1304,7 +1309,7 @@ impl CoSimSlave for BuiltinVehicle {
                         break;
                     }
                     let (z_new, zd_new) = (&sc.z, &sc.zd);
-                    let trial: Vec<bool> = self
+                    let trial = self
                         .vehicle
                         .wheels
                         .iter()
@@ -1318,9 +1323,10 @@ impl CoSimSlave for BuiltinVehicle {
                                     + w.damping * (sd - zd_new[d])
                                     > 0.0
                             }
-                        })
-                        .collect();
-                    if trial == sc.active {
+                        });
+                    sc.trial.clear();
+                    sc.trial.extend(trial);
+                    if sc.trial == sc.active {
                         break;
                     }
                     sweeps += 1;
@@ -1330,7 +1336,7 @@ impl CoSimSlave for BuiltinVehicle {
                         );
                         break;
                     }
-                    sc.active = trial;
+                    std::mem::swap(&mut sc.active, &mut sc.trial);
                 }
                 if extra.is_none() {
                     break lat;
@@ -1340,7 +1346,7 @@ impl CoSimSlave for BuiltinVehicle {
                 let scale = fz_new.iter().fold(1.0f64, |a, &b| a.max(b.abs()));
                 let change = fz_new
                     .iter()
-                    .zip(&fz)
+                    .zip(&sc.fz)
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0, f64::max);
                 passes += 1;
@@ -1352,7 +1358,7 @@ impl CoSimSlave for BuiltinVehicle {
                     }
                     break lat;
                 }
-                fz = fz_new;
+                sc.fz = fz_new;
             };
             self.normal_forces_into(next, &sc.z, &sc.zd, &sc.active, &mut sc.normal);
             let s = &mut self.state;

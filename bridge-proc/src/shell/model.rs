@@ -233,12 +233,7 @@ impl ShellBuilder {
             beams: self.beams,
             free_index,
             n_free,
-            system: SparseSystem {
-                n: n_free,
-                pattern: std::sync::Arc::new(pattern),
-                k,
-                m,
-            },
+            system: SparseSystem::new(n_free, std::sync::Arc::new(pattern), k, m),
             reaction_rows,
             degenerate: self.degenerate,
         }
