@@ -576,7 +576,7 @@ pub fn write_history(
 struct Row {
     line: String,
     cells: usize,
-    ryu: ryu::Buffer,
+    digits: zmij::Buffer,
 }
 
 impl Row {
@@ -592,12 +592,12 @@ impl Row {
         self.cells += 1;
     }
 
-    /// The shortest text that reads back to the same bits (Ryū, as
-    /// serde_json writes summary.json: exponent form below ≈ 1e-5 and from
-    /// 1e16 on, `NaN`, `inf`, `-inf`).
+    /// The shortest text that reads back to the same bits (zmij, as
+    /// serde_json writes summary.json: exponent form below 1e-5 and from
+    /// 1e16 on, `1e-6`, `1e+16`; `NaN`, `inf`, `-inf`).
     fn num(&mut self, v: f64) {
         self.next();
-        self.line.push_str(self.ryu.format(v));
+        self.line.push_str(self.digits.format(v));
     }
 
     /// An integer cell.
