@@ -208,7 +208,7 @@ impl Prepared {
         let mut m_diag = vec![0.0; n];
         for j in 0..n {
             if let Some(p) = pat.position(j, j) {
-                m_diag[j] = self.system.m[p];
+                m_diag[j] = self.system.m()[p];
             }
         }
         let labels = shapes

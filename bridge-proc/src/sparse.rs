@@ -143,7 +143,8 @@ impl Pattern {
 ///
 /// Built by [`SparseSystem::new`] (or the constructors over it), which also
 /// keeps row-major band copies of `K` and `M` where the pattern is narrow
-/// ([`BandRows`]); `k` and `m` are read-only after construction.
+/// ([`BandRows`]); the values are read-only after construction ([`Self::k`],
+/// [`Self::m`]), so the copies cannot go stale.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SparseSystem {
     /// Free DOFs.
@@ -151,9 +152,9 @@ pub struct SparseSystem {
     /// The common pattern.
     pub pattern: Arc<Pattern>,
     /// Stiffness values on the pattern, N/m (N·m/rad on rotations).
-    pub k: Vec<f64>,
+    k: Vec<f64>,
     /// Mass values on the pattern, kg (kg·m² on rotations).
-    pub m: Vec<f64>,
+    m: Vec<f64>,
     /// `K` and `M` as band rows, where the pattern is narrow.
     band: Option<(BandRows, BandRows)>,
 }
@@ -302,6 +303,18 @@ impl SparseSystem {
     #[must_use]
     pub fn view<'a>(&'a self, v: &'a [f64]) -> SparseColMatRef<'a, usize, f64> {
         SparseColMatRef::new(self.pattern.symbolic(), v)
+    }
+
+    /// Stiffness values on the pattern, N/m (N·m/rad on rotations).
+    #[must_use]
+    pub fn k(&self) -> &[f64] {
+        &self.k
+    }
+
+    /// Mass values on the pattern, kg (kg·m² on rotations).
+    #[must_use]
+    pub fn m(&self) -> &[f64] {
+        &self.m
     }
 
     /// `y += a K x`.

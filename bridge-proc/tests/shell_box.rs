@@ -85,7 +85,7 @@ fn sparse_eigen_solver_matches_the_dense_solver() {
     let s = &deck.model.system;
     eprintln!("coarse box girder: {} DOFs", s.n);
     assert!(s.n > 500 && s.n < 3000, "{} DOFs", s.n);
-    let (kd, md) = (s.dense(&s.k), s.dense(&s.m));
+    let (kd, md) = (s.dense(s.k()), s.dense(s.m()));
     // Dense reference: the symmetric eigenvalues θ = 1/λ of L⁻¹ M L⁻ᵀ with
     // K = L Lᵀ (dense Cholesky, Householder tridiagonalisation and QR). A
     // dense solver's absolute error is ~ ε times the largest eigenvalue: in
@@ -181,7 +181,7 @@ fn big_box_girder_modes_have_small_residuals_and_match_beam_theory() {
     let f_beam = w_eb / (1.0 + shear).sqrt() / (2.0 * PI);
     // The first mode that moves the webs' tops vertically in phase.
     let m_diag: Vec<f64> = (0..s.n)
-        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m[p]))
+        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m()[p]))
         .collect();
     let labels: Vec<String> = (0..modes.lambda.len())
         .map(|j| {
@@ -277,7 +277,7 @@ fn lowest_modes(deck: &ShellDeck, n: usize) -> (Vec<f64>, Vec<String>) {
     let sym = s.symbolic().unwrap();
     let modes = eigen::solve(s, &sym, 0.0, Request::lowest(n)).unwrap();
     let m_diag: Vec<f64> = (0..s.n)
-        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m[p]))
+        .map(|j| s.pattern.position(j, j).map_or(0.0, |p| s.m()[p]))
         .collect();
     let labels = (0..modes.lambda.len())
         .map(|j| {

@@ -69,7 +69,7 @@ fn patch_test(field: impl Fn(&Vector3<f64>) -> [f64; 6]) -> (f64, ShellModel, Ve
     let m = b.assemble();
     let n = m.n_free;
     assert_eq!(n, 48, "no restraints: every DOF free");
-    let k = m.system.dense(&m.system.k);
+    let k = m.system.dense(m.system.k());
     let exact: Vec<f64> = (0..8).flat_map(|i| field(&m.nodes[i])).collect();
     let prescribed: Vec<bool> = (0..48).map(|d| boundary.contains(&(d / 6))).collect();
     let free: Vec<usize> = (0..48).filter(|&d| !prescribed[d]).collect();
