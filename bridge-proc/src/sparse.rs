@@ -620,56 +620,73 @@ fn band_factor(n: usize, b: usize, a: SparseColMatRef<'_, usize, f64>) -> Result
 }
 
 /// Solves `L Lᵀ x = rhs` in place with the band factor `l` (see
-/// [`Factor`]), through `pad`: `b` zeros, then `x` — so every row is a
-/// full-width product (a row's entries left of column 0 are zero), which a
-/// fixed bandwidth unrolls.
+/// [`Factor`]). A fixed bandwidth keeps the `b` values a row reads in
+/// registers (no padding, no store-to-load round trip on the chain of
+/// dependent rows); any other goes through `pad`: `b` zeros, then `x`, so
+/// every row is a full-width product (a row's entries left of column 0 are
+/// zero). Both do the same operations in the same order.
 fn band_solve(b: usize, l: &[f64], x: &mut [f64], pad: &mut Vec<f64>) {
-    pad.clear();
-    pad.resize(b, 0.0);
-    pad.extend_from_slice(x);
     match b {
-        0 => band_solve_fixed::<0>(l, pad),
-        1 => band_solve_fixed::<1>(l, pad),
-        2 => band_solve_fixed::<2>(l, pad),
-        3 => band_solve_fixed::<3>(l, pad),
-        4 => band_solve_fixed::<4>(l, pad),
-        5 => band_solve_fixed::<5>(l, pad),
-        6 => band_solve_fixed::<6>(l, pad),
-        7 => band_solve_fixed::<7>(l, pad),
-        8 => band_solve_fixed::<8>(l, pad),
-        11 => band_solve_fixed::<11>(l, pad),
-        _ => band_solve_any(b, l, pad),
+        0 => band_solve_fixed::<0>(l, x),
+        1 => band_solve_fixed::<1>(l, x),
+        2 => band_solve_fixed::<2>(l, x),
+        3 => band_solve_fixed::<3>(l, x),
+        4 => band_solve_fixed::<4>(l, x),
+        5 => band_solve_fixed::<5>(l, x),
+        6 => band_solve_fixed::<6>(l, x),
+        7 => band_solve_fixed::<7>(l, x),
+        8 => band_solve_fixed::<8>(l, x),
+        11 => band_solve_fixed::<11>(l, x),
+        _ => {
+            pad.clear();
+            pad.resize(b, 0.0);
+            pad.extend_from_slice(x);
+            band_solve_any(b, l, pad);
+            x.copy_from_slice(&pad[b..]);
+        }
     }
-    x.copy_from_slice(&pad[b..]);
 }
 
-fn band_solve_fixed<const B: usize>(l: &[f64], y: &mut [f64]) {
-    let n = y.len() - B;
-    let l = &l[..n * (B + 1)];
-    // Forward, L z = x: row i against y[i..i + B] (z of the B rows before).
-    for i in 0..n {
-        let row: &[f64; B] = l[i * (B + 1)..i * (B + 1) + B]
-            .try_into()
-            .expect("B entries");
-        let inv_d = l[i * (B + 1) + B];
-        let w: &[f64; B] = y[i..i + B].try_into().expect("B entries");
-        let mut s = y[i + B];
-        for k in 0..B {
-            s -= row[k] * w[k];
-        }
-        y[i + B] = s * inv_d;
+fn band_solve_fixed<const B: usize>(l: &[f64], x: &mut [f64]) {
+    let n = x.len();
+    if n == 0 {
+        return;
     }
-    // Backward, Lᵀ x = z: x_i, then row i of L applied to the rows above.
-    for i in (0..n).rev() {
-        let row: &[f64; B] = l[i * (B + 1)..i * (B + 1) + B]
-            .try_into()
-            .expect("B entries");
-        let xi = y[i + B] * l[i * (B + 1) + B];
-        y[i + B] = xi;
-        let w: &mut [f64; B] = (&mut y[i..i + B]).try_into().expect("B entries");
+    let l = &l[..n * (B + 1)];
+    // Forward, L z = x: `win[k]` is z of row i − B + k (zero before row 0).
+    let mut win = [0.0; B];
+    for (xi, row) in x.iter_mut().zip(l.chunks_exact(B + 1)) {
+        let mut s = *xi;
         for k in 0..B {
-            w[k] -= row[k] * xi;
+            s -= row[k] * win[k];
         }
+        let z = s * row[B];
+        *xi = z;
+        // A new array, not a shift in place: it stays in registers.
+        win = std::array::from_fn(|k| if k + 1 < B { win[k + 1] } else { z });
+    }
+    // Backward, Lᵀ x = z: `cur` is entry i, `win[k]` entry i − B + k, each
+    // as updated by the rows after i (entries before 0 are discarded).
+    for (k, w) in win.iter_mut().enumerate() {
+        *w = (n - 1 + k).checked_sub(B).map_or(0.0, |e| x[e]);
+    }
+    let mut cur = x[n - 1];
+    for i in (0..n).rev() {
+        let row = &l[i * (B + 1)..(i + 1) * (B + 1)];
+        let xi = cur * row[B];
+        x[i] = xi;
+        for k in 0..B {
+            win[k] -= row[k] * xi;
+        }
+        if i == 0 {
+            break;
+        }
+        cur = match win.last() {
+            Some(&top) => top,
+            None => x[i - 1],
+        };
+        let below = (i - 1).checked_sub(B).map_or(0.0, |e| x[e]);
+        win = std::array::from_fn(|k| if k == 0 { below } else { win[k - 1] });
     }
 }
 
@@ -834,6 +851,59 @@ mod tests {
         fb.solve(&mut single);
         assert_eq!(&block[..s.n], &xb[..]);
         assert_eq!(&block[s.n..], &single[..]);
+    }
+
+    #[test]
+    fn unrolled_band_solves_equal_the_padded_general_form_bit_for_bit() {
+        // Every unrolled width, on systems longer than, as long as and
+        // shorter than the band (n = 1 included): the register-window solve
+        // does the padded form's operations in the same order.
+        for b in [0, 1, 2, 3, 4, 5, 6, 7, 8, 11] {
+            for n in [1, b.max(1), b + 1, 3 * b + 7] {
+                let w = b + 1;
+                // A diagonally dominant band matrix, lower triangle by columns.
+                let mut trip = Vec::new();
+                for j in 0..n {
+                    trip.push((j, j, 2.0 * w as f64 + (j as f64 * 0.37).sin()));
+                    for i in j + 1..(j + b + 1).min(n) {
+                        let v = -0.5 - 0.1 * ((i * 7 + j * 3) % 5) as f64;
+                        trip.push((i, j, v));
+                    }
+                }
+                let a = faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(
+                    n,
+                    n,
+                    &trip
+                        .iter()
+                        .map(|&(i, j, v)| faer::sparse::Triplet::new(i, j, v))
+                        .collect::<Vec<_>>(),
+                )
+                .unwrap();
+                let l = band_factor(n, b, a.as_ref()).unwrap();
+                let rhs: Vec<f64> = (0..n).map(|i| (i as f64 * 1.3).cos() - 0.2).collect();
+                let mut fixed = rhs.clone();
+                band_solve(b, &l, &mut fixed, &mut Vec::new());
+                let mut pad = vec![0.0; b];
+                pad.extend_from_slice(&rhs);
+                band_solve_any(b, &l, &mut pad);
+                assert_eq!(
+                    fixed.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    pad[b..].iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "b = {b}, n = {n}"
+                );
+                // And it is a solve: A x = rhs (A symmetric, from its lower triangle).
+                let mut ax = vec![0.0; n];
+                for &(i, j, v) in &trip {
+                    ax[i] += v * fixed[j];
+                    if i != j {
+                        ax[j] += v * fixed[i];
+                    }
+                }
+                for i in 0..n {
+                    assert!((ax[i] - rhs[i]).abs() < 1e-13, "b = {b}, n = {n}, row {i}");
+                }
+            }
+        }
     }
 
     #[test]

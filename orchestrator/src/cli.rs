@@ -646,7 +646,10 @@ fn cmd_run(a: &RunArgs) -> Result<(), CliError> {
         crate::monolithic::run_monolithic(&s)?
     } else {
         // `run::run` with a progress observer (a bar on a TTY for long crossings).
-        let plan = RunPlan::new(&s);
+        let plan = RunPlan {
+            diagnostics: a.diagnostics,
+            ..RunPlan::new(&s)
+        };
         let setup = crate::progress::Spinner::start(
             "setting up the slaves (bridge eigen-solve / factorisation)",
             !a.scenario.json,

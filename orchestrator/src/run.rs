@@ -46,6 +46,11 @@ pub struct RunPlan {
     /// `output.girder` of a 3-D model, or `None` = the governing girder (the
     /// largest static deflection; see [`headline_monitor`]). 0 for the beam.
     pub output_monitor: Option<usize>,
+    /// Keep the per-step and per-iteration convergence logs
+    /// ([`RunOutcome::iteration_log`], [`RunOutcome::convergence_log`]) that
+    /// `vbi run --diagnostics` writes; off by default (a sweep or a plain
+    /// run would allocate them every step only to drop them).
+    pub diagnostics: bool,
 }
 
 impl RunPlan {
@@ -79,6 +84,7 @@ impl RunPlan {
             step,
             steps,
             output_monitor: s.output_girder(),
+            diagnostics: false,
         }
     }
 }
@@ -156,9 +162,11 @@ pub struct RunOutcome {
     pub failure: Option<CouplingError>,
     /// Wall time of the time loop, s.
     pub wall_time_s: f64,
-    /// Per step: (step, t, iterations, final measure values).
+    /// Per step: (step, t, iterations, final measure values); empty unless
+    /// [`RunPlan::diagnostics`].
     pub iteration_log: Vec<(u64, f64, usize, Vec<f64>)>,
-    /// Per iteration: (step, iteration, measure values).
+    /// Per iteration: (step, iteration, measure values); empty unless
+    /// [`RunPlan::diagnostics`].
     pub convergence_log: Vec<(u64, usize, Vec<f64>)>,
     /// Names of the measures.
     pub measure_names: Vec<String>,
@@ -522,9 +530,11 @@ pub fn simulate(
                             );
                         }
                     }
-                    iteration_log.push((n + 1, t_end, rep.iterations, rep.residuals.clone()));
-                    for (k, v) in rep.history.iter().enumerate() {
-                        convergence_log.push((n + 1, k + 1, v.clone()));
+                    if plan.diagnostics {
+                        iteration_log.push((n + 1, t_end, rep.iterations, rep.residuals.clone()));
+                        for (k, v) in rep.history.iter().enumerate() {
+                            convergence_log.push((n + 1, k + 1, v.clone()));
+                        }
                     }
                     tally_contact(
                         coupler.loads(),

@@ -366,3 +366,61 @@ fn named_output_points_report_what_their_names_say() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn diagnostics_log_every_step_and_iteration_and_only_when_asked() {
+    // `--diagnostics` writes iterations.csv (one row per step) and
+    // convergence.csv (one row per coupling iteration), read by header and
+    // checked against summary.json's coupling counts; a plain run writes
+    // neither.
+    let dir = std::env::temp_dir().join(format!("vbi-diagnostics-{}", std::process::id()));
+    let scenario = repo_root().join("scenarios/vbi2d-case-b.toml");
+    for diagnostics in [true, false] {
+        let out = dir.join(if diagnostics { "with" } else { "without" });
+        let mut cmd = Command::new(bin("vbi"));
+        cmd.arg("run")
+            .arg(&scenario)
+            .args(["--transport", "inproc", "--out"])
+            .arg(&out);
+        if diagnostics {
+            cmd.arg("--diagnostics");
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        if !diagnostics {
+            assert!(!out.join("iterations.csv").exists());
+            assert!(!out.join("convergence.csv").exists());
+            continue;
+        }
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        let steps = s["steps"].as_u64().unwrap() as usize;
+        let total = s["coupling"]["iterations_total"].as_u64().unwrap() as usize;
+        let most = s["coupling"]["iterations_max"].as_u64().unwrap() as f64;
+        let per_step = Csv::read(&out.join("iterations.csv"));
+        let step = per_step.col("step").unwrap();
+        assert_eq!(step.len(), steps);
+        assert!(step.iter().enumerate().all(|(i, &k)| k == (i + 1) as f64));
+        let its = per_step.col("iterations").unwrap();
+        assert_eq!(its.iter().sum::<f64>() as usize, total);
+        assert_eq!(max(&its), most);
+        let per_iteration = Csv::read(&out.join("convergence.csv"));
+        assert_eq!(per_iteration.rows.len(), total);
+        // Each step's last iteration holds the final values of iterations.csv.
+        let measure = &per_step.header[3];
+        assert_eq!(&per_iteration.header[2], measure);
+        let (last, k) = (
+            per_iteration.col(measure).unwrap(),
+            per_iteration.col("iteration").unwrap(),
+        );
+        let finals = per_step.col(measure).unwrap();
+        let mut row = 0;
+        for (i, &n) in its.iter().enumerate() {
+            row += n as usize;
+            assert_eq!(k[row - 1], n, "step {}", i + 1);
+            assert_eq!(last[row - 1], finals[i], "step {}", i + 1);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
