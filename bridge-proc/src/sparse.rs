@@ -446,7 +446,7 @@ pub struct Factor {
     values: Arc<Vec<f64>>,
     scratch: MemBuffer,
     scratch_cols: usize,
-    /// Band: the padded right-hand side of a solve.
+    /// Band of a width not unrolled: the padded right-hand side of a solve.
     pad: Vec<f64>,
 }
 
