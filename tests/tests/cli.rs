@@ -315,3 +315,25 @@ fn tiny_numbers_in_errors_read_as_written() {
         "{e}"
     );
 }
+
+/// The three executables are linked position-dependent on Linux/glibc
+/// (`build/position-dependent.rs`: a PIE of this size applies ≈ 26 000
+/// relocations at every start). ELF header: `e_type` (bytes 16–17, little
+/// endian) is 2 for an executable, 3 for a PIE / shared object.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn the_executables_are_linked_position_dependent() {
+    if std::env::var_os("VBI_PIE").is_some_and(|v| v != "0") {
+        return; // built as PIE on request
+    }
+    for name in ["vbi", "vehicle-proc", "bridge-proc"] {
+        let mut head = [0u8; 18];
+        use std::io::Read;
+        std::fs::File::open(bin(name))
+            .and_then(|mut f| f.read_exact(&mut head))
+            .expect("ELF header");
+        assert_eq!(&head[..4], b"\x7fELF", "{name} is an ELF file");
+        let e_type = u16::from_le_bytes([head[16], head[17]]);
+        assert_eq!(e_type, 2, "{name}: e_type {e_type} (3 = PIE)");
+    }
+}
