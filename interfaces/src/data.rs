@@ -5,7 +5,9 @@
 //! place (no serialisation on the per-step path). Only the first `count`
 //! entries of each array are meaningful; entries beyond it are unspecified, and
 //! [`InterfaceData::copy_valid_from`] copies just the meaningful part (a few
-//! hundred bytes for a few wheels instead of the full capacity).
+//! hundred bytes for a few wheels instead of the full capacity; short prefixes
+//! as a fixed block of 8 entries, so up to 8 entries of each array may be
+//! carried over).
 //!
 //! * vehicle → bridge: [`ContactLoads`] — where each tyre touches the deck and
 //!   the force it exerts on the deck there, as a vector in the frame of the
@@ -48,6 +50,26 @@ pub trait InterfaceData: Copy {
 fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
+
+/// Copies `src[..n]` into `dst[..n]` (`n` a valid count, at most either
+/// length). Up to [`COPY_BLOCK`] entries it copies a whole block of that many
+/// instead: a fixed-size copy is a few inline vector moves, where a `memcpy`
+/// call for a few bytes costs its dispatch, and an interface copy is a dozen
+/// such arrays — over shm each coupling iteration makes several, which made
+/// `memcpy` the orchestrator's largest entry. The entries past `n` it carries
+/// over are unspecified anyway (see the module docs); both arrays are plain
+/// old data, initialised in full (defaults, or shared memory).
+#[inline(always)]
+fn copy_prefix<T: Copy>(dst: &mut [T], src: &[T], n: usize) {
+    if n <= COPY_BLOCK && dst.len() >= COPY_BLOCK && src.len() >= COPY_BLOCK {
+        dst[..COPY_BLOCK].copy_from_slice(&src[..COPY_BLOCK]);
+    } else {
+        dst[..n].copy_from_slice(&src[..n]);
+    }
+}
+
+/// Entries [`copy_prefix`] copies as one block (a few wheels, a few monitors).
+const COPY_BLOCK: usize = 8;
 
 impl ContactPoint {
     fn same_bits(&self, o: &Self) -> bool {
@@ -214,11 +236,11 @@ impl InterfaceData for ContactLoads {
         self.tick = src.tick;
         self.count = src.count;
         self.reserved = 0;
-        self.points[..n].copy_from_slice(&src.points[..n]);
-        self.force_down_n[..n].copy_from_slice(&src.force_down_n[..n]);
-        self.force_lateral_n[..n].copy_from_slice(&src.force_lateral_n[..n]);
-        self.force_longitudinal_n[..n].copy_from_slice(&src.force_longitudinal_n[..n]);
-        self.slip_angle_rad[..n].copy_from_slice(&src.slip_angle_rad[..n]);
+        copy_prefix(&mut self.points, &src.points, n);
+        copy_prefix(&mut self.force_down_n, &src.force_down_n, n);
+        copy_prefix(&mut self.force_lateral_n, &src.force_lateral_n, n);
+        copy_prefix(&mut self.force_longitudinal_n, &src.force_longitudinal_n, n);
+        copy_prefix(&mut self.slip_angle_rad, &src.slip_angle_rad, n);
         self.monitor = src.monitor;
     }
 
@@ -349,21 +371,24 @@ impl InterfaceData for DeckResponse {
         self.tick = src.tick;
         self.count = src.count;
         self.monitor_count = src.monitor_count;
-        self.deflection_m[..n].copy_from_slice(&src.deflection_m[..n]);
-        self.deflection_rate_mps[..n].copy_from_slice(&src.deflection_rate_mps[..n]);
-        self.monitor_deflection_m[..m].copy_from_slice(&src.monitor_deflection_m[..m]);
-        self.monitor_moment_nm[..m].copy_from_slice(&src.monitor_moment_nm[..m]);
-        self.monitor_torque_nm[..m].copy_from_slice(&src.monitor_torque_nm[..m]);
+        copy_prefix(&mut self.deflection_m, &src.deflection_m, n);
+        copy_prefix(&mut self.deflection_rate_mps, &src.deflection_rate_mps, n);
+        copy_prefix(&mut self.monitor_deflection_m, &src.monitor_deflection_m, m);
+        copy_prefix(&mut self.monitor_moment_nm, &src.monitor_moment_nm, m);
+        copy_prefix(&mut self.monitor_torque_nm, &src.monitor_torque_nm, m);
         let r = (src.reaction_count as usize).min(MAX_MONITORS);
         self.reaction_count = src.reaction_count;
-        self.reaction_n[..r].copy_from_slice(&src.reaction_n[..r]);
+        copy_prefix(&mut self.reaction_n, &src.reaction_n, r);
         let p = (src.point_count as usize).min(MAX_POINTS);
         self.point_count = src.point_count;
-        self.point_value[..p].copy_from_slice(&src.point_value[..p]);
-        self.lateral_deflection_m[..n].copy_from_slice(&src.lateral_deflection_m[..n]);
-        self.lateral_deflection_rate_mps[..n]
-            .copy_from_slice(&src.lateral_deflection_rate_mps[..n]);
-        self.rotation_rad[..n].copy_from_slice(&src.rotation_rad[..n]);
+        copy_prefix(&mut self.point_value, &src.point_value, p);
+        copy_prefix(&mut self.lateral_deflection_m, &src.lateral_deflection_m, n);
+        copy_prefix(
+            &mut self.lateral_deflection_rate_mps,
+            &src.lateral_deflection_rate_mps,
+            n,
+        );
+        copy_prefix(&mut self.rotation_rad, &src.rotation_rad, n);
     }
 
     fn valid_eq(&self, o: &Self) -> bool {
@@ -447,13 +472,18 @@ mod tests {
         };
         src.force_down_n[1] = 3.0;
         src.points[1].x_m = 4.0;
-        src.force_down_n[5] = 99.0;
+        // Past the count and past the block copied in one go.
+        src.force_down_n[COPY_BLOCK + 1] = 99.0;
         let mut dst = ContactLoads::default();
         dst.copy_valid_from(&src);
         assert_eq!(dst.forces(), src.forces());
         assert_eq!(dst.points(), src.points());
         assert_eq!((dst.tick, dst.count), (7, 2));
-        assert_eq!(dst.force_down_n[5], 0.0, "beyond count is not copied");
+        assert_eq!(
+            dst.force_down_n[COPY_BLOCK + 1],
+            0.0,
+            "beyond the count and the block: not copied"
+        );
         let mut d = DeckResponse {
             count: 1,
             monitor_count: 1,
@@ -464,6 +494,60 @@ mod tests {
         let mut e = DeckResponse::default();
         e.copy_valid_from(&d);
         assert_eq!(e, d);
+    }
+
+    /// Below, at and above the block size [`copy_prefix`] copies in one go,
+    /// into a destination that held other data: every valid entry arrives.
+    #[test]
+    fn copy_valid_from_carries_every_valid_entry_whatever_the_count() {
+        for n in [0usize, 1, 5, 7, 8, 9, 16, 40, MAX_CONTACTS] {
+            let v = |i: usize, k: f64| (i as f64 + 1.0) * k;
+            let mut l = ContactLoads {
+                count: n as u32,
+                ..ContactLoads::default()
+            };
+            let mut d = DeckResponse {
+                count: n as u32,
+                monitor_count: n.min(MAX_MONITORS) as u32,
+                reaction_count: n.min(MAX_MONITORS) as u32,
+                point_count: n.min(MAX_POINTS) as u32,
+                ..DeckResponse::default()
+            };
+            for i in 0..n {
+                l.points[i].x_m = v(i, 0.5);
+                l.points[i].wheel_id = i as u32;
+                l.force_down_n[i] = v(i, 1e4);
+                l.force_lateral_n[i] = v(i, -3.0);
+                l.force_longitudinal_n[i] = v(i, 7.0);
+                l.slip_angle_rad[i] = v(i, 1e-3);
+                d.deflection_m[i] = v(i, 1e-3);
+                d.deflection_rate_mps[i] = v(i, -2e-3);
+                d.lateral_deflection_m[i] = v(i, 3e-4);
+                d.lateral_deflection_rate_mps[i] = v(i, 5e-4);
+                d.rotation_rad[i] = v(i, 1e-5);
+            }
+            for i in 0..n.min(MAX_MONITORS) {
+                d.monitor_deflection_m[i] = v(i, 2e-3);
+                d.monitor_moment_nm[i] = v(i, 1e6);
+                d.monitor_torque_nm[i] = v(i, -1e5);
+                d.reaction_n[i] = v(i, 2e5);
+            }
+            for i in 0..n.min(MAX_POINTS) {
+                d.point_value[i] = v(i, 9.0);
+            }
+            let mut l2 = ContactLoads::default();
+            l2.force_down_n.fill(-1.0);
+            l2.points.iter_mut().for_each(|p| p.x_m = -1.0);
+            l2.copy_valid_from(&l);
+            assert!(l2.valid_eq(&l), "contact loads, {n} entries");
+            let mut d2 = DeckResponse::default();
+            d2.deflection_m.fill(-1.0);
+            d2.monitor_moment_nm.fill(-1.0);
+            d2.point_value.fill(-1.0);
+            d2.copy_valid_from(&d);
+            assert!(d2.valid_eq(&d), "deck response, {n} entries");
+            assert_eq!(d2.deflections(), d.deflections());
+        }
     }
 
     #[test]
