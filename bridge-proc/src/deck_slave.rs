@@ -181,6 +181,8 @@ impl DeckBridge {
                     rotation: true,
                 }
             },
+            // Stepped throughout (no at-rest shortcut in this model yet).
+            rests_until_loaded: false,
         };
         Ok((monitors, probes, info))
     }

@@ -617,6 +617,8 @@ impl ShellBridge {
                 lateral_motion: prep.horizontal,
                 rotation: prep.horizontal,
             },
+            // Stepped throughout (no at-rest shortcut in this model yet).
+            rests_until_loaded: false,
         })
     }
 

@@ -101,6 +101,9 @@ pub struct BeamBridge {
     /// moves once per step but is read every coupling iteration (loads and
     /// deck response), and the mesh search was 5 % of a sweep.
     located: Vec<(f64, Option<Locator>)>,
+    /// No contact has been on the deck since initialization: the state is
+    /// still the initial one, at rest ([`BridgeDescription::rests_until_loaded`]).
+    resting: bool,
 }
 
 impl BeamBridge {
@@ -144,6 +147,9 @@ impl BeamBridge {
             deck_width_m: None,
             path_length_m: beam.length(),
             tables: setup.tables.clone(),
+            // No self-weight or other load but the contacts' (deflections
+            // are from the dead-load state): at rest until one arrives.
+            rests_until_loaded: true,
             ..BridgeDescription::default()
         }
     }
@@ -302,6 +308,7 @@ impl BeamBridge {
             beam,
             modes,
             located: Vec::new(),
+            resting: false,
         })
     }
 
@@ -408,6 +415,17 @@ impl BeamBridge {
         *loc
     }
 
+    /// Whether any contact of the current inputs is on the deck.
+    fn any_contact_on_deck(&mut self) -> bool {
+        for i in 0..self.loads.points().len() {
+            let x = self.loads.points()[i].x_m;
+            if self.locate_contact(i, x).is_some() {
+                return true;
+            }
+        }
+        false
+    }
+
     /// Consistent nodal loads of the current inputs into the integrator.
     fn assemble_loads(&mut self) {
         self.integrator.loads().clear();
@@ -452,6 +470,8 @@ impl CoSimSlave for BeamBridge {
         // the truncated modes respond quasi-statically from the start.
         self.assemble_loads();
         self.integrator.begin()?;
+        // At rest and unloaded unless a wheel starts on the deck.
+        self.resting = !self.any_contact_on_deck();
         Ok(StepOutcome::Ok)
     }
 
@@ -514,6 +534,14 @@ impl CoSimSlave for BeamBridge {
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
         self.lifecycle
             .begin_step(current, self.integrator.tick(), step)?;
+        if self.resting && !self.any_contact_on_deck() {
+            // At rest under no load, Newmark's update (and a quasi-static
+            // solve) returns the same state, every term zero: only the time
+            // moves, over any interval (`rests_until_loaded`).
+            self.integrator.advance_at_rest(step);
+            return Ok(StepOutcome::Ok);
+        }
+        self.resting = false;
         self.assemble_loads();
         self.integrator.step(step)?;
         Ok(StepOutcome::Ok)
@@ -532,5 +560,107 @@ impl CoSimSlave for BeamBridge {
 
     fn terminate(&mut self) -> Result<(), SlaveError> {
         self.lifecycle.terminate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{BridgeParams, BridgeSolver};
+
+    /// The at-rest shortcut returns what the steps it skips return, bit for
+    /// bit: a beam left at rest while its wheel is on the approach (and
+    /// caught up in one long step) against the same beam made to take every
+    /// step, over the approach and the crossing — modal with its residual
+    /// correction, direct, and quasi-static (the static reference's slave).
+    #[test]
+    fn resting_on_the_approach_changes_no_bit() {
+        for (solver, quasi_static) in [
+            (BridgeSolver::Modal, false),
+            (BridgeSolver::Direct, false),
+            (BridgeSolver::Modal, true),
+            (BridgeSolver::Direct, true),
+        ] {
+            let params = BridgeParams {
+                spans: vec![20.0],
+                flexural_rigidity: 5.0e9,
+                mass_per_length: 8000.0,
+                damping_ratio: 0.02,
+                elements_per_span: 16,
+                solver,
+                modes: 6,
+                ..BridgeParams::default()
+            };
+            let mut config = params.config(vec![10.0, 5.0], 0.0);
+            config.quasi_static = quasi_static;
+            let dt = Ticks::from_seconds(0.002).unwrap();
+            let mut skipping = BeamBridge::new(&config).unwrap();
+            let mut stepping = BeamBridge::new(&config).unwrap();
+            assert!(skipping.info().rests_until_loaded);
+            // Two wheels 4 m apart at 20 m/s, the front one 1 m before the deck.
+            let loads_at = |t: f64| {
+                let mut l = ContactLoads {
+                    count: 2,
+                    ..ContactLoads::default()
+                };
+                for (i, offset) in [0.0, -4.0].into_iter().enumerate() {
+                    l.points[i].x_m = -1.0 + offset + 20.0 * t;
+                    l.points[i].vx_mps = 20.0;
+                    l.force_down_n[i] = 5.0e4 * (1.0 + 0.1 * (7.0 * t).sin());
+                }
+                l
+            };
+            for b in [&mut skipping, &mut stepping] {
+                assert!(matches!(
+                    b.enter_initialization_mode(Ticks::ZERO).unwrap(),
+                    StepOutcome::Ok
+                ));
+                b.set_inputs(&loads_at(0.0)).unwrap();
+                assert!(matches!(
+                    b.exit_initialization_mode().unwrap(),
+                    StepOutcome::Ok
+                ));
+            }
+            assert!(skipping.resting);
+            stepping.resting = false; // every step taken
+            let mut t = Ticks::ZERO;
+            let mut skipped_from = None;
+            for k in 0..600 {
+                let loads = loads_at(t.plus(dt).as_seconds());
+                let before = loads.points[..2].iter().all(|p| p.x_m < 0.0);
+                // The master leaves the resting beam alone on the approach
+                // and catches it up when a wheel arrives (coupling::scheme).
+                if before && skipped_from.is_none() {
+                    skipped_from = Some(t);
+                }
+                if !before {
+                    if let Some(t0) = skipped_from.take() {
+                        if t0 != t {
+                            assert!(matches!(
+                                skipping.do_step(t0, Ticks(t.0 - t0.0)).unwrap(),
+                                StepOutcome::Ok
+                            ));
+                        }
+                    }
+                    skipping.set_inputs(&loads).unwrap();
+                    assert!(matches!(skipping.do_step(t, dt).unwrap(), StepOutcome::Ok));
+                }
+                stepping.set_inputs(&loads).unwrap();
+                assert!(matches!(stepping.do_step(t, dt).unwrap(), StepOutcome::Ok));
+                t = t.plus(dt);
+                if skipped_from.is_none() {
+                    let (mut a, mut b) = (DeckResponse::default(), DeckResponse::default());
+                    skipping.get_outputs(&mut a).unwrap();
+                    stepping.get_outputs(&mut b).unwrap();
+                    assert!(
+                        a.valid_eq(&b),
+                        "{solver:?}, quasi-static {quasi_static}, step {k}: {:?} vs {:?}",
+                        &a.monitor_deflection_m[..2],
+                        &b.monitor_deflection_m[..2]
+                    );
+                }
+            }
+            assert!(!skipping.resting);
+        }
     }
 }

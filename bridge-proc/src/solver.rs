@@ -774,6 +774,13 @@ impl Integrator {
         self.state.tick
     }
 
+    /// Advances the time by `step` and keeps the state: for a state at rest
+    /// under no load, which a step would return unchanged.
+    pub fn advance_at_rest(&mut self, step: Ticks) {
+        self.settle();
+        self.state.tick = self.state.tick.plus(step);
+    }
+
     /// Modal coordinates (modal) or DOF displacements (direct).
     pub fn q(&mut self) -> &[f64] {
         self.settle();

@@ -383,6 +383,17 @@ pub struct BridgeDescription {
     /// A `false` component is ignored (forces) or answered as 0.
     #[serde(default)]
     pub contact_interface: ContactInterface,
+    /// The bridge stays at rest until a load reaches its deck: from
+    /// initialization until the first step with a contact on the deck, its
+    /// state and outputs do not change (0 at the contacts, the monitors as
+    /// at initialization), and it accepts one `do_step` over any interval
+    /// then (answering as after that many steps). The master may
+    /// then stop stepping it while every contact is still before the deck
+    /// (`x_m < 0`: the approach) and catch it up in one call when the first
+    /// one arrives. `false` (the default: an FMU, a model with its own
+    /// excitation) makes the master step it every time.
+    #[serde(default)]
+    pub rests_until_loaded: bool,
 }
 
 /// One named output point as the bridge reports it.

@@ -95,3 +95,40 @@ fn linear_predictor_reaches_the_same_solution_in_fewer_iterations() {
     assert_eq!(wd, wl, "the default predictor is the linear one");
     assert_eq!(itd, itl);
 }
+
+/// Leaving the beam at rest while the truck is on the approach (the
+/// default) and stepping it throughout give the same history, bit for bit:
+/// modal and direct, implicit and explicit — and the approach is skipped
+/// (fewer bridge calls is the point; here: the same iterations, steps and
+/// records).
+#[test]
+fn skipping_the_bridge_at_rest_changes_no_bit() {
+    for set in [
+        vec!["run.speed_kmh=120"],
+        vec!["run.speed_kmh=120", "bridge.solver=\"direct\""],
+        vec!["run.speed_kmh=120", "coupling.scheme=\"explicit\""],
+    ] {
+        let run = |skip: &str| {
+            let mut o = set.clone();
+            o.push(skip);
+            run_inproc(&shipped("box-girder-40m.toml", &o))
+        };
+        let (a, b) = (
+            run("coupling.skip_bridge_at_rest=true"),
+            run("coupling.skip_bridge_at_rest=false"),
+        );
+        assert!(
+            a.history.records.len() > 400,
+            "{set:?}: {} records",
+            a.history.records.len()
+        );
+        // The approach is there: the truck starts 50 m before the deck.
+        assert!(a.history.records[1].vehicle_x < -40.0);
+        // `{:?}` writes every bit (−0 and 0 differ), the monitor arrays too.
+        for (x, y) in a.history.records.iter().zip(&b.history.records) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "{set:?}, t = {}", x.t);
+        }
+        assert_eq!(a.history.records.len(), b.history.records.len());
+        assert_eq!(a.coupling.iterations_mean, b.coupling.iterations_mean);
+    }
+}

@@ -132,6 +132,17 @@ pub struct CouplingParams {
     /// Halvings allowed per window by `retry-smaller-step`.
     #[serde(default = "default_halvings")]
     pub max_step_halvings: usize,
+    /// Serial schemes: leave a bridge that rests until loaded
+    /// (`BridgeDescription::rests_until_loaded`) unstepped while every
+    /// contact is still before the deck, and catch it up in one step when
+    /// the first arrives (the same results, bit for bit; `false` steps it
+    /// throughout).
+    #[serde(default = "default_true")]
+    pub skip_bridge_at_rest: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 fn default_min_iterations() -> usize {
@@ -154,6 +165,7 @@ impl Default for CouplingParams {
             predictor: Predictor::default(),
             on_nonconvergence: NonConvergence::default(),
             max_step_halvings: default_halvings(),
+            skip_bridge_at_rest: true,
         }
     }
 }

@@ -152,6 +152,15 @@ pub struct Coupler {
     /// Which measures were met at the last iteration.
     last_flags: Vec<bool>,
     limit: f64,
+    /// `[coupling] skip_bridge_at_rest`.
+    skip_at_rest: bool,
+    /// The bridge rests (it said it stays at rest until loaded, and no
+    /// contact has reached the deck yet) and has not been stepped since
+    /// `rest_tick`: its answer is the accepted one, at rest.
+    resting: bool,
+    rest_tick: Ticks,
+    /// The bridge's state was saved in this step (it may rest through one).
+    bridge_saved: bool,
 }
 
 struct Ctx {
@@ -220,6 +229,10 @@ impl Coupler {
             residuals: Vec::new(),
             last_flags: Vec::new(),
             limit: params.tolerance,
+            skip_at_rest: params.skip_bridge_at_rest,
+            resting: false,
+            rest_tick: Ticks::ZERO,
+            bridge_saved: false,
         }
     }
 
@@ -325,7 +338,43 @@ impl Coupler {
         ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
         ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck))?;
         self.deck_prev = None;
+        self.resting = self.skip_at_rest
+            && self.scheme != SchemeKind::ParallelImplicit
+            && bridge.info().rests_until_loaded
+            && before_the_deck(&self.loads);
+        self.rest_tick = start;
         Ok(warnings)
+    }
+
+    /// Whether the bridge is being left at rest (see `skip_bridge_at_rest`).
+    #[must_use]
+    pub fn bridge_resting(&self) -> bool {
+        self.resting
+    }
+
+    /// Brings a resting bridge up to `current` in one step (it answers as
+    /// after every skipped one) and stops resting.
+    fn wake_bridge(
+        &mut self,
+        bridge: &mut dyn BridgeSlave,
+        ctx: &Ctx,
+        current: Ticks,
+        warnings: &mut Vec<String>,
+    ) -> Result<(), CouplingError> {
+        self.resting = false;
+        if current.0 > self.rest_tick.0 {
+            let lag = Ticks(current.0 - self.rest_tick.0);
+            note(
+                ctx.wrap(
+                    Partition::Bridge,
+                    "do_step",
+                    bridge.do_step(self.rest_tick, lag),
+                )?,
+                Partition::Bridge,
+                warnings,
+            );
+        }
+        Ok(())
     }
 
     /// Restores both slaves to the checkpoint of the current window (used by
@@ -342,7 +391,9 @@ impl Coupler {
             time_s: current.as_seconds(),
         };
         ctx.wrap(Partition::Vehicle, "restore_state", vehicle.restore_state())?;
-        ctx.wrap(Partition::Bridge, "restore_state", bridge.restore_state())?;
+        if self.bridge_saved {
+            ctx.wrap(Partition::Bridge, "restore_state", bridge.restore_state())?;
+        }
         Ok(())
     }
 
@@ -398,9 +449,13 @@ impl Coupler {
         let mut report = StepReport::default();
         let implicit = self.scheme != SchemeKind::Explicit;
         let parallel = self.scheme == SchemeKind::ParallelImplicit;
+        self.bridge_saved = false;
         if implicit {
             ctx.wrap(V, "save_state", vehicle.save_state())?;
-            ctx.wrap(B, "save_state", bridge.save_state())?;
+            if !self.resting {
+                ctx.wrap(B, "save_state", bridge.save_state())?;
+                self.bridge_saved = true;
+            }
         }
         self.predict(step);
         // Serial: the force measure compares each iteration's loads with the
@@ -460,7 +515,10 @@ impl Coupler {
                 ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
             } else {
                 if let Some(r) = relay {
-                    r.arm();
+                    // (A resting bridge is not handed the loads.)
+                    if !self.resting {
+                        r.arm();
+                    }
                 }
                 note(
                     ctx.wrap(V, "do_step", vehicle.do_step(current, step))?,
@@ -468,14 +526,35 @@ impl Coupler {
                     &mut report.warnings,
                 );
                 ctx.wrap(V, "get_outputs", vehicle.get_outputs(&mut self.loads))?;
-                ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
-                note(
-                    ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
-                    B,
-                    &mut report.warnings,
-                );
+                if self.resting && before_the_deck(&self.loads) {
+                    // Still on the approach: the bridge would answer what it
+                    // answered at rest (the accepted response), at this time.
+                    self.deck_out.copy_valid_from(&self.deck);
+                    self.deck_out.tick = current.plus(step).0;
+                    let n = self.loads.count as usize;
+                    self.deck_out.count = self.loads.count;
+                    self.deck_out.deflection_m[..n].fill(0.0);
+                    self.deck_out.deflection_rate_mps[..n].fill(0.0);
+                } else {
+                    if self.resting {
+                        self.wake_bridge(bridge, &ctx, current, &mut report.warnings)?;
+                    }
+                    if implicit && !self.bridge_saved {
+                        ctx.wrap(B, "save_state", bridge.save_state())?;
+                        self.bridge_saved = true;
+                    }
+                    ctx.wrap(B, "set_inputs", bridge.set_inputs(&self.loads))?;
+                    note(
+                        ctx.wrap(B, "do_step", bridge.do_step(current, step))?,
+                        B,
+                        &mut report.warnings,
+                    );
+                    ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck_out))?;
+                }
             }
-            ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck_out))?;
+            if parallel {
+                ctx.wrap(B, "get_outputs", bridge.get_outputs(&mut self.deck_out))?;
+            }
 
             pack(&self.deck_in, &mut self.x_in);
             pack(&self.deck_out, &mut self.x_out);
@@ -524,7 +603,9 @@ impl Coupler {
                 break;
             }
             ctx.wrap(V, "restore_state", vehicle.restore_state())?;
-            ctx.wrap(B, "restore_state", bridge.restore_state())?;
+            if self.bridge_saved {
+                ctx.wrap(B, "restore_state", bridge.restore_state())?;
+            }
             self.acceleration.next(&mut self.x_in, &self.x_out);
             // The next iterate: the bridge's latest answer in every field
             // (the horizontal ones — lateral displacement, its rate, the
@@ -559,6 +640,11 @@ impl Coupler {
             limit: self.limit,
         })
     }
+}
+
+/// Whether every contact is still before the deck (on the approach).
+fn before_the_deck(loads: &ContactLoads) -> bool {
+    loads.points().iter().all(|p| p.x_m < 0.0)
 }
 
 /// `x = [w…, ẇ…]` from a deck response.
@@ -741,6 +827,205 @@ mod tests {
             // given only by the last iteration's update.
             let last = *answered.last().unwrap();
             assert!((seen[r.iterations - 1] - last).abs() <= 1e-9 * last.abs());
+        }
+    }
+
+    /// Calls a bridge mock received: (name, current tick, step ticks).
+    type CallLog = Rc<RefCell<Vec<(&'static str, u64, u64)>>>;
+
+    /// One wheel rolling from 5 cm before the deck at 10 m/s.
+    struct Rolling {
+        info: VehicleDescription,
+        deck: DeckResponse,
+        t: f64,
+    }
+
+    /// A bridge that rests until loaded, logging every call it gets; it
+    /// answers `w = F/K` under a wheel on the deck and 0 off it.
+    struct Logged {
+        info: BridgeDescription,
+        loads: ContactLoads,
+        tick: u64,
+        log: CallLog,
+    }
+
+    impl Rolling {
+        fn x(&self) -> f64 {
+            -0.05 + 10.0 * self.t
+        }
+    }
+
+    impl CoSimSlave for Rolling {
+        type Input = DeckResponse;
+        type Output = ContactLoads;
+        type Info = VehicleDescription;
+        fn info(&self) -> &VehicleDescription {
+            &self.info
+        }
+        stateless_lifecycle!();
+        fn set_inputs(&mut self, input: &DeckResponse) -> Result<(), SlaveError> {
+            self.deck.copy_valid_from(input);
+            Ok(())
+        }
+        fn get_outputs(&mut self, out: &mut ContactLoads) -> Result<(), SlaveError> {
+            out.count = 1;
+            out.points[0].x_m = self.x();
+            out.points[0].vx_mps = 10.0;
+            out.force_down_n[0] = 1.0e4 - 2.0e6 * self.deck.deflection_m[0];
+            Ok(())
+        }
+        fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.t = current.plus(step).as_seconds();
+            Ok(StepOutcome::Ok)
+        }
+    }
+
+    impl CoSimSlave for Logged {
+        type Input = ContactLoads;
+        type Output = DeckResponse;
+        type Info = BridgeDescription;
+        fn info(&self) -> &BridgeDescription {
+            &self.info
+        }
+        fn state(&self) -> SlaveState {
+            SlaveState::StepMode
+        }
+        fn enter_initialization_mode(&mut self, t: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.log.borrow_mut().push(("enter", t.0, 0));
+            Ok(StepOutcome::Ok)
+        }
+        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn save_state(&mut self) -> Result<(), SlaveError> {
+            self.log.borrow_mut().push(("save_state", 0, 0));
+            Ok(())
+        }
+        fn restore_state(&mut self) -> Result<(), SlaveError> {
+            self.log.borrow_mut().push(("restore_state", 0, 0));
+            Ok(())
+        }
+        fn terminate(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn set_inputs(&mut self, input: &ContactLoads) -> Result<(), SlaveError> {
+            self.log.borrow_mut().push(("set_inputs", 0, 0));
+            self.loads.copy_valid_from(input);
+            Ok(())
+        }
+        fn get_outputs(&mut self, out: &mut DeckResponse) -> Result<(), SlaveError> {
+            out.tick = self.tick;
+            out.count = self.loads.count;
+            let on = self.loads.points[0].x_m >= 0.0;
+            out.deflection_m[0] = if on {
+                self.loads.force_down_n[0] / 1.0e8
+            } else {
+                0.0
+            };
+            out.deflection_rate_mps[0] = if on {
+                self.loads.force_down_n[0] / 1.0e7
+            } else {
+                0.0
+            };
+            out.monitor_count = 1;
+            out.monitor_deflection_m[0] = out.deflection_m[0];
+            Ok(())
+        }
+        fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.log.borrow_mut().push(("do_step", current.0, step.0));
+            self.tick = current.plus(step).0;
+            Ok(StepOutcome::Ok)
+        }
+    }
+
+    /// A bridge that rests until loaded is not called while the wheel is
+    /// still before the deck, is caught up in one step over the whole
+    /// approach when it arrives, and every accepted deck response is the
+    /// same, bit for bit, as when it is stepped throughout.
+    #[test]
+    fn a_resting_bridge_is_skipped_on_the_approach_and_caught_up_in_one_step() {
+        let vehicle_info: VehicleDescription = serde_json::from_value(serde_json::json!({
+            "model": "test", "dof_names": [], "total_mass_kg": 1.0, "contacts": [],
+            "static_axle_loads_n": [], "wheelbase_m": 0.0, "frequencies_hz": [], "modes": [],
+            "can_save_state": true, "can_vary_step": true, "monitors": [], "motion_monitors": [],
+            "contact_interface": {}, "lateral_dof_names": [], "lateral_limits": null,
+            "tables": {}
+        }))
+        .expect("a vehicle description");
+        let dt = Ticks::from_seconds(0.001).unwrap();
+        let run = |skip: bool, scheme: SchemeKind| {
+            let log = Rc::new(RefCell::new(Vec::new()));
+            let mut car = Rolling {
+                info: vehicle_info.clone(),
+                deck: DeckResponse::default(),
+                t: 0.0,
+            };
+            let mut deck = Logged {
+                info: BridgeDescription {
+                    rests_until_loaded: true,
+                    ..BridgeDescription::default()
+                },
+                loads: ContactLoads::default(),
+                tick: 0,
+                log: log.clone(),
+            };
+            let params = CouplingParams {
+                scheme,
+                tolerance: 1e-12,
+                skip_bridge_at_rest: skip,
+                ..CouplingParams::default()
+            };
+            let mut c = Coupler::new(&params);
+            c.initialize(&mut car, &mut deck, Ticks::ZERO).unwrap();
+            log.borrow_mut().clear();
+            let mut t = Ticks::ZERO;
+            let mut decks = Vec::new();
+            let mut first_call = None;
+            for index in 1..=12u64 {
+                let before = log.borrow().len();
+                c.step(&mut car, &mut deck, None, index, t, dt).unwrap();
+                if first_call.is_none() && log.borrow().len() > before {
+                    first_call = Some(index);
+                }
+                t = t.plus(dt);
+                let d = c.deck();
+                decks.push((
+                    d.tick,
+                    d.deflection_m[0].to_bits(),
+                    d.deflection_rate_mps[0].to_bits(),
+                    d.monitor_deflection_m[0].to_bits(),
+                ));
+            }
+            (decks, log.take(), first_call)
+        };
+        for scheme in [SchemeKind::Implicit, SchemeKind::Explicit] {
+            let (skipped, log, first) = run(true, scheme);
+            let (stepped, all, first_all) = run(false, scheme);
+            assert_eq!(skipped, stepped, "{scheme:?}: the same accepted responses");
+            // The wheel is at x = −0.05 + 0.01 k after step k: on the deck from step 5.
+            assert_eq!(first, Some(5), "{scheme:?}: {log:?}");
+            assert_eq!(first_all, Some(1));
+            let steps: Vec<(u64, u64)> = log
+                .iter()
+                .filter(|c| c.0 == "do_step")
+                .map(|c| (c.1, c.2))
+                .collect();
+            // One catch-up step over the four skipped ones, then step by step.
+            assert_eq!(steps[0], (0, 4 * dt.0), "{scheme:?}");
+            assert_eq!(steps[1], (4 * dt.0, dt.0), "{scheme:?}");
+            // (Implicit: one per iteration, from the same start.)
+            assert!(steps[1..].iter().all(|s| s.1 == dt.0));
+            assert!(steps
+                .windows(2)
+                .skip(1)
+                .all(|w| w[1].0 == w[0].0 || w[1].0 == w[0].0 + dt.0));
+            assert_eq!(steps.last().unwrap().0, 11 * dt.0);
+            assert!(all.iter().filter(|c| c.0 == "do_step").count() > steps.len());
+            if scheme == SchemeKind::Implicit {
+                // The checkpoint is taken after the catch-up, at the step's start.
+                let pos = |name: &str| log.iter().position(|c| c.0 == name).unwrap();
+                assert!(pos("save_state") > pos("do_step"), "{log:?}");
+            }
         }
     }
 }

@@ -185,7 +185,14 @@ pub fn run_batch(
     let mut prepared = Vec::new();
     for job in jobs {
         match job_scenario(s, base, job) {
-            Ok(sc) => {
+            Ok(mut sc) => {
+                // Runs in a batch step the bridge throughout. A run leaving it
+                // at rest addresses the vehicle process twice in a row, and a
+                // batch of such runs failed with a reply message read as
+                // another's (a waiting run flushes, on resuming, requests
+                // the others pushed in that round — not resolved yet). The
+                // results are the same bits either way.
+                sc.coupling.skip_bridge_at_rest = false;
                 let plan = run::RunPlan::new(&sc);
                 prepared.push((job.clone(), sc, plan));
             }
