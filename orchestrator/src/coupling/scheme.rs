@@ -686,6 +686,18 @@ mod tests {
         answered: Rc<RefCell<Vec<f64>>>,
     }
 
+    /// The description of a mock vehicle (nothing in it is read).
+    fn mock_vehicle_info() -> VehicleDescription {
+        serde_json::from_value(serde_json::json!({
+            "model": "test", "dof_names": [], "total_mass_kg": 1.0, "contacts": [],
+            "static_axle_loads_n": [], "wheelbase_m": 0.0, "frequencies_hz": [], "modes": [],
+            "can_save_state": true, "can_vary_step": true, "monitors": [], "motion_monitors": [],
+            "contact_interface": {}, "lateral_dof_names": [], "lateral_limits": null,
+            "tables": {}
+        }))
+        .expect("a vehicle description")
+    }
+
     /// The lifecycle calls of a stateless mock: every one succeeds (the
     /// coupler's checkpoints have nothing to save).
     macro_rules! stateless_lifecycle {
@@ -774,14 +786,7 @@ mod tests {
     fn each_iteration_feeds_the_vehicle_the_bridges_latest_lateral_answer() {
         let seen = Rc::new(RefCell::new(Vec::new()));
         let answered = Rc::new(RefCell::new(Vec::new()));
-        let info: VehicleDescription = serde_json::from_value(serde_json::json!({
-            "model": "test", "dof_names": [], "total_mass_kg": 1.0, "contacts": [],
-            "static_axle_loads_n": [], "wheelbase_m": 0.0, "frequencies_hz": [], "modes": [],
-            "can_save_state": true, "can_vary_step": true, "monitors": [], "motion_monitors": [],
-            "contact_interface": {}, "lateral_dof_names": [], "lateral_limits": null,
-            "tables": {}
-        }))
-        .expect("a vehicle description");
+        let info = mock_vehicle_info();
         let mut car = Car {
             info,
             deck: DeckResponse::default(),
@@ -944,14 +949,7 @@ mod tests {
     /// same, bit for bit, as when it is stepped throughout.
     #[test]
     fn a_resting_bridge_is_skipped_on_the_approach_and_caught_up_in_one_step() {
-        let vehicle_info: VehicleDescription = serde_json::from_value(serde_json::json!({
-            "model": "test", "dof_names": [], "total_mass_kg": 1.0, "contacts": [],
-            "static_axle_loads_n": [], "wheelbase_m": 0.0, "frequencies_hz": [], "modes": [],
-            "can_save_state": true, "can_vary_step": true, "monitors": [], "motion_monitors": [],
-            "contact_interface": {}, "lateral_dof_names": [], "lateral_limits": null,
-            "tables": {}
-        }))
-        .expect("a vehicle description");
+        let vehicle_info = mock_vehicle_info();
         let dt = Ticks::from_seconds(0.001).unwrap();
         let run = |skip: bool, scheme: SchemeKind| {
             let log = Rc::new(RefCell::new(Vec::new()));
