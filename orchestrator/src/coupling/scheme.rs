@@ -346,12 +346,6 @@ impl Coupler {
         Ok(warnings)
     }
 
-    /// Whether the bridge is being left at rest (see `skip_bridge_at_rest`).
-    #[must_use]
-    pub fn bridge_resting(&self) -> bool {
-        self.resting
-    }
-
     /// Brings a resting bridge up to `current` in one step (it answers as
     /// after every skipped one) and stops resting.
     fn wake_bridge(
