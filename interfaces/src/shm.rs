@@ -29,7 +29,8 @@
 //!    [`Request::instance`] (its element's index), and is answered by one
 //!    message of their replies ([`serve_batch`]), until each model received
 //!    `Terminate`. One message and one wake-up each way per round, whatever
-//!    the batch's size.
+//!    the batch's size; a reply message carries the number of the request
+//!    message it answers ([`Batch::message`], protocol v12).
 //!
 //! Started with `--echo`, it serves a raw `u64` ping-pong on the services
 //! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
@@ -95,7 +96,7 @@ mod doorbell;
 use doorbell::{Doorbell, Slot};
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 11;
+pub const PROTOCOL_VERSION: u32 = 12;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -292,8 +293,12 @@ impl<O: ZeroCopySend> Reply<O> {
 pub struct Batch<T: ZeroCopySend> {
     /// Meaningful items.
     pub count: u32,
-    /// Padding; zero.
-    pub reserved: u32,
+    /// The message's number (protocol v12), modulo 2³²: a request message's is the
+    /// orchestrator's count of the messages it sent (from 1), a reply's is
+    /// that of the request message it answers — so that a message the
+    /// services dropped (more in flight than their buffer) is reported as
+    /// lost rather than read as another.
+    pub message: u32,
     /// The items.
     pub items: [T; MAX_BATCH],
 }
@@ -1314,7 +1319,7 @@ where
                 endpoint
                     .send_with(|out: &mut Batch<Reply<S::Output>>| {
                         out.count = n as u32;
-                        out.reserved = 0;
+                        out.message = batch.message;
                         for (req, rep) in batch.items[..n].iter().zip(&mut out.items[..n]) {
                             let a = answer(slaves, req, rep, layout, &mut steps, fail_step, None);
                             if a.terminate {

@@ -428,11 +428,6 @@ fn batch_times(
         let t0 = Instant::now();
         // Each run plans itself, as each in-process run above and each run
         // of a sweep's batch does.
-        // A batch steps the bridge throughout, as a sweep's batches do
-        // (`sweep::runner::run_batch`).
-        let mut s = s.clone();
-        s.coupling.skip_bridge_at_rest = false;
-        let s = &s;
         let plans: Vec<RunPlan> = (0..runs).map(|_| RunPlan::new(s)).collect();
         let configs: Vec<_> = plans.iter().map(|p| (&p.vehicle, &p.bridge)).collect();
         let (pair, connected) = transport::connect_batch(&configs, opts)?;

@@ -143,7 +143,7 @@ impl Summary {
             points: point_results(
                 records,
                 &c.stat,
-                c.steady.as_deref(),
+                c.steady.as_deref().map(Vec::as_slice),
                 &c.outcome.bridge.points,
             ),
             steps: records.len().saturating_sub(1) as u64,
@@ -218,7 +218,7 @@ pub fn write_run(
         ]
         .concat(),
         &c.outcome.bridge.points,
-        c.steady.as_deref(),
+        c.steady.as_deref().map(Vec::as_slice),
     )
     .map_err(|e| (hp.clone(), e))?;
     if diagnostics {

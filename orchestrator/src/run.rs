@@ -325,12 +325,13 @@ pub struct Crossing {
     pub plan: RunPlan,
     /// The dynamic run (its `failure` says if it stopped early).
     pub outcome: RunOutcome,
-    /// The static reference at every record.
-    pub stat: Vec<MonitorSample>,
+    /// The static reference at every record (shared: a sweep's runs of
+    /// one speed have the same one).
+    pub stat: StaticPass,
     /// The steady-turn reference at every record (a steering vehicle on a
     /// curved path): the quasi-static response to the steady turn at the
     /// run speed, centripetal load and load transfer included.
-    pub steady: Option<Vec<MonitorSample>>,
+    pub steady: Option<StaticPass>,
     /// Peaks and impact factors at the headline monitor.
     pub impact: ImpactFactor,
     /// The headline monitor (the governing girder of a 3-D bridge unless
@@ -622,7 +623,7 @@ pub fn static_reference(
     plan: &RunPlan,
     vehicle: &VehicleDescription,
     records: &[StepRecord],
-) -> Result<Vec<MonitorSample>, RunError> {
+) -> Result<StaticPass, RunError> {
     // The crawl-speed state on the same path: cross-slope and rolling
     // resistance, no centripetal part.
     quasi_static_pass(plan, vehicle, records, |c| {
@@ -643,7 +644,7 @@ pub fn steady_turn_reference(
     plan: &RunPlan,
     vehicle: &VehicleDescription,
     records: &[StepRecord],
-) -> Result<Option<Vec<MonitorSample>>, RunError> {
+) -> Result<Option<StaticPass>, RunError> {
     if vehicle.contacts.is_empty()
         || vehicle
             .contacts
@@ -665,7 +666,7 @@ fn quasi_static_pass(
     vehicle: &VehicleDescription,
     records: &[StepRecord],
     loads_of: impl Fn(&interfaces::ContactLayout) -> [f64; 3],
-) -> Result<Vec<MonitorSample>, RunError> {
+) -> Result<StaticPass, RunError> {
     let mut cfg = plan.bridge.clone();
     cfg.quasi_static = true;
     let key = KEEP_QUASI_STATIC_PASSES
@@ -712,11 +713,17 @@ fn quasi_static_pass(
         bridge.get_outputs(&mut deck).map_err(e)?;
         out.push(MonitorSample::of(&deck));
     }
+    let out = StaticPass::new(out);
     if let Some(key) = key {
         key.keep(&out);
     }
     Ok(out)
 }
+
+/// A quasi-static pass: one sample per record, shared by every run that
+/// has it (a kept pass is handed out, not copied: ≈ 2.4 MB for a 3 000-step
+/// crossing, which a sweep's batch of 16 runs would otherwise hold 16 times).
+pub type StaticPass = std::sync::Arc<Vec<MonitorSample>>;
 
 /// Everything a quasi-static pass depends on, as bytes: the bridge's
 /// configuration, the step, each contact's place and loads, and the path of
@@ -740,7 +747,7 @@ pub fn keep_quasi_static_passes() {
 }
 
 /// The passes this process has solved, newest last.
-static QUASI_STATIC_PASSES: std::sync::Mutex<Vec<(QuasiStaticKey, Vec<MonitorSample>)>> =
+static QUASI_STATIC_PASSES: std::sync::Mutex<Vec<(QuasiStaticKey, StaticPass)>> =
     std::sync::Mutex::new(Vec::new());
 
 /// Memory the kept passes may take (a sample is ≈ 0.8 kB: a 3 000-step
@@ -780,12 +787,14 @@ impl QuasiStaticKey {
         Some(Self(b))
     }
 
-    fn lookup(&self) -> Option<Vec<MonitorSample>> {
+    fn lookup(&self) -> Option<StaticPass> {
         let kept = QUASI_STATIC_PASSES.lock().ok()?;
-        kept.iter().find(|(k, _)| k == self).map(|(_, v)| v.clone())
+        kept.iter()
+            .find(|(k, _)| k == self)
+            .map(|(_, v)| StaticPass::clone(v))
     }
 
-    fn keep(self, pass: &[MonitorSample]) {
+    fn keep(self, pass: &StaticPass) {
         let Ok(mut kept) = QUASI_STATIC_PASSES.lock() else {
             return;
         };
@@ -799,7 +808,7 @@ impl QuasiStaticKey {
             total -= size(&k, &p);
         }
         if total <= QUASI_STATIC_PASSES_BYTES {
-            kept.push((self, pass.to_vec()));
+            kept.push((self, StaticPass::clone(pass)));
         }
     }
 }

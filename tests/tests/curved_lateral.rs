@@ -279,7 +279,7 @@ fn the_steady_turn_reference_carries_the_centripetal_load_and_is_the_smooth_deck
     let points = orchestrator::output::point_results(
         &c.outcome.history.records,
         &c.stat,
-        c.steady.as_deref(),
+        c.steady.as_deref().map(Vec::as_slice),
         &c.outcome.bridge.points,
     );
     let point = |name: &str| points.iter().find(|p| p.name == name).unwrap();

@@ -185,6 +185,36 @@ fn a_batched_sweep_equals_inproc_on_one_process_pair_per_worker() {
     );
 }
 
+#[test]
+fn a_batch_of_runs_out_of_phase_equals_them_alone() {
+    // All 8 runs in one batch on one worker. At 60 and 90 km/h the vehicles
+    // leave the 20 m approach at different steps, and while on it a run
+    // leaves its beam at rest (`coupling.skip_bridge_at_rest`): for those
+    // steps it addresses only the vehicle process, the others both. Every
+    // run still computes its own bits, and no run is re-run alone (a batch
+    // once sent such a round as one message per run, more than the batch
+    // services buffer: replies were lost and the batch failed).
+    let batched = tmpdir("phase-shm");
+    let j = sweep_json(&batched, &["--jobs", "1", "--batch", "8"]);
+    assert_eq!(
+        (
+            j["ran"].as_u64(),
+            j["failed"].as_u64(),
+            j["rerun_alone"].as_u64()
+        ),
+        (Some(8), Some(0), Some(0)),
+        "{j}"
+    );
+    assert_eq!(j["processes_started"], 2, "one pair for the batch: {j}");
+    let inproc = tmpdir("phase-inproc");
+    sweep_json(&inproc, &["--jobs", "1", "--transport", "inproc"]);
+    assert_eq!(
+        results_rows(&batched),
+        results_rows(&inproc),
+        "a batch of runs out of phase differs from the runs in-process"
+    );
+}
+
 /// A study of the quickstart over `run.free_vibration` (s) = `values`, in `dir`.
 fn free_vibration_study(dir: &Path, name: &str, values: &str) -> PathBuf {
     let study = dir.join(format!("{name}.toml"));

@@ -94,7 +94,7 @@ fn job_output(
         points = crate::output::point_results(
             &c.outcome.history.records,
             &c.stat,
-            c.steady.as_deref(),
+            c.steady.as_deref().map(Vec::as_slice),
             &c.outcome.bridge.points,
         )
         .into_iter()
@@ -185,14 +185,7 @@ pub fn run_batch(
     let mut prepared = Vec::new();
     for job in jobs {
         match job_scenario(s, base, job) {
-            Ok(mut sc) => {
-                // Runs in a batch step the bridge throughout. A run leaving it
-                // at rest addresses the vehicle process twice in a row, and a
-                // batch of such runs failed with a reply message read as
-                // another's (a waiting run flushes, on resuming, requests
-                // the others pushed in that round — not resolved yet). The
-                // results are the same bits either way.
-                sc.coupling.skip_bridge_at_rest = false;
+            Ok(sc) => {
                 let plan = run::RunPlan::new(&sc);
                 prepared.push((job.clone(), sc, plan));
             }

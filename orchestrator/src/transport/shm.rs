@@ -588,8 +588,12 @@ where
         if let Some(mut message) = self.outbox.take() {
             let p = message.payload_mut();
             p.count = self.count as u32;
-            p.reserved = 0;
             self.sent += 1;
+            // Modulo 2³² on the wire (see `Batch::message`).
+            #[allow(clippy::cast_possible_truncation)]
+            {
+                p.message = self.sent as u32;
+            }
             BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
             self.endpoint.publish(message, true)?;
         }
@@ -1052,10 +1056,19 @@ where
         };
         if unsent(rc) {
             // The other runs of the batch add theirs first; then the batch
-            // sends the message and wakes the process once for all (outside
-            // a batch's coroutines: at once).
+            // sends the message and wakes the process once for all.
             crate::transport::batch::suspend();
-            rc.borrow_mut().flush()?;
+            // Outside a batch's coroutines `suspend` returns at once: send it
+            // now. Within one, the round's end has sent it, and what the
+            // outbox holds now are requests other runs pushed in this round:
+            // they wait for the round's end too. (Sending them here split a
+            // round into one message per run when the runs address the
+            // processes out of phase — e.g. some leaving the bridge at rest —
+            // and more messages in flight than the services buffer: replies
+            // were lost.)
+            if unsent(rc) {
+                rc.borrow_mut().flush()?;
+            }
         }
         let mut guard = rc.borrow_mut();
         let process = &mut *guard;
@@ -1084,6 +1097,17 @@ where
             };
             link.received += 1;
             BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
+            #[allow(clippy::cast_possible_truncation)]
+            let expected = link.received as u32;
+            if sample.payload().message != expected {
+                return Err(ShmError::Protocol(format!(
+                    "{}'s reply to the batch's message {expected} was lost (the reply to \
+                     message {} came instead): more messages in flight than the batch \
+                     services buffer",
+                    child.name,
+                    sample.payload().message
+                )));
+            }
             link.inbox = Some(sample);
         }
         let rep = match link.inbox.as_ref() {
