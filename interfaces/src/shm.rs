@@ -799,6 +799,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         let mut spinning = !spin_for.is_zero();
         let mut contended = false;
         let mut polls: u32 = 0;
+        let mut blocked: u32 = 0;
         loop {
             if let Some(sample) = self.subscriber.receive().map_err(iox("receive"))? {
                 budget.record(spinning, spin_for, contended);
@@ -834,6 +835,8 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
                 if waited >= t {
                     budget.record(false, spin_for, contended);
                     self.spin.set(budget);
+                    // A dead peer explains the silence better than a timeout.
+                    alive()?;
                     return Err(ShmError::Timeout(t));
                 }
             }
@@ -846,7 +849,14 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
                     continue;
                 }
             }
-            alive()?;
+            // Asking whether the peer lives costs a system call (`wait4`, on
+            // every blocking wait of a sweep: 88 000 for 84 runs); a live peer
+            // rings within the first slice, so it is asked only after a block
+            // that brought no message: a dead peer is found one slice later.
+            if blocked > 0 {
+                alive()?;
+            }
+            blocked = blocked.saturating_add(1);
             if let Some(a) = &announced {
                 a.wait(ticket, self.policy.slice);
                 ticket = a.ticket();

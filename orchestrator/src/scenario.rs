@@ -682,6 +682,55 @@ time_step = 0.001
     }
 
     #[test]
+    fn an_acceleration_is_named_or_tabled() {
+        use crate::coupling::acceleration::AccelerationParams;
+        let with = |a: &str| {
+            Scenario::from_toml(
+                &format!("{BASE}\n[coupling]\nacceleration = {a}\n"),
+                Path::new("c.toml"),
+                &[],
+            )
+        };
+        // The name alone means the kind with its documented defaults.
+        for (name, table) in [
+            ("none", r#"{ kind = "none" }"#),
+            ("aitken", r#"{ kind = "aitken", initial_relaxation = 0.5 }"#),
+            (
+                "iqn-ils",
+                r#"{ kind = "iqn-ils", initial_relaxation = 0.5, reuse_steps = 8, filter = 1e-10 }"#,
+            ),
+        ] {
+            let named = with(&format!("\"{name}\"")).unwrap().coupling.acceleration;
+            assert_eq!(named, with(table).unwrap().coupling.acceleration, "{name}");
+        }
+        assert_eq!(
+            with(r#"{ kind = "aitken", initial_relaxation = 0.3 }"#)
+                .unwrap()
+                .coupling
+                .acceleration,
+            AccelerationParams::Aitken {
+                initial_relaxation: 0.3
+            }
+        );
+        // A kind without defaults, an unknown one, a wrong type: the file,
+        // the key and what is allowed.
+        for (bad, says) in [
+            ("\"constant\"", "relaxation"),
+            ("\"aitkin\"", "\"aitken\", \"iqn-ils\""),
+            ("3", "\"aitken\", \"iqn-ils\""),
+            (r#"{ kind = "constant" }"#, "relaxation"),
+        ] {
+            let msg = with(bad).unwrap_err().to_string();
+            assert!(
+                msg.contains("c.toml")
+                    && msg.contains("coupling.acceleration")
+                    && msg.contains(says),
+                "{bad}: {msg}"
+            );
+        }
+    }
+
+    #[test]
     fn speed_kmh_converts() {
         let text = BASE.replace("speed = 20.0", "speed_kmh = 72.0");
         let s = Scenario::from_toml(&text, Path::new("x.toml"), &[]).unwrap();

@@ -17,9 +17,11 @@ pub trait Acceleration: std::fmt::Debug + Send {
     fn next(&mut self, input: &mut [f64], output: &[f64]);
 }
 
-/// `[coupling] acceleration = { kind = ..., ... }`.
+/// `[coupling] acceleration = { kind = ..., ... }`, or only the kind's name
+/// (`acceleration = "aitken"`) where its parameters may take their defaults.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(remote = "Self")]
 pub enum AccelerationParams {
     /// Plain fixed point: next input = output.
     #[default]
@@ -48,6 +50,56 @@ pub enum AccelerationParams {
         #[serde(default = "default_filter")]
         filter: f64,
     },
+}
+
+/// The kinds, as a scenario names them.
+const KINDS: &str = "\"none\", \"constant\", \"aitken\", \"iqn-ils\"";
+
+impl Serialize for AccelerationParams {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        Self::serialize(self, s)
+    }
+}
+
+impl<'de> Deserialize<'de> for AccelerationParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Spec;
+        impl<'de> serde::de::Visitor<'de> for Spec {
+            type Value = AccelerationParams;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                write!(
+                    f,
+                    "one of {KINDS} or a table such as {{ kind = \"constant\", relaxation = 0.5 }}"
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, kind: &str) -> Result<Self::Value, E> {
+                match kind {
+                    "none" => Ok(AccelerationParams::None),
+                    "aitken" => Ok(AccelerationParams::Aitken {
+                        initial_relaxation: default_initial_relaxation(),
+                    }),
+                    "iqn-ils" => Ok(AccelerationParams::IqnIls {
+                        initial_relaxation: default_initial_relaxation(),
+                        reuse_steps: default_reuse(),
+                        filter: default_filter(),
+                    }),
+                    "constant" => Err(E::custom(
+                        "`constant` needs its factor: { kind = \"constant\", relaxation = 0.5 } (relaxation in (0, 1])",
+                    )),
+                    other => Err(E::custom(format!(
+                        "unknown acceleration `{other}`: one of {KINDS}"
+                    ))),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<Self::Value, A::Error> {
+                AccelerationParams::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+            }
+        }
+        d.deserialize_any(Spec)
+    }
 }
 
 fn default_reuse() -> usize {
