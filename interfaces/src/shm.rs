@@ -799,7 +799,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         let mut spinning = !spin_for.is_zero();
         let mut contended = false;
         let mut polls: u32 = 0;
-        let mut blocked: u32 = 0;
+        let mut has_blocked = false;
         loop {
             if let Some(sample) = self.subscriber.receive().map_err(iox("receive"))? {
                 budget.record(spinning, spin_for, contended);
@@ -853,10 +853,10 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
             // every blocking wait of a sweep: 88 000 for 84 runs); a live peer
             // rings within the first slice, so it is asked only after a block
             // that brought no message: a dead peer is found one slice later.
-            if blocked > 0 {
+            if has_blocked {
                 alive()?;
             }
-            blocked = blocked.saturating_add(1);
+            has_blocked = true;
             if let Some(a) = &announced {
                 a.wait(ticket, self.policy.slice);
                 ticket = a.ticket();
