@@ -184,7 +184,12 @@ pub struct VehicleMonitor {
 
 /// Vehicle → bridge: contact points and the force vector the tyre exerts on
 /// the deck at each (in the lane's frame: vertical, lateral, longitudinal).
-#[repr(C)]
+///
+/// Every array starts on a 64-byte cache line (protocol v13), so the valid
+/// prefix of a few entries lies in as few lines as it can: over shm each
+/// line is written by one process and read by another, and a prefix that
+/// straddled two lines cost two transfers between cores instead of one.
+#[repr(C, align(64))]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLoads {
     /// Simulation time these loads belong to, ticks.
@@ -193,6 +198,8 @@ pub struct ContactLoads {
     pub count: u32,
     /// Padding; always zero.
     pub reserved: u32,
+    /// Padding to the next cache line (its value is not meaningful).
+    pub align_points: [u64; 6],
     /// Contact points.
     pub points: [ContactPoint; MAX_CONTACTS],
     /// Vertical contact force at each point, N, downward positive, gravity included.
@@ -220,6 +227,7 @@ impl Default for ContactLoads {
             tick: 0,
             count: 0,
             reserved: 0,
+            align_points: [0; 6],
             points: [ContactPoint::default(); MAX_CONTACTS],
             force_down_n: [0.0; MAX_CONTACTS],
             force_lateral_n: [0.0; MAX_CONTACTS],
@@ -296,7 +304,10 @@ impl ContactLoads {
 }
 
 /// Bridge → vehicle: deck motion at the contact points, and monitored responses.
-#[repr(C)]
+///
+/// Every array starts on a 64-byte cache line (protocol v13), as in
+/// [`ContactLoads`].
+#[repr(C, align(64))]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeckResponse {
     /// Simulation time this response belongs to, ticks.
@@ -305,6 +316,8 @@ pub struct DeckResponse {
     pub count: u32,
     /// Number of valid monitor entries.
     pub monitor_count: u32,
+    /// Padding to the next cache line (its value is not meaningful).
+    pub align_contacts: [u64; 6],
     /// Deck deflection at each contact point, m, downward positive (0 off the bridge).
     pub deflection_m: [f64; MAX_CONTACTS],
     /// Total time derivative of the deflection along the contact path,
@@ -321,6 +334,8 @@ pub struct DeckResponse {
     pub reaction_count: u32,
     /// Number of valid entries in `point_value`.
     pub point_count: u32,
+    /// Padding to the next cache line (its value is not meaningful).
+    pub align_reactions: [u64; 7],
     /// Vertical reaction of each support line (sum over its bearings), N,
     /// upward positive: the elastic bearing forces `K_rf u`.
     pub reaction_n: [f64; MAX_MONITORS],
@@ -348,6 +363,7 @@ impl Default for DeckResponse {
             tick: 0,
             count: 0,
             monitor_count: 0,
+            align_contacts: [0; 6],
             deflection_m: [0.0; MAX_CONTACTS],
             deflection_rate_mps: [0.0; MAX_CONTACTS],
             monitor_deflection_m: [0.0; MAX_MONITORS],
@@ -355,6 +371,7 @@ impl Default for DeckResponse {
             monitor_torque_nm: [0.0; MAX_MONITORS],
             reaction_count: 0,
             point_count: 0,
+            align_reactions: [0; 7],
             reaction_n: [0.0; MAX_MONITORS],
             point_value: [0.0; MAX_POINTS],
             lateral_deflection_m: [0.0; MAX_CONTACTS],
@@ -446,21 +463,50 @@ mod tests {
         // The shared-memory handshake compares these sizes; a change here is a
         // protocol change and must bump the protocol version.
         // v6: the patch cell (2 × f64) in every contact point.
+        // v13: every array on a 64-byte line.
         assert_eq!(std::mem::size_of::<ContactPoint>(), 56);
         assert_eq!(std::mem::size_of::<VehicleMonitor>(), 40 + 9 * 8);
         assert_eq!(
             std::mem::size_of::<ContactLoads>(),
-            16 + MAX_CONTACTS * 56 + 4 * MAX_CONTACTS * 8 + 40 + 9 * 8
+            64 + MAX_CONTACTS * 56 + 4 * MAX_CONTACTS * 8 + 128
         );
         assert_eq!(
             std::mem::size_of::<DeckResponse>(),
-            16 + 2 * MAX_CONTACTS * 8
+            64 + 2 * MAX_CONTACTS * 8
                 + 3 * MAX_MONITORS * 8
-                + 8
+                + 64
                 + MAX_MONITORS * 8
                 + MAX_POINTS * 8
                 + 3 * MAX_CONTACTS * 8
         );
+        use std::mem::offset_of;
+        let loads = [
+            offset_of!(ContactLoads, points),
+            offset_of!(ContactLoads, force_down_n),
+            offset_of!(ContactLoads, force_lateral_n),
+            offset_of!(ContactLoads, force_longitudinal_n),
+            offset_of!(ContactLoads, slip_angle_rad),
+            offset_of!(ContactLoads, monitor),
+        ];
+        let deck = [
+            offset_of!(DeckResponse, deflection_m),
+            offset_of!(DeckResponse, deflection_rate_mps),
+            offset_of!(DeckResponse, monitor_deflection_m),
+            offset_of!(DeckResponse, monitor_moment_nm),
+            offset_of!(DeckResponse, monitor_torque_nm),
+            offset_of!(DeckResponse, reaction_n),
+            offset_of!(DeckResponse, point_value),
+            offset_of!(DeckResponse, lateral_deflection_m),
+            offset_of!(DeckResponse, lateral_deflection_rate_mps),
+            offset_of!(DeckResponse, rotation_rad),
+        ];
+        for (what, offsets) in [("contact loads", &loads[..]), ("deck response", &deck[..])] {
+            for o in offsets {
+                assert_eq!(o % 64, 0, "{what}: an array at offset {o}, not on a line");
+            }
+        }
+        assert_eq!(std::mem::align_of::<ContactLoads>(), 64);
+        assert_eq!(std::mem::align_of::<DeckResponse>(), 64);
     }
 
     #[test]

@@ -63,7 +63,8 @@
 //!
 //! Payloads are fixed-size `#[repr(C)]` structs ([`Request`], [`Reply`]) written
 //! directly into loaned shared-memory samples and read in place: no
-//! serialisation on the per-step path.
+//! serialisation on the per-step path. Since protocol v13 every array of the
+//! interface data starts on a 64-byte cache line ([`ContactLoads`]).
 //!
 //! ## Operations ([`Op`])
 //!
@@ -96,7 +97,7 @@ mod doorbell;
 use doorbell::{Doorbell, Slot};
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 12;
+pub const PROTOCOL_VERSION: u32 = 13;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -683,6 +684,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         // every payload of this protocol is plain old data of integers and
         // floats, for which every bit pattern is a valid value.
         let mut sample = unsafe { sample.assume_init() };
+        debug_assert_aligned(sample.payload_mut());
         let notify = fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
         if notify {
@@ -697,7 +699,9 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
         // SAFETY: as in `send_with_notify` (plain-old-data payload in
         // always-initialised shared memory).
-        Ok(unsafe { sample.assume_init() })
+        let mut sample = unsafe { sample.assume_init() };
+        debug_assert_aligned(sample.payload_mut());
+        Ok(sample)
     }
 
     /// Sends a loaned sample; wakes the receiver (if it announced that it
@@ -1032,6 +1036,17 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
             relay: self,
         })
     }
+}
+
+/// Checks (debug builds) that a loaned payload sits at its type's alignment:
+/// the interface data's arrays are laid out on 64-byte lines (protocol v13),
+/// which only holds in shared memory if iceoryx2 places the chunk so.
+fn debug_assert_aligned<T>(payload: &mut T) {
+    debug_assert_eq!(
+        std::ptr::from_mut(payload) as usize % std::mem::align_of::<T>(),
+        0,
+        "a shared-memory payload off its alignment"
+    );
 }
 
 /// The slave side: subscribes to requests, publishes replies.

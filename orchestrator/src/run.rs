@@ -51,6 +51,11 @@ pub struct RunPlan {
     /// `vbi run --diagnostics` writes; off by default (a sweep or a plain
     /// run would allocate them every step only to drop them).
     pub diagnostics: bool,
+    /// Keep each record's per-tyre forces ([`RunOutcome::tyre_forces`],
+    /// [`RunOutcome::tyre_horizontal`]: history.csv's tyre columns); on by
+    /// default. A sweep writes no history and turns them off (a few small
+    /// vectors per step and run; the airborne counts are kept either way).
+    pub tyre_logs: bool,
 }
 
 impl RunPlan {
@@ -85,6 +90,7 @@ impl RunPlan {
             steps,
             output_monitor: s.output_girder(),
             diagnostics: false,
+            tyre_logs: true,
         }
     }
 }
@@ -386,9 +392,19 @@ pub fn run(
     transport: TransportKind,
     opts: &ShmOptions,
 ) -> Result<RunOutcome, RunError> {
-    let plan = RunPlan::new(s);
+    run_planned(s, &RunPlan::new(s), transport, opts)
+}
+
+/// As [`run`], with a plan derived from `s` and adjusted by the caller
+/// (e.g. [`RunPlan::tyre_logs`] off in a sweep).
+pub fn run_planned(
+    s: &Scenario,
+    plan: &RunPlan,
+    transport: TransportKind,
+    opts: &ShmOptions,
+) -> Result<RunOutcome, RunError> {
     let mut slaves = transport::connect(transport, &plan.vehicle, &plan.bridge, opts)?;
-    Ok(simulate(s, &plan, &mut slaves, &mut []))
+    Ok(simulate(s, plan, &mut slaves, &mut []))
 }
 
 fn record(
@@ -468,7 +484,11 @@ pub fn simulate(
     let mut tyre_force_log = Vec::new();
     let mut tyre_lateral_log = Vec::new();
     let lateral = vehicle.contact_interface.lateral_force;
+    let keep_tyre_logs = plan.tyre_logs;
     let mut log_tyres = |loads: &ContactLoads| {
+        if !keep_tyre_logs {
+            return;
+        }
         tyre_force_log.push(tyre_forces(loads, tyres));
         if lateral {
             tyre_lateral_log.push(TyreHorizontal::of(loads, tyres));

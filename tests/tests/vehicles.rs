@@ -136,3 +136,29 @@ fn five_axle_40t_tractor_semitrailer_carries_its_weight_and_converges_to_monolit
     );
     assert!(d <= 1e-8, "{d:e}");
 }
+
+/// A sweep's plan keeps no per-tyre logs (`RunPlan::tyre_logs` off): the
+/// records, the airborne counts and the smallest contact force are those of
+/// the run that keeps them, bit for bit, and the logs are empty.
+#[test]
+fn a_run_without_tyre_logs_differs_only_by_them() {
+    use orchestrator::run::{run_planned, RunPlan};
+    use orchestrator::transport::{ShmOptions, TransportKind};
+    let s = shipped("hs20-44-user.toml", &["road.class=\"average\""]);
+    let with = run_inproc(&s);
+    let plan = RunPlan {
+        tyre_logs: false,
+        ..RunPlan::new(&s)
+    };
+    let without = run_planned(&s, &plan, TransportKind::Inproc, &ShmOptions::default()).unwrap();
+    assert!(without.failure.is_none());
+    assert_eq!(with.tyre_forces.len(), with.history.records.len());
+    assert_eq!(with.tyre_horizontal.len(), with.history.records.len());
+    assert!(without.tyre_forces.is_empty() && without.tyre_horizontal.is_empty());
+    assert_eq!(with.history.records, without.history.records);
+    assert_eq!(with.airborne_steps, without.airborne_steps);
+    assert_eq!(
+        with.min_contact_force_n.to_bits(),
+        without.min_contact_force_n.to_bits()
+    );
+}

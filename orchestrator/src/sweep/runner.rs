@@ -48,10 +48,19 @@ pub fn run_job(
     let ran = (|| {
         let sc = job_scenario(s, base, job).map_err(|e| e.to_string())?;
         let opts = job_shm_options(slaves);
-        let outcome = run::run(&sc, transport, &opts).map_err(|e| e.to_string())?;
+        let plan = sweep_plan(&sc);
+        let outcome = run::run_planned(&sc, &plan, transport, &opts).map_err(|e| e.to_string())?;
         Ok((sc, outcome))
     })();
     job_output(job, started, ran)
+}
+
+/// A sweep run's plan: its results row reads no per-tyre log.
+fn sweep_plan(sc: &crate::scenario::Scenario) -> run::RunPlan {
+    run::RunPlan {
+        tyre_logs: false,
+        ..run::RunPlan::new(sc)
+    }
 }
 
 /// The shm options of a sweep's runs: pooled processes, `slaves`' binaries.
@@ -186,7 +195,7 @@ pub fn run_batch(
     for job in jobs {
         match job_scenario(s, base, job) {
             Ok(sc) => {
-                let plan = run::RunPlan::new(&sc);
+                let plan = sweep_plan(&sc);
                 prepared.push((job.clone(), sc, plan));
             }
             Err(e) => emit(job_output(job, started, Err(e.to_string()))),

@@ -221,8 +221,23 @@ impl HarmonicProfile {
 pub struct GriddedProfile {
     x0: f64,
     dx: f64,
-    tracks: [(Vec<f64>, Vec<f64>); 2],
+    /// Per track, `[value, slope]` at each grid point: a lookup reads two
+    /// neighbouring points, 32 contiguous bytes (one cache line mostly),
+    /// where separate value and slope arrays cost two — and a sweep's batch
+    /// interleaves 16 runs' roads, so those lines are seldom still cached.
+    nodes: [Vec<[f64; 2]>; 2],
     exact: HarmonicProfile,
+}
+
+/// `(values, slopes)` of a track as `[value, slope]` pairs.
+fn interleave(tracks: TrackSamples) -> [Vec<[f64; 2]>; 2] {
+    tracks.map(|(values, slopes)| {
+        values
+            .into_iter()
+            .zip(slopes)
+            .map(|(v, s)| [v, s])
+            .collect()
+    })
 }
 
 impl GriddedProfile {
@@ -234,7 +249,7 @@ impl GriddedProfile {
         Self {
             x0: x_min,
             dx,
-            tracks,
+            nodes: interleave(tracks),
             exact: profile,
         }
     }
@@ -249,7 +264,7 @@ impl GriddedProfile {
         Self {
             x0: x_min,
             dx,
-            tracks,
+            nodes: interleave(tracks),
             exact: profile,
         }
     }
@@ -264,15 +279,15 @@ impl GriddedProfile {
 impl Road for GriddedProfile {
     fn elevation_and_slope(&self, x_m: f64, y_m: f64) -> (f64, f64) {
         let track = track_of(y_m);
-        let (vals, slopes) = &self.tracks[track];
+        let nodes = &self.nodes[track];
         let u = (x_m - self.x0) / self.dx;
-        if u.is_nan() || u < 0.0 || u >= (vals.len() - 1) as f64 {
+        if u.is_nan() || u < 0.0 || u >= (nodes.len() - 1) as f64 {
             return self.exact.evaluate(x_m, track);
         }
         let k = u as usize;
         let t = u - k as f64;
-        let (p0, p1) = (vals[k], vals[k + 1]);
-        let (m0, m1) = (slopes[k] * self.dx, slopes[k + 1] * self.dx);
+        let ([p0, s0], [p1, s1]) = (nodes[k], nodes[k + 1]);
+        let (m0, m1) = (s0 * self.dx, s1 * self.dx);
         let t2 = t * t;
         let t3 = t2 * t;
         let r = (2.0 * t3 - 3.0 * t2 + 1.0) * p0
