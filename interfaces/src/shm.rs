@@ -678,13 +678,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     /// notification on another event) and only if it announced that it
     /// blocks (the run's doorbell, protocol v10).
     pub fn send_with_notify(&self, fill: impl FnOnce(&mut S) -> bool) -> Result<(), ShmError> {
-        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
-        // SAFETY: the chunk is mmap'd shared memory, whose bytes are always
-        // initialised (zero pages from the kernel or an earlier payload), and
-        // every payload of this protocol is plain old data of integers and
-        // floats, for which every bit pattern is a valid value.
-        let mut sample = unsafe { sample.assume_init() };
-        debug_assert_aligned(sample.payload_mut());
+        let mut sample = loan(&self.publisher)?;
         let notify = fill(sample.payload_mut());
         sample.send().map_err(iox("send"))?;
         if notify {
@@ -696,12 +690,7 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
     /// Loans a sample to be filled in place and sent with [`Endpoint::publish`]
     /// (only what is written is meaningful; see [`crate::InterfaceData`]).
     pub fn loan(&self) -> Result<iceoryx2::sample_mut::SampleMut<ipc::Service, S, ()>, ShmError> {
-        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
-        // SAFETY: as in `send_with_notify` (plain-old-data payload in
-        // always-initialised shared memory).
-        let mut sample = unsafe { sample.assume_init() };
-        debug_assert_aligned(sample.payload_mut());
-        Ok(sample)
+        loan(&self.publisher)
     }
 
     /// Sends a loaned sample; wakes the receiver (if it announced that it
@@ -1013,10 +1002,7 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
         step: u64,
         input: &T,
     ) -> Result<RelayedRequest<'_, T>, ShmError> {
-        let sample = self.publisher.loan_uninit().map_err(iox("loan"))?;
-        // SAFETY: as in `Endpoint::send_with` (plain-old-data payload in
-        // always-initialised shared memory).
-        let mut sample = unsafe { sample.assume_init() };
+        let mut sample = loan(&self.publisher)?;
         let r = sample.payload_mut();
         r.seq = seq;
         r.op = Op::Step as u32;
@@ -1038,15 +1024,26 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
     }
 }
 
-/// Checks (debug builds) that a loaned payload sits at its type's alignment:
-/// the interface data's arrays are laid out on 64-byte lines (protocol v13),
-/// which only holds in shared memory if iceoryx2 places the chunk so.
-fn debug_assert_aligned<T>(payload: &mut T) {
+/// Loans a sample of `publisher` to be written in place (every loan of this
+/// protocol). Debug builds check that the payload sits at its type's
+/// alignment: the interface data's arrays are laid out on 64-byte lines
+/// (protocol v13), which only holds in shared memory if iceoryx2 places the
+/// chunk so.
+fn loan<T: ZeroCopySend + std::fmt::Debug + 'static>(
+    publisher: &Publisher<ipc::Service, T, ()>,
+) -> Result<iceoryx2::sample_mut::SampleMut<ipc::Service, T, ()>, ShmError> {
+    let sample = publisher.loan_uninit().map_err(iox("loan"))?;
+    // SAFETY: the chunk is mmap'd shared memory, whose bytes are always
+    // initialised (zero pages from the kernel or an earlier payload), and
+    // every payload of this protocol is plain old data of integers and
+    // floats, for which every bit pattern is a valid value.
+    let mut sample = unsafe { sample.assume_init() };
     debug_assert_eq!(
-        std::ptr::from_mut(payload) as usize % std::mem::align_of::<T>(),
+        std::ptr::from_mut(sample.payload_mut()) as usize % std::mem::align_of::<T>(),
         0,
         "a shared-memory payload off its alignment"
     );
+    Ok(sample)
 }
 
 /// The slave side: subscribes to requests, publishes replies.
