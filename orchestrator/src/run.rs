@@ -484,9 +484,8 @@ pub fn simulate(
     let mut tyre_force_log = Vec::new();
     let mut tyre_lateral_log = Vec::new();
     let lateral = vehicle.contact_interface.lateral_force;
-    let keep_tyre_logs = plan.tyre_logs;
     let mut log_tyres = |loads: &ContactLoads| {
-        if !keep_tyre_logs {
+        if !plan.tyre_logs {
             return;
         }
         tyre_force_log.push(tyre_forces(loads, tyres));
