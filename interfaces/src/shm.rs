@@ -30,7 +30,9 @@
 //!    message of their replies ([`serve_batch`]), until each model received
 //!    `Terminate`. One message and one wake-up each way per round, whatever
 //!    the batch's size; a reply message carries the number of the request
-//!    message it answers ([`Batch::message`], protocol v12).
+//!    message it answers ([`Batch::message`], protocol v12). A process
+//!    started with `--relay-to ROLE` relays a message so flagged to `ROLE`'s
+//!    batch services as a whole ([`Batch::relay_message`], protocol v14).
 //!
 //! Started with `--echo`, it serves a raw `u64` ping-pong on the services
 //! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
@@ -97,7 +99,7 @@ mod doorbell;
 use doorbell::{Doorbell, Slot};
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 13;
+pub const PROTOCOL_VERSION: u32 = 14;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -133,6 +135,9 @@ pub enum Op {
     RestoreState = 7,
     /// `terminate()`; the slave exits after replying.
     Terminate = 8,
+    /// A placeholder item of a relayed batch message (protocol v14, see
+    /// [`Batch::relay_message`]): answered `Ok`, touching no model.
+    Skip = 9,
 }
 
 impl Op {
@@ -146,6 +151,7 @@ impl Op {
             6 => Op::SaveState,
             7 => Op::RestoreState,
             8 => Op::Terminate,
+            9 => Op::Skip,
             _ => return None,
         })
     }
@@ -300,6 +306,18 @@ pub struct Batch<T: ZeroCopySend> {
     /// services dropped (more in flight than their buffer) is reported as
     /// lost rather than read as another.
     pub message: u32,
+    /// Protocol v14. In a request message to a process started with
+    /// `--relay-to ROLE`, non-zero: besides answering the message (its reply
+    /// published *without* notifying the orchestrator), send `ROLE`'s batch
+    /// services a request message numbered `relay_message`, item for item:
+    /// for each item that asked to relay ([`Request::relay`]) and whose step
+    /// succeeded, the `Step` request carrying its outputs (as a single
+    /// model's relay does), every other item an [`Op::Skip`] placeholder — so
+    /// the peer answers the orchestrator once, and one wake-up serves both
+    /// reply messages. A reply message echoes it. Zero otherwise.
+    pub relay_message: u32,
+    /// Padding; zero.
+    pub reserved: u32,
     /// The items.
     pub items: [T; MAX_BATCH],
 }
@@ -717,6 +735,17 @@ impl<S: ZeroCopySend + std::fmt::Debug + 'static, R: ZeroCopySend + std::fmt::De
         self.wait_for_sample(None, timeout, alive)
     }
 
+    /// As [`Endpoint::receive_sample`], blocking on `wake`'s event instead of
+    /// this endpoint's own (see [`Endpoint::receive_waking_on`]).
+    pub fn receive_sample_waking_on(
+        &self,
+        wake: Option<&ReplyWake>,
+        timeout: Option<Duration>,
+        alive: impl FnMut() -> Result<(), ShmError>,
+    ) -> Result<iceoryx2::sample::Sample<ipc::Service, R, ()>, ShmError> {
+        self.wait_for_sample(wake, timeout, alive)
+    }
+
     /// Wakes the receiver if it announced that it blocks (after messages
     /// sent quietly with [`Endpoint::send_with_notify`]): a batch's master
     /// sends one request per instance, then rings once.
@@ -937,14 +966,92 @@ impl std::fmt::Debug for ReplyWake {
 impl ReplyWake {
     /// Opens a listener on `role`'s reply event in run `run_id`.
     pub fn open(node: &Node<ipc::Service>, run_id: &str, role: &str) -> Result<Self, ShmError> {
-        let ev = event(node, run_id, role, "reply")?;
+        Self::open_kind(node, run_id, role, "reply")
+    }
+
+    /// Opens a listener on `role`'s batch-reply event in run `run_id` (for
+    /// a batch's relayed messages, [`Batch::relay_message`]).
+    pub fn open_batch(
+        node: &Node<ipc::Service>,
+        run_id: &str,
+        role: &str,
+    ) -> Result<Self, ShmError> {
+        Self::open_kind(node, run_id, role, "batch-reply")
+    }
+
+    fn open_kind(
+        node: &Node<ipc::Service>,
+        run_id: &str,
+        role: &str,
+        kind: &str,
+    ) -> Result<Self, ShmError> {
+        let ev = event(node, run_id, role, kind)?;
         Ok(Self {
             listener: ev
                 .listener_builder()
                 .create()
                 .map_err(iox("reply wake listener"))?,
-            slot: Slot::of(role, "reply"),
+            slot: Slot::of(role, kind),
         })
+    }
+}
+
+/// A batch-serving slave's relay port onto a peer role's batch services
+/// (`--relay-to ROLE`, protocol v14, see [`Batch::relay_message`]), opened
+/// with the first message that asks to relay (by then the peer serves its
+/// batch, so its services exist).
+pub struct BatchRelay<T: ZeroCopySend + std::fmt::Debug + 'static> {
+    run_id: String,
+    peer_role: String,
+    ports: Option<BatchRelayPorts<T>>,
+}
+
+struct BatchRelayPorts<T: ZeroCopySend + std::fmt::Debug + 'static> {
+    publisher: Publisher<ipc::Service, Batch<Request<T>>, ()>,
+    notifier: Notifier<ipc::Service>,
+    doorbell: Option<Doorbell>,
+    slot: Slot,
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + 'static> std::fmt::Debug for BatchRelay<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BatchRelay")
+            .field("peer_role", &self.peer_role)
+            .field("open", &self.ports.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: ZeroCopySend + std::fmt::Debug + 'static> BatchRelay<T> {
+    /// A port onto `peer_role`'s batch requests in run `run_id`, not yet open.
+    #[must_use]
+    pub fn new(run_id: &str, peer_role: &str) -> Self {
+        Self {
+            run_id: run_id.to_owned(),
+            peer_role: peer_role.to_owned(),
+            ports: None,
+        }
+    }
+
+    fn ports(&mut self, node: &Node<ipc::Service>) -> Result<&BatchRelayPorts<T>, ShmError> {
+        if self.ports.is_none() {
+            let (run_id, peer) = (self.run_id.as_str(), self.peer_role.as_str());
+            // Same service settings as the peer's (`open_batch_endpoint`).
+            let tx = pubsub::<Batch<Request<T>>>(node, run_id, peer, "batch-request", 4)?;
+            self.ports = Some(BatchRelayPorts {
+                publisher: tx
+                    .publisher_builder()
+                    .create()
+                    .map_err(iox("batch relay publisher"))?,
+                notifier: event(node, run_id, peer, "batch-request")?
+                    .notifier_builder()
+                    .create()
+                    .map_err(iox("batch relay notifier"))?,
+                doorbell: Doorbell::open(run_id),
+                slot: Slot::of(peer, "batch-request"),
+            });
+        }
+        Ok(self.ports.as_ref().expect("opened above"))
     }
 }
 
@@ -1085,6 +1192,15 @@ struct Answered<'r, T: ZeroCopySend + std::fmt::Debug + 'static> {
     relay_failed: bool,
 }
 
+/// How [`answer`] treats a request's [`Request::relay`].
+enum Relaying<'r, T: ZeroCopySend + std::fmt::Debug + 'static> {
+    /// A process serving one model: a step asked to relay is relayed through
+    /// this port (`None`: the process has none, and the step fails).
+    Single(Option<&'r Relay<T>>),
+    /// A batch: the message relays, not the request ([`serve_batch`]).
+    Batch,
+}
+
 /// Answers `req` into `rep` with the model it addresses.
 fn answer<'r, S>(
     slaves: &mut [Option<S>],
@@ -1093,7 +1209,7 @@ fn answer<'r, S>(
     layout: Layout,
     steps: &mut u64,
     fail_step: Option<u64>,
-    relay: Option<&'r Relay<S::Output>>,
+    relaying: Relaying<'r, S::Output>,
 ) -> Answered<'r, S::Output>
 where
     S: CoSimSlave,
@@ -1112,6 +1228,14 @@ where
     let Some(op) = Op::from_u32(req.op) else {
         write_status(rep, Status::Fatal, &format!("unknown op {}", req.op));
         return out;
+    };
+    if op == Op::Skip {
+        write_status(rep, Status::Ok, "");
+        return out;
+    }
+    let (single, relay) = match relaying {
+        Relaying::Single(port) => (req.relay != 0, port),
+        Relaying::Batch => (false, None),
     };
     let Some(slave) = slaves
         .get_mut(req.instance as usize)
@@ -1138,7 +1262,7 @@ where
             Ok(())
         })();
         if let Err(e) = pre {
-            out.relay_failed = op == Op::Step && req.relay != 0;
+            out.relay_failed = op == Op::Step && single;
             write_result(rep, Err(e));
             return out;
         }
@@ -1178,7 +1302,7 @@ where
                         Ok(outcome)
                     })
             };
-            let r = match (r, req.relay != 0, relay) {
+            let r = match (r, single, relay) {
                 (Ok(outcome), true, Some(relay)) => relay
                     .prepare(
                         req.relay_seq,
@@ -1199,7 +1323,7 @@ where
                 )),
                 (r, _, _) => r,
             };
-            out.relay_failed = req.relay != 0 && r.is_err();
+            out.relay_failed = single && r.is_err();
             write_result(rep, r);
         }
         Op::SaveState => write_result(rep, slave.save_state().map(|()| StepOutcome::Ok)),
@@ -1208,6 +1332,7 @@ where
             write_result(rep, slave.terminate().map(|()| StepOutcome::Ok));
             out.terminate = true;
         }
+        Op::Skip => {} // answered above
     }
     out
 }
@@ -1251,7 +1376,15 @@ where
         let result = endpoint.receive_with(None, alive, |req: &Request<S::Input>| {
             let mut answered = None;
             let sent = endpoint.send_with_notify(|rep: &mut Reply<S::Output>| {
-                let a = answer(slaves, req, rep, layout, &mut steps, fail_step, relay);
+                let a = answer(
+                    slaves,
+                    req,
+                    rep,
+                    layout,
+                    &mut steps,
+                    fail_step,
+                    Relaying::Single(relay),
+                );
                 // Quiet for a relayed step: the orchestrator is woken by the
                 // peer's reply.
                 let notify = a.relayed.is_none();
@@ -1316,10 +1449,16 @@ where
 /// message carries one request per run of the batch and is answered by one
 /// message with their replies, item for item, sent once all are answered
 /// (one wake-up of the orchestrator per message). Until each built model
-/// received `Terminate`, or the orchestrator is gone. No relay.
+/// received `Terminate`, or the orchestrator is gone.
+///
+/// `relay` (a process started with `--relay-to ROLE`): a message with
+/// [`Batch::relay_message`] set is also relayed to `ROLE` through it. The
+/// process takes messages in their numbers' order: the orchestrator's and
+/// a relaying peer's (two publishers) may arrive the other way round.
 pub fn serve_batch<S>(
     slaves: &mut [Option<S>],
     endpoint: &SlaveBatchEndpoint<S::Input, S::Output>,
+    mut relay: Option<(&Node<ipc::Service>, &mut BatchRelay<S::Output>)>,
     parent_alive: &Arc<AtomicBool>,
     layout_override: Option<Layout>,
     fail_step: Option<u64>,
@@ -1333,24 +1472,81 @@ where
     let alive = || parent_check(parent_alive);
     let mut steps: u64 = 0;
     let mut live = slaves.iter().filter(|s| s.is_some()).count();
+    // The number of the next message to serve (unknown before the first:
+    // a batch starts with the orchestrator's messages), and a message that
+    // came before it. At most one can: the orchestrator sends a message past
+    // one relayed to this process only after reading the relaying peer's
+    // reply to an earlier message, and the next only after this process has
+    // answered it.
+    let mut next: Option<u32> = None;
+    let mut held = None;
     while live > 0 {
-        let terminated =
-            endpoint.receive_with(None, alive, |batch: &Batch<Request<S::Input>>| {
-                let n = (batch.count as usize).min(MAX_BATCH);
-                let mut terminated: u64 = 0;
-                endpoint
-                    .send_with(|out: &mut Batch<Reply<S::Output>>| {
-                        out.count = n as u32;
-                        out.message = batch.message;
-                        for (req, rep) in batch.items[..n].iter().zip(&mut out.items[..n]) {
-                            let a = answer(slaves, req, rep, layout, &mut steps, fail_step, None);
-                            if a.terminate {
-                                terminated |= 1 << req.instance;
-                            }
+        let sample = match held.take() {
+            Some(s) if Some(message_of(&s)) == next => s,
+            early => {
+                let s = endpoint.receive_sample(None, alive)?;
+                let m = message_of(&s);
+                match next {
+                    Some(n) if m != n => {
+                        if early.is_some() || m.wrapping_sub(n) >= 1 << 31 {
+                            return Err(ShmError::Protocol(format!(
+                                "batch message {m} while waiting for message {n}"
+                            )));
                         }
-                    })
-                    .map(|()| terminated)
-            })??;
+                        held = Some(s);
+                        continue;
+                    }
+                    _ => {
+                        held = early;
+                        s
+                    }
+                }
+            }
+        };
+        let batch = sample.payload();
+        next = Some(batch.message.wrapping_add(1));
+        let n = (batch.count as usize).min(MAX_BATCH);
+        let mut reply = endpoint.loan()?;
+        let out = reply.payload_mut();
+        out.count = n as u32;
+        out.message = batch.message;
+        out.relay_message = batch.relay_message;
+        out.reserved = 0;
+        let mut terminated: u64 = 0;
+        for (req, rep) in batch.items[..n].iter().zip(&mut out.items[..n]) {
+            let a = answer(
+                slaves,
+                req,
+                rep,
+                layout,
+                &mut steps,
+                fail_step,
+                Relaying::Batch,
+            );
+            if a.terminate {
+                terminated |= 1 << req.instance;
+            }
+        }
+        if batch.relay_message == 0 {
+            endpoint.publish(reply, true)?;
+        } else {
+            let Some((node, port)) = relay.as_mut() else {
+                return Err(ShmError::Protocol(
+                    "a batch message to relay, but this process has no relay port \
+                     (started without --relay-to)"
+                        .into(),
+                ));
+            };
+            let ports = port.ports(node)?;
+            let mut relayed = loan(&ports.publisher)?;
+            fill_relayed(batch, reply.payload(), relayed.payload_mut());
+            // The reply first, quietly: when the peer's reply wakes the
+            // orchestrator, this one is there.
+            endpoint.publish(reply, false)?;
+            relayed.send().map_err(iox("send"))?;
+            wake_receiver(ports.doorbell.as_ref(), ports.slot, &ports.notifier)?;
+        }
+        drop(sample);
         for i in 0..MAX_BATCH {
             if terminated & (1 << i) != 0 {
                 retire(slaves, i, &mut live);
@@ -1358,6 +1554,57 @@ where
         }
     }
     Ok(())
+}
+
+fn message_of<T: ZeroCopySend + std::fmt::Debug>(
+    s: &iceoryx2::sample::Sample<ipc::Service, Batch<T>, ()>,
+) -> u32 {
+    s.payload().message
+}
+
+/// The peer's request message relaying `batch` (see [`Batch::relay_message`]),
+/// answered by `replies`. Item `k` addresses instance `k`'s model in the
+/// peer as in this process: the orchestrator numbers a batch's models alike
+/// in both.
+fn fill_relayed<I, O>(
+    batch: &Batch<Request<I>>,
+    replies: &Batch<Reply<O>>,
+    relayed: &mut Batch<Request<O>>,
+) where
+    I: ZeroCopySend,
+    O: ZeroCopySend + InterfaceData,
+{
+    let n = (batch.count as usize).min(MAX_BATCH);
+    relayed.count = n as u32;
+    relayed.message = batch.relay_message;
+    relayed.relay_message = 0;
+    relayed.reserved = 0;
+    for ((req, rep), r) in batch.items[..n]
+        .iter()
+        .zip(&replies.items[..n])
+        .zip(&mut relayed.items[..n])
+    {
+        let ok = rep.status == Status::Ok as u32 || rep.status == Status::Warning as u32;
+        let relays = req.relay != 0 && req.op == Op::Step as u32 && ok;
+        r.instance = req.instance;
+        r.reserved = 0;
+        r.current = req.current;
+        r.step = req.step;
+        r.relay = 0;
+        r.relay_flags = 0;
+        r.relay_seq = 0;
+        r.layout = Layout::default();
+        if relays {
+            r.seq = req.relay_seq;
+            r.op = Op::Step as u32;
+            r.flags = req.relay_flags | FLAG_INPUT;
+            r.input.copy_valid_from(&rep.output);
+        } else {
+            r.seq = 0;
+            r.op = Op::Skip as u32;
+            r.flags = 0;
+        }
+    }
 }
 
 /// The slave's control pipe (its stdin): configuration lines from the
@@ -1694,6 +1941,10 @@ where
         protocol_version: v,
         ..Layout::of::<S::Input, S::Output>()
     });
+    let mut batch_relay = args
+        .relay_to
+        .as_deref()
+        .map(|peer| BatchRelay::<S::Output>::new(&args.run_id, peer));
     // The batch services, opened with the first batch line (before its
     // answers: the orchestrator opens them once it has them).
     let mut batch_endpoint: Option<SlaveBatchEndpoint<S::Input, S::Output>> = None;
@@ -1726,7 +1977,14 @@ where
         // blocking (the batch endpoint's policy), leaving the core to the
         // processes that compute meanwhile.
         let served = match (&batch_endpoint, batch) {
-            (Some(be), true) => serve_batch(&mut slaves, be, &pipe.alive, layout, args.fail_step),
+            (Some(be), true) => serve_batch(
+                &mut slaves,
+                be,
+                batch_relay.as_mut().map(|r| (&node, r)),
+                &pipe.alive,
+                layout,
+                args.fail_step,
+            ),
             _ => serve(
                 &mut slaves,
                 &endpoint,
@@ -1815,5 +2073,140 @@ mod wait_policy_tests {
             assert_eq!(b.budget(cap, now), Duration::ZERO);
         }
         assert_eq!(b.budget(cap, now), cap);
+    }
+}
+
+#[cfg(test)]
+mod batch_order_tests {
+    use super::*;
+    use crate::slave::SlaveState;
+    use crate::BridgeDescription;
+
+    /// Logs the `current` tick of every step it takes.
+    struct Logging {
+        steps: Arc<std::sync::Mutex<Vec<u64>>>,
+    }
+
+    impl CoSimSlave for Logging {
+        type Input = ContactLoads;
+        type Output = DeckResponse;
+        type Info = BridgeDescription;
+        fn info(&self) -> &BridgeDescription {
+            unreachable!("not asked by serve_batch")
+        }
+        fn state(&self) -> SlaveState {
+            SlaveState::StepMode
+        }
+        fn enter_initialization_mode(&mut self, _: Ticks) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn exit_initialization_mode(&mut self) -> Result<StepOutcome, SlaveError> {
+            Ok(StepOutcome::Ok)
+        }
+        fn set_inputs(&mut self, _: &ContactLoads) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn get_outputs(&mut self, _: &mut DeckResponse) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn do_step(&mut self, current: Ticks, _: Ticks) -> Result<StepOutcome, SlaveError> {
+            self.steps.lock().unwrap().push(current.0);
+            Ok(StepOutcome::Ok)
+        }
+        fn save_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn restore_state(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+        fn terminate(&mut self) -> Result<(), SlaveError> {
+            Ok(())
+        }
+    }
+
+    fn fill(b: &mut Batch<Request<ContactLoads>>, message: u32, op: Op, current: u64) {
+        b.count = 1;
+        b.message = message;
+        b.relay_message = 0;
+        b.reserved = 0;
+        let r = &mut b.items[0];
+        r.seq = u64::from(message);
+        r.op = op as u32;
+        r.flags = 0;
+        r.current = current;
+        r.step = 1;
+        r.instance = 0;
+        r.reserved = 0;
+        r.relay = 0;
+        r.relay_flags = 0;
+        r.relay_seq = 0;
+        r.layout = Layout::of::<ContactLoads, DeckResponse>();
+    }
+
+    /// A batch-serving process takes its messages in their numbers' order:
+    /// a message the orchestrator sent past one a peer relays to it
+    /// (protocol v14) waits until the relayed one has arrived and been
+    /// answered, whichever came first.
+    #[test]
+    fn a_message_that_overtook_a_relayed_one_is_served_after_it() {
+        let run_id = format!("ordertest{}", std::process::id());
+        let steps = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let node = node(&run_id, "orchestrator").unwrap();
+        let master: MasterBatchEndpoint<ContactLoads, DeckResponse> =
+            open_batch_endpoint(&node, &run_id, "bridge", true, WaitPolicy::blocking()).unwrap();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let served = {
+            let (run_id, steps) = (run_id.clone(), steps.clone());
+            std::thread::spawn(move || {
+                let node = super::node(&run_id, "bridge").unwrap();
+                let endpoint: SlaveBatchEndpoint<ContactLoads, DeckResponse> =
+                    open_batch_endpoint(&node, &run_id, "bridge", false, WaitPolicy::blocking())
+                        .unwrap();
+                ready_tx.send(()).unwrap();
+                let mut slaves = vec![Some(Logging { steps })];
+                let alive = Arc::new(AtomicBool::new(true));
+                serve_batch(&mut slaves, &endpoint, None, &alive, None, None)
+            })
+        };
+        ready_rx.recv().unwrap();
+        let mut relay = BatchRelay::<ContactLoads>::new(&run_id, "bridge");
+        let ports = relay.ports(&node).unwrap();
+        let reply = |expected: u32| {
+            let s = master
+                .receive_sample(Some(Duration::from_secs(10)), || Ok(()))
+                .unwrap();
+            assert_eq!(s.payload().message, expected);
+            assert_eq!(s.payload().items[0].seq, u64::from(expected));
+        };
+        let send = |message: u32, op: Op, current: u64| {
+            let mut m = master.loan().unwrap();
+            fill(m.payload_mut(), message, op, current);
+            master.publish(m, true).unwrap();
+        };
+        send(1, Op::Step, 10);
+        reply(1);
+        // Message 3 from the orchestrator before message 2 from the peer.
+        send(3, Op::Step, 30);
+        std::thread::sleep(Duration::from_millis(50));
+        let mut m = loan(&ports.publisher).unwrap();
+        fill(m.payload_mut(), 2, Op::Step, 20);
+        m.send().unwrap();
+        wake_receiver(ports.doorbell.as_ref(), ports.slot, &ports.notifier).unwrap();
+        reply(2);
+        reply(3);
+        send(4, Op::Terminate, 0);
+        reply(4);
+        served.join().unwrap().unwrap();
+        assert_eq!(*steps.lock().unwrap(), vec![10, 20, 30]);
+        drop((relay, master, node));
+        let _ = std::fs::remove_dir_all(root_dir(&run_id));
+        for e in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+            if e.file_name()
+                .to_string_lossy()
+                .starts_with(&shm_prefix(&run_id))
+            {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
     }
 }

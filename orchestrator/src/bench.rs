@@ -73,10 +73,22 @@ pub struct BatchTimes {
     pub inproc_wall_time_per_run_s: f64,
     /// shm / inproc.
     pub ratio: f64,
-    /// Batch messages (one per process per round, both ways) per coupling
-    /// iteration of one crossing: 4 / `runs` when every round carries all.
+    /// The batch over shm without the vehicle → bridge relay, per crossing
+    /// (median of repeats), s.
+    pub shm_no_relay_wall_time_per_run_s: f64,
+    /// shm without relay / inproc.
+    pub ratio_no_relay: f64,
+    /// Batch messages on the path of a round (see
+    /// [`crate::transport::shm::TransportCounters::batch_messages`]) per
+    /// coupling iteration of one crossing: 3 / `runs` when every round
+    /// carries all runs' iterations and relays (orchestrator → vehicle →
+    /// bridge → orchestrator).
     pub messages_per_iteration: f64,
-    /// Every crossing of the batch recorded the in-process history.
+    /// Same without the relay: 4 / `runs` (the vehicle's and the bridge's
+    /// round trips).
+    pub messages_per_iteration_no_relay: f64,
+    /// Every crossing of the batch, relay on and off, recorded the
+    /// in-process history.
     pub same_history: bool,
 }
 
@@ -404,10 +416,14 @@ fn batch_times(
     repeats: usize,
 ) -> Result<BatchTimes, RunError> {
     let runs = runs.clamp(1, interfaces::shm::MAX_BATCH);
-    let mut shm_walls = Vec::new();
+    let no_relay = ShmOptions {
+        relay: false,
+        ..opts.clone()
+    };
+    let mut shm_walls = [Vec::new(), Vec::new()];
     let mut inproc_walls = Vec::new();
-    let mut messages = 0;
-    let mut iterations = 0;
+    let mut messages = [0, 0];
+    let mut iterations = [0, 0];
     let mut same_history = true;
     for _ in 0..repeats.max(1) {
         let t0 = Instant::now();
@@ -424,40 +440,47 @@ fn batch_times(
         };
         inproc_walls.push(t0.elapsed().as_secs_f64() / runs as f64);
 
-        let c0 = transport::shm::counters();
-        let t0 = Instant::now();
-        // Each run plans itself, as each in-process run above and each run
-        // of a sweep's batch does.
-        let plans: Vec<RunPlan> = (0..runs).map(|_| RunPlan::new(s)).collect();
-        let configs: Vec<_> = plans.iter().map(|p| (&p.vehicle, &p.bridge)).collect();
-        let (pair, connected) = transport::connect_batch(&configs, opts)?;
-        let mut tasks: Vec<Box<dyn FnOnce() -> run::RunOutcome>> = Vec::new();
-        for (slaves, plan) in connected.into_iter().zip(&plans) {
-            let mut slaves = slaves?;
-            let (sc, plan) = (s.clone(), plan.clone());
-            tasks.push(Box::new(move || {
-                run::simulate(&sc, &plan, &mut slaves, &mut [])
-            }));
-        }
-        let outcomes = transport::batch::run(tasks, || pair.flush());
-        pair.finish(false);
-        shm_walls.push(t0.elapsed().as_secs_f64() / runs as f64);
-        messages += transport::shm::counters().batch_messages - c0.batch_messages;
-        for out in outcomes {
-            if let Some(f) = out.failure {
-                return Err(f.into());
+        for (k, opts) in [opts, &no_relay].into_iter().enumerate() {
+            let c0 = transport::shm::counters();
+            let t0 = Instant::now();
+            // Each run plans itself, as each in-process run above and each run
+            // of a sweep's batch does.
+            let plans: Vec<RunPlan> = (0..runs).map(|_| RunPlan::new(s)).collect();
+            let configs: Vec<_> = plans.iter().map(|p| (&p.vehicle, &p.bridge)).collect();
+            let (pair, connected) = transport::connect_batch(&configs, opts)?;
+            let mut tasks: Vec<Box<dyn FnOnce() -> run::RunOutcome>> = Vec::new();
+            for (slaves, plan) in connected.into_iter().zip(&plans) {
+                let mut slaves = slaves?;
+                let (sc, plan) = (s.clone(), plan.clone());
+                tasks.push(Box::new(move || {
+                    run::simulate(&sc, &plan, &mut slaves, &mut [])
+                }));
             }
-            iterations += out.coupling.iterations_total;
-            same_history &= out.history.records == reference;
+            let outcomes = transport::batch::run(tasks, || pair.flush());
+            pair.finish(false);
+            shm_walls[k].push(t0.elapsed().as_secs_f64() / runs as f64);
+            messages[k] += transport::shm::counters().batch_messages - c0.batch_messages;
+            for out in outcomes {
+                if let Some(f) = out.failure {
+                    return Err(f.into());
+                }
+                iterations[k] += out.coupling.iterations_total;
+                same_history &= out.history.records == reference;
+            }
         }
     }
-    let (shm, inproc) = (median(shm_walls), median(inproc_walls));
+    let [shm, shm_no_relay] = shm_walls.map(median);
+    let inproc = median(inproc_walls);
+    let per_iteration = |k: usize| messages[k] as f64 / iterations[k].max(1) as f64;
     Ok(BatchTimes {
         runs,
         shm_wall_time_per_run_s: shm,
         inproc_wall_time_per_run_s: inproc,
         ratio: shm / inproc,
-        messages_per_iteration: messages as f64 / iterations.max(1) as f64,
+        shm_no_relay_wall_time_per_run_s: shm_no_relay,
+        ratio_no_relay: shm_no_relay / inproc,
+        messages_per_iteration: per_iteration(0),
+        messages_per_iteration_no_relay: per_iteration(1),
         same_history,
     })
 }

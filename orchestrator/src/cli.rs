@@ -826,12 +826,16 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
     if let Some(b) = &r.batch {
         out!(
             "  a batch of {} crossings over one process pair (as `vbi sweep` runs them), per crossing: \
-             shm {:.4} s   inproc {:.4} s   ratio {:.2}; {:.3} messages per coupling iteration; {}",
+             shm {:.4} s (no relay {:.4} s)   inproc {:.4} s   ratio {:.2} (no relay {:.2}); \
+             {:.3} messages per coupling iteration (no relay {:.3}); {}",
             b.runs,
             b.shm_wall_time_per_run_s,
+            b.shm_no_relay_wall_time_per_run_s,
             b.inproc_wall_time_per_run_s,
             b.ratio,
+            b.ratio_no_relay,
             b.messages_per_iteration,
+            b.messages_per_iteration_no_relay,
             if b.same_history {
                 "every history equal to the in-process one"
             } else {

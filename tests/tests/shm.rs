@@ -427,10 +427,12 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
 }
 
 /// `vbi bench --batch K`: `K` crossings through one process pair, as a sweep
-/// runs them, exchange one message per process each way per round — 4 / K
-/// per coupling iteration of a crossing, plus the few rounds of
-/// instantiation and termination — and every crossing records the
-/// in-process history.
+/// runs them, exchange one message per process each way per round — with
+/// the vehicle's message relayed to the bridge as a whole (protocol v14),
+/// 3 / K messages on the path per coupling iteration of a crossing
+/// (orchestrator → vehicle → bridge → orchestrator), without it 4 / K, plus
+/// the few rounds of instantiation and termination — and every crossing,
+/// relay on and off, records the in-process history.
 #[test]
 fn a_benched_batch_sends_one_message_per_process_and_round() {
     let r = bench_quickstart("100", "4");
@@ -439,8 +441,13 @@ fn a_benched_batch_sends_one_message_per_process_and_round() {
     assert_eq!(b["same_history"].as_bool(), Some(true), "{b}");
     let m = b["messages_per_iteration"].as_f64().unwrap();
     assert!(
-        (1.0..1.05).contains(&m),
-        "{m} messages per iteration of a crossing"
+        (0.75..0.8).contains(&m),
+        "relay: {m} messages per iteration of a crossing"
+    );
+    let m0 = b["messages_per_iteration_no_relay"].as_f64().unwrap();
+    assert!(
+        (1.0..1.05).contains(&m0),
+        "no relay: {m0} messages per iteration of a crossing"
     );
     assert!(b["ratio"].as_f64().unwrap() > 0.0);
     let none = Command::new(bin("vbi"))

@@ -386,6 +386,85 @@ fn a_crash_in_a_batch_reruns_its_unfinished_runs_alone_and_the_sweep_goes_on() {
     assert_eq!(results_rows(&out), results_rows(&reference));
 }
 
+/// A vehicle step failing inside a batch whose rounds relay (the vehicle's
+/// message goes on to the bridge as a whole, protocol v14): the failed item
+/// reaches the bridge as a placeholder, so the bridge answers the round and
+/// no run waits for a reply that never comes. That run alone is recorded
+/// failed, with the vehicle's own error; the pair stays healthy (no run is
+/// re-run alone, no process replaced), and the other runs equal their
+/// in-process twins.
+#[test]
+fn a_step_failing_in_a_relayed_batch_fails_only_its_run() {
+    let dir = tmpdir("batch-fail-relayed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let wrapper = dir.join("vehicle-proc-failing");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\nexec '{}' \"$@\" --fail-step 600\n",
+            bin("vehicle-proc").display()
+        ),
+    )
+    .unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let study = free_vibration_study(&dir, "study", "[1, 1.5, 2]");
+    let out = dir.join("out");
+    let o = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .args(["--jobs", "1", "--json", "--batch", "3"])
+        .env("VBI_VEHICLE_PROC", &wrapper)
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (
+            j["ran"].as_u64(),
+            j["failed"].as_u64(),
+            j["rerun_alone"].as_u64(),
+            j["processes_started"].as_u64()
+        ),
+        (Some(3), Some(1), Some(0), Some(2)),
+        "{j}"
+    );
+    let rows = table(&out);
+    let failed: Vec<_> = rows.iter().filter(|r| r["status"] != "ok").collect();
+    assert_eq!(failed.len(), 1, "{rows:?}");
+    assert!(
+        failed[0]["status"].contains("step request 600 failed on purpose"),
+        "the vehicle's own error: {}",
+        failed[0]["status"]
+    );
+    let reference = dir.join("inproc");
+    let o = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(&reference)
+        .args(["--jobs", "1", "--transport", "inproc"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = table(&reference);
+    let mut compared = 0;
+    for got in rows.iter().filter(|r| r["status"] == "ok") {
+        let twin = want
+            .iter()
+            .find(|w| w["key"] == got["key"])
+            .expect("the run in-process");
+        for (column, value) in got {
+            if column != "wall_time_s" {
+                assert_eq!(value, &twin[column], "{column} of run {}", got["key"]);
+            }
+        }
+        compared += 1;
+    }
+    assert_eq!(compared, 2);
+}
+
 /// The quickstart on a `span_m` simply supported beam, with named points at
 /// mid-span (`station_fraction`, deflection and moment) and at a quarter of
 /// the span, written to `dir/beam-<span>.toml`; its file name.

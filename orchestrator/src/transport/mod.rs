@@ -124,11 +124,11 @@ pub fn connect_batch(
     let slaves = connected
         .into_iter()
         .map(|r| {
-            r.map(|(v, b)| Slaves {
+            r.map(|(v, b, relay)| Slaves {
                 vehicle: Box::new(v),
                 bridge: Box::new(b),
                 run_id: Some(pair.run_id()),
-                relay: None,
+                relay,
             })
             .map_err(TransportError::Spawn)
         })

@@ -61,8 +61,10 @@ pub struct ShmOptions {
     /// Serial-implicit iterations: the vehicle process hands its contact
     /// loads straight to the bridge process (three hand-offs per iteration
     /// instead of four; the orchestrator reads the loads from the vehicle's
-    /// reply). Default on; `$VBI_NO_RELAY=1` turns it off. Results are
-    /// bit-identical either way.
+    /// reply). In a batch, a round's vehicle message relays as a whole
+    /// (protocol v14): one wake-up of the orchestrator per iteration of all
+    /// its runs instead of two. Default on; `$VBI_NO_RELAY=1` turns it off.
+    /// Results are bit-identical either way.
     pub relay: bool,
 }
 
@@ -135,8 +137,12 @@ pub struct TransportCounters {
     pub reinstantiations: u64,
     /// Slave processes started.
     pub processes_started: u64,
-    /// Messages of batches sent and received (one per process per round,
-    /// whatever the batch's size; see [`crate::transport::batch`]).
+    /// Messages of batches on the path of a round (one per process per
+    /// round each way, whatever the batch's size; see
+    /// [`crate::transport::batch`]): sent and received by the orchestrator,
+    /// and relayed vehicle → bridge in place of the orchestrator's message
+    /// to the bridge (the vehicle's reply to a relayed message is read off
+    /// the path, not counted).
     pub batch_messages: u64,
 }
 
@@ -558,6 +564,20 @@ where
     received: u64,
     /// The reply message `received`.
     inbox: Option<Sample<ipc::Service, Batch<Reply<O>>, ()>>,
+    /// Requests in `outbox` that ask to relay ([`Request::relay`]).
+    armed: usize,
+    /// The vehicle's: a listener on the paired bridge process's batch-reply
+    /// event (`Some`: this process's messages may relay, protocol v14).
+    relay_wake: Option<ReplyWake>,
+    /// The vehicle's: its last relayed message and the bridge message
+    /// number reserved for it.
+    relayed: Option<(u64, u64)>,
+    /// The bridge's: the last message number reserved for a message the
+    /// vehicle process `relay_pid` relays; waits for it or a later reply
+    /// also watch that process (killed before relaying, it would leave
+    /// this process waiting).
+    relay_reserved: u64,
+    relay_pid: u32,
 }
 
 impl<I, O> BatchLink<I, O>
@@ -578,13 +598,17 @@ where
                 shm::MAX_BATCH
             )));
         };
-        fill(&mut message.payload_mut().items[n]);
+        let item = &mut message.payload_mut().items[n];
+        fill(item);
+        self.armed += usize::from(item.relay != 0);
         self.count += 1;
         Ok((self.sent + 1, n))
     }
 
-    /// Sends this round's message (if any) and wakes the process.
-    fn flush(&mut self) -> Result<(), ShmError> {
+    /// Sends this round's message (if any) and wakes the process. `relay_to`:
+    /// the bridge message number reserved for relaying it (see
+    /// [`BatchPair::flush`]); without, its requests do not relay.
+    fn flush(&mut self, relay_to: Option<u64>) -> Result<(), ShmError> {
         if let Some(mut message) = self.outbox.take() {
             let p = message.payload_mut();
             p.count = self.count as u32;
@@ -593,7 +617,16 @@ where
             #[allow(clippy::cast_possible_truncation)]
             {
                 p.message = self.sent as u32;
+                p.relay_message = relay_to.map_or(0, |m| m as u32);
             }
+            p.reserved = 0;
+            if relay_to.is_none() && self.armed > 0 {
+                for r in &mut p.items[..self.count] {
+                    r.relay = 0;
+                }
+            }
+            self.relayed = relay_to.map(|m| (self.sent, m)).or(self.relayed);
+            self.armed = 0;
             BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
             self.endpoint.publish(message, true)?;
         }
@@ -647,7 +680,7 @@ where
     /// the process once.
     pub(crate) fn flush(&mut self) -> Result<(), ShmError> {
         match self.batch_link.as_mut() {
-            Some(link) => link.flush(),
+            Some(link) => link.flush(None),
             None => Ok(()),
         }
     }
@@ -670,6 +703,11 @@ where
                 sent: 0,
                 received: 0,
                 inbox: None,
+                armed: 0,
+                relay_wake: None,
+                relayed: None,
+                relay_reserved: 0,
+                relay_pid: 0,
             });
         }
         self.batched = true;
@@ -682,6 +720,7 @@ where
         if let Some(link) = self.batch_link.as_mut() {
             link.outbox = None;
             link.inbox = None;
+            link.armed = 0;
         }
     }
 }
@@ -755,6 +794,9 @@ pub struct ShmSlave<
     instance: u32,
     /// Batched: the (message, item) of this proxy's last request.
     batch_at: (u64, usize),
+    /// Batched vehicle: the bridge message that relayed the message of this
+    /// proxy's last reply (protocol v14), if it was relayed.
+    batch_relayed_to: Option<u64>,
     info: N,
     seq: u64,
     /// Inputs for the next request (valid when `has_pending`): copied in
@@ -890,6 +932,7 @@ where
             process: Some(process),
             instance,
             batch_at: (0, 0),
+            batch_relayed_to: None,
             info,
             seq: 0,
             pending: Box::default(),
@@ -989,9 +1032,10 @@ where
             .as_ref()
             .filter(|_| self.relay_next_wait)
             .map(|l| l.borrow());
+        let wake = link.as_ref().and_then(|l| l.wake.as_ref());
         let relayed_by = self.relayed_by;
         let outcome = process.endpoint.receive_waking_on(
-            link.as_ref().map(|l| &l.wake),
+            wake,
             Some(self.timeout),
             || match child.exit_message() {
                 Some(m) => Err(ShmError::PeerGone(m)),
@@ -1078,12 +1122,36 @@ where
                 "a batched process without batch services".into(),
             ));
         };
+        // This (vehicle's) message relayed: its reply came quietly, wait on
+        // the bridge's reply event.
+        let relayed_to = link
+            .relayed
+            .filter(|&(m, _)| m == message)
+            .map(|(_, to)| to);
+        // A (bridge's) message relayed to it, or a later one: watch the
+        // relaying process as well.
+        let relay_pid = (link.received < link.relay_reserved).then_some(link.relay_pid);
         while link.received < message {
-            let got = link.endpoint.receive_sample(Some(self.timeout), || {
-                child
-                    .exit_message()
-                    .map_or(Ok(()), |m| Err(ShmError::PeerGone(m)))
-            });
+            let wake = link
+                .relay_wake
+                .as_ref()
+                .filter(|_| relayed_to.is_some() && link.received + 1 == message);
+            let got = link
+                .endpoint
+                .receive_sample_waking_on(wake, Some(self.timeout), || {
+                    if let Some(m) = child.exit_message() {
+                        return Err(ShmError::PeerGone(m));
+                    }
+                    match relay_pid.and_then(|p| process_exit(p).map(|how| (p, how))) {
+                        Some((pid, how)) => Err(ShmError::PeerGone(format!(
+                            "vehicle-proc (pid {pid}) {how} before relaying its batch \
+                             message to {} (pid {})",
+                            child.name,
+                            child.child.id()
+                        ))),
+                        None => Ok(()),
+                    }
+                });
             let sample = match got {
                 Ok(s) => s,
                 Err(ShmError::Timeout(t)) => {
@@ -1096,7 +1164,10 @@ where
                 Err(e) => return Err(e),
             };
             link.received += 1;
-            BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
+            if relayed_to.is_none() || link.received != message {
+                // (A relayed message's reply is read off the path.)
+                BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
+            }
             #[allow(clippy::cast_possible_truncation)]
             let expected = link.received as u32;
             if sample.payload().message != expected {
@@ -1108,8 +1179,19 @@ where
                     sample.payload().message
                 )));
             }
+            let relay_message = sample.payload().relay_message;
+            #[allow(clippy::cast_possible_truncation)]
+            if link.received == message && relay_message != relayed_to.map_or(0, |m| m as u32) {
+                return Err(ShmError::Protocol(format!(
+                    "{}'s reply to the batch's message {expected} says it relayed as \
+                     message {relay_message}, the orchestrator asked for {to:?}",
+                    child.name,
+                    to = relayed_to,
+                )));
+            }
             link.inbox = Some(sample);
         }
+        self.batch_relayed_to = relayed_to;
         let rep = match link.inbox.as_ref() {
             Some(s) if link.received == message && item < s.payload().count as usize => {
                 &s.payload().items[item]
@@ -1187,6 +1269,9 @@ where
             && self.has_pending
             && self.pending.valid_eq(&link.borrow().input);
         self.seq = r.seq;
+        if let Some(at) = r.batch_at {
+            self.batch_at = at;
+        }
         if !same {
             // Cannot happen with the serial scheme, which feeds the bridge
             // exactly the vehicle's outputs; fail loudly rather than go on
@@ -1335,20 +1420,27 @@ where
                 && l.sink_flags & (FLAG_SAVE | FLAG_RESTORE) != 0)
                 .then_some((l.sink_seq + 1, l.sink_flags))
         };
+        let batched = self.process.as_ref().is_some_and(|p| p.borrow().batched);
         self.relay_next = relay;
-        self.relay_next_wait = relay.is_some();
+        self.relay_next_wait = relay.is_some() && !batched;
+        self.batch_relayed_to = None;
         let r = self.call_contract(Op::Step, current.0, step.0);
         self.relay_next = None;
         self.relay_next_wait = false;
+        // A batch's message relays as a whole, or not (see `BatchPair::flush`).
+        let batch_at = self.batch_relayed_to.take().map(|m| (m, self.batch_at.1));
         if let (Some(_), Err(e)) = (relay, &r) {
             // A `Discard` reply means the step failed and nothing was relayed
             // (the slave relays only after a successful step); after any
             // other failure the relayed request may be in the bridge process.
-            if !matches!(e, SlaveError::Discard(_)) {
+            // (A batch's process relays a placeholder for a failed step, and
+            // the bridge's waits watch a vehicle process that died.)
+            if !matches!(e, SlaveError::Discard(_)) && !batched {
                 link.borrow_mut().tainted = true;
             }
         }
-        if let (Some((seq, flags)), Ok(_)) = (relay, &r) {
+        let relayed = relay.filter(|_| !batched || batch_at.is_some());
+        if let (Some((seq, flags)), Ok(_)) = (relayed, &r) {
             // The slave relayed its outputs (it does so exactly when its
             // step succeeded); this reply was read off the path.
             HANDOFFS.fetch_sub(1, Ordering::Relaxed);
@@ -1360,6 +1452,7 @@ where
                 flags,
                 current: current.0,
                 step: step.0,
+                batch_at,
             });
         }
         r
@@ -1489,6 +1582,8 @@ struct RelayedStep {
     flags: u32,
     current: u64,
     step: u64,
+    /// In a batch: the bridge's (message, item) that carried it.
+    batch_at: Option<(u64, usize)>,
 }
 
 /// What the vehicle and bridge proxies of one process pair share to relay
@@ -1514,8 +1609,9 @@ struct RelayLink<T> {
     /// A listener on the bridge's reply event: the vehicle proxy waits on it
     /// for the vehicle's reply to a relayed step (published quietly before
     /// the relayed request; protocol v9), so the orchestrator is woken once,
-    /// by the bridge's reply, or by the vehicle when its step failed.
-    wake: ReplyWake,
+    /// by the bridge's reply, or by the vehicle when its step failed. `None`
+    /// in a batch (its vehicle process's batch link has one for all runs).
+    wake: Option<ReplyWake>,
     /// The vehicle process: the bridge proxy waiting for the reply to a
     /// relayed step also watches it (killed after its quiet reply and before
     /// relaying, it would leave the bridge waiting for a request).
@@ -1644,7 +1740,7 @@ pub fn connect(
             relayed: None,
             tainted: false,
             input: Box::default(),
-            wake,
+            wake: Some(wake),
             vehicle_pid,
         }));
         v.relay_source = Some(link.clone());
@@ -1695,6 +1791,8 @@ fn new_run_resources() -> Result<Rc<RefCell<RunResources>>, SpawnError> {
 pub struct BatchPair {
     vehicle: Rc<RefCell<SlaveProcess<DeckResponse, ContactLoads>>>,
     bridge: Rc<RefCell<SlaveProcess<ContactLoads, DeckResponse>>>,
+    /// The vehicle process relays to this bridge process ([`batch_relay_ready`]).
+    relays: bool,
 }
 
 impl std::fmt::Debug for BatchPair {
@@ -1704,12 +1802,36 @@ impl std::fmt::Debug for BatchPair {
 }
 
 impl BatchPair {
-    /// Wakes both processes for the requests sent quietly since the last flush.
+    /// Wakes both processes for the requests sent quietly since the last
+    /// flush. The vehicle's message relays (protocol v14) when a request
+    /// in it asks to, no request to the bridge waits in this round, and
+    /// every bridge message sent was answered: the relayed message is then
+    /// the bridge's next, in order.
     pub fn flush(&self) {
+        let mut v = self.vehicle.borrow_mut();
+        let mut b = self.bridge.borrow_mut();
+        let (v_batched, b_batched) = (v.batched, b.batched);
+        let (Some(vl), Some(bl)) = (v.batch_link.as_mut(), b.batch_link.as_mut()) else {
+            return;
+        };
+        let relay = self.relays
+            && v_batched
+            && b_batched
+            && vl.armed > 0
+            && bl.outbox.is_none()
+            && bl.received == bl.sent;
+        let relay_to = relay.then(|| {
+            bl.sent += 1;
+            bl.relay_reserved = bl.sent;
+            // The vehicle → bridge hop, on the path of the round in place
+            // of the orchestrator's own message to the bridge.
+            BATCH_MESSAGES.fetch_add(1, Ordering::Relaxed);
+            bl.sent
+        });
         // A failure to wake shows as the process not answering (the proxy's
         // wait ends with the process's exit or its timeout).
-        let _ = self.vehicle.borrow_mut().flush();
-        let _ = self.bridge.borrow_mut().flush();
+        let _ = vl.flush(relay_to);
+        let _ = bl.flush(None);
     }
 
     /// The run id of the pair's shared-memory services (the bridge's).
@@ -1846,13 +1968,22 @@ where
 /// Connects the runs `runs` (vehicle and bridge configuration each) as one
 /// batch: one vehicle and one bridge process of this thread serve one model
 /// per run (see [`crate::transport::batch`]; at most
-/// [`interfaces::shm::MAX_BATCH`] runs). No vehicle → bridge relay. Outer
-/// error: the processes could not be started; inner: that run's models.
+/// [`interfaces::shm::MAX_BATCH`] runs), with each run's relay link when
+/// the two processes were started together and `opts.relay` (a round's
+/// vehicle message then relays to the bridge as a whole, see
+/// [`BatchPair::flush`]). Outer error: the processes could not be
+/// started; inner: that run's models.
 #[allow(clippy::type_complexity)]
 pub fn connect_batch(
     runs: &[(&VehicleConfig, &BridgeConfig)],
     opts: &ShmOptions,
-) -> Result<(BatchPair, Vec<Result<(ShmVehicle, ShmBridge), SpawnError>>), SpawnError> {
+) -> Result<
+    (
+        BatchPair,
+        Vec<Result<(ShmVehicle, ShmBridge, Option<RelayArm>), SpawnError>>,
+    ),
+    SpawnError,
+> {
     assert!(
         runs.len() <= shm::MAX_BATCH,
         "a batch of at most {} runs",
@@ -1896,9 +2027,12 @@ pub fn connect_batch(
         opts,
         std::mem::take(&mut extra).as_slice(),
     )?;
+    let relays = opts.effective_relay() && batch_relay_ready(&vp, &bp);
+    let vehicle_pid = vp.borrow().child.child.id();
     let pair = BatchPair {
         vehicle: vp.clone(),
         bridge: bp.clone(),
+        relays,
     };
     let mut out = Vec::with_capacity(runs.len());
     for (i, (va, ba)) in v_answers.into_iter().zip(b_answers).enumerate() {
@@ -1906,7 +2040,26 @@ pub fn connect_batch(
         let v = va.and_then(|info| ShmVehicle::handshake(vp.clone(), instance, info, opts));
         let b = ba.and_then(|info| ShmBridge::handshake(bp.clone(), instance, info, opts));
         out.push(match (v, b) {
-            (Ok(v), Ok(b)) => Ok((v, b)),
+            (Ok(mut v), Ok(mut b)) => {
+                let arm = relays.then(|| {
+                    let link = Rc::new(RefCell::new(RelayLink {
+                        armed: false,
+                        sink_seq: 0,
+                        sink_flags: 0,
+                        sink_ready: false,
+                        relayed: None,
+                        tainted: false,
+                        input: Box::default(),
+                        wake: None,
+                        vehicle_pid,
+                    }));
+                    v.relay_source = Some(link.clone());
+                    b.relay_sink = Some(link.clone());
+                    b.sync_sink();
+                    RelayArm(link)
+                });
+                Ok((v, b, arm))
+            }
             // The other side's model is terminated: the run cannot go on.
             (Ok(mut v), Err(e)) => {
                 let _ = v.terminate();
@@ -1920,6 +2073,41 @@ pub fn connect_batch(
         });
     }
     Ok((pair, out))
+}
+
+/// Whether a batch's vehicle process `vp` can relay to its bridge process
+/// `bp`: they were started together (the vehicle relays to the bridge of its
+/// own run) and the vehicle's batch link listens on the bridge's batch-reply
+/// event (opened here once per process).
+fn batch_relay_ready(
+    vp: &Rc<RefCell<SlaveProcess<DeckResponse, ContactLoads>>>,
+    bp: &Rc<RefCell<SlaveProcess<ContactLoads, DeckResponse>>>,
+) -> bool {
+    let mut v = vp.borrow_mut();
+    let mut b = bp.borrow_mut();
+    if !Rc::ptr_eq(&v.resources, &b.resources) {
+        return false;
+    }
+    let pid = v.child.child.id();
+    let resources = v.resources.clone();
+    let (Some(vl), Some(bl)) = (v.batch_link.as_mut(), b.batch_link.as_mut()) else {
+        return false;
+    };
+    if vl.relay_wake.is_none() {
+        let r = resources.borrow();
+        let Some(node) = r.node.as_ref() else {
+            return false;
+        };
+        match ReplyWake::open_batch(node, &r.run_id, "bridge") {
+            Ok(w) => vl.relay_wake = Some(w),
+            Err(e) => {
+                tracing::warn!("no vehicle → bridge relay in this batch: {e}");
+                return false;
+            }
+        }
+    }
+    bl.relay_pid = pid;
+    true
 }
 
 /// The raw iceoryx2 round trip between this process and a child (a `u64`
