@@ -803,6 +803,9 @@ pub struct ShmSlave<
     /// place, only their valid entries.
     pending: Box<I>,
     has_pending: bool,
+    /// The bridge side of a relay link: the inputs last set are bit for bit
+    /// those of the step relayed to its process (`pending` not written).
+    pending_is_relayed: bool,
     /// `save_state` / `restore_state` not yet sent: they travel as flags on the
     /// next request (one round trip per coupling iteration).
     pending_flags: u32,
@@ -819,7 +822,14 @@ pub struct ShmSlave<
     relayed_by: Option<u32>,
     /// A `Step` request sent by `start_step` whose reply is not yet read.
     in_flight: Option<u64>,
+    /// The outputs of the last reply (valid when `output_valid`), unless
+    /// `output_at` says where they are read in place.
     output: O,
+    /// Batched: the outputs are those of item `.1` of reply message `.0`,
+    /// read in place from the batch's inbox while it holds that message
+    /// (the coupler reads them right after the step; a later read after the
+    /// inbox moved on asks the process again) — one copy less per reply.
+    output_at: Option<(u64, usize)>,
     output_valid: bool,
     state: SlaveState,
     timeout: Duration,
@@ -937,6 +947,7 @@ where
             seq: 0,
             pending: Box::default(),
             has_pending: false,
+            pending_is_relayed: false,
             pending_flags: 0,
             relay_source: None,
             relay_sink: None,
@@ -946,6 +957,7 @@ where
             exiting: None,
             in_flight: None,
             output: O::default(),
+            output_at: None,
             output_valid: false,
             state: SlaveState::Instantiated,
             timeout: opts
@@ -1019,6 +1031,7 @@ where
         if rc.borrow().batched {
             return self.receive_batched(&rc, op, seq);
         }
+        self.output_at = None;
         let mut guard = rc.borrow_mut();
         let process = &mut *guard;
         let instance = self.instance;
@@ -1208,10 +1221,8 @@ where
                 rep.seq, rep.instance, self.instance
             )));
         }
-        if matches!(op, Op::Step | Op::GetOutputs) {
-            self.output.copy_valid_from(&rep.output);
-        }
         let outcome = rep.outcome();
+        self.output_at = matches!(op, Op::Step | Op::GetOutputs).then_some((message, item));
         HANDOFFS.fetch_add(1, Ordering::Relaxed);
         self.output_valid = matches!(op, Op::Step | Op::GetOutputs) && outcome.is_ok();
         Ok(outcome)
@@ -1252,6 +1263,19 @@ where
         }
     }
 
+    /// Hands the last reply's outputs to `read`: from `output`, or in place
+    /// from the batch's inbox (`output_at`); `None` when the inbox has moved
+    /// on to a later message since.
+    fn read_output<T>(&self, read: impl FnOnce(&O) -> T) -> Option<T> {
+        let Some((message, item)) = self.output_at else {
+            return Some(read(&self.output));
+        };
+        let process = self.process.as_ref()?.borrow();
+        let link = process.batch_link.as_ref()?;
+        let inbox = link.inbox.as_ref().filter(|_| link.received == message)?;
+        Some(read(&inbox.payload().items[item].output))
+    }
+
     /// The bridge's `do_step` of a step the vehicle relayed: the request is
     /// already in the bridge process; check that it is the one the
     /// orchestrator would have sent (same times, checkpoint flags and inputs)
@@ -1267,7 +1291,7 @@ where
             && r.step == step.0
             && r.flags == self.pending_flags
             && self.has_pending
-            && self.pending.valid_eq(&link.borrow().input);
+            && std::mem::take(&mut self.pending_is_relayed);
         self.seq = r.seq;
         if let Some(at) = r.batch_at {
             self.batch_at = at;
@@ -1383,19 +1407,31 @@ where
     }
 
     fn set_inputs(&mut self, input: &I) -> Result<(), SlaveError> {
-        // Sent with the next request (one round trip per coupling iteration).
-        self.pending.copy_valid_from(input);
         self.has_pending = true;
         self.output_valid = false;
+        // A step relayed to this (bridge) process awaits `do_step`, which
+        // sends nothing (any other call fails while it waits): only whether
+        // these are the relayed inputs matters (see `finish_relayed`).
+        if let Some(link) = &self.relay_sink {
+            let l = link.borrow();
+            if l.relayed.is_some() {
+                self.pending_is_relayed = input.valid_eq(&l.input);
+                return Ok(());
+            }
+        }
+        // Sent with the next request (one round trip per coupling iteration).
+        self.pending.copy_valid_from(input);
+        self.pending_is_relayed = false;
         Ok(())
     }
 
     fn get_outputs(&mut self, output: &mut O) -> Result<(), SlaveError> {
-        if !self.output_valid {
-            let _ = self.call_contract(Op::GetOutputs, 0, 0)?;
+        if self.output_valid && self.read_output(|o| output.copy_valid_from(o)).is_some() {
+            return Ok(());
         }
-        output.copy_valid_from(&self.output);
-        Ok(())
+        let _ = self.call_contract(Op::GetOutputs, 0, 0)?;
+        self.read_output(|o| output.copy_valid_from(o))
+            .ok_or_else(|| SlaveError::Fatal("the outputs just received are gone".into()))
     }
 
     fn do_step(&mut self, current: Ticks, step: Ticks) -> Result<StepOutcome, SlaveError> {
@@ -1446,7 +1482,11 @@ where
             HANDOFFS.fetch_sub(1, Ordering::Relaxed);
             OBSERVED_REPLIES.fetch_add(1, Ordering::Relaxed);
             let mut l = link.borrow_mut();
-            l.input.copy_valid_from(&self.output);
+            if self.read_output(|o| l.input.copy_valid_from(o)).is_none() {
+                return Err(SlaveError::Fatal(
+                    "the outputs of the step just relayed are gone".into(),
+                ));
+            }
             l.relayed = Some(RelayedStep {
                 seq,
                 flags,
