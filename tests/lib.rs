@@ -174,6 +174,27 @@ pub fn vbi_ok(args: &[&str]) -> String {
     String::from_utf8(o.stdout).expect("UTF-8 output")
 }
 
+/// A `vehicle-proc` wrapper in `dir` whose `n`th `Step` request fails with
+/// `Discard` (`--fail-step`, testing only): its path, for `--vehicle-proc`
+/// or `$VBI_VEHICLE_PROC`.
+#[must_use]
+pub fn failing_vehicle_proc(dir: &Path, n: u64) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::create_dir_all(dir).expect("a directory for the wrapper");
+    let wrapper = dir.join("vehicle-proc-failing");
+    std::fs::write(
+        &wrapper,
+        format!(
+            "#!/bin/sh\nexec '{}' \"$@\" --fail-step {n}\n",
+            bin("vehicle-proc").display()
+        ),
+    )
+    .expect("the wrapper is written");
+    std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755))
+        .expect("the wrapper is executable");
+    wrapper
+}
+
 /// The rows of a sweep's results.csv without the wall-time column (the one
 /// field that differs between equal runs), sorted.
 #[must_use]

@@ -926,6 +926,28 @@ pub struct Relay<T: ZeroCopySend + std::fmt::Debug + 'static> {
     reply_wake: Notifier<ipc::Service>,
 }
 
+/// A publisher on a peer's service and a notifier on its event.
+type PeerSender<P> = (Publisher<ipc::Service, P, ()>, Notifier<ipc::Service>);
+
+/// A relaying slave's publisher and notifier on `peer_role`'s `kind` service
+/// (a second sender beside the orchestrator; buffer 4, as every side opens it).
+fn peer_sender<P: ZeroCopySend + std::fmt::Debug + 'static>(
+    node: &Node<ipc::Service>,
+    run_id: &str,
+    peer_role: &str,
+    kind: &str,
+) -> Result<PeerSender<P>, ShmError> {
+    let publisher = pubsub::<P>(node, run_id, peer_role, kind, 4)?
+        .publisher_builder()
+        .create()
+        .map_err(iox("relay publisher"))?;
+    let notifier = event(node, run_id, peer_role, kind)?
+        .notifier_builder()
+        .create()
+        .map_err(iox("relay notifier"))?;
+    Ok((publisher, notifier))
+}
+
 /// A relayed request filled and not yet sent ([`Relay::prepare`]).
 pub struct RelayedRequest<'a, T: ZeroCopySend + std::fmt::Debug + 'static> {
     sample: iceoryx2::sample_mut::SampleMut<ipc::Service, Request<T>, ()>,
@@ -1037,16 +1059,10 @@ impl<T: ZeroCopySend + std::fmt::Debug + 'static> BatchRelay<T> {
         if self.ports.is_none() {
             let (run_id, peer) = (self.run_id.as_str(), self.peer_role.as_str());
             // Same service settings as the peer's (`open_batch_endpoint`).
-            let tx = pubsub::<Batch<Request<T>>>(node, run_id, peer, "batch-request", 4)?;
+            let (publisher, notifier) = peer_sender(node, run_id, peer, "batch-request")?;
             self.ports = Some(BatchRelayPorts {
-                publisher: tx
-                    .publisher_builder()
-                    .create()
-                    .map_err(iox("batch relay publisher"))?,
-                notifier: event(node, run_id, peer, "batch-request")?
-                    .notifier_builder()
-                    .create()
-                    .map_err(iox("batch relay notifier"))?,
+                publisher,
+                notifier,
                 doorbell: Doorbell::open(run_id),
                 slot: Slot::of(peer, "batch-request"),
             });
@@ -1068,17 +1084,10 @@ impl<T: ZeroCopySend + std::fmt::Debug + InterfaceData + 'static> Relay<T> {
         run_id: &str,
         peer_role: &str,
     ) -> Result<Self, ShmError> {
-        let tx = pubsub::<Request<T>>(node, run_id, peer_role, "request", 4)?;
-        let ev = event(node, run_id, peer_role, "request")?;
+        let (publisher, notifier) = peer_sender(node, run_id, peer_role, "request")?;
         Ok(Self {
-            publisher: tx
-                .publisher_builder()
-                .create()
-                .map_err(iox("relay publisher"))?,
-            notifier: ev
-                .notifier_builder()
-                .create()
-                .map_err(iox("relay notifier"))?,
+            publisher,
+            notifier,
             reply_wake: event(node, run_id, peer_role, "reply")?
                 .notifier_builder()
                 .create()

@@ -473,19 +473,7 @@ fn a_benched_batch_sends_one_message_per_process_and_round() {
 #[test]
 fn a_vehicle_step_failing_while_relaying_ends_the_run_with_its_own_error() {
     let out = tmpdir("fail-relayed");
-    let wrapper = out.join("vehicle-proc-failing");
-    std::fs::write(
-        &wrapper,
-        format!(
-            "#!/bin/sh\nexec '{}' \"$@\" --fail-step 300\n",
-            bin("vehicle-proc").display()
-        ),
-    )
-    .unwrap();
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    let wrapper = vbi_tests::failing_vehicle_proc(&out, 300);
     let child = Command::new(bin("vbi"))
         .args([
             "run",

@@ -215,6 +215,18 @@ fn a_batch_of_runs_out_of_phase_equals_them_alone() {
     );
 }
 
+/// Runs `study` in-process on one worker into `out` (the reference a sweep
+/// over shm must equal).
+fn sweep_inproc(study: &Path, out: &Path) {
+    let o = Command::new(bin("vbi"))
+        .args(["sweep", study.to_str().unwrap(), "--out"])
+        .arg(out)
+        .args(["--jobs", "1", "--transport", "inproc"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// A study of the quickstart over `run.free_vibration` (s) = `values`, in `dir`.
 fn free_vibration_study(dir: &Path, name: &str, values: &str) -> PathBuf {
     let study = dir.join(format!("{name}.toml"));
@@ -317,13 +329,7 @@ fn a_crashed_process_pair_fails_its_run_and_the_sweep_goes_on() {
     // The surviving runs equal their in-process twins (a study of those two).
     let twins = free_vibration_study(&dir, "twins", "[1, 2]");
     let reference = dir.join("inproc");
-    let o = Command::new(bin("vbi"))
-        .args(["sweep", twins.to_str().unwrap(), "--out"])
-        .arg(&reference)
-        .args(["--jobs", "1", "--transport", "inproc"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sweep_inproc(&twins, &reference);
     let want = table(&reference);
     assert_eq!(want.len(), 2);
     for w in &want {
@@ -376,13 +382,7 @@ fn a_crash_in_a_batch_reruns_its_unfinished_runs_alone_and_the_sweep_goes_on() {
     assert!(left.is_empty(), "shared memory left behind: {left:?}");
     // Every run equals its in-process twin, the rerun one included.
     let reference = dir.join("inproc");
-    let o = Command::new(bin("vbi"))
-        .args(["sweep", study.to_str().unwrap(), "--out"])
-        .arg(&reference)
-        .args(["--jobs", "1", "--transport", "inproc"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sweep_inproc(&study, &reference);
     assert_eq!(results_rows(&out), results_rows(&reference));
 }
 
@@ -396,20 +396,7 @@ fn a_crash_in_a_batch_reruns_its_unfinished_runs_alone_and_the_sweep_goes_on() {
 #[test]
 fn a_step_failing_in_a_relayed_batch_fails_only_its_run() {
     let dir = tmpdir("batch-fail-relayed");
-    std::fs::create_dir_all(&dir).unwrap();
-    let wrapper = dir.join("vehicle-proc-failing");
-    std::fs::write(
-        &wrapper,
-        format!(
-            "#!/bin/sh\nexec '{}' \"$@\" --fail-step 600\n",
-            bin("vehicle-proc").display()
-        ),
-    )
-    .unwrap();
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&wrapper, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    let wrapper = vbi_tests::failing_vehicle_proc(&dir, 600);
     let study = free_vibration_study(&dir, "study", "[1, 1.5, 2]");
     let out = dir.join("out");
     let o = Command::new(bin("vbi"))
@@ -441,13 +428,7 @@ fn a_step_failing_in_a_relayed_batch_fails_only_its_run() {
         failed[0]["status"]
     );
     let reference = dir.join("inproc");
-    let o = Command::new(bin("vbi"))
-        .args(["sweep", study.to_str().unwrap(), "--out"])
-        .arg(&reference)
-        .args(["--jobs", "1", "--transport", "inproc"])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    sweep_inproc(&study, &reference);
     let want = table(&reference);
     let mut compared = 0;
     for got in rows.iter().filter(|r| r["status"] == "ok") {

@@ -1771,24 +1771,34 @@ pub fn connect(
         .process
         .as_ref()
         .map_or(0, |p| p.borrow().child.child.id());
-    let relay = wake.map(|wake| {
-        let link = Rc::new(RefCell::new(RelayLink {
-            armed: false,
-            sink_seq: 0,
-            sink_flags: 0,
-            sink_ready: false,
-            relayed: None,
-            tainted: false,
-            input: Box::default(),
-            wake: Some(wake),
-            vehicle_pid,
-        }));
-        v.relay_source = Some(link.clone());
-        b.relay_sink = Some(link.clone());
-        b.sync_sink();
-        RelayArm(link)
-    });
+    let relay = wake.map(|wake| link_relay(&mut v, &mut b, Some(wake), vehicle_pid));
     Ok((v, b, run_id, relay))
+}
+
+/// Links a run's vehicle and bridge proxies for the vehicle → bridge relay
+/// (`wake`: the single run's listener on the bridge's reply event; `None` in
+/// a batch, whose vehicle link has one for all runs).
+fn link_relay(
+    v: &mut ShmVehicle,
+    b: &mut ShmBridge,
+    wake: Option<ReplyWake>,
+    vehicle_pid: u32,
+) -> RelayArm {
+    let link = Rc::new(RefCell::new(RelayLink {
+        armed: false,
+        sink_seq: 0,
+        sink_flags: 0,
+        sink_ready: false,
+        relayed: None,
+        tainted: false,
+        input: Box::default(),
+        wake,
+        vehicle_pid,
+    }));
+    v.relay_source = Some(link.clone());
+    b.relay_sink = Some(link.clone());
+    b.sync_sink();
+    RelayArm(link)
 }
 
 /// The vehicle and bridge slave binaries `opts` names (or the defaults).
@@ -2081,23 +2091,7 @@ pub fn connect_batch(
         let b = ba.and_then(|info| ShmBridge::handshake(bp.clone(), instance, info, opts));
         out.push(match (v, b) {
             (Ok(mut v), Ok(mut b)) => {
-                let arm = relays.then(|| {
-                    let link = Rc::new(RefCell::new(RelayLink {
-                        armed: false,
-                        sink_seq: 0,
-                        sink_flags: 0,
-                        sink_ready: false,
-                        relayed: None,
-                        tainted: false,
-                        input: Box::default(),
-                        wake: None,
-                        vehicle_pid,
-                    }));
-                    v.relay_source = Some(link.clone());
-                    b.relay_sink = Some(link.clone());
-                    b.sync_sink();
-                    RelayArm(link)
-                });
+                let arm = relays.then(|| link_relay(&mut v, &mut b, None, vehicle_pid));
                 Ok((v, b, arm))
             }
             // The other side's model is terminated: the run cannot go on.
