@@ -99,7 +99,7 @@ mod doorbell;
 use doorbell::{Doorbell, Slot};
 
 /// Version of this wire protocol; bumped on any change of the payload layout or semantics.
-pub const PROTOCOL_VERSION: u32 = 14;
+pub const PROTOCOL_VERSION: u32 = 15;
 
 /// [`Request::flags`] bit: the request carries inputs to set first.
 pub const FLAG_INPUT: u32 = 1;
@@ -113,7 +113,7 @@ pub const MESSAGE_CAPACITY: usize = 480;
 
 /// The most instances one slave process serves at once (a batch, see the
 /// module docs): the capacity of a [`Batch`] message.
-pub const MAX_BATCH: usize = 32;
+pub const MAX_BATCH: usize = 64;
 
 /// Request operations.
 #[repr(u32)]

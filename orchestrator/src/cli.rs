@@ -170,7 +170,7 @@ pub struct SweepArgs {
     /// Parallel runs (default: number of CPUs).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Over shm: runs per batch, 1–32 (each worker's process pair serves a
+    /// Over shm: runs per batch, 1–64 (each worker's process pair serves a
     /// batch's runs at once, one model per run, waking once per exchange for
     /// all of them); 1: one run at a time per pair. Results do not depend on it.
     #[arg(long, default_value_t = crate::sweep::DEFAULT_BATCH as u64,
@@ -334,8 +334,9 @@ pub struct BenchArgs {
     #[arg(long)]
     pub no_loaded: bool,
     /// Crossings in the batch timed over one process pair, as `vbi sweep`
-    /// runs them (1–32; 0 skips it).
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(0..=32))]
+    /// runs them (1–64; 0 skips it).
+    #[arg(long, default_value_t = 16,
+          value_parser = clap::value_parser!(u32).range(0..=interfaces::shm::MAX_BATCH as i64))]
     pub batch: u32,
 }
 

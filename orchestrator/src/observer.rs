@@ -127,3 +127,68 @@ impl Observer for History {
         self.records.push(*record);
     }
 }
+
+/// Spare record buffers kept per thread ([`History::recycle`]): as many as a
+/// batch has runs.
+const SPARE_HISTORIES: usize = interfaces::shm::MAX_BATCH;
+
+thread_local! {
+    /// Emptied record buffers of this thread's finished runs.
+    static SPARE: std::cell::RefCell<Vec<Vec<StepRecord>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl History {
+    /// An empty history with room for `records` records: a buffer a finished
+    /// run of this thread gave back ([`History::recycle`]) if there is one.
+    #[must_use]
+    pub fn with_capacity(records: usize) -> Self {
+        let records = match SPARE.with(|s| s.borrow_mut().pop()) {
+            Some(buf) if buf.capacity() >= records => buf,
+            // (Not grown: a reallocation would copy the old block.)
+            _ => Vec::with_capacity(records),
+        };
+        Self { records }
+    }
+
+    /// Gives the record buffer back for the next run of this thread (a
+    /// sweep's). A crossing's records are a few MB (≈ 1 kB per step), one
+    /// allocation each, which the allocator takes fresh from the kernel (a
+    /// huge page, zeroed) and returns when the run ends: a sweep's batch of
+    /// 64 runs zeroed them all again every batch — 4–5 % of the orchestrator
+    /// process's time. Reused, they are zeroed once per worker.
+    pub fn recycle(self) {
+        let mut buf = self.records;
+        buf.clear();
+        SPARE.with(|s| {
+            let mut s = s.borrow_mut();
+            if s.len() < SPARE_HISTORIES {
+                s.push(buf);
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod recycle_tests {
+    use super::*;
+
+    /// A history given back is the next run's buffer, empty; one too small
+    /// for the next run is not grown (a new one is taken).
+    #[test]
+    fn a_recycled_history_is_the_next_runs_buffer_emptied() {
+        let mut h = History::with_capacity(100);
+        for _ in 0..100 {
+            h.observe(&StepRecord::default());
+        }
+        let at = h.records.as_ptr();
+        h.recycle();
+        let next = History::with_capacity(80);
+        assert!(next.records.is_empty());
+        assert_eq!(next.records.as_ptr(), at);
+        next.recycle();
+        let bigger = History::with_capacity(1000);
+        assert!(bigger.records.capacity() >= 1000);
+        assert_ne!(bigger.records.as_ptr(), at);
+    }
+}

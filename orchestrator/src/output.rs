@@ -447,7 +447,7 @@ pub fn write_history(
     points: &[interfaces::PointDescription],
     steady: Option<&[MonitorSample]>,
 ) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut w = std::io::BufWriter::new(create_fresh(path)?);
     let body: Vec<_> = BODY_COLUMNS
         .iter()
         .filter(|(name, _, _)| vehicle_monitors.iter().any(|m| m == name))
@@ -619,7 +619,25 @@ impl Row {
 /// Writes `summary.json` (pretty-printed).
 pub fn write_summary(path: &Path, summary: &Summary) -> std::io::Result<()> {
     let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
-    std::fs::write(path, text + "\n")
+    create_fresh(path)?.write_all((text + "\n").as_bytes())
+}
+
+/// Creates `path` as a new, empty file: a regular file already there (a
+/// previous run's output) is unlinked first rather than truncated. On ext4
+/// (`auto_da_alloc`) truncating a file whose data has not reached the disk
+/// yet starts its write-back in the truncating call — 1.8 ms of a 15 ms
+/// `vbi run` for a 285 kB history.csv, against 0.1 ms to unlink; and a
+/// reader that has the old file open keeps reading it whole. A symlink is
+/// written through, as `File::create` does.
+pub fn create_fresh(path: &Path) -> std::io::Result<std::fs::File> {
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
+        match std::fs::remove_file(path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e),
+        }
+    }
+    std::fs::File::create(path)
 }
 
 /// Writes `iterations.csv` (per step: iterations and final measure values) and
@@ -630,18 +648,53 @@ pub fn write_diagnostics(
     o: &crate::run::RunOutcome,
 ) -> std::io::Result<()> {
     let names = o.measure_names.join(",");
-    let mut w = std::io::BufWriter::new(std::fs::File::create(iterations)?);
+    let mut w = std::io::BufWriter::new(create_fresh(iterations)?);
     writeln!(w, "step,t,iterations,{names}")?;
     for (step, t, it, vals) in &o.iteration_log {
         let v: Vec<String> = vals.iter().map(|x| format!("{x:e}")).collect();
         writeln!(w, "{step},{t},{it},{}", v.join(","))?;
     }
     w.flush()?;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(convergence)?);
+    let mut w = std::io::BufWriter::new(create_fresh(convergence)?);
     writeln!(w, "step,iteration,{names}")?;
     for (step, k, vals) in &o.convergence_log {
         let v: Vec<String> = vals.iter().map(|x| format!("{x:e}")).collect();
         writeln!(w, "{step},{k},{}", v.join(","))?;
     }
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read as _;
+
+    /// A re-run's output replaces the old file (a reader holding the old one
+    /// keeps it whole) and is written through a symlink, not over it.
+    #[test]
+    fn a_fresh_file_replaces_the_old_and_follows_a_symlink() {
+        let dir = std::env::temp_dir().join(format!("vbi-create-fresh-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("history.csv");
+        std::fs::write(&path, "old run\n").unwrap();
+        let mut reader = std::fs::File::open(&path).unwrap();
+        create_fresh(&path).unwrap().write_all(b"new\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), "new\n");
+        let mut old = String::new();
+        reader.read_to_string(&mut old).unwrap();
+        assert_eq!(old, "old run\n");
+
+        let target = dir.join("kept.csv");
+        std::fs::write(&target, "old run\n").unwrap();
+        let link = dir.join("link.csv");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        create_fresh(&link).unwrap().write_all(b"new\n").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new\n");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

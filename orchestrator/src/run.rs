@@ -447,10 +447,9 @@ pub fn simulate(
 ) -> RunOutcome {
     let started = Instant::now();
     let mut coupler = Coupler::new(&s.coupling);
-    // Every step's record is kept: reserved once (a record is ~2 kB).
-    let mut history = History {
-        records: Vec::with_capacity(usize::try_from(plan.steps).map_or(0, |n| n.saturating_add(1))),
-    };
+    // Every step's record is kept: reserved once (a record is ~1 kB).
+    let mut history =
+        History::with_capacity(usize::try_from(plan.steps).map_or(0, |n| n.saturating_add(1)));
     let mut stats = CouplingStats {
         scheme: s.coupling.scheme.name().into(),
         acceleration: coupler.acceleration_name().into(),

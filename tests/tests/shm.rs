@@ -452,11 +452,14 @@ fn a_benched_batch_sends_one_message_per_process_and_round() {
     assert!(b["ratio"].as_f64().unwrap() > 0.0);
     let none = Command::new(bin("vbi"))
         .args(["bench", scenario_path("quickstart.toml").to_str().unwrap()])
-        .args(["--batch", "33"])
+        .args(["--batch", &(interfaces::shm::MAX_BATCH + 1).to_string()])
         .current_dir(repo_root())
         .output()
         .unwrap();
-    assert!(!none.status.success(), "a batch of 33 is refused");
+    assert!(
+        !none.status.success(),
+        "a batch larger than MAX_BATCH is refused"
+    );
     assert!(
         String::from_utf8_lossy(&none.stderr).contains("--batch"),
         "{}",

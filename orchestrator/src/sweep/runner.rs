@@ -2,7 +2,7 @@
 //! at once, resumption of what is already in `results.csv`, shards and their
 //! merge; then statistics and the report.
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{hash_map, BTreeMap, HashMap, HashSet};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -155,6 +155,7 @@ fn job_output(
             out.vehicle.static_axle_loads_n.len() as f64,
             0.0,
         ];
+        out.history.recycle();
         row.converged = out.failure.is_none();
         if let Some(f) = out.failure {
             return Err(f.to_string());
@@ -312,7 +313,7 @@ pub struct SweepOptions {
 }
 
 /// Runs per batch over shm unless told otherwise (`vbi sweep --batch`).
-pub const DEFAULT_BATCH: usize = 16;
+pub const DEFAULT_BATCH: usize = 64;
 
 /// Where the `shm` runs of a sweep find their slave processes: `None` is
 /// the default of [`ShmOptions`] (next to the running executable, or
@@ -352,6 +353,17 @@ pub struct SweepSummary {
     pub rerun_alone: usize,
 }
 
+/// Orders `todo` by `steps` (a run's time steps), most first, in index order
+/// among equals. A batch's rounds go on until its longest run ends, so
+/// batches of runs of one length waste fewer (the 2 800-crossing study's
+/// cells, consecutive, mix 24–56 m spans: 14 % fewer rounds with batches of
+/// 32, 24 % with 64), and the longest batches start first, so the workers
+/// end together. The results do not depend on the order (each run computes
+/// what it computes alone); results.csv lists the runs as they finish.
+fn longest_first(todo: &mut [Job], steps: impl Fn(&Job) -> u64) {
+    todo.sort_by_key(|j| (std::cmp::Reverse(steps(j)), j.index));
+}
+
 /// Runs (or resumes) a sweep into `out`, then writes statistics and the report.
 pub fn run_sweep(
     sweep_path: &Path,
@@ -363,10 +375,11 @@ pub fn run_sweep(
     let base = sweep_path.parent().unwrap_or(Path::new(".")).join(&s.base);
     // Validate every cell up front: a bad axis value fails before any run.
     let all = jobs(&s);
-    let mut seen_cells = HashSet::new();
+    // (Each cell's steps, for the order of the batches below.)
+    let mut cell_steps = HashMap::new();
     for j in &all {
-        if seen_cells.insert(j.cell) {
-            job_scenario(&s, &base, j)?;
+        if let hash_map::Entry::Vacant(e) = cell_steps.entry(j.cell) {
+            e.insert(run::RunPlan::new(&job_scenario(&s, &base, j)?).steps);
         }
     }
     std::fs::create_dir_all(out).map_err(io(out))?;
@@ -459,6 +472,9 @@ pub fn run_sweep(
             .min(todo.len().div_ceil(workers).max(1)),
         TransportKind::Inproc => 1,
     };
+    if batch > 1 {
+        longest_first(&mut todo, |j| cell_steps[&j.cell]);
+    }
     // The runs of one speed share their static reference (the road does not
     // enter it): solved once, not once per profile.
     crate::run::keep_quasi_static_passes();
@@ -622,4 +638,32 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<usize, SweepError> {
     };
     report::analyse_and_report(out, s.as_ref(), &base)?;
     Ok(rows.len())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(index: usize, cell: usize) -> Job {
+        Job {
+            index,
+            key: format!("c{cell}s{index}"),
+            cell,
+            sample: index,
+            seed: 0,
+            values: Vec::new(),
+        }
+    }
+
+    /// Batches are filled longest run first, in index order among runs of
+    /// one length (so the order is deterministic whatever the cells).
+    #[test]
+    fn batches_take_the_longest_runs_first_in_index_order_among_equals() {
+        let steps = [600_u64, 2_400, 1_200, 2_400];
+        let mut todo: Vec<Job> = (0..8).map(|i| job(i, i % 4)).collect();
+        todo.reverse();
+        longest_first(&mut todo, |j| steps[j.cell]);
+        let order: Vec<usize> = todo.iter().map(|j| j.index).collect();
+        assert_eq!(order, vec![1, 3, 5, 7, 2, 6, 0, 4]);
+    }
 }

@@ -26,6 +26,29 @@ const STACK_BYTES: usize = 4 << 20;
 thread_local! {
     /// The yielder of the coroutine running on this thread (null outside one).
     static CURRENT: Cell<*const Yielder<(), ()>> = const { Cell::new(std::ptr::null()) };
+    /// Stacks of this thread's finished runs, for its next batch: a new
+    /// stack is a new mapping, and every page a run touches on it (its time
+    /// loop's frames hold interface buffers of tens of kB) is faulted in and
+    /// zeroed again — once per run of every batch of a sweep's worker.
+    static SPARE_STACKS: std::cell::RefCell<Vec<DefaultStack>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A stack for a run's coroutine: a spare one of this thread if there is one.
+fn take_stack() -> DefaultStack {
+    SPARE_STACKS
+        .with(|s| s.borrow_mut().pop())
+        .unwrap_or_else(|| DefaultStack::new(STACK_BYTES).expect("a coroutine stack"))
+}
+
+/// Keeps a finished run's stack for the next batch (as many as a batch has runs).
+fn give_back(stack: DefaultStack) {
+    SPARE_STACKS.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.len() < interfaces::shm::MAX_BATCH {
+            s.push(stack);
+        }
+    });
 }
 
 /// Suspends the calling run until the batch has given every other run its
@@ -55,8 +78,7 @@ pub fn run<T: 'static>(
         .into_iter()
         .enumerate()
         .map(|(i, task)| {
-            let stack = DefaultStack::new(STACK_BYTES).expect("a coroutine stack");
-            let co = Coroutine::with_stack(stack, move |y: &Yielder<(), ()>, ()| {
+            let co = Coroutine::with_stack(take_stack(), move |y: &Yielder<(), ()>, ()| {
                 CURRENT.with(|c| c.set(std::ptr::from_ref(y)));
                 task()
             });
@@ -64,18 +86,20 @@ pub fn run<T: 'static>(
         })
         .collect();
     let mut out: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    let mut next = Vec::with_capacity(n);
     while !live.is_empty() {
-        live.retain_mut(|(i, co)| {
+        for (i, mut co) in live.drain(..) {
             let r = co.resume(());
             CURRENT.with(|c| c.set(std::ptr::null()));
             match r {
-                CoroutineResult::Yield(()) => true,
+                CoroutineResult::Yield(()) => next.push((i, co)),
                 CoroutineResult::Return(t) => {
-                    out[*i] = Some(t);
-                    false
+                    out[i] = Some(t);
+                    give_back(co.into_stack());
                 }
             }
-        });
+        }
+        std::mem::swap(&mut live, &mut next);
         if !live.is_empty() {
             between_rounds();
         }
@@ -117,5 +141,31 @@ mod tests {
         assert_eq!(rounds.get(), 3);
         // Outside a batch, suspending returns at once.
         suspend();
+    }
+
+    /// The next batch on this thread runs on the stacks the last one's runs
+    /// left (what a run wrote there is not what the next one reads).
+    #[test]
+    fn a_batch_reuses_the_stacks_of_the_one_before() {
+        let deep = |seed: u64| {
+            Box::new(move || {
+                // A frame of 64 kB, written, suspended across, then read.
+                let mut a = [0u64; 8192];
+                for (k, x) in a.iter_mut().enumerate() {
+                    *x = seed.wrapping_mul(k as u64 + 1);
+                }
+                suspend();
+                std::hint::black_box(&mut a);
+                a.iter().fold(0u64, |s, &x| s.wrapping_add(x))
+            }) as Box<dyn FnOnce() -> u64>
+        };
+        let expect = |seed: u64| (1..=8192u64).fold(0u64, |s, k| s.wrapping_add(seed * k));
+        let first = run((1..=4).map(deep).collect(), || {});
+        assert_eq!(first, (1..=4).map(expect).collect::<Vec<_>>());
+        let spare = SPARE_STACKS.with(|s| s.borrow().len());
+        assert!(spare >= 4, "{spare} stacks kept");
+        let second = run((5..=8).map(deep).collect(), || {});
+        assert_eq!(second, (5..=8).map(expect).collect::<Vec<_>>());
+        assert_eq!(SPARE_STACKS.with(|s| s.borrow().len()), spare);
     }
 }
