@@ -155,8 +155,8 @@ impl History {
     /// sweep's). A crossing's records are a few MB (≈ 1 kB per step), one
     /// allocation each, which the allocator takes fresh from the kernel (a
     /// huge page, zeroed) and returns when the run ends: a sweep's batch of
-    /// 64 runs zeroed them all again every batch — 4–5 % of the orchestrator
-    /// process's time. Reused, they are zeroed once per worker.
+    /// 64 runs zeroed them all again every batch — 4–5 % of a study's CPU
+    /// samples. Reused, they are zeroed once per worker.
     pub fn recycle(self) {
         let mut buf = self.records;
         buf.clear();

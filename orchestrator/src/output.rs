@@ -625,10 +625,11 @@ pub fn write_summary(path: &Path, summary: &Summary) -> std::io::Result<()> {
 /// Creates `path` as a new, empty file: a regular file already there (a
 /// previous run's output) is unlinked first rather than truncated. On ext4
 /// (`auto_da_alloc`) truncating a file whose data has not reached the disk
-/// yet starts its write-back in the truncating call — 1.8 ms of a 15 ms
-/// `vbi run` for a 285 kB history.csv, against 0.1 ms to unlink; and a
-/// reader that has the old file open keeps reading it whole. A symlink is
-/// written through, as `File::create` does.
+/// yet starts its write-back in the truncating call — ≈ 1.2 ms of a 15 ms
+/// `vbi run` (case B) for its history.csv and summary.json, against ≈ 0.35
+/// ms to unlink and create them; and a reader that has the old file open
+/// keeps reading it whole. A symlink is written through, as `File::create`
+/// does.
 pub fn create_fresh(path: &Path) -> std::io::Result<std::fs::File> {
     if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_file()) {
         match std::fs::remove_file(path) {

@@ -356,8 +356,8 @@ pub struct SweepSummary {
 /// Orders `todo` by `steps` (a run's time steps), most first, in index order
 /// among equals. A batch's rounds go on until its longest run ends, so
 /// batches of runs of one length waste fewer (the 2 800-crossing study's
-/// cells, consecutive, mix 24–56 m spans: 14 % fewer rounds with batches of
-/// 32, 24 % with 64), and the longest batches start first, so the workers
+/// cells, consecutive, mix 24–56 m spans: an estimated 14 % fewer rounds
+/// with batches of 32, 24 % with 64), and the longest batches start first, so the workers
 /// end together. The results do not depend on the order (each run computes
 /// what it computes alone); results.csv lists the runs as they finish.
 fn longest_first(todo: &mut [Job], steps: impl Fn(&Job) -> u64) {
