@@ -35,8 +35,10 @@
 //!    batch services as a whole ([`Batch::relay_message`], protocol v14).
 //!
 //! Started with `--echo`, it serves a raw `u64` ping-pong on the services
-//! `vbi/ID/echo/{ping,pong}` until it receives [`ECHO_STOP`] — the iceoryx2
-//! round trip `vbi bench` compares the coupling exchange with.
+//! `vbi/ID/echo/{ping,pong}` (or, with `--echo-from` / `--echo-to`, passes
+//! the value on between two other services) until it receives
+//! [`ECHO_STOP`] — the iceoryx2 round trips `vbi bench` compares the
+//! coupling exchange with.
 //!
 //! Started with `--describe` instead, it reads the configuration, prints one
 //! line `DESCRIPTION <description-json>` (what it would say after
@@ -1688,6 +1690,13 @@ pub struct SlaveArgs {
     /// `--echo`: no model; answer `u64` pings on `vbi/ID/echo/ping` with
     /// pongs (the raw iceoryx2 round trip for `vbi bench`, see [`echo`]).
     pub echo: bool,
+    /// `--echo-from KIND` / `--echo-to KIND`: with `--echo`, answer on
+    /// `vbi/ID/echo/KIND` instead of `ping` / `pong` (two echo processes
+    /// chained by a middle service make the three-process ring of
+    /// [`ECHO_RING_MIDDLE`]).
+    pub echo_from: Option<String>,
+    /// See `echo_from`.
+    pub echo_to: Option<String>,
     /// `--relay-to ROLE`: open a [`Relay`] port onto `ROLE`'s requests in
     /// the same run (the orchestrator starts the vehicle with `--relay-to bridge`).
     pub relay_to: Option<String>,
@@ -1711,6 +1720,17 @@ impl SlaveArgs {
                 "--describe" => out.describe = true,
                 "--pure-spin" => out.pure_spin = true,
                 "--echo" => out.echo = true,
+                "--echo-from" | "--echo-to" => {
+                    let kind = it.next().ok_or(format!("{a} needs a service kind"))?;
+                    if !valid_run_id(&kind) {
+                        return Err(format!("bad {a} `{kind}`"));
+                    }
+                    if a == "--echo-from" {
+                        out.echo_from = Some(kind);
+                    } else {
+                        out.echo_to = Some(kind);
+                    }
+                }
                 "--spin-us" => {
                     let v = it.next().ok_or("--spin-us needs a value")?;
                     out.spin_us = v.parse().map_err(|_| format!("bad --spin-us `{v}`"))?;
@@ -1743,11 +1763,18 @@ impl SlaveArgs {
     }
 }
 
-/// The value that ends an [`echo`] process.
+/// The value that ends an [`echo`] process (passed on before it ends).
 pub const ECHO_STOP: u64 = u64::MAX;
 
-/// `--echo` mode: answers each `u64` ping with the same value as a pong,
-/// until [`ECHO_STOP`] or end-of-file on stdin. Prints `READY` once its ports
+/// The service between the two echo processes of `vbi bench`'s ring
+/// (`ping` → first → [`ECHO_RING_MIDDLE`] → second → `pong`): the path of a
+/// relayed coupling iteration (orchestrator → vehicle → bridge →
+/// orchestrator) with nothing computed on it.
+pub const ECHO_RING_MIDDLE: &str = "ring";
+
+/// `--echo` mode: answers each `u64` ping with the same value as a pong
+/// (or passes what `--echo-from` brings on to `--echo-to`), until
+/// [`ECHO_STOP`] or end-of-file on stdin. Prints `READY` once its ports
 /// exist. The same wait policy as a slave (`--spin-us`, `--pure-spin`), so
 /// the round trip it gives is the floor of a slave exchange.
 pub fn echo(args: &SlaveArgs) -> Result<(), ShmError> {
@@ -1757,8 +1784,8 @@ pub fn echo(args: &SlaveArgs) -> Result<(), ShmError> {
         &node,
         &args.run_id,
         "echo",
-        "pong",
-        "ping",
+        args.echo_to.as_deref().unwrap_or("pong"),
+        args.echo_from.as_deref().unwrap_or("ping"),
         WaitPolicy {
             spin_max: Duration::from_micros(args.spin_us),
             spin: if args.pure_spin {
@@ -2217,5 +2244,33 @@ mod batch_order_tests {
                 let _ = std::fs::remove_file(e.path());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod slave_args_tests {
+    use super::*;
+
+    fn parse(args: &[&str]) -> Result<SlaveArgs, String> {
+        SlaveArgs::parse(args.iter().map(|a| (*a).to_string()))
+    }
+
+    /// An echo process of the bench's ring is told which services it joins;
+    /// a kind that is not a plain name (it becomes part of a service name
+    /// and a doorbell slot) is refused, as is a missing one.
+    #[test]
+    fn echo_services_are_named_plainly_or_refused() {
+        let a = parse(&["--run-id", "r1", "--echo", "--echo-to", ECHO_RING_MIDDLE]).unwrap();
+        assert!(a.echo);
+        assert_eq!(a.echo_from, None);
+        assert_eq!(a.echo_to.as_deref(), Some(ECHO_RING_MIDDLE));
+        let b = parse(&["--run-id", "r1", "--echo", "--echo-from", "ring"]).unwrap();
+        assert_eq!(b.echo_from.as_deref(), Some("ring"));
+        assert!(parse(&["--run-id", "r1", "--echo", "--echo-from", "a/b"])
+            .unwrap_err()
+            .contains("--echo-from"));
+        assert!(parse(&["--run-id", "r1", "--echo", "--echo-to"])
+            .unwrap_err()
+            .contains("--echo-to needs"));
     }
 }

@@ -1,7 +1,10 @@
 //! `vbi bench`: what the process split costs, measured in one run.
 //!
 //! * the raw iceoryx2 round trip between two processes (a `u64` ping-pong with
-//!   the same wait policy as the transport) — the floor of any exchange;
+//!   the same wait policy as the transport) — the floor of any exchange — and
+//!   round a ring of the run's three processes (orchestrator → vehicle-proc →
+//!   bridge-proc → orchestrator: a relayed iteration's path), and from it the
+//!   shm / in-process ratio iceoryx2 itself allows ([`BenchReport::ratio_floor`]);
 //! * one interface exchange with a slave process (deck response out, contact
 //!   loads back) and the same call in-process;
 //! * hand-offs between processes per coupling iteration, with and without the
@@ -115,6 +118,13 @@ pub struct BenchReport {
     pub iceoryx_round_trip_median_us: f64,
     /// Its 99th percentile, µs.
     pub iceoryx_round_trip_p99_us: f64,
+    /// Raw iceoryx2 round trip of a ring of the run's three processes (a
+    /// `u64` passed orchestrator → vehicle-proc → bridge-proc → orchestrator:
+    /// a relayed coupling iteration's path, nothing computed), median, µs:
+    /// the least of `repeats` rings, each of fresh processes.
+    pub iceoryx_ring_median_us: f64,
+    /// The 99th percentile of that ring, µs.
+    pub iceoryx_ring_p99_us: f64,
     /// Median round trip of one interface exchange with a slave process, µs.
     pub exchange_median_us: f64,
     /// 99th percentile, µs.
@@ -137,6 +147,17 @@ pub struct BenchReport {
     /// Replies read off the path per iteration (the vehicle's reply to a
     /// relayed step: the orchestrator observes the loads).
     pub observed_replies_per_iteration: f64,
+    /// Hand-offs between processes on the path of one idle shm crossing
+    /// (relay on; initialization and the end included).
+    pub handoffs: u64,
+    /// The idle shm / in-process ratio that iceoryx2 itself allows on this
+    /// machine: (in-process wall time + `handoffs` × a third of the ring's
+    /// median) / in-process wall time. Each hand-off of the run is one
+    /// message from one of its three processes to the next, which the ring
+    /// times with nothing computed, so a transport adding nothing to
+    /// iceoryx2 reaches this ratio; `idle.ratio` above it is what vbi adds,
+    /// the floor above 1 what the machine costs.
+    pub ratio_floor: f64,
     /// Per-step cost split.
     pub split: StepSplit,
     /// Idle machine.
@@ -162,6 +183,13 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// One interface exchange = `set_inputs` + `get_outputs` on the vehicle slave:
 /// a deck response goes out, contact loads come back.
 /// The median of unsorted samples.
+/// The shm / in-process ratio a transport adding nothing to iceoryx2 would
+/// reach ([`BenchReport::ratio_floor`]): `handoffs` messages of `handoff_us`
+/// each added to the in-process wall time.
+fn ratio_floor(inproc_wall_time_s: f64, handoffs: u64, handoff_us: f64) -> f64 {
+    (inproc_wall_time_s + handoffs as f64 * handoff_us * 1e-6) / inproc_wall_time_s
+}
+
 fn median(mut w: Vec<f64>) -> f64 {
     w.sort_by(f64::total_cmp);
     percentile(&w, 0.5)
@@ -500,6 +528,16 @@ pub fn bench(
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
     let iox = crate::transport::shm::iceoryx_round_trips(exchanges, opts)
         .map_err(|e| RunError::Transport(e.into()))?;
+    // The ring's floor: its best of `repeats` (fresh processes each time; on
+    // a virtual machine the median moves 2–3× with where they land).
+    let mut ring: Vec<f64> = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let r = crate::transport::shm::iceoryx_ring_round_trips(exchanges, opts)
+            .map_err(|e| RunError::Transport(e.into()))?;
+        if ring.is_empty() || percentile(&r, 0.5) < percentile(&ring, 0.5) {
+            ring = r;
+        }
+    }
     let shm_times = time_exchanges(TransportKind::Shm, &plan, opts, exchanges)?;
     let inproc_times = time_exchanges(TransportKind::Inproc, &plan, opts, exchanges)?;
     let (idle, m) = wall_times(s, opts, repeats, 0)?;
@@ -521,10 +559,13 @@ pub fn bench(
     let per_step = |t: f64| t / steps.max(1) as f64 * 1e6;
     let exchange_median_us = percentile(&shm_times, 0.5);
     let iceoryx_round_trip_median_us = percentile(&iox, 0.5);
+    let ring_median_us = percentile(&ring, 0.5);
     Ok(BenchReport {
         exchanges: shm_times.len(),
         iceoryx_round_trip_median_us,
         iceoryx_round_trip_p99_us: percentile(&iox, 0.99),
+        iceoryx_ring_median_us: ring_median_us,
+        iceoryx_ring_p99_us: percentile(&ring, 0.99),
         exchange_median_us,
         exchange_p99_us: percentile(&shm_times, 0.99),
         exchange_inproc_median_us: percentile(&inproc_times, 0.5),
@@ -535,6 +576,8 @@ pub fn bench(
         handoffs_per_iteration: m.handoffs as f64 / iterations.max(1.0),
         handoffs_per_iteration_no_relay: m.handoffs_no_relay as f64 / iterations.max(1.0),
         observed_replies_per_iteration: m.observed as f64 / iterations.max(1.0),
+        handoffs: m.handoffs,
+        ratio_floor: ratio_floor(idle.inproc_wall_time_s, m.handoffs, ring_median_us / 3.0),
         split: StepSplit {
             vehicle_us: per_step(best.1),
             bridge_us: per_step(best.2),

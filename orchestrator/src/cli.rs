@@ -176,6 +176,13 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = crate::sweep::DEFAULT_BATCH as u64,
           value_parser = clap::value_parser!(u64).range(1..=interfaces::shm::MAX_BATCH as u64))]
     pub batch: u64,
+    /// Over shm: memory the workers' batches may fill with step records
+    /// together, MB (each run's records ≈ 1 kB per time step, kept until it
+    /// ends); `--batch` is lowered to fit. Default: half of the memory this
+    /// process may still take (available memory, or its memory cgroup's
+    /// limit, e.g. a Slurm job's `--mem`).
+    #[arg(long, value_name = "MB", value_parser = clap::value_parser!(u64).range(1..))]
+    pub batch_memory_mb: Option<u64>,
     /// Run only share I of N (1-based), e.g. `--shard 2/3`, for job arrays.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
@@ -785,6 +792,13 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
         r.iceoryx_round_trip_p99_us
     );
     out!(
+        "    iceoryx2 three-process ring median {:>8.2} µs   p99 {:>8.2} µs   (orchestrator → vehicle → bridge \
+         → orchestrator; best of {})",
+        r.iceoryx_ring_median_us,
+        r.iceoryx_ring_p99_us,
+        r.repeats
+    );
+    out!(
         "    interface exchange, shm  median {:>8.2} µs   p99 {:>8.2} µs   ({:.2}× iceoryx2)",
         r.exchange_median_us,
         r.exchange_p99_us,
@@ -824,6 +838,13 @@ fn cmd_bench(a: &BenchArgs) -> Result<(), CliError> {
             w.ratio_no_relay
         );
     }
+    out!(
+        "    floor set by iceoryx2 alone    ratio {:.2}: the in-process time + {} hand-offs of a third \
+         of the three-process ring ({:.2} µs each)",
+        r.ratio_floor,
+        r.handoffs,
+        r.iceoryx_ring_median_us / 3.0
+    );
     if let Some(b) = &r.batch {
         out!(
             "  a batch of {} crossings over one process pair (as `vbi sweep` runs them), per crossing: \
@@ -1021,19 +1042,27 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             transport: a.transport,
             slaves: crate::sweep::SlaveBinaries::default(),
             batch: usize::try_from(a.batch).unwrap_or(1),
+            batch_memory: a.batch_memory_mb.map(|mb| mb.saturating_mul(1_000_000)),
         },
     )?;
     if a.json {
         out!("{}", serde_json::to_string(&r).expect("serialises"));
     } else {
         out!(
-            "{}: {} runs in this share, {} already done, {} run now ({} failed) in {:.1} s; results in {}",
+            "{}: {} runs in this share, {} already done, {} run now ({} failed) in {:.1} s \
+             ({}{}); results in {}",
             sweep.display(),
             r.jobs,
             r.skipped,
             r.ran,
             r.failed,
             r.wall_time_s,
+            r.transport.name(),
+            if r.batch > 1 {
+                format!(", {} runs per batch", r.batch)
+            } else {
+                String::new()
+            },
             out.display()
         );
     }

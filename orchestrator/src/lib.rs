@@ -11,7 +11,7 @@
 //!   partitions' descriptions of their models);
 //! * [`partitions`] — the one door to the built-in partition libraries;
 //! * [`coupling`] — convergence measures, acceleration, explicit / serial-implicit schemes;
-//! * [`transport`] — how slaves are reached (`inproc`);
+//! * [`transport`] — how slaves are reached (`inproc`, `shm`, batches);
 //! * [`run`] — the time loop ([`run::simulate`]), the static reference and
 //!   the impact factor ([`run::cross`]);
 //! * [`monolithic`] — the coupled system solved directly (the reference);
@@ -26,7 +26,9 @@
 //! * [`report`] — `vbi report`: self-contained HTML reports of runs and sweeps;
 //! * [`plot`] — SVG figures and their PNGs;
 //! * [`progress`] — the progress bar of long crossings;
-//! * [`cli`] — the command line.
+//! * [`cli`] — the command line;
+//! * [`termination`] — ending `vbi` on SIGINT / SIGTERM / SIGHUP without
+//!   leaving shared memory behind.
 
 pub mod bench;
 pub mod cli;
@@ -44,4 +46,5 @@ pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sweep;
+pub mod termination;
 pub mod transport;

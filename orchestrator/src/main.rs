@@ -16,6 +16,9 @@ fn main() -> ExitCode {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
         )
         .init();
+    if let Err(e) = orchestrator::termination::end_cleanly_on_signals() {
+        tracing::warn!("no clean end on SIGINT / SIGTERM: {e}");
+    }
     let cli = orchestrator::cli::Cli::parse();
     match orchestrator::cli::execute(cli).map_err(anyhow::Error::from) {
         Ok(()) => ExitCode::SUCCESS,

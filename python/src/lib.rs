@@ -299,7 +299,8 @@ fn sweep_size(py: Python<'_>, study: String, shard: Option<(usize, usize)>) -> P
 
 /// Runs (or resumes) a sweep, as `vbi sweep STUDY --out OUT`; the summary JSON.
 #[pyfunction]
-#[pyo3(signature = (study, out, jobs, shard=None, limit=None, vehicle_proc=None, bridge_proc=None))]
+#[pyo3(signature = (study, out, jobs, shard=None, limit=None, vehicle_proc=None, bridge_proc=None,
+                    batch=None, batch_memory_mb=None))]
 #[allow(clippy::too_many_arguments)]
 fn sweep_run(
     py: Python<'_>,
@@ -310,7 +311,22 @@ fn sweep_run(
     limit: Option<usize>,
     vehicle_proc: Option<String>,
     bridge_proc: Option<String>,
+    batch: Option<usize>,
+    batch_memory_mb: Option<u64>,
 ) -> PyResult<String> {
+    let max = sweep::MAX_BATCH;
+    if batch.is_some_and(|b| !(1..=max).contains(&b)) {
+        return Err(vbi_error(
+            py,
+            format!("batch = {}: expected 1 to {max} runs", batch.unwrap_or(0)),
+        ));
+    }
+    if batch_memory_mb == Some(0) {
+        return Err(vbi_error(
+            py,
+            "batch_memory_mb = 0: expected at least 1 MB".into(),
+        ));
+    }
     if let Some((i, n)) = shard {
         if !(n >= 1 && (1..=n).contains(&i)) {
             return Err(vbi_error(
@@ -333,7 +349,8 @@ fn sweep_run(
                     vehicle_proc: vehicle_proc.map(PathBuf::from),
                     bridge_proc: bridge_proc.map(PathBuf::from),
                 },
-                batch: sweep::DEFAULT_BATCH,
+                batch: batch.unwrap_or(sweep::DEFAULT_BATCH),
+                batch_memory: batch_memory_mb.map(|mb| mb.saturating_mul(1_000_000)),
             },
         )
     });

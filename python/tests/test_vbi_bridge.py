@@ -161,6 +161,22 @@ def test_sweep_equals_the_cli_and_resumes(cli, repo, tmp_path):
     assert html.exists() and "fig-histogram" in html.read_text()
 
 
+def test_a_sweeps_batch_is_lowered_to_its_memory_and_its_rows_stay(cli, repo, tmp_path):
+    """``batch_memory_mb`` lowers the batch (1 MB holds no run's records) as
+    ``--batch-memory-mb`` does; the rows are the CLI's; a batch out of range
+    is refused by name."""
+    os.chdir(repo)
+    study = "scenarios/sweep-quickstart.toml"
+    cli("sweep", study, "--out", tmp_path / "cli", "--jobs", "1", json_out=False)
+    s = vbi.sweep(study, tmp_path / "py", jobs=1, batch=8, batch_memory_mb=1, progress=False)
+    assert (s.summary["batch"], s.summary["ran"], s.summary["failed"]) == (1, 8, 0)
+    assert sweep_rows(tmp_path / "py" / "results.csv") == sweep_rows(tmp_path / "cli" / "results.csv")
+    big = vbi.sweep(study, tmp_path / "big", jobs=1, batch=8, progress=False)
+    assert big.summary["batch"] == 8
+    with pytest.raises(vbi.VbiError, match="batch = 65"):
+        vbi.sweep(study, tmp_path / "bad", jobs=1, batch=65, progress=False)
+
+
 def test_readme_example_runs_and_equals_the_cli(cli, repo, tmp_path):
     """The notebook-style example of docs/python.md (the README's), run as
     written; its numbers are `vbi run --json`'s."""

@@ -238,6 +238,43 @@ fn killed_orchestrator_leaves_no_orphans_and_next_run_is_clean() {
     );
 }
 
+/// SIGTERM (`kill`, a Slurm job's time limit, `scancel`) and SIGINT (Ctrl-C)
+/// to `vbi` mid-run: it ends its slave processes, removes its runs' shared
+/// memory, says so, and exits with 128 + the signal (not the default action,
+/// which left tens of MB in /dev/shm until a later run cleaned up).
+#[test]
+fn a_signalled_orchestrator_ends_its_children_and_removes_its_shared_memory() {
+    for (signal, code) in [("TERM", 143), ("INT", 130)] {
+        let out = tmpdir(&format!("signal-{signal}"));
+        let (run, vehicle, bridge) = start_long_run(&out);
+        let vbi_pid = run.id();
+        assert!(
+            !shm_entries_of_orchestrator(vbi_pid).is_empty(),
+            "the run has shared memory"
+        );
+        let s = Command::new("kill")
+            .args([&format!("-{signal}"), &vbi_pid.to_string()])
+            .status()
+            .unwrap();
+        assert!(s.success());
+        let (o, took) = wait_with_deadline(run, Duration::from_secs(2));
+        let err = String::from_utf8_lossy(&o.stderr);
+        println!("SIG{signal}: vbi exited after {took:?}: {}", err.trim());
+        assert_eq!(o.status.code(), Some(code), "{err}");
+        assert!(
+            err.contains(&format!("stopped by SIG{signal}"))
+                && err.contains("ended 2 slave process(es)"),
+            "{err}"
+        );
+        assert!(
+            !process_alive(vehicle) && !process_alive(bridge),
+            "children outlived the orchestrator"
+        );
+        let left = shm_entries_of_orchestrator(vbi_pid);
+        assert!(left.is_empty(), "shared memory left behind: {left:?}");
+    }
+}
+
 #[test]
 fn two_runs_side_by_side_both_succeed() {
     let s = scenario_path("quickstart.toml");
@@ -424,6 +461,38 @@ fn the_vehicle_relays_its_loads_to_the_bridge_with_one_hand_off_less() {
         "history.csv differs between relay on and off"
     );
     assert_eq!(numbers(&a), numbers(&b));
+}
+
+/// `vbi bench`'s floor: the shm / in-process ratio iceoryx2 itself allows is
+/// the in-process wall time plus a third of the three-process ring's round
+/// trip per hand-off of the shm crossing, and the crossing's hand-offs are
+/// the per-iteration count times its iterations (each step at least one
+/// round trip through the vehicle: two hand-offs).
+#[test]
+fn the_bench_floor_adds_one_ring_hop_per_hand_off_to_the_in_process_time() {
+    let r = bench_quickstart("200", "0");
+    let f = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
+    let inproc = r["idle"]["inproc_wall_time_s"].as_f64().unwrap();
+    let handoffs = f("handoffs");
+    let steps = f("steps");
+    let iterations = f("iterations_mean") * steps;
+    let expect = (inproc + handoffs * f("iceoryx_ring_median_us") / 3.0 * 1e-6) / inproc;
+    assert!(
+        (f("ratio_floor") - expect).abs() <= 1e-9 * expect,
+        "floor {} against {expect}",
+        f("ratio_floor")
+    );
+    assert!(f("ratio_floor") > 1.0);
+    assert!(f("iceoryx_ring_p99_us") >= f("iceoryx_ring_median_us"));
+
+    assert!(
+        (handoffs - f("handoffs_per_iteration") * iterations).abs() < 0.5,
+        "{handoffs} hand-offs, {iterations} iterations"
+    );
+    assert!(
+        handoffs >= 2.0 * steps,
+        "{handoffs} hand-offs for {steps} steps"
+    );
 }
 
 /// `vbi bench --batch K`: `K` crossings through one process pair, as a sweep

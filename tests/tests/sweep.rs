@@ -185,6 +185,131 @@ fn a_batched_sweep_equals_inproc_on_one_process_pair_per_worker() {
     );
 }
 
+/// A batch keeps its runs' step records until they end: `--batch-memory-mb`
+/// (by default half the memory the process may still take) lowers the batch
+/// to what fits, with a warning that says so, and the results stay those of
+/// the runs in-process; a budget that holds them all keeps the batch asked for.
+#[test]
+fn a_batch_is_lowered_to_the_memory_its_records_may_take() {
+    let run = |out: &Path, mb: &str| {
+        let o = Command::new(bin("vbi"))
+            .args([
+                "sweep",
+                scenario_path("sweep-quickstart.toml").to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--json",
+                "--jobs",
+                "1",
+                "--batch",
+                "8",
+                "--batch-memory-mb",
+                mb,
+            ])
+            .current_dir(repo_root())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{err}");
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (j, err)
+    };
+    // Each run's records take a few MB (≈ 1 kB per step): 1 MB holds none.
+    let small = tmpdir("batch-memory-small");
+    let (j, err) = run(&small, "1");
+    assert_eq!(j["batch"], 1, "{j}");
+    assert_eq!(
+        (j["ran"].as_u64(), j["failed"].as_u64()),
+        (Some(8), Some(0))
+    );
+    assert!(
+        err.contains("runs per batch lowered from 8 to 1") && err.contains("--batch-memory-mb"),
+        "{err}"
+    );
+    let inproc = tmpdir("batch-memory-inproc");
+    sweep_json(&inproc, &["--jobs", "1", "--transport", "inproc"]);
+    assert_eq!(results_rows(&small), results_rows(&inproc));
+    let large = tmpdir("batch-memory-large");
+    let (j, err) = run(&large, "1000000");
+    assert_eq!(j["batch"], 8, "{j}");
+    assert!(!err.contains("lowered"), "{err}");
+}
+
+/// Ctrl-C (SIGINT) in the middle of a sweep over shm in batches: `vbi`
+/// ends, every line of results.csv is a complete row, and the same command
+/// resumes the sweep to the rows of an uninterrupted one.
+#[test]
+fn an_interrupted_sweep_keeps_whole_rows_and_resumes_to_the_full_result() {
+    let dir = tmpdir("sigint-sweep");
+    std::fs::create_dir_all(&dir).unwrap();
+    let study = dir.join("study.toml");
+    let base = scenario_path("quickstart-rough.toml");
+    std::fs::write(
+        &study,
+        format!(
+            "base = {:?}\nsamples = 3\nseed = 4\nset = [\"run.free_vibration=4\"]\n\n\
+             [[axis]]\nkey = \"run.speed_kmh\"\nvalues = [60, 90, 120, 150]\n",
+            base.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let sweep = |out: &Path, extra: &[&str]| {
+        let mut c = Command::new(bin("vbi"));
+        c.args([
+            "sweep",
+            study.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--jobs", "2", "--batch", "3"])
+        .args(extra)
+        .current_dir(repo_root());
+        c
+    };
+    let mut child = sweep(&out, &[])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Until the first run is in (or the sweep is over), then Ctrl-C.
+    let results = out.join("results.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&results).map_or(0, |t| t.lines().count()) < 2
+        && t0.elapsed() < std::time::Duration::from_secs(60)
+        && child.try_wait().unwrap().is_none()
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    let text = std::fs::read_to_string(&results).unwrap();
+    let fields = text.lines().next().unwrap().split(',').count();
+    let rows = text.lines().count() - 1;
+    println!("interrupted with {rows} of 12 rows: {}", err.trim());
+    if rows < 12 {
+        assert_eq!(o.status.code(), Some(130), "{err}");
+        assert!(err.contains("stopped by SIGINT"), "{err}");
+    }
+    assert!(text.ends_with('\n'), "a partial last line");
+    for l in text.lines() {
+        assert_eq!(l.split(',').count(), fields, "an incomplete row: {l}");
+    }
+    let resumed = sweep(&out, &[]).output().unwrap();
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    let whole = dir.join("whole");
+    let w = sweep(&whole, &["--transport", "inproc"]).output().unwrap();
+    assert!(w.status.success(), "{}", String::from_utf8_lossy(&w.stderr));
+    assert_eq!(results_rows(&out), results_rows(&whole));
+}
+
 #[test]
 fn a_batch_of_runs_out_of_phase_equals_them_alone() {
     // All 8 runs in one batch on one worker. At 60 and 90 km/h the vehicles

@@ -309,6 +309,7 @@ mod tests {
             ("bridge", "reply"),
             ("echo", "ping"),
             ("echo", "pong"),
+            ("echo", super::super::ECHO_RING_MIDDLE),
         ];
         let slots: std::collections::BTreeSet<_> =
             names.iter().map(|(r, k)| Slot::of(r, k).0).collect();

@@ -15,12 +15,14 @@
 //!
 //! * [`spec`] — the sweep file, its jobs and their scenarios;
 //! * [`runner`] — running (and resuming, sharding, merging) a sweep;
+//! * [`memory`] — how many runs a worker's batch may hold at once;
 //! * [`store`] — `results.csv` and `points.csv`;
 //! * [`stats`] — statistics per cell and per axis value (of the headline IM
 //!   and of every named output point's), correlation, regression;
 //! * [`report`] — stats.json, stats.csv, plots and report.md;
 //! * [`slurm`] — sbatch job-array and merge scripts (`--slurm`, `--submit`).
 
+pub mod memory;
 pub mod report;
 pub mod runner;
 pub mod slurm;
@@ -32,7 +34,7 @@ use std::path::{Path, PathBuf};
 
 pub use runner::{
     merge, run_batch, run_job, run_sweep, JobOutput, SlaveBinaries, SweepOptions, SweepSummary,
-    DEFAULT_BATCH,
+    DEFAULT_BATCH, MAX_BATCH,
 };
 pub use spec::{job_scenario, jobs, Axis, Job, RegressionSpec, SweepFile};
 pub use stats::{analyse, correlation, fit, Analysis, CellStats, PointStats, Regression, Stats};

@@ -310,10 +310,17 @@ pub struct SweepOptions {
     /// 1: each run alone on its worker's process pair). See [`run_batch`];
     /// the results do not depend on it.
     pub batch: usize,
+    /// Memory the workers' batches may fill with step records together,
+    /// bytes (`None`: half of what this process may still take; see
+    /// [`super::memory`]). Lowers `batch` where needed.
+    pub batch_memory: Option<u64>,
 }
 
 /// Runs per batch over shm unless told otherwise (`vbi sweep --batch`).
 pub const DEFAULT_BATCH: usize = 64;
+
+/// The most runs a batch may hold (the protocol's [`interfaces::shm::MAX_BATCH`]).
+pub const MAX_BATCH: usize = interfaces::shm::MAX_BATCH;
 
 /// Where the `shm` runs of a sweep find their slave processes: `None` is
 /// the default of [`ShmOptions`] (next to the running executable, or
@@ -351,6 +358,10 @@ pub struct SweepSummary {
     /// Runs of batches run again each on a pair of its own (their batch's
     /// processes failed, or could not build their models; see [`run_batch`]).
     pub rerun_alone: usize,
+    /// Runs per batch (1: one run at a time per worker, as in-process): the
+    /// requested batch, no more than a worker's share of the runs and than
+    /// half the memory holds ([`super::memory`]).
+    pub batch: usize,
 }
 
 /// Orders `todo` by `steps` (a run's time steps), most first, in index order
@@ -472,6 +483,32 @@ pub fn run_sweep(
             .min(todo.len().div_ceil(workers).max(1)),
         TransportKind::Inproc => 1,
     };
+    // A batch keeps its runs' records until they end: no more runs than
+    // half the memory left holds (see the memory module).
+    let longest = todo.iter().map(|j| cell_steps[&j.cell]).max().unwrap_or(0);
+    let run_bytes = (longest + 1) * std::mem::size_of::<crate::observer::StepRecord>() as u64;
+    let batch = if batch > 1 {
+        let budget = opts.batch_memory.or_else(super::memory::default_budget);
+        let fits = super::memory::batch_within(batch, run_bytes, budget, workers);
+        if fits < batch {
+            tracing::warn!(
+                "runs per batch lowered from {batch} to {fits}: a run's step records take \
+                 {:.1} MB ({longest} steps) and {workers} worker(s) have {:.0} MB for them \
+                 ({})",
+                run_bytes as f64 / 1e6,
+                budget.unwrap_or(0) as f64 / 1e6,
+                if opts.batch_memory.is_some() {
+                    "--batch-memory-mb"
+                } else {
+                    "half the memory this process may still take, from the available memory \
+                     and its memory cgroup; --batch-memory-mb sets it"
+                }
+            );
+        }
+        fits
+    } else {
+        batch
+    };
     if batch > 1 {
         longest_first(&mut todo, |j| cell_steps[&j.cell]);
     }
@@ -564,6 +601,7 @@ pub fn run_sweep(
         processes_started: now.processes_started - counted.processes_started,
         reinstantiations: now.reinstantiations - counted.reinstantiations,
         rerun_alone: rerun.into_inner(),
+        batch,
     })
 }
 

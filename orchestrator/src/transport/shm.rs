@@ -225,12 +225,24 @@ fn run_pid(name: &str) -> Option<u32> {
 
 /// Removes `/dev/shm` files and root directories of runs whose orchestrator is dead.
 pub fn cleanup_stale_runs() -> usize {
+    remove_runs_where(|pid| !pid_alive(pid))
+}
+
+/// Removes the `/dev/shm` files and root directories of every run of this
+/// process (it is ending on a signal: [`crate::termination`]); how many.
+pub fn remove_own_runs() -> usize {
+    let me = std::process::id();
+    remove_runs_where(|pid| pid == me)
+}
+
+/// Removes the resources of the runs whose orchestrator's pid `gone` picks.
+fn remove_runs_where(gone: impl Fn(u32) -> bool) -> usize {
     let mut removed = 0;
     if let Ok(dir) = std::fs::read_dir("/dev/shm") {
         for e in dir.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
             if let Some(pid) = run_pid(&name) {
-                if !pid_alive(pid) && std::fs::remove_file(e.path()).is_ok() {
+                if gone(pid) && std::fs::remove_file(e.path()).is_ok() {
                     removed += 1;
                 }
             }
@@ -241,7 +253,7 @@ pub fn cleanup_stale_runs() -> usize {
             for e in dir.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
                 if let Some(pid) = run_pid(&name) {
-                    if !pid_alive(pid) && std::fs::remove_dir_all(e.path()).is_ok() {
+                    if gone(pid) && std::fs::remove_dir_all(e.path()).is_ok() {
                         removed += 1;
                     }
                 }
@@ -298,9 +310,80 @@ struct ChildProc {
     stdout_lines: std::sync::mpsc::Receiver<String>,
 }
 
+/// Slave processes started and not yet reaped (pids), so that a signal
+/// ending `vbi` ([`crate::termination`]) can end them at once, whatever they
+/// are computing. A pid leaves before its process is reaped, so no pid here
+/// can have been reused by another process.
+static LIVE_CHILDREN: std::sync::Mutex<Vec<u32>> = std::sync::Mutex::new(Vec::new());
+
+fn live_children() -> std::sync::MutexGuard<'static, Vec<u32>> {
+    LIVE_CHILDREN
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Kills every slave process this process started and has not reaped
+/// (SIGKILL) and reaps them (waiting at most `within`); how many. For
+/// [`crate::termination`]: the process ends next.
+pub fn kill_own_children(within: Duration) -> usize {
+    // Held throughout: no other thread reaps one of them meanwhile.
+    let mut live = live_children();
+    let mut pending: Vec<i32> = live.iter().filter_map(|&p| i32::try_from(p).ok()).collect();
+    for &pid in &pending {
+        // SAFETY: kill(2) on a pid this process started and has not reaped:
+        // it cannot name another process.
+        unsafe {
+            libc::kill(pid, libc::SIGKILL);
+        }
+    }
+    let killed = pending.len();
+    let until = Instant::now() + within;
+    while !pending.is_empty() && Instant::now() < until {
+        pending.retain(|&pid| {
+            let mut status = 0;
+            // SAFETY: waitpid(2) on our own child, status written by the kernel.
+            let r = unsafe { libc::waitpid(pid, &raw mut status, libc::WNOHANG) };
+            r == 0
+        });
+        if !pending.is_empty() {
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    // The reaped ones leave (see LIVE_CHILDREN).
+    live.retain(|&p| i32::try_from(p).is_ok_and(|p| pending.contains(&p)));
+    killed
+}
+
 impl ChildProc {
+    fn new(
+        name: &'static str,
+        child: Child,
+        stdin: Option<ChildStdin>,
+        stdout_lines: std::sync::mpsc::Receiver<String>,
+    ) -> Self {
+        live_children().push(child.id());
+        Self {
+            name,
+            child,
+            stdin,
+            stdout_lines,
+        }
+    }
+
+    /// `Child::try_wait`, which reaps an exited child: its pid leaves
+    /// [`LIVE_CHILDREN`] first.
+    fn try_reap(&mut self) -> std::io::Result<Option<std::process::ExitStatus>> {
+        let pid = self.child.id();
+        let mut live = live_children();
+        let r = self.child.try_wait();
+        if matches!(r, Ok(Some(_))) {
+            live.retain(|&p| p != pid);
+        }
+        r
+    }
+
     fn exit_message(&mut self) -> Option<String> {
-        match self.child.try_wait() {
+        match self.try_reap() {
             Ok(Some(status)) => Some(describe_exit(self.name, self.child.id(), status)),
             Ok(None) => None,
             Err(e) => Some(format!(
@@ -312,9 +395,12 @@ impl ChildProc {
     }
 
     fn kill(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
+        if let Ok(None) = self.try_reap() {
             let _ = self.child.kill();
         }
+        let pid = self.child.id();
+        // Out of the list before it is reaped (see LIVE_CHILDREN).
+        live_children().retain(|&p| p != pid);
         let _ = self.child.wait();
         self.stdin = None;
     }
@@ -325,7 +411,7 @@ impl ChildProc {
         self.stdin = None;
         let until = Instant::now() + Duration::from_millis(500);
         while Instant::now() < until {
-            if let Ok(Some(_)) = self.child.try_wait() {
+            if let Ok(Some(_)) = self.try_reap() {
                 break;
             }
             std::thread::sleep(Duration::from_millis(1));
@@ -519,12 +605,7 @@ fn start_child(
             }
         }
     });
-    Ok(ChildProc {
-        name,
-        child,
-        stdin: Some(stdin),
-        stdout_lines,
-    })
+    Ok(ChildProc::new(name, child, Some(stdin), stdout_lines))
 }
 
 /// A live slave process with its ports: what a pool keeps between runs
@@ -2148,71 +2229,126 @@ fn batch_relay_ready(
 /// ping-pong through `vehicle-proc --echo`, with the transport's wait policy
 /// on both sides): `n` samples after a warm-up tenth, µs, sorted.
 pub fn iceoryx_round_trips(n: usize, opts: &ShmOptions) -> Result<Vec<f64>, SpawnError> {
+    echo_round_trips(n, opts, false)
+}
+
+/// The raw iceoryx2 round trip of a ring of three processes — this one,
+/// `vehicle-proc --echo` and `bridge-proc --echo` — a `u64` passed on
+/// orchestrator → vehicle → bridge → orchestrator, the path of a relayed
+/// coupling iteration with nothing computed on it (the same wait policy as
+/// the transport): `n` samples after a warm-up tenth, µs, sorted.
+pub fn iceoryx_ring_round_trips(n: usize, opts: &ShmOptions) -> Result<Vec<f64>, SpawnError> {
+    echo_round_trips(n, opts, true)
+}
+
+fn echo_round_trips(n: usize, opts: &ShmOptions, ring: bool) -> Result<Vec<f64>, SpawnError> {
     shm::quiet_iceoryx_logs();
-    let name = "vehicle-proc";
-    let failed = |message: String| SpawnError::Failed { name, message };
-    let binary = locate(name, opts.vehicle_proc.as_deref(), "VBI_VEHICLE_PROC")?;
     let run_id = new_run_id();
-    let node = shm::node(&run_id, "vbi").map_err(|e| failed(e.to_string()))?;
-    let _resources = RunResources {
+    let failed = |name, message: String| SpawnError::Failed { name, message };
+    let node = shm::node(&run_id, "vbi").map_err(|e| failed("vbi", e.to_string()))?;
+    let resources = RunResources {
         run_id: run_id.clone(),
         node: Some(node),
     };
-    let mut command = Command::new(&binary);
-    command
-        .arg("--run-id")
-        .arg(&run_id)
-        .arg("--echo")
-        .arg("--spin-us")
-        .arg(opts.effective_slave_spin_us().to_string());
-    if opts.effective_pure_spin() {
-        command.arg("--pure-spin");
-    }
-    let mut child = command
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .map_err(|e| failed(format!("cannot start {}: {e}", binary.display())))?;
-    let stdin = child.stdin.take();
-    let mut ready = String::new();
-    BufReader::new(child.stdout.take().expect("piped stdout"))
-        .read_line(&mut ready)
-        .map_err(|e| failed(e.to_string()))?;
-    let mut proc = ChildProc {
-        name,
-        child,
-        stdin,
-        stdout_lines: std::sync::mpsc::channel().1,
+    // (from, to) of each echo process: one answers, or two pass it round.
+    let hops: &[(&'static str, Option<&Path>, &str, &str, &str)] = if ring {
+        &[
+            (
+                "vehicle-proc",
+                opts.vehicle_proc.as_deref(),
+                "VBI_VEHICLE_PROC",
+                "ping",
+                shm::ECHO_RING_MIDDLE,
+            ),
+            (
+                "bridge-proc",
+                opts.bridge_proc.as_deref(),
+                "VBI_BRIDGE_PROC",
+                shm::ECHO_RING_MIDDLE,
+                "pong",
+            ),
+        ]
+    } else {
+        &[(
+            "vehicle-proc",
+            opts.vehicle_proc.as_deref(),
+            "VBI_VEHICLE_PROC",
+            "ping",
+            "pong",
+        )]
     };
-    if !ready.starts_with("READY") {
-        return Err(failed(format!("echo mode: {}", ready.trim())));
+    let mut procs = Vec::new();
+    for &(name, explicit, env, from, to) in hops {
+        let binary = locate(name, explicit, env)?;
+        let mut command = Command::new(&binary);
+        command
+            .arg("--run-id")
+            .arg(&run_id)
+            .arg("--echo")
+            .arg("--spin-us")
+            .arg(opts.effective_slave_spin_us().to_string());
+        if opts.effective_pure_spin() {
+            command.arg("--pure-spin");
+        }
+        // (Named only where they are not the defaults: a slave of an older
+        // protocol still serves the ping-pong.)
+        if from != "ping" {
+            command.args(["--echo-from", from]);
+        }
+        if to != "pong" {
+            command.args(["--echo-to", to]);
+        }
+        let mut child = command
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .map_err(|e| failed(name, format!("cannot start {}: {e}", binary.display())))?;
+        let stdin = child.stdin.take();
+        let stdout = child.stdout.take().expect("piped stdout");
+        // Owned (killed on drop) before anything else can fail.
+        procs.push(ChildProc::new(
+            name,
+            child,
+            stdin,
+            std::sync::mpsc::channel().1,
+        ));
+        let mut ready = String::new();
+        BufReader::new(stdout)
+            .read_line(&mut ready)
+            .map_err(|e| failed(name, e.to_string()))?;
+        if !ready.starts_with("READY") {
+            return Err(failed(name, format!("echo mode: {}", ready.trim())));
+        }
     }
+    let name = if ring { "vbi" } else { "vehicle-proc" };
     let endpoint = {
-        let node = _resources.node.as_ref().expect("node");
+        let node = resources.node.as_ref().expect("node");
         shm::Endpoint::<u64, u64>::open(node, &run_id, "echo", "ping", "pong", master_policy(opts))
     }
-    .map_err(|e| failed(e.to_string()))?;
+    .map_err(|e| failed(name, e.to_string()))?;
     let mut times = Vec::with_capacity(n);
     let timeout = Some(opts.reply_timeout);
     for i in 0..(n + n / 10) as u64 {
         let t = Instant::now();
         endpoint
             .send_with(|p: &mut u64| *p = i)
-            .map_err(|e| failed(e.to_string()))?;
+            .map_err(|e| failed(name, e.to_string()))?;
         let v = endpoint
             .receive_with(timeout, || Ok(()), |v: &u64| *v)
-            .map_err(|e| failed(e.to_string()))?;
+            .map_err(|e| failed(name, e.to_string()))?;
         let dt = t.elapsed().as_secs_f64() * 1e6;
         if v != i {
-            return Err(failed(format!("echo answered {v} to {i}")));
+            return Err(failed(name, format!("echo answered {v} to {i}")));
         }
         if i as usize >= n / 10 {
             times.push(dt);
         }
     }
     let _ = endpoint.send_with(|p: &mut u64| *p = shm::ECHO_STOP);
-    proc.close();
+    for p in &mut procs {
+        p.close();
+    }
     times.sort_by(f64::total_cmp);
     Ok(times)
 }

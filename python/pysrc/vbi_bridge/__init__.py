@@ -296,12 +296,18 @@ def sweep(
     limit: Optional[int] = None,
     progress: bool = True,
     pandas: Optional[bool] = None,
+    batch: Optional[int] = None,
+    batch_memory_mb: Optional[int] = None,
 ) -> Sweep:
     """Runs (or resumes) a sweep, as ``vbi sweep STUDY --out OUT``: runs
     in parallel (``jobs``, default the CPUs), each finished run appended to
     results.csv at once (a re-run skips what is there), ``shard=(i, n)``
     runs share i of n. ``progress``: a bar (tqdm's notebook widget when tqdm
-    is installed, else a line per 5 %)."""
+    is installed, else a line per 5 %). ``batch`` and ``batch_memory_mb``
+    are ``--batch`` (runs per batch over shm, 1–64, default 64) and
+    ``--batch-memory-mb`` (the memory the batches' step records may take,
+    default half of what the process may still take); the results do not
+    depend on them, ``summary["batch"]`` tells the batch used."""
     study, out_p = os.fspath(study), Path(out)
     jobs = jobs or os.cpu_count() or 1
     total = _native.sweep_size(study, shard)
@@ -315,7 +321,7 @@ def sweep(
     def work() -> None:
         try:
             outcome["summary"] = _native.sweep_run(
-                study, os.fspath(out_p), int(jobs), shard, limit, vp, bp
+                study, os.fspath(out_p), int(jobs), shard, limit, vp, bp, batch, batch_memory_mb
             )
         except BaseException as e:  # re-raised in the caller's thread
             outcome["error"] = e
