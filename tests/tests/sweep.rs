@@ -107,6 +107,11 @@ fn table(dir: &Path) -> Vec<std::collections::BTreeMap<String, String>> {
 }
 
 fn sweep_json(out: &Path, extra: &[&str]) -> serde_json::Value {
+    sweep_json_and_log(out, extra).0
+}
+
+/// The quickstart sweep's summary (`--json`) and its log (stderr).
+fn sweep_json_and_log(out: &Path, extra: &[&str]) -> (serde_json::Value, String) {
     let o = Command::new(bin("vbi"))
         .args([
             "sweep",
@@ -119,8 +124,9 @@ fn sweep_json(out: &Path, extra: &[&str]) -> serde_json::Value {
         .current_dir(repo_root())
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_slice(&o.stdout).unwrap()
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "{err}");
+    (serde_json::from_slice(&o.stdout).unwrap(), err)
 }
 
 #[test]
@@ -192,27 +198,10 @@ fn a_batched_sweep_equals_inproc_on_one_process_pair_per_worker() {
 #[test]
 fn a_batch_is_lowered_to_the_memory_its_records_may_take() {
     let run = |out: &Path, mb: &str| {
-        let o = Command::new(bin("vbi"))
-            .args([
-                "sweep",
-                scenario_path("sweep-quickstart.toml").to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-                "--json",
-                "--jobs",
-                "1",
-                "--batch",
-                "8",
-                "--batch-memory-mb",
-                mb,
-            ])
-            .current_dir(repo_root())
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert!(o.status.success(), "{err}");
-        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        (j, err)
+        sweep_json_and_log(
+            out,
+            &["--jobs", "1", "--batch", "8", "--batch-memory-mb", mb],
+        )
     };
     // Each run's records take a few MB (≈ 1 kB per step): 1 MB holds none.
     let small = tmpdir("batch-memory-small");
