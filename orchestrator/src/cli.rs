@@ -1043,6 +1043,7 @@ fn cmd_sweep(a: &SweepArgs) -> Result<(), CliError> {
             slaves: crate::sweep::SlaveBinaries::default(),
             batch: usize::try_from(a.batch).unwrap_or(1),
             batch_memory: a.batch_memory_mb.map(|mb| mb.saturating_mul(1_000_000)),
+            stop: None,
         },
     )?;
     if a.json {

@@ -297,10 +297,28 @@ fn sweep_size(py: Python<'_>, study: String, shard: Option<(usize, usize)>) -> P
         .count())
 }
 
+/// A handle that stops a running [`sweep_run`] from another thread: its
+/// workers take no new run; the runs in flight finish and are recorded.
+#[pyclass(frozen)]
+struct SweepStop(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+#[pymethods]
+impl SweepStop {
+    #[new]
+    fn new() -> Self {
+        Self(std::sync::Arc::default())
+    }
+
+    /// Asks the sweep to stop.
+    fn stop(&self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
 /// Runs (or resumes) a sweep, as `vbi sweep STUDY --out OUT`; the summary JSON.
 #[pyfunction]
 #[pyo3(signature = (study, out, jobs, shard=None, limit=None, vehicle_proc=None, bridge_proc=None,
-                    batch=None, batch_memory_mb=None))]
+                    batch=None, batch_memory_mb=None, stop=None))]
 #[allow(clippy::too_many_arguments)]
 fn sweep_run(
     py: Python<'_>,
@@ -313,7 +331,9 @@ fn sweep_run(
     bridge_proc: Option<String>,
     batch: Option<usize>,
     batch_memory_mb: Option<u64>,
+    stop: Option<PyRef<'_, SweepStop>>,
 ) -> PyResult<String> {
+    let stop = stop.map(|s| s.0.clone());
     let max = sweep::MAX_BATCH;
     if batch.is_some_and(|b| !(1..=max).contains(&b)) {
         return Err(vbi_error(
@@ -351,6 +371,7 @@ fn sweep_run(
                 },
                 batch: batch.unwrap_or(sweep::DEFAULT_BATCH),
                 batch_memory: batch_memory_mb.map(|mb| mb.saturating_mul(1_000_000)),
+                stop,
             },
         )
     });
@@ -445,6 +466,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle_info, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_size, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_run, m)?)?;
+    m.add_class::<SweepStop>()?;
     m.add_function(wrap_pyfunction!(sweep_merge, m)?)?;
     m.add_function(wrap_pyfunction!(road_generate, m)?)?;
     m.add_function(wrap_pyfunction!(road_classify, m)?)?;

@@ -5,6 +5,8 @@ import csv
 import json
 import os
 import re
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -175,6 +177,38 @@ def test_a_sweeps_batch_is_lowered_to_its_memory_and_its_rows_stay(cli, repo, tm
     assert big.summary["batch"] == 8
     with pytest.raises(vbi.VbiError, match="batch = 65"):
         vbi.sweep(study, tmp_path / "bad", jobs=1, batch=65, progress=False)
+
+
+def test_an_interrupted_sweep_stops_keeps_whole_rows_and_resumes(cli, repo, tmp_path):
+    """KeyboardInterrupt during ``sweep`` (a notebook's stop) stops the
+    sweep: no thread is left running it, results.csv holds whole rows of
+    fewer than all runs, and the same call resumes to the CLI's result."""
+    import _thread
+
+    os.chdir(repo)
+    study = tmp_path / "study.toml"
+    base = repo / "scenarios" / "quickstart-rough.toml"
+    study.write_text(
+        f'base = "{base}"\nsamples = 3\nseed = 4\nset = ["run.free_vibration=4"]\n\n'
+        '[[axis]]\nkey = "run.speed_kmh"\nvalues = [60, 90, 120, 150]\n'
+    )
+    out = tmp_path / "py"
+    threading.Timer(1.0, _thread.interrupt_main).start()
+    with pytest.raises(KeyboardInterrupt):
+        vbi.sweep(study, out, jobs=1, batch=1, progress=False)
+    # (By name: Thread.is_alive can be wrong after an interrupted join.)
+    time.sleep(0.1)
+    assert "vbi-sweep" not in [t.name for t in threading.enumerate()]
+    lines = (out / "results.csv").read_text().splitlines()
+    fields = len(lines[0].split(","))
+    assert 1 <= len(lines) - 1 < 12, lines
+    assert all(len(l.split(",")) == fields for l in lines)
+    time.sleep(0.5)
+    assert len((out / "results.csv").read_text().splitlines()) == len(lines), "still running"
+    s = vbi.sweep(study, out, jobs=1, progress=False)
+    assert (s.summary["skipped"], s.summary["ran"], s.summary["stopped"]) == (len(lines) - 1, 12 - len(lines) + 1, False)
+    cli("sweep", study, "--out", tmp_path / "cli", "--jobs", "1", json_out=False)
+    assert sweep_rows(out / "results.csv") == sweep_rows(tmp_path / "cli" / "results.csv")
 
 
 def test_readme_example_runs_and_equals_the_cli(cli, repo, tmp_path):

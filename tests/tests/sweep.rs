@@ -224,6 +224,40 @@ fn a_batch_is_lowered_to_the_memory_its_records_may_take() {
     assert!(!err.contains("lowered"), "{err}");
 }
 
+/// A sweep asked to stop before it starts (`SweepOptions::stop`, what the
+/// Python package sets on KeyboardInterrupt) runs nothing, says it stopped,
+/// and resumes to all runs when asked again without it.
+#[test]
+fn a_stopped_sweep_takes_no_new_run_and_resumes() {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let out = tmpdir("stopped");
+    let opts = |stop: Option<Arc<AtomicBool>>| orchestrator::sweep::SweepOptions {
+        jobs: 2,
+        shard: None,
+        limit: None,
+        progress: false,
+        transport: None,
+        slaves: orchestrator::sweep::SlaveBinaries {
+            vehicle_proc: Some(bin("vehicle-proc")),
+            bridge_proc: Some(bin("bridge-proc")),
+        },
+        batch: 4,
+        batch_memory: None,
+        stop,
+    };
+    let study = scenario_path("sweep-quickstart.toml");
+    let r =
+        orchestrator::sweep::run_sweep(&study, &out, opts(Some(Arc::new(AtomicBool::new(true)))))
+            .unwrap();
+    assert_eq!((r.ran, r.stopped), (0, true), "{r:?}");
+    let r = orchestrator::sweep::run_sweep(&study, &out, opts(Some(Arc::default()))).unwrap();
+    assert_eq!((r.ran, r.failed, r.stopped), (8, 0, false), "{r:?}");
+    let inproc = tmpdir("stopped-inproc");
+    sweep_json(&inproc, &["--jobs", "1", "--transport", "inproc"]);
+    assert_eq!(results_rows(&out), results_rows(&inproc));
+}
+
 /// Ctrl-C (SIGINT) in the middle of a sweep over shm in batches: `vbi`
 /// ends, every line of results.csv is a complete row, and the same command
 /// resumes the sweep to the rows of an uninterrupted one.

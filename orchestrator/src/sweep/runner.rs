@@ -5,8 +5,9 @@
 use std::collections::{hash_map, BTreeMap, HashMap, HashSet};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -314,6 +315,12 @@ pub struct SweepOptions {
     /// bytes (`None`: half of what this process may still take; see
     /// [`super::memory`]). Lowers `batch` where needed.
     pub batch_memory: Option<u64>,
+    /// Set (by another thread) to stop the sweep: its workers take no new
+    /// run or batch; the runs in flight finish and are recorded, so the
+    /// same sweep resumes where it stopped. The Python package sets it on
+    /// KeyboardInterrupt; the CLI ends on a signal instead
+    /// ([`crate::termination`]).
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 /// Runs per batch over shm unless told otherwise (`vbi sweep --batch`).
@@ -362,6 +369,8 @@ pub struct SweepSummary {
     /// requested batch, no more than a worker's share of the runs and than
     /// half the memory holds ([`super::memory`]).
     pub batch: usize,
+    /// Stopped early through [`SweepOptions::stop`] (runs are left).
+    pub stopped: bool,
 }
 
 /// Orders `todo` by `steps` (a run's time steps), most first, in index order
@@ -518,17 +527,25 @@ pub fn run_sweep(
     let counted = crate::transport::shm::counters();
     let next = AtomicUsize::new(0);
     let rerun = AtomicUsize::new(0);
+    let stopped = || {
+        opts.stop
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    };
     let (tx, rx) = mpsc::channel::<JobOutput>();
     let mut failed = 0;
     let mut ran = 0;
     std::thread::scope(|scope| -> Result<(), SweepError> {
         for _ in 0..workers {
             let tx = tx.clone();
-            let (todo, next, s, base, slaves, rerun) =
-                (&todo, &next, &s, &base, &opts.slaves, &rerun);
+            let (todo, next, s, base, slaves, rerun, stopped) =
+                (&todo, &next, &s, &base, &opts.slaves, &rerun, &stopped);
             scope.spawn(move || {
                 if batch > 1 {
                     loop {
+                        if stopped() {
+                            break;
+                        }
                         let i = next.fetch_add(batch, Ordering::Relaxed);
                         let Some(chunk) = todo.get(i..todo.len().min(i + batch)) else {
                             break;
@@ -547,6 +564,9 @@ pub fn run_sweep(
                     }
                 }
                 loop {
+                    if stopped() {
+                        break;
+                    }
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(job) = todo.get(i) else { break };
                     if tx.send(run_job(s, base, job, transport, slaves)).is_err() {
@@ -602,6 +622,7 @@ pub fn run_sweep(
         reinstantiations: now.reinstantiations - counted.reinstantiations,
         rerun_alone: rerun.into_inner(),
         batch,
+        stopped: ran < todo.len(),
     })
 }
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import os
 import stat
+import sys
 import tempfile
 import threading
 import time
@@ -307,7 +308,10 @@ def sweep(
     are ``--batch`` (runs per batch over shm, 1–64, default 64) and
     ``--batch-memory-mb`` (the memory the batches' step records may take,
     default half of what the process may still take); the results do not
-    depend on them, ``summary["batch"]`` tells the batch used."""
+    depend on them, ``summary["batch"]`` tells the batch used. An interrupt
+    (Ctrl-C, a notebook's stop) stops it: no new runs, those in flight
+    finish and are recorded, then ``KeyboardInterrupt`` is raised; the same
+    call resumes it."""
     study, out_p = os.fspath(study), Path(out)
     jobs = jobs or os.cpu_count() or 1
     total = _native.sweep_size(study, shard)
@@ -318,22 +322,42 @@ def sweep(
     # sweep file's transport; the default is shm).
     vp, bp = (str(p) for p in slave_binaries())
 
+    stop = _native.SweepStop()
+    # Its own end, not Thread.join: a join that KeyboardInterrupt broke
+    # returns at once afterwards (and is_alive says False) on CPython ≤ 3.12.
+    done = threading.Event()
+
     def work() -> None:
         try:
             outcome["summary"] = _native.sweep_run(
-                study, os.fspath(out_p), int(jobs), shard, limit, vp, bp, batch, batch_memory_mb
+                study, os.fspath(out_p), int(jobs), shard, limit, vp, bp, batch, batch_memory_mb, stop
             )
         except BaseException as e:  # re-raised in the caller's thread
             outcome["error"] = e
+        finally:
+            done.set()
 
     bar = _Bar(total, min(done_before, total), progress)
     t = threading.Thread(target=work, name="vbi-sweep", daemon=True)
     t.start()
     try:
-        while t.is_alive():
-            t.join(0.25)
+        while not done.wait(0.25):
             bar.update(min(_rows_done(results), total))
         bar.update(min(_rows_done(results), total))
+    except KeyboardInterrupt:
+        # Not left running behind the caller's back (it would go on writing
+        # results.csv, beside any sweep started next into the same place):
+        # no new runs; those in flight finish and are recorded, so the same
+        # call resumes. A second interrupt leaves them.
+        stop.stop()
+        print(
+            "vbi: stopping the sweep: the runs in flight finish and are kept in "
+            f"{results} (interrupt again to leave them running)",
+            file=sys.stderr,
+        )
+        while not done.wait(0.25):
+            pass
+        raise
     finally:
         bar.close()
     if "error" in outcome:
