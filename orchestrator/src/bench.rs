@@ -180,9 +180,6 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[i]
 }
 
-/// One interface exchange = `set_inputs` + `get_outputs` on the vehicle slave:
-/// a deck response goes out, contact loads come back.
-/// The median of unsorted samples.
 /// The shm / in-process ratio a transport adding nothing to iceoryx2 would
 /// reach ([`BenchReport::ratio_floor`]): `handoffs` messages of `handoff_us`
 /// each added to the in-process wall time.
@@ -190,11 +187,14 @@ fn ratio_floor(inproc_wall_time_s: f64, handoffs: u64, handoff_us: f64) -> f64 {
     (inproc_wall_time_s + handoffs as f64 * handoff_us * 1e-6) / inproc_wall_time_s
 }
 
+/// The median of unsorted samples.
 fn median(mut w: Vec<f64>) -> f64 {
     w.sort_by(f64::total_cmp);
     percentile(&w, 0.5)
 }
 
+/// One interface exchange = `set_inputs` + `get_outputs` on the vehicle slave:
+/// a deck response goes out, contact loads come back.
 fn time_exchanges(
     kind: TransportKind,
     plan: &RunPlan,
